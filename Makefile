@@ -1,0 +1,23 @@
+# The two commands of the README: `make demo` and `make test`. Both set everything up first.
+SHELL := /bin/bash
+ENV := source scripts/env.sh &&
+
+.PHONY: setup demo test bench fixtures clean
+
+setup:
+	@bash scripts/setup.sh
+
+demo: setup
+	@$(ENV) bash scripts/demo.sh
+
+test: setup
+	@$(ENV) python -m pytest test $(PYTEST_ARGS)
+
+bench: setup
+	@$(ENV) torque-control bench --json docs/benchmarks.json
+
+fixtures: setup
+	@$(ENV) python test/fixtures/regenerate.py
+
+clean:
+	rm -rf build install log .venv .pytest_cache

@@ -1,0 +1,203 @@
+"""Rigid-body model of the arm on pinocchio: tau = M(q) a + C(q, v) v + g(q) = Y(q, v, a) pi.
+
+Built once from a URDF; every per-step call reuses one `pinocchio.Data`. Joints that are not
+controlled (e.g. the Panda's fingers) are locked at their reference position and their
+inertia merged into the parent body.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from . import urdf_edit
+from .errors import ModelError
+from .robots import resolve_robot
+
+_ACTUATED_NQ1 = ("JointModelR", "JointModelP")  # revolute / prismatic, any axis
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Per controlled joint: position [rad or m], velocity [rad/s], effort [N m or N]."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+class RobotModel:
+    """Dynamics of the controlled joints; see module docstring. Not thread safe (one Data)."""
+
+    def __init__(self, urdf_xml: str, urdf_path: str, joints=None, limits: dict | None = None):
+        self.urdf_xml = urdf_xml
+        self.urdf_path = urdf_path
+        full = _build(urdf_xml, urdf_path)
+        self.joint_names = _controlled_joints(full, joints, urdf_path)
+        locked = [full.getJointId(n) for n in full.names[1:] if n not in self.joint_names]
+        q_ref = np.clip(pin.neutral(full), full.lowerPositionLimit, full.upperPositionLimit)
+        self.model = pin.buildReducedModel(full, locked, q_ref) if locked else full
+        self.data = self.model.createData()
+        self.n = self.model.nv
+        self.limits = _limits(self.model, self.joint_names, limits or {}, urdf_path)
+        self._limit_overrides = dict(limits or {})
+        self.pi = self.parameters()
+
+    # --- construction -------------------------------------------------------------------
+    @classmethod
+    def from_urdf(cls, path: str, joints=None, limits: dict | None = None) -> "RobotModel":
+        """Load a URDF file, or a robot name of `torque_control.robots.ROBOTS`.
+
+        `joints`: the controlled joint names (default: every revolute/prismatic joint, or the
+        robot's own list). `limits`: overrides {"lower"|"upper"|"velocity"|"effort": value}.
+        """
+        path, default_joints = resolve_robot(path)
+        if not os.path.isfile(path):
+            raise ModelError(f"URDF file not found: {path}")
+        with open(path, encoding="utf-8") as f:
+            xml = f.read()
+        return cls(xml, path, joints if joints is not None else default_joints, limits)
+
+    def _derived(self, root) -> "RobotModel":
+        return RobotModel(urdf_edit.to_string(root), self.urdf_path, self.joint_names,
+                          self._limit_overrides)
+
+    def with_payload(self, mass: float, com=(0.0, 0.0, 0.0)) -> "RobotModel":
+        """Copy with a point mass [kg] rigidly fixed at `com` [m] in the last joint's frame."""
+        if not mass > 0.0:
+            raise ModelError(f"payload mass must be > 0 kg, got {mass}")
+        root = urdf_edit.parse(self.urdf_xml)
+        urdf_edit.add_point_mass(urdf_edit.child_link(root, self.joint_names[-1]), float(mass),
+                                 np.asarray(com, dtype=float))
+        return self._derived(root)
+
+    def with_inertia_scale(self, factor) -> "RobotModel":
+        """Copy with mass and inertia of each moving link scaled (scalar or one per joint)."""
+        factors = np.broadcast_to(np.asarray(factor, dtype=float), (self.n,))
+        if np.any(factors <= 0.0):
+            raise ModelError(f"inertia scale factors must be > 0, got {factors.tolist()}")
+        root = urdf_edit.parse(self.urdf_xml)
+        for name, f in zip(self.joint_names, factors):
+            urdf_edit.scale_inertial(urdf_edit.child_link(root, name), float(f))
+        return self._derived(root)
+
+    def write_urdf(self, path: str) -> str:
+        """Write this model's URDF (mesh paths made absolute) for another consumer (PyBullet)."""
+        root = urdf_edit.parse(self.urdf_xml)
+        urdf_edit.absolute_mesh_paths(root, os.path.dirname(os.path.abspath(self.urdf_path)))
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(urdf_edit.to_string(root))
+        return path
+
+    # --- parameters ---------------------------------------------------------------------
+    def parameters(self) -> np.ndarray:
+        """pi: 10 inertial parameters per body (m, m c, I about the joint frame)."""
+        return np.concatenate([self.model.inertias[i].toDynamicParameters()
+                               for i in range(1, self.model.njoints)])
+
+    def set_parameters(self, pi: np.ndarray) -> None:
+        """Overwrite the bodies' inertias in place from pi (for estimated models)."""
+        for i in range(1, self.model.njoints):
+            self.model.inertias[i] = pin.Inertia.FromDynamicParameters(pi[10 * (i - 1):10 * i])
+
+    def copy(self) -> "RobotModel":
+        """Independent model and data with the same structure (e.g. to hold an estimate)."""
+        other = object.__new__(RobotModel)
+        other.__dict__.update(self.__dict__)
+        other.model = pin.Model(self.model)
+        other.data = other.model.createData()
+        other.pi = self.pi.copy()
+        return other
+
+    # --- dynamics -----------------------------------------------------------------------
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q), symmetric positive definite."""
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, v) with C v the Coriolis/centrifugal torque and Mdot - 2C skew symmetric."""
+        return pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """g(q)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """tau = M(q) a + C(q, v) v + g(q) (RNEA)."""
+        return pin.rnea(self.model, self.data, q, v, a).copy()
+
+    def mass_matrix_dot(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """dM/dt along v (for the Mdot - 2C check)."""
+        pin.computeCoriolisMatrix(self.model, self.data, q, v)
+        C = self.data.C
+        # Pinocchio's C satisfies Mdot = C + C^T.
+        return C + C.T
+
+    def regressor(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Y(q, v, a) with Y pi = M a + C v + g (n x 10 bodies)."""
+        return pin.computeJointTorqueRegressor(self.model, self.data, q, v, a).copy()
+
+    def slotine_li_regressor(self, q, v, v_r, a_r) -> np.ndarray:
+        """Y(q, v, v_r, a_r) with Y pi = M(q) a_r + C(q, v) v_r + g(q).
+
+        Polarisation of the bilinear Christoffel term c(x, y) = C(q, x) y:
+        Y = Y(q, 0, a_r) + 1/4 [Y(q, v + v_r, 0) - Y(q, v - v_r, 0)] (gravity cancels).
+        """
+        zero = np.zeros(self.n)
+        y = self.regressor(q, zero, a_r)
+        y += 0.25 * pin.computeJointTorqueRegressor(self.model, self.data, q, v + v_r, zero)
+        y -= 0.25 * pin.computeJointTorqueRegressor(self.model, self.data, q, v - v_r, zero)
+        return y
+
+    def neutral(self) -> np.ndarray:
+        """A configuration inside the position limits (zero where allowed)."""
+        return np.clip(np.zeros(self.n), self.limits.lower, self.limits.upper)
+
+
+def _build(urdf_xml: str, path: str) -> pin.Model:
+    urdf_edit.parse(urdf_xml)  # clear message for malformed XML
+    try:
+        return pin.buildModelFromXML(urdf_xml)
+    except (RuntimeError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ModelError(f"cannot load URDF {path}: {first}") from None
+
+
+def _controlled_joints(full: pin.Model, joints, path: str) -> tuple[str, ...]:
+    names = list(full.names[1:])
+    if joints is None:
+        return tuple(n for n in names
+                     if full.joints[full.getJointId(n)].shortname().startswith(_ACTUATED_NQ1)
+                     and full.joints[full.getJointId(n)].nq == 1)
+    unknown = [j for j in joints if j not in names]
+    if unknown:
+        raise ModelError(f"unknown joint(s) {unknown} in {path}; joints are {names}")
+    return tuple(n for n in names if n in set(joints))  # pinocchio (tree) order
+
+
+def _limits(model: pin.Model, joints, overrides: dict, path: str) -> JointLimits:
+    n = model.nv
+    read = {"lower": model.lowerPositionLimit, "upper": model.upperPositionLimit,
+            "velocity": model.velocityLimit, "effort": model.effortLimit}
+    unknown = set(overrides) - set(read)
+    if unknown:
+        raise ModelError(f"unknown limit kind(s) {sorted(unknown)}; use {sorted(read)}")
+    out = {}
+    for kind, value in read.items():
+        if kind in overrides and overrides[kind] is not None:
+            value = np.broadcast_to(np.asarray(overrides[kind], dtype=float), (n,)).copy()
+        value = np.array(value, dtype=float)
+        bad = ~np.isfinite(value) | ((value <= 0.0) if kind in ("velocity", "effort") else False)
+        if np.any(bad):
+            missing = [joints[i] for i in np.flatnonzero(bad)]
+            raise ModelError(f"{path}: no {kind} limit for joint(s) {missing}; give limits="
+                             f"{{'{kind}': ...}}")
+        out[kind] = value
+    if np.any(out["lower"] >= out["upper"]):
+        raise ModelError(f"{path}: lower position limit >= upper for some joint")
+    return JointLimits(**out)

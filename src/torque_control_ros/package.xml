@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>torque_control_ros</name>
+  <version>0.1.0</version>
+  <description>rclpy nodes (plant, trajectory, controller, recorder, replay) and the torque-control command line.</description>
+  <maintainer email="dev@torque-control.invalid">torque_control developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>torque_control</exec_depend>
+  <exec_depend>torque_control_sim</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

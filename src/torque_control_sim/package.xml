@@ -1,0 +1,14 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>torque_control_sim</name>
+  <version>0.1.0</version>
+  <description>ROS-free PyBullet plant, scenarios and closed-loop harness for torque_control.</description>
+  <maintainer email="dev@torque-control.invalid">torque_control developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>torque_control</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""ROS-free PyBullet plant, scenarios and closed-loop harness."""
