@@ -1,0 +1,99 @@
+"""Gains: frozen dataclasses whose field metadata is the single source of ranges and help.
+
+Every field is declared with `gain_field`; `Gains.validate(n)` checks the values against that
+metadata (and a subclass adds its own structural checks), and the ROS layer builds its
+parameter descriptors from `Gains.field_specs()`, so the two cannot drift apart.
+A field is a scalar or, where `per_joint`, a scalar or one value per joint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import GainError
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    name: str
+    default: object
+    description: str
+    lower: float
+    upper: float
+    lower_inclusive: bool
+    per_joint: bool
+    read_only: bool
+
+
+def gain_field(default, description: str, *, lower: float = 0.0, upper: float = math.inf,
+               lower_inclusive: bool = False, per_joint: bool = True, read_only: bool = False):
+    """A gain: `default` (float, or tuple for per-joint), valid range (lower, upper]."""
+    meta = dict(description=description, lower=lower, upper=upper,
+                lower_inclusive=lower_inclusive, per_joint=per_joint, read_only=read_only)
+    if isinstance(default, (list, tuple)):
+        return dataclasses.field(default=tuple(float(x) for x in default), metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Base class; subclasses are `@dataclass(frozen=True)` with `gain_field`s."""
+
+    @classmethod
+    def field_specs(cls) -> list[FieldSpec]:
+        return [FieldSpec(f.name, f.default, f.metadata["description"], f.metadata["lower"],
+                          f.metadata["upper"], f.metadata["lower_inclusive"],
+                          f.metadata["per_joint"], f.metadata["read_only"])
+                for f in dataclasses.fields(cls)]
+
+    def validate(self, n: int) -> "Gains":
+        """Raise GainError naming the first wrong value and why; return self when valid."""
+        for spec in self.field_specs():
+            value = getattr(self, spec.name)
+            values = np.atleast_1d(np.asarray(value, dtype=float))
+            if values.ndim != 1 or (values.size not in (1, n) if spec.per_joint
+                                    else values.size != 1):
+                want = f"a scalar or {n} values (one per joint)" if spec.per_joint else "a scalar"
+                raise GainError(f"{spec.name}: expected {want}, got {values.size} values")
+            if not np.all(np.isfinite(values)):
+                raise GainError(f"{spec.name}: must be finite, got {value}")
+            low_ok = values >= spec.lower if spec.lower_inclusive else values > spec.lower
+            if not np.all(low_ok) or not np.all(values <= spec.upper):
+                op = ">=" if spec.lower_inclusive else ">"
+                raise GainError(f"{spec.name}: must be {op} {spec.lower:g} and <= {spec.upper:g}"
+                                f", got {value}")
+        self._validate_structure(n)
+        return self
+
+    def _validate_structure(self, n: int) -> None:
+        """Checks across fields (e.g. alpha < 1); subclasses override."""
+
+    def vector(self, name: str, n: int) -> np.ndarray:
+        """A per-joint field as an (n,) array."""
+        return np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (n,)).copy()
+
+    def replace(self, **changes) -> "Gains":
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise GainError(f"unknown gain(s) {sorted(unknown)} for {type(self).__name__}; "
+                            f"gains are {[f.name for f in dataclasses.fields(self)]}")
+        changes = {k: tuple(float(x) for x in v) if isinstance(v, (list, tuple, np.ndarray))
+                   else v for k, v in changes.items()}
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+def pd_from_frequency(w, zeta=1.0) -> tuple:
+    """Kp = w^2, Kv = 2 zeta w (scalars or per joint), natural frequency w [rad/s]."""
+    w = np.asarray(w, dtype=float)
+    zeta = np.asarray(zeta, dtype=float)
+    kp, kv = w ** 2, 2.0 * zeta * w
+    as_value = (lambda x: float(x)) if kp.ndim == 0 and kv.ndim == 0 else (
+        lambda x: tuple(float(y) for y in np.broadcast_to(x, np.broadcast(kp, kv).shape)))
+    return as_value(kp), as_value(kv)

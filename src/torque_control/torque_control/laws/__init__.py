@@ -1,0 +1,50 @@
+"""Registry of control laws: the single list that parameter validation, CLI and docs read.
+
+Each law lives in its own module of this package (found on import) and registers itself
+with `@register`; names keep the order of the modules.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+
+from ..errors import TorqueControlError
+from .base import ControlLaw
+
+LAWS: dict[str, type[ControlLaw]] = {}
+
+
+
+def register(cls: type[ControlLaw]) -> type[ControlLaw]:
+    LAWS[cls.name] = cls
+    return cls
+
+
+def _load() -> None:
+    for info in pkgutil.iter_modules(__path__):
+        if not info.name.startswith("_") and info.name != "base":
+            importlib.import_module(f"{__name__}.{info.name}")
+
+
+def law_names() -> list[str]:
+    return list(LAWS)
+
+
+def law_class(name: str) -> type[ControlLaw]:
+    try:
+        return LAWS[name]
+    except KeyError:
+        raise TorqueControlError(
+            f"unknown controller {name!r}; valid names: {', '.join(LAWS)}") from None
+
+
+def gains_class(name: str):
+    return law_class(name).Gains
+
+
+def make_law(name: str, model, gains=None) -> ControlLaw:
+    return law_class(name)(model, gains)
+
+
+_load()
