@@ -28,7 +28,7 @@ else
   echo "setup: requirements already installed ($stamp)"
 fi
 
-source scripts/env.sh
+set +u; source scripts/env.sh; set -u
 echo "setup: colcon build"
 colcon build --base-paths src --symlink-install --event-handlers console_stderr- >/dev/null \
   || { echo "setup: colcon build failed, see log/latest_build"; exit 1; }
