@@ -20,6 +20,11 @@ setup(
     entry_points={
         "console_scripts": [
             "torque-control = torque_control_ros.cli:main",
+            "plant = torque_control_ros.plant_node:main",
+            "trajectory = torque_control_ros.trajectory_node:main",
+            "controller = torque_control_ros.controller_node:main",
+            "recorder = torque_control_ros.recorder_node:main",
+            "replay = torque_control_ros.replay_node:main",
         ],
     },
 )

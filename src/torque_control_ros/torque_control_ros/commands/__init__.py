@@ -1,0 +1,1 @@
+"""Subcommands of `torque-control`, one module each."""
