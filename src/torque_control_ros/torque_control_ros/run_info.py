@@ -1,0 +1,61 @@
+"""What a recorded run says about itself, in MCAP metadata records (ROS-free).
+
+Records (name: keys):
+- `torque_control.versions`: package and library versions of the recording process.
+- `torque_control.parameters:<node>`: the node's full parameter set at the start of the run,
+  one key per parameter, each value in YAML; `_stamp_ns` is when it was read.
+- `torque_control.robot_description`: `source` (robot name or URDF path) and `urdf` (text).
+- `torque_control.run`: free keys (`scenario`, `command_topic`, `recorded_by`, ...).
+Changes after the start travel on `/parameter_events`, recorded like any topic.
+"""
+
+from __future__ import annotations
+
+import platform
+from importlib import metadata
+
+import yaml
+
+VERSIONS = "torque_control.versions"
+PARAMETERS = "torque_control.parameters:"
+ROBOT_DESCRIPTION = "torque_control.robot_description"
+RUN = "torque_control.run"
+
+_DISTRIBUTIONS = ("torque_control", "torque_control_ros", "torque_control_sim", "pin",
+                  "pybullet", "numpy", "mcap", "mcap-ros2-support", "rclpy")
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in _DISTRIBUTIONS:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def parameters_record(parameters: dict, stamp_ns: int) -> dict[str, str]:
+    record = {name: yaml.safe_dump(_plain(value), default_flow_style=True).strip()
+              for name, value in sorted(parameters.items())}
+    record["_stamp_ns"] = str(stamp_ns)
+    return record
+
+
+def read_parameters(record: dict[str, str]) -> tuple[dict, int]:
+    """(parameters, stamp_ns) of a `torque_control.parameters:<node>` record."""
+    values = {k: yaml.safe_load(v) for k, v in record.items() if k != "_stamp_ns"}
+    return values, int(record.get("_stamp_ns", 0))
+
+
+def robot_record(source: str, urdf_xml: str) -> dict[str, str]:
+    return {"source": source, "urdf": urdf_xml}
+
+
+def _plain(value):
+    """Parameter value as plain YAML (numpy arrays and tuples become lists)."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_plain(x) for x in value]
+    return value
