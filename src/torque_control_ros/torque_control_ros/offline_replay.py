@@ -1,0 +1,277 @@
+"""Offline replay (ROS-free): a recorded run's states, trajectories and parameter changes,
+in the order they were recorded, through a controller rebuilt from the recorded
+configuration; each torque is compared with the recorded command.
+
+The controller is rebuilt the way `controller_node` builds itself: model from the recorded
+robot description, `scenario` for the default torque limits, law `controller_type` with its
+gains; a trajectory starts at its header stamp (0: at the next state) and is sampled at
+(stamp - start) * 1e-9 s, the law called with t = stamp * 1e-9 s. Command i answers the
+state whose stamp the i-th `~/reference` carries. An event (trajectory, parameter change)
+applies from the first command recorded after it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import yaml
+
+from torque_control.errors import TorqueControlError
+from torque_control.laws import gains_class, law_names, make_law
+from torque_control.model import RobotModel
+from torque_control.robots import ROBOTS
+from torque_control.trajectories import SampledTrajectory
+
+from . import run_info
+from .mcap_io import McapRun, stamp_ns
+
+CONTROLLER = "/controller"
+STATE_TOPIC = "/joint_states"
+COMMAND_TOPIC = CONTROLLER + "/commands"
+REFERENCE_TOPIC = CONTROLLER + "/reference"
+TRAJECTORY_TOPIC = CONTROLLER + "/joint_trajectory"
+EVENTS_TOPIC = "/parameter_events"
+DEFAULT_TOLERANCE = 1e-9  # [N m]
+
+# rcl_interfaces/ParameterValue type -> field holding the value
+_VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value",
+                 5: "byte_array_value", 6: "bool_array_value", 7: "integer_array_value",
+                 8: "double_array_value", 9: "string_array_value"}
+
+
+# --- what a replay needs, read from the file -------------------------------------------
+@dataclass
+class Step:
+    stamp_ns: int
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray                 # recorded command [N m]
+    reference: tuple | None         # recorded (q_d, v_d, a_d)
+    events: list = field(default_factory=list)  # ("trajectory", msg) / ("parameters", dict)
+
+
+@dataclass
+class Recording:
+    path: str
+    parameters: dict                # the controller's parameters at the start
+    model: RobotModel
+    steps: list[Step]
+    truncated: bool
+
+
+def _value(parameter_value):
+    name = _VALUE_FIELDS.get(parameter_value.type)
+    value = getattr(parameter_value, name) if name else None
+    return list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
+
+
+def _model(parameters: dict, run: McapRun) -> RobotModel:
+    joints = list(parameters.get("joints") or []) or None
+    robot = parameters.get("robot", "iiwa")
+    if joints is None and robot in ROBOTS:
+        joints = ROBOTS[robot].joints
+    if parameters.get("robot_description"):
+        return RobotModel(parameters["robot_description"], "robot_description", joints)
+    described = run.metadata.get(run_info.ROBOT_DESCRIPTION)
+    if described:
+        return RobotModel(described["urdf"], described["source"], joints)
+    return RobotModel.from_urdf(robot, joints)
+
+
+def load(path: str) -> Recording:
+    """Read a run; raise TorqueControlError when it lacks what a replay needs."""
+    run = McapRun(path)
+    record = run.metadata.get(run_info.PARAMETERS + CONTROLLER.lstrip("/"))
+    if record is None:
+        raise TorqueControlError(f"{path}: no controller parameters recorded (metadata "
+                                 f"{run_info.PARAMETERS}controller)")
+    parameters, snapshot_ns = run_info.read_parameters(record)
+    model = _model(parameters, run)
+    index = {name: i for i, name in enumerate(model.joint_names)}
+    states, commands, references, pending = {}, [], [], []
+    for m in run.messages:
+        if m.topic == STATE_TOPIC:
+            msg = m.decode()
+            order = [msg.name.index(j) for j in model.joint_names] if set(index) <= set(
+                msg.name) else None
+            if order is not None and len(msg.position) == len(msg.velocity) == len(msg.name):
+                states[stamp_ns(msg.header.stamp)] = (np.asarray(msg.position)[order],
+                                                      np.asarray(msg.velocity)[order])
+        elif m.topic == COMMAND_TOPIC:
+            commands.append((np.asarray(m.decode().data, dtype=float), pending))
+            pending = []
+        elif m.topic == REFERENCE_TOPIC:
+            msg = m.decode()
+            references.append((stamp_ns(msg.header.stamp), np.asarray(msg.position),
+                               np.asarray(msg.velocity), np.asarray(msg.effort)))
+        elif m.topic == TRAJECTORY_TOPIC:
+            pending.append(("trajectory", m.decode()))
+        elif m.topic == EVENTS_TOPIC and m.log_time_ns > snapshot_ns:
+            msg = m.decode()
+            if msg.node == CONTROLLER:
+                changes = {p.name: _value(p.value)
+                           for p in list(msg.new_parameters) + list(msg.changed_parameters)}
+                pending.append(("parameters", changes))
+    if not references:
+        raise TorqueControlError(f"{path}: no {REFERENCE_TOPIC} recorded; cannot tell which "
+                                 "state each command answers")
+    steps = []
+    for (tau, events), (ns, q_d, v_d, a_d) in zip(commands, references):
+        if ns not in states:
+            raise TorqueControlError(f"{path}: command {len(steps)} answers the state "
+                                     f"stamped {ns} ns, which is not recorded")
+        q, v = states[ns]
+        steps.append(Step(ns, q, v, tau, (q_d, v_d, a_d), events))
+    return Recording(path, parameters, model, steps, run.truncated)
+
+
+# --- the controller, rebuilt ------------------------------------------------------------
+def _number(value):
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return tuple(float(x) for x in value)
+    return float(value)
+
+
+def gains_of(law: str, values: dict):
+    cls = gains_class(law)
+    return cls(**{s.name: _number(values[f"{law}.{s.name}"]) for s in cls.field_specs()
+                  if f"{law}.{s.name}" in values})
+
+
+def _trajectory(msg, model: RobotModel) -> tuple[SampledTrajectory, int] | None:
+    """The trajectory as `conversions.read_trajectory` reads it; None if it would reject it."""
+    names = list(msg.joint_names)
+    if not msg.points or sorted(names) != sorted(model.joint_names):
+        return None
+    index = [names.index(j) for j in model.joint_names]
+    columns = {}
+    for name in ("positions", "velocities", "accelerations"):
+        sizes = {len(getattr(p, name)) for p in msg.points}
+        if name != "positions" and sizes == {0}:
+            continue
+        if sizes != {len(names)}:
+            return None
+        columns[name] = np.array([getattr(p, name) for p in msg.points])[:, index]
+    times = [stamp_ns(p.time_from_start) * 1e-9 for p in msg.points]
+    try:
+        trajectory = SampledTrajectory(times, columns["positions"], columns.get("velocities"),
+                                       columns.get("accelerations"))
+    except TorqueControlError:
+        return None
+    lim = model.limits
+    if (np.any(trajectory.positions < lim.lower) or np.any(trajectory.positions > lim.upper)
+            or np.any(np.abs(trajectory.velocities) > lim.velocity)):
+        return None
+    return trajectory, stamp_ns(msg.header.stamp)
+
+
+class ReplayController:
+    """What `controller_node` does per state, without ROS."""
+
+    def __init__(self, model: RobotModel, parameters: dict):
+        self.model = model
+        self.values = dict(parameters)
+        self.law_name = self.values["controller_type"]
+        self.law = make_law(self.law_name, model, gains_of(self.law_name, self.values))
+        self.trajectory = None
+        self.start_ns = None
+
+    def set_parameters(self, changes: dict) -> None:
+        old_gains = gains_of(self.law_name, self.values)
+        self.values.update(changes)
+        name = self.values["controller_type"]
+        if name != self.law_name:
+            self.law_name = name
+            self.law = make_law(name, self.model, gains_of(name, self.values))
+        elif gains_of(name, self.values) != old_gains:
+            self.law.set_gains(gains_of(name, self.values))
+
+    def set_trajectory(self, msg) -> None:
+        accepted = _trajectory(msg, self.model)
+        if accepted is not None:
+            self.trajectory, start = accepted
+            self.start_ns = start or None
+
+    def compute(self, ns: int, q: np.ndarray, v: np.ndarray):
+        if self.start_ns is None:
+            self.start_ns = ns
+        q_d, v_d, a_d = self.trajectory.sample((ns - self.start_ns) * 1e-9)
+        return self.law.compute(ns * 1e-9, q, v, q_d, v_d, a_d), (q_d, v_d, a_d)
+
+
+# --- the replay -------------------------------------------------------------------------
+@dataclass
+class ReplayResult:
+    t: np.ndarray              # (K,) [s]
+    tau: np.ndarray            # (K, n) replayed
+    tau_recorded: np.ndarray   # (K, n)
+    reference_deviation: np.ndarray  # (n,) max |q_d replayed - q_d recorded| [rad]
+    signals: dict              # law.state() per step: name -> (K, ...) array
+    joint_names: tuple
+
+    @property
+    def deviation(self) -> np.ndarray:
+        """max_k |tau - tau_recorded| per joint [N m]."""
+        if len(self.t) == 0:
+            return np.zeros(len(self.joint_names))
+        return np.max(np.abs(self.tau - self.tau_recorded), axis=0)
+
+
+def parse_overrides(items: list[str], law: str) -> dict:
+    """`key=value` (YAML value) -> {parameter: value}; a bare gain name means `<law>.gain`."""
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise TorqueControlError(f"--set {item!r}: expected key=value")
+        known = {f"{law}.{s.name}" for s in gains_class(law).field_specs()}
+        name = key if "." in key or key in ("torque_limits",) else f"{law}.{key}"
+        if name.startswith(f"{law}.") and name not in known:
+            raise TorqueControlError(f"--set {key}: {law} has no gain {name.split('.', 1)[1]!r}"
+                                     f"; gains are {sorted(k.split('.', 1)[1] for k in known)}")
+        out[name] = yaml.safe_load(text)
+    return out
+
+
+def replay(recording: Recording, overrides: dict | None = None,
+           progress: Callable[[int, int], None] | None = None) -> ReplayResult:
+    """Replay every recorded step; `overrides` (parameter values) are a what-if: they replace
+    the recorded start values and recorded changes of the same parameters are ignored."""
+    overrides = dict(overrides or {})
+    parameters = dict(recording.parameters, **overrides)
+    if parameters.get("controller_type") not in law_names():
+        raise TorqueControlError(f"unknown controller {parameters.get('controller_type')!r}; "
+                                 f"valid names: {', '.join(law_names())}")
+    controller = ReplayController(recording.model, parameters)
+    steps = recording.steps
+    n = recording.model.n
+    tau = np.empty((len(steps), n))
+    signals: dict[str, list] = {}
+    deviation = np.zeros(n)
+    every = max(1, len(steps) // 10)
+    for k, step in enumerate(steps):
+        for kind, payload in step.events:
+            if kind == "trajectory":
+                controller.set_trajectory(payload)
+            else:
+                controller.set_parameters({p: v for p, v in payload.items()
+                                           if p not in overrides})
+        if controller.trajectory is None:
+            raise TorqueControlError(f"{recording.path}: command {k} was recorded before "
+                                     "any valid trajectory")
+        tau[k], desired = controller.compute(step.stamp_ns, step.q, step.v)
+        deviation = np.maximum(deviation, np.abs(desired[0] - step.reference[0]))
+        for name, value in controller.law.state().items():
+            signals.setdefault(name, []).append(np.asarray(value, dtype=float))
+        if progress is not None and (k + 1) % every == 0:
+            progress(k + 1, len(steps))
+    return ReplayResult(np.array([s.stamp_ns * 1e-9 for s in steps]), tau,
+                        np.array([s.tau for s in steps]).reshape(len(steps), n), deviation,
+                        _stack(signals, len(steps)), recording.model.joint_names)
+
+
+def _stack(signals: dict, k: int) -> dict:
+    """Signals present at every step as arrays (a law switch changes the set)."""
+    return {name: np.array(values) for name, values in signals.items() if len(values) == k}

@@ -1,0 +1,104 @@
+"""A ROS-free simulation (`harness.simulate`) written as the ROS nodes' recording would be:
+same topics, same schemas, same run description (see `run_info`), log time = sim time.
+
+So `torque-control replay` and `report` read a `sim --record` file and a `bringup` file alike.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from torque_control.laws import law_names, make_law
+
+from . import run_info
+from .mcap_io import DEFAULT_QOS, McapRunWriter, stamp_from_seconds
+
+CONTROLLER = "controller"
+STATE_TOPIC = "/joint_states"
+COMMAND_TOPIC = f"/{CONTROLLER}/commands"
+REFERENCE_TOPIC = f"/{CONTROLLER}/reference"
+ERROR_TOPIC = f"/{CONTROLLER}/tracking_error"
+ESTIMATES_TOPIC = f"/{CONTROLLER}/parameter_estimates"
+TRAJECTORY_TOPIC = f"/{CONTROLLER}/joint_trajectory"
+
+_STREAM = [dict(DEFAULT_QOS)]
+_LATCHED = [dict(DEFAULT_QOS, depth=1, durability="transient_local")]
+TOPICS = {  # topic: (type, offered QoS), as the nodes publish them
+    STATE_TOPIC: ("sensor_msgs/msg/JointState", _STREAM),
+    COMMAND_TOPIC: ("std_msgs/msg/Float64MultiArray", _STREAM),
+    REFERENCE_TOPIC: ("sensor_msgs/msg/JointState", _STREAM),
+    ERROR_TOPIC: ("std_msgs/msg/Float64MultiArray", _STREAM),
+    ESTIMATES_TOPIC: ("std_msgs/msg/Float64MultiArray", _STREAM),
+    TRAJECTORY_TOPIC: ("trajectory_msgs/msg/JointTrajectory", _LATCHED),
+}
+
+
+def controller_parameters(law, robot: str, scenario: str, seed: int, torque_limits,
+                          torque_qp=None) -> dict:
+    """The controller node's parameter values that reproduce `law` (and `torque_qp`)."""
+    values = {"controller_type": law.name, "robot": robot, "robot_description": "",
+              "joints": list(law.model.joint_names), "scenario": scenario, "seed": seed,
+              "torque_limits": np.asarray(torque_limits, dtype=float).tolist(),
+              "torque_qp.enabled": torque_qp is not None}
+    for name in law_names():
+        gains = law.gains if name == law.name else make_law(name, law.model).gains
+        values.update({f"{name}.{k}": list(v) if isinstance(v, tuple) else v
+                       for k, v in gains.as_dict().items()})
+    if torque_qp is not None:
+        values["torque_qp.weighting"] = torque_qp.weighting
+        values["torque_qp.solver"] = torque_qp.solver
+    return values
+
+
+def _header(t: float) -> dict:
+    return {"stamp": stamp_from_seconds(t), "frame_id": ""}
+
+
+def _array(values) -> dict:
+    return {"layout": {"dim": [], "data_offset": 0}, "data": np.asarray(values, float).tolist()}
+
+
+def _trajectory(trajectory, joint_names) -> dict:
+    points = [{"positions": q.tolist(), "velocities": v.tolist(), "accelerations": a.tolist(),
+               "effort": [], "time_from_start": {"sec": s["sec"], "nanosec": s["nanosec"]}}
+              for t, q, v, a, s in zip(trajectory.times, trajectory.positions,
+                                       trajectory.velocities, trajectory.accelerations,
+                                       (stamp_from_seconds(t) for t in trajectory.times))]
+    return {"header": _header(0.0), "joint_names": list(joint_names), "points": points}
+
+
+def record_simulation(path: str, result, law, trajectory, *, robot: str, scenario: str,
+                      seed: int, torque_limits, torque_qp=None,
+                      compression: str = "zstd") -> None:
+    """Write `result` (a `SimResult` of `law` on `trajectory`, a `SampledTrajectory`)."""
+    names = list(law.model.joint_names)
+    with McapRunWriter(path, compression=compression) as w:
+        w.add_metadata(run_info.VERSIONS, run_info.versions())
+        w.add_metadata(run_info.RUN, {"recorded_by": "torque-control sim --record",
+                                      "scenario": scenario, "command_topic": COMMAND_TOPIC})
+        w.add_metadata(run_info.PARAMETERS + CONTROLLER, run_info.parameters_record(
+            controller_parameters(law, robot, scenario, seed, torque_limits, torque_qp), 0))
+        w.add_metadata(run_info.ROBOT_DESCRIPTION,
+                       run_info.robot_record(robot, law.model.urdf_xml))
+        estimates = result.signals.get("pi_hat")  # only adaptive laws publish estimates
+        for topic, (msg_type, qos) in TOPICS.items():
+            if topic != ESTIMATES_TOPIC or estimates is not None:
+                w.add_topic(topic, msg_type, qos)
+        w.write(TRAJECTORY_TOPIC, _trajectory(trajectory, names), 0)
+        previous_effort = np.zeros(len(names))
+        for k, t in enumerate(result.t):
+            ns = int(round(t * 1e9))
+            w.write(STATE_TOPIC, {"header": _header(t), "name": names,
+                                  "position": result.q[k].tolist(),
+                                  "velocity": result.v[k].tolist(),
+                                  "effort": previous_effort.tolist()}, ns)
+            w.write(COMMAND_TOPIC, _array(result.tau_cmd[k]), ns)
+            w.write(REFERENCE_TOPIC, {"header": _header(t), "name": names,
+                                      "position": result.q_d[k].tolist(),
+                                      "velocity": result.v_d[k].tolist(),
+                                      "effort": result.a_d[k].tolist()}, ns)
+            w.write(ERROR_TOPIC, _array(np.concatenate([result.q_d[k] - result.q[k],
+                                                        result.v_d[k] - result.v[k]])), ns)
+            if estimates is not None:
+                w.write(ESTIMATES_TOPIC, _array(estimates[k]), ns)
+            previous_effort = result.tau_applied[k]
