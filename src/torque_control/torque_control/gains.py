@@ -88,12 +88,45 @@ class Gains:
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
+    @classmethod
+    def from_frequency(cls, w, zeta=1.0, inertia=1.0, **others) -> "Gains":
+        """Gains with kp, kv from `pd_from_frequency(w, zeta, inertia)`, the rest as given."""
+        kp, kv = pd_from_frequency(w, zeta, inertia)
+        return cls(kp=kp, kv=kv, **others)
 
-def pd_from_frequency(w, zeta=1.0) -> tuple:
-    """Kp = w^2, Kv = 2 zeta w (scalars or per joint), natural frequency w [rad/s]."""
+
+def pd_from_frequency(w, zeta=1.0, inertia=1.0) -> tuple:
+    """Kp = m w^2, Kv = 2 zeta w m (scalars or per joint), natural frequency w [rad/s].
+
+    `inertia` m = 1 gives acceleration-level gains; a per-joint reference inertia [kg m^2]
+    (`bounds.reference_inertia`) gives torque-level gains with about the same dynamics.
+    """
     w = np.asarray(w, dtype=float)
     zeta = np.asarray(zeta, dtype=float)
-    kp, kv = w ** 2, 2.0 * zeta * w
+    inertia = np.asarray(inertia, dtype=float)
+    kp, kv = inertia * w ** 2, 2.0 * zeta * w * inertia
     as_value = (lambda x: float(x)) if kp.ndim == 0 and kv.ndim == 0 else (
         lambda x: tuple(float(y) for y in np.broadcast_to(x, np.broadcast(kp, kv).shape)))
     return as_value(kp), as_value(kv)
+
+
+# bounds.reference_inertia(iiwa) [kg m^2], rounded; test_gains checks it against the model.
+IIWA_REFERENCE_INERTIA = (0.584, 2.0, 0.144, 0.526, 0.0124, 0.00876, 0.001)
+_IIWA_KP, _IIWA_KV = pd_from_frequency(20.0, 1.0, IIWA_REFERENCE_INERTIA)
+
+
+@dataclass(frozen=True)
+class AccelerationPDGains(Gains):
+    """Outer loop of the inverse dynamics laws: y = a_d + Kv ed + Kp e (w = 20 rad/s, zeta = 1)."""
+
+    kp: float | tuple = gain_field(400.0, "Kp = w^2, position gain [1/s^2]")
+    kv: float | tuple = gain_field(40.0, "Kv = 2 zeta w, velocity gain [1/s]")
+
+
+@dataclass(frozen=True)
+class TorquePDGains(Gains):
+    """Torque-level Kp, Kv: iiwa defaults are w = 20 rad/s, zeta = 1 times the reference inertia
+    of each joint (the same scalar on every joint would make joint 7, 1e-3 kg m^2, unstable)."""
+
+    kp: float | tuple = gain_field(_IIWA_KP, "Kp, position gain [N m/rad]")
+    kv: float | tuple = gain_field(_IIWA_KV, "Kv, velocity gain [N m s/rad]")

@@ -14,7 +14,7 @@ class ControlLaw:
     """tau = law(t, q, v, q_d, v_d, a_d). Holds gains and explicit state only.
 
     Subclasses set `name` (registry key), `Gains` (their frozen gain dataclass) and implement
-    `compute`. `state()` exposes the internal signals worth logging.
+    `compute` and `lyapunov`. `state()` exposes the internal signals worth logging.
     """
 
     name: ClassVar[str]
@@ -47,5 +47,9 @@ class ControlLaw:
                 v_d: np.ndarray, a_d: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
+    def lyapunov(self) -> float:
+        """The law's Lyapunov function V at the state of the last `compute` call."""
+        raise NotImplementedError
+
     def state(self) -> dict:
-        return {}
+        return {"V": self.lyapunov()}

@@ -6,22 +6,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..gains import Gains, gain_field
+from ..gains import TorquePDGains
 from . import register
 from .base import ControlLaw
 
 
 @dataclass(frozen=True)
-class PDGravityGains(Gains):
-    kp: float | tuple = gain_field(400.0, "Kp, position gain [N m/rad]")
-    kv: float | tuple = gain_field(40.0, "Kv, velocity gain [N m s/rad]")
+class PDGravityGains(TorquePDGains):
+    pass
 
 
 @register
 class PDGravity(ControlLaw):
     """tau = Kp e + Kv ed + g^(q), with e = q_d - q, ed = v_d - v.
 
-    Converges to set points (v_d = 0) with an exact gravity model; tracks with a lag otherwise.
+    Converges to set points (v_d = 0) with an exact gravity model: V = 1/2 v^T M v +
+    1/2 e^T Kp e has V_dot = -v^T Kv v. Tracks with a lag otherwise.
     """
 
     name = "pd_gravity"
@@ -31,5 +31,13 @@ class PDGravity(ControlLaw):
         self.kp = self.gains.vector("kp", self.n)
         self.kv = self.gains.vector("kv", self.n)
 
+    def reset(self) -> None:
+        self._q, self._v, self._e = (np.zeros(self.n) for _ in range(3))
+
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
-        return self.kp * (q_d - q) + self.kv * (v_d - v) + self.model.gravity(q)
+        self._q[:], self._v[:], self._e[:] = q, v, q_d - q
+        return self.kp * self._e + self.kv * (v_d - v) + self.model.gravity(q)
+
+    def lyapunov(self) -> float:
+        M = self.model.mass_matrix(self._q)
+        return float(0.5 * self._v @ M @ self._v + 0.5 * self._e @ (self.kp * self._e))

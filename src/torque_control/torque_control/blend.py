@@ -1,0 +1,79 @@
+"""Bumpless switching between laws at run time.
+
+After `switch_to(new, t_s)` the output is tau = (1 - s) tau_old + s tau_new with s going
+from 0 to 1 over `blend_time` T: "linear" s = x, "smooth" s = 3x^2 - 2x^3, x = (t - t_s)/T.
+Both laws run during the blend. Per step of length dt the torque changes by at most
+
+    |d tau| <= s'_max dt / T * max ||tau_new - tau_old|| + max(||d tau_old||, ||d tau_new||)
+
+with s'_max = 1 (linear) or 1.5 (smooth): the first term is the switch's own jump, the
+second what either law would do alone. Between the two adaptive laws the new one starts from
+the old one's estimate (both expose a settable `pi_hat`). Switching during a blend blends
+out of the current blend.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import TorqueControlError
+
+SHAPES = {"linear": (lambda x: x, 1.0), "smooth": (lambda x: x * x * (3.0 - 2.0 * x), 1.5)}
+
+
+class _Blend:
+    def __init__(self, old, new, t_start: float, blend_time: float, shape: str):
+        self.old, self.new, self.t_start, self.blend_time = old, new, t_start, blend_time
+        self.shape = SHAPES[shape][0]
+
+    def weight(self, t: float) -> float:
+        return self.shape(min(max((t - self.t_start) / self.blend_time, 0.0), 1.0))
+
+    def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
+        s = self.weight(t)
+        return ((1.0 - s) * self.old.compute(t, q, v, q_d, v_d, a_d)
+                + s * self.new.compute(t, q, v, q_d, v_d, a_d))
+
+
+class BumplessSwitch:
+    """Runs `law`; `switch_to` blends into another; see the module docstring for the bound."""
+
+    def __init__(self, law, blend_time: float = 0.05, shape: str = "linear"):
+        if not blend_time > 0.0:
+            raise TorqueControlError(f"blend_time: must be > 0 s, got {blend_time}")
+        if shape not in SHAPES:
+            raise TorqueControlError(f"unknown blend shape {shape!r}; use {', '.join(SHAPES)}")
+        self.law, self.blend_time, self.shape = law, blend_time, shape
+        self.max_slope = SHAPES[shape][1]
+        self._blend: _Blend | None = None
+        self._t = 0.0
+
+    @property
+    def blending(self) -> bool:
+        return self._blend is not None
+
+    def switch_to(self, new_law, t: float | None = None) -> None:
+        """Blend from now (default: the time of the last compute) into `new_law`."""
+        t = self._t if t is None else t
+        if hasattr(new_law, "pi_hat") and hasattr(self.law, "pi_hat"):
+            new_law.pi_hat = self.law.pi_hat
+        outgoing = self._blend if self._blend is not None else self.law
+        self._blend = _Blend(outgoing, new_law, t, self.blend_time, self.shape)
+        self.law = new_law
+
+    def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
+        self._t = t
+        if self._blend is None:
+            return self.law.compute(t, q, v, q_d, v_d, a_d)
+        tau = self._blend.compute(t, q, v, q_d, v_d, a_d)
+        if self._blend.weight(t) >= 1.0:
+            self._blend = None
+        return tau
+
+    def reset(self) -> None:
+        self.law.reset()
+        self._blend = None
+
+    def state(self) -> dict:
+        weight = 1.0 if self._blend is None else self._blend.weight(self._t)
+        return {**self.law.state(), "blend_weight": weight}

@@ -1,0 +1,106 @@
+"""Adaptive inverse dynamics: computed torque on an estimated model, gradient update."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..gains import AccelerationPDGains, gain_field
+from ..lyapunov import lyapunov_matrix
+from . import register
+from ._adaptive import AdaptationGains, ParameterEstimate
+from .base import ControlLaw
+
+
+@dataclass(frozen=True)
+class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
+    accel_cutoff: float = gain_field(100.0, "cutoff of the low-pass on the differentiated v"
+                                     " (the measured a) [rad/s]", per_joint=False)
+    max_condition: float = gain_field(1e6, "M^ is used only if positive definite with"
+                                      " condition number below this (else the nominal M)",
+                                      lower=1.0, per_joint=False)
+
+
+@register
+class AdaptiveInverseDynamics(ControlLaw):
+    """tau = M^(q) y + C^(q, v) v + g^(q), y = a_d + Kv ed + Kp e, hats from pi^ (MATH.md 3).
+
+    pi^_dot = Gamma^-1 Phi^T B^T P zeta, Phi = M^^-1 Y(q, v, a), with a the first-order
+    low-pass (cutoff accel_cutoff) of the differentiated v. Where M^ is not positive definite
+    or worse conditioned than max_condition (estimated from its Cholesky factor) the nominal
+    M replaces it, in tau and in Phi.
+    pi^ is projected onto the box of `ParameterEstimate`.
+    V = zeta^T P zeta + pi~^T Gamma pi~, pi~ = pi^ - reference_pi (default the nominal pi).
+    """
+
+    name = "adaptive_inverse_dynamics"
+    Gains = AdaptiveInverseDynamicsGains
+
+    def __init__(self, model, gains=None):
+        self.estimate_model = model.copy()  # holds pi^, updated in place
+        self.estimate = ParameterEstimate(model.pi)
+        self.reference_pi = model.pi.copy()
+        super().__init__(model, gains)
+
+    def _configure(self) -> None:
+        self.kp = self.gains.vector("kp", self.n)
+        self.kv = self.gains.vector("kv", self.n)
+        self.P = lyapunov_matrix(self.kp, self.kv)
+        self._BtP = self.P[self.n:]
+        self.estimate.configure(self.gains, self.n)
+
+    @property
+    def pi_hat(self) -> np.ndarray:
+        return self.estimate.pi_hat
+
+    @pi_hat.setter
+    def pi_hat(self, value: np.ndarray) -> None:
+        self.estimate.seed(value)
+
+    def reset(self) -> None:
+        self.estimate.reset()
+        self._zeta = np.zeros(2 * self.n)
+        self._a = np.zeros(self.n)
+        self._v_prev = None
+        self._fallback, self._w_norm = False, 0.0
+
+    def _measured_acceleration(self, v: np.ndarray, dt: float) -> np.ndarray:
+        if dt > 0.0:
+            k = dt * self.gains.accel_cutoff / (1.0 + dt * self.gains.accel_cutoff)
+            self._a += k * ((v - self._v_prev) / dt - self._a)
+        self._v_prev = v.copy()
+        return self._a
+
+    def _guarded_mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        M_hat = self.estimate_model.mass_matrix(q)
+        try:
+            d = np.diag(np.linalg.cholesky(M_hat))
+            # (max L_ii / min L_ii)^2 <= cond(M^): a cheap estimate from the factor.
+            self._fallback = bool(d.max() ** 2 > self.gains.max_condition * d.min() ** 2)
+        except np.linalg.LinAlgError:
+            self._fallback = True
+        return self.model.mass_matrix(q) if self._fallback else M_hat
+
+    def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
+        dt = self.estimate.advance(t)
+        a = self._measured_acceleration(v, dt)
+        self.estimate_model.set_parameters(self.estimate.pi_hat)
+        e, ed = q_d - q, v_d - v
+        self._zeta[:self.n], self._zeta[self.n:] = e, ed
+        M = self._guarded_mass_matrix(q)
+        h = self.estimate_model.inverse_dynamics(q, v, np.zeros(self.n))  # C^ v + g^
+        w = self._BtP @ self._zeta
+        self._w_norm = float(np.linalg.norm(w))
+        # Phi^T w = Y^T M^-1 w (M symmetric): one solve with a vector, not with Y.
+        Phi_T_w = self.model.regressor(q, v, a).T @ np.linalg.solve(M, w)
+        self.estimate.rate[:] = self.estimate.gamma_inv * Phi_T_w
+        return M @ (a_d + self.kv * ed + self.kp * e) + h
+
+    def lyapunov(self) -> float:
+        return float(self._zeta @ self.P @ self._zeta) + self.estimate.lyapunov_term(
+            self.reference_pi)
+
+    def state(self) -> dict:
+        return {"V": self.lyapunov(), "pi_hat": self.estimate.pi_hat.copy(),
+                "BtPzeta_norm": self._w_norm, "mass_fallback": float(self._fallback)}

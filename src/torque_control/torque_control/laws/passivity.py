@@ -1,0 +1,41 @@
+"""Passivity-based control (Slotine-Li) with a known model."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..gains import TorquePDGains
+from . import register
+from ._slotine_li import SlotineLi
+from .base import ControlLaw
+
+
+@dataclass(frozen=True)
+class PassivityGains(TorquePDGains):
+    pass
+
+
+@register
+class Passivity(ControlLaw):
+    """tau = M(q) a_r + C(q, v) v_r + g(q) + Kv r = Kp e + Kv ed + M a_r + C v_r + g (MATH.md 4).
+
+    v_r = v_d + Lambda e, a_r = a_d + Lambda ed, r = ed + Lambda e, Lambda = Kv^-1 Kp.
+    Closed loop M r_dot + C r + Kv r = 0; V = 1/2 r^T M r + e^T Kp e decreases.
+    """
+
+    name = "passivity"
+    Gains = PassivityGains
+
+    def _configure(self) -> None:
+        self.ref = SlotineLi(self.gains.vector("kp", self.n), self.gains.vector("kv", self.n))
+
+    def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
+        v_r, a_r = self.ref.update(q, v, q_d, v_d, a_d)
+        m = self.model
+        return (m.mass_matrix(q) @ a_r + m.coriolis_matrix(q, v) @ v_r + m.gravity(q)
+                + self.ref.feedback())
+
+    def lyapunov(self) -> float:
+        return self.ref.lyapunov(self.model)

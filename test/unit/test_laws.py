@@ -1,0 +1,187 @@
+"""The seven laws against their equations (MATH.md), on the iiwa model, no simulator."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+from torque_control.laws import gains_class, law_names, make_law
+from torque_control.lyapunov import boundary_layer, lyapunov_matrix
+from torque_control.model import RobotModel
+
+seeds = st.integers(min_value=0, max_value=2**32 - 1)
+DT = 1e-3
+
+
+@pytest.fixture(scope="module")
+def model():
+    return RobotModel.from_urdf("iiwa")
+
+
+def sample(model, seed, scale=1.0):
+    """(q, v, q_d, v_d, a_d) with errors of order `scale` x 0.1 rad."""
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(model.limits.lower, model.limits.upper)
+    v = rng.uniform(-1.0, 1.0, model.n)
+    return (q, v, q + scale * rng.normal(0, 0.1, model.n), v + scale * rng.normal(0, 0.3, model.n),
+            rng.normal(0, 2.0, model.n))
+
+
+def forward_dynamics(model, q, v, tau):
+    return np.linalg.solve(model.mass_matrix(q), tau - model.inverse_dynamics(q, v, 0 * v))
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=seeds)
+def test_computed_torque_exact_model_gives_the_outer_loop_acceleration(model, seed):
+    q, v, q_d, v_d, a_d = sample(model, seed)
+    law = make_law("computed_torque", model)
+    a = forward_dynamics(model, q, v, law.compute(0.0, q, v, q_d, v_d, a_d))
+    assert_allclose(a, a_d + 40.0 * (v_d - v) + 400.0 * (q_d - q), rtol=1e-8, atol=1e-8)
+    zeta = np.concatenate([q_d - q, v_d - v])
+    assert_allclose(law.state()["V"], zeta @ law.P @ zeta)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=seeds)
+def test_passivity_torque(model, seed):
+    q, v, q_d, v_d, a_d = sample(model, seed)
+    law = make_law("passivity", model)
+    kp, kv = law.gains.vector("kp", 7), law.gains.vector("kv", 7)
+    lam = kp / kv
+    e, ed = q_d - q, v_d - v
+    v_r, a_r, r = v_d + lam * e, a_d + lam * ed, ed + lam * e
+    expected = (kp * e + kv * ed + model.mass_matrix(q) @ a_r
+                + model.coriolis_matrix(q, v) @ v_r + model.gravity(q))
+    assert_allclose(law.compute(0.0, q, v, q_d, v_d, a_d), expected, rtol=1e-10, atol=1e-9)
+    assert_allclose(law.state()["V"], 0.5 * r @ model.mass_matrix(q) @ r + e @ (kp * e))
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=seeds)
+def test_robust_laws_with_rho_zero_are_their_nominal_laws(model, seed):
+    x = sample(model, seed)
+    pairs = [("robust_inverse_dynamics", "computed_torque", dict(rho=0.0, alpha=0.0)),
+             ("passivity_robust", "passivity", dict(rho=0.0))]
+    for robust, nominal, zero in pairs:
+        law = make_law(robust, model, gains_class(robust)(**zero))
+        assert_allclose(law.compute(0.0, *x), make_law(nominal, model).compute(0.0, *x),
+                        rtol=1e-10, atol=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=seeds)
+def test_adaptive_laws_at_the_nominal_estimate_are_their_known_model_laws(model, seed):
+    x = sample(model, seed)
+    for adaptive, known in (("adaptive_inverse_dynamics", "computed_torque"),
+                            ("passivity_adaptive", "passivity")):
+        assert_allclose(make_law(adaptive, model).compute(0.0, *x),
+                        make_law(known, model).compute(0.0, *x), rtol=1e-10, atol=1e-9)
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=seeds, rho=st.floats(1e-6, 1e4), eps=st.floats(1e-3, 10.0))
+def test_boundary_layer_is_continuous_at_eps(seed, rho, eps):
+    w = np.random.default_rng(seed).normal(size=7)
+    w *= eps / np.linalg.norm(w)
+    inside, was_inside = boundary_layer(w * (1 - 1e-9), rho, eps)
+    outside, was_outside = boundary_layer(w * (1 + 1e-9), rho, eps)
+    assert was_inside and not was_outside
+    assert_allclose(inside, outside, atol=1e-8 * (1.0 + rho))
+    assert_allclose(np.linalg.norm(outside), rho, rtol=1e-12)
+
+
+def test_robust_dy_follows_the_state_dependent_rho(model):
+    q, v, q_d, v_d, a_d = sample(model, 3, scale=5.0)
+    gains = gains_class("robust_inverse_dynamics")(rho=100.0, alpha=0.5, eps=1e-6)
+    law = make_law("robust_inverse_dynamics", model, gains)
+    tau = law.compute(0.0, q, v, q_d, v_d, a_d)
+    e, ed = q_d - q, v_d - v
+    rho = 100.0 + 0.5 / 0.5 * np.linalg.norm(40.0 * ed + 400.0 * e)
+    w = law.P[7:] @ np.concatenate([e, ed])
+    dy = rho * w / np.linalg.norm(w)
+    assert_allclose(tau, model.inverse_dynamics(q, v, a_d + 40 * ed + 400 * e + dy), rtol=1e-10)
+    s = law.state()
+    assert s["in_boundary_layer"] == 0.0
+    assert_allclose((s["rho"], s["dy_norm"], s["BtPzeta_norm"]), (rho, rho, np.linalg.norm(w)))
+
+
+def test_passivity_adaptive_update_direction(model):
+    q, v, q_d, v_d, a_d = sample(model, 5)
+    law = make_law("passivity_adaptive", model)
+    law.compute(0.0, q, v, q_d, v_d, a_d)
+    assert_allclose(law.pi_hat, model.pi)  # first call: dt = 0
+    law.compute(DT, q, v, q_d, v_d, a_d)
+    lam = law.gains.vector("kp", 7) / law.gains.vector("kv", 7)
+    e, ed = q_d - q, v_d - v
+    Y = model.slotine_li_regressor(q, v, v_d + lam * e, a_d + lam * ed)
+    expected = model.pi + DT * law.estimate.gamma_inv * (Y.T @ (ed + lam * e))
+    expected = np.clip(expected, law.estimate.lower, law.estimate.upper)
+    assert_allclose(law.pi_hat, expected, rtol=1e-12, atol=1e-15)
+    assert not np.allclose(law.pi_hat, model.pi)
+
+
+def test_adaptive_inverse_dynamics_update_direction(model):
+    q, v, q_d, v_d, a_d = sample(model, 6)
+    law = make_law("adaptive_inverse_dynamics", model)
+    law.compute(0.0, q, v, q_d, v_d, a_d)
+    v1 = v + 0.01
+    law.compute(DT, q, v1, q_d, v_d, a_d)
+    e, ed = q_d - q, v_d - v
+    w = lyapunov_matrix(np.full(7, 400.0), np.full(7, 40.0))[7:] @ np.concatenate([e, ed])
+    Phi = np.linalg.solve(model.mass_matrix(q), model.regressor(q, v, 0 * v))  # a = 0 at first
+    expected = model.pi + DT * law.estimate.gamma_inv * (Phi.T @ w)
+    assert_allclose(law.pi_hat, np.clip(expected, law.estimate.lower, law.estimate.upper),
+                    rtol=1e-10, atol=1e-15)
+    k = DT * 100.0 / (1 + DT * 100.0)  # low-pass of the differentiated v, cutoff 100 rad/s
+    assert_allclose(law._a, k * (v1 - v) / DT)
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=seeds)
+def test_estimates_stay_in_the_projection_box(model, seed):
+    for name in ("adaptive_inverse_dynamics", "passivity_adaptive"):
+        gains = gains_class(name)(gamma_mass=1e-6, gamma_first_moment=1e-6, gamma_inertia=1e-6)
+        law = make_law(name, model, gains)
+        for k in range(20):
+            law.compute(k * DT, *sample(model, seed + k, scale=10.0))
+            pi_hat = law.state()["pi_hat"]
+            assert np.all(pi_hat >= law.estimate.lower) and np.all(pi_hat <= law.estimate.upper)
+        masses = pi_hat[0::10]
+        assert np.all(masses >= 0.9 * model.pi[0::10] - 1e-12)
+        assert np.all(masses <= 1.1 * model.pi[0::10] + np.r_[np.zeros(6), 5.0] + 1e-12)
+        assert not np.allclose(pi_hat, model.pi)
+
+
+def test_adaptive_inverse_dynamics_falls_back_to_the_nominal_mass_matrix(model):
+    q, v, q_d, v_d, a_d = sample(model, 8)
+    law = make_law("adaptive_inverse_dynamics", model)
+    bad = model.pi.copy()
+    bad[-10 + 5] = law.estimate.upper[-10 + 5]  # large Ixy of the last body: M^ indefinite
+    bad[-10 + 4] = bad[-10 + 6] = law.estimate.lower[-10 + 4]
+    law.pi_hat = bad
+    tau = law.compute(0.0, q, v, q_d, v_d, a_d)
+    assert law.state()["mass_fallback"] == 1.0
+    est = model.copy()
+    est.set_parameters(law.pi_hat)
+    y = a_d + 40 * (v_d - v) + 400 * (q_d - q)
+    assert_allclose(tau, model.mass_matrix(q) @ y + est.inverse_dynamics(q, v, 0 * v), rtol=1e-10)
+
+
+def test_pi_hat_setter_projects_and_set_gains_keeps_the_estimate(model):
+    law = make_law("passivity_adaptive", model)
+    law.pi_hat = model.pi + 100.0
+    assert_allclose(law.pi_hat, law.estimate.upper)
+    law.set_gains(law.gains.replace(gamma_mass=2.0))
+    assert_allclose(law.pi_hat, law.estimate.upper)
+    law.reset()
+    assert_allclose(law.pi_hat, model.pi)
+
+
+@pytest.mark.parametrize("name", law_names())
+def test_state_reports_a_lyapunov_value(model, name):
+    law = make_law(name, model)
+    law.compute(0.0, *sample(model, 1))
+    s = law.state()
+    assert np.isfinite(s["V"]) and s["V"] > 0.0
