@@ -1,0 +1,105 @@
+"""Golden fixtures (test/fixtures, `make fixtures`): every law replays to 1e-9 N m, and the
+replay command fails readably when the controller no longer produces the recorded torques."""
+
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from torque_control.laws import law_names
+from torque_control_ros import offline_replay, run_info
+from torque_control_ros.mcap_io import McapRun, McapRunWriter
+
+FIXTURES = os.path.join(os.path.dirname(__file__), "..", "fixtures")
+MAX_FIXTURE_BYTES = 2_000_000
+
+
+def fixture(law: str) -> str:
+    return os.path.join(FIXTURES, f"{law}.mcap")
+
+
+def torque_control(*args):
+    exe = shutil.which("torque-control")
+    assert exe, "torque-control is not on PATH (source scripts/env.sh after scripts/setup.sh)"
+    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("law", law_names())
+def test_every_law_has_a_small_fixture_that_replays_exactly(law):
+    path = fixture(law)
+    assert os.path.isfile(path), f"no fixture for {law}: run `make fixtures`"
+    assert os.path.getsize(path) < MAX_FIXTURE_BYTES
+    recording = offline_replay.load(path)
+    assert recording.parameters["controller_type"] == law
+    assert len(recording.steps) >= 1000
+    result = offline_replay.replay(recording)
+    assert np.max(result.deviation) <= offline_replay.DEFAULT_TOLERANCE, (
+        f"{law}: replay deviates by {np.max(result.deviation):.3e} N m")
+    assert np.max(result.reference_deviation) < 1e-12  # same trajectory sampling
+
+
+def _copy_with_parameters(src: str, dst: str, changes: dict) -> None:
+    """The same recording, but its controller parameter record says `changes`."""
+    run = McapRun(src)
+    name = run_info.PARAMETERS + "controller"
+    with McapRunWriter(dst) as w:
+        for record, data in run.metadata.items():
+            if record == name:
+                values, stamp = run_info.read_parameters(data)
+                data = run_info.parameters_record(dict(values, **changes), stamp)
+            if record != "rosbag2":
+                w.add_metadata(record, data)
+        for topic, msg_type in run.types.items():
+            w.add_topic(topic, msg_type)
+        for m in run.messages:
+            w.write_cdr(m.topic, m.data, m.log_time_ns)
+
+
+def test_replay_command_passes_on_a_fixture():
+    out = torque_control("replay", fixture("computed_torque"))
+    assert out.returncode == 0, out.stderr
+    assert "replay: OK" in out.stdout
+    for name in offline_replay.load(fixture("computed_torque")).model.joint_names:
+        assert name in out.stdout  # the per-joint table
+
+
+def test_a_changed_gain_makes_the_replay_fail_readably(tmp_path):
+    recording = offline_replay.load(fixture("computed_torque"))
+    kp = np.broadcast_to(recording.parameters["computed_torque.kp"], (recording.model.n,))
+    changed = str(tmp_path / "changed_gain.mcap")
+    _copy_with_parameters(fixture("computed_torque"), changed,
+                          {"computed_torque.kp": (1.01 * np.asarray(kp)).tolist()})
+    out = torque_control("replay", changed)
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert "MISMATCH" in out.stderr and "tolerance 1e-09 N m" in out.stderr
+    assert any(name in out.stderr for name in recording.model.joint_names)
+
+
+def test_what_if_reports_the_torque_difference_and_succeeds():
+    out = torque_control("replay", fixture("computed_torque"), "--controller", "pd_gravity",
+                         "--set", "kp=100")
+    assert out.returncode == 0, out.stderr
+    assert "what-if" in out.stdout and "pd_gravity.kp=100" in out.stdout
+    rows = [line for line in out.stdout.splitlines() if line.startswith("| lbr_iiwa")]
+    assert len(rows) == 7 and any(float(r.split("|")[2]) > 1e-3 for r in rows)
+
+
+def test_unknown_gain_is_a_one_line_error():
+    out = torque_control("replay", fixture("computed_torque"), "--set", "nope=1")
+    assert out.returncode == 2
+    assert "no gain 'nope'" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_regenerated_fixture_replays_like_the_committed_one(tmp_path, monkeypatch):
+    """`make fixtures` output is deterministic: a fresh run equals the committed file."""
+    sys.path.insert(0, FIXTURES)
+    import regenerate
+
+    monkeypatch.setattr(regenerate, "HERE", str(tmp_path))
+    fresh = offline_replay.load(regenerate.regenerate("pd_gravity"))
+    committed = offline_replay.load(fixture("pd_gravity"))
+    assert len(fresh.steps) == len(committed.steps)
+    np.testing.assert_array_equal([s.tau for s in fresh.steps],
+                                  [s.tau for s in committed.steps])
