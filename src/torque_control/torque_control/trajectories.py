@@ -1,0 +1,204 @@
+"""Desired joint motions: every one gives q_d(t), v_d(t), a_d(t) analytically.
+
+- `Sinusoid`: q_d = q0 + A sin(2 pi f t + phase), per joint.
+- `SampledTrajectory`: points (t_k, q_k, v_k, a_k), quintic Hermite between points (exact at
+  the points). This is what a `trajectory_msgs/JointTrajectory` carries; the ROS controller
+  samples received trajectories with this class. `point_to_point` builds one through
+  waypoints (zero v, a at each waypoint unless given); `hold` keeps a posture.
+Every trajectory has `sample(t)`, `duration`, `check_limits(limits)` and `to_points(dt)`.
+"""
+
+from __future__ import annotations
+
+import bisect
+
+import numpy as np
+
+from .errors import TorqueControlError
+
+_LIMIT_CHECK_SAMPLES = 4001  # grid over [0, duration] on which limits are checked
+
+
+class Trajectory:
+    """Base: subclasses set `n`, `duration` [s] and implement `sample`."""
+
+    n: int
+    duration: float
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d, v_d, a_d) at time t [s]."""
+        raise NotImplementedError
+
+    def check_limits(self, limits, max_acceleration=None, joint_names=None) -> None:
+        """Raise TorqueControlError naming the first joint whose q_d, v_d or a_d leaves the
+        limits (`JointLimits`: lower/upper [rad], velocity [rad/s]; `max_acceleration`
+        [rad/s^2], scalar or per joint). Checked on a fine grid over [0, duration]."""
+        times = np.linspace(0.0, self.duration, _LIMIT_CHECK_SAMPLES)
+        q, v, a = (np.array(x) for x in zip(*(self.sample(t) for t in times)))
+        names = joint_names or [f"joint {i + 1}" for i in range(self.n)]
+        checks = [("q_d", q, "lower position limit", np.asarray(limits.lower), -1.0),
+                  ("q_d", q, "upper position limit", np.asarray(limits.upper), 1.0),
+                  ("|v_d|", np.abs(v), "velocity limit", np.asarray(limits.velocity), 1.0)]
+        if max_acceleration is not None:
+            checks.append(("|a_d|", np.abs(a), "acceleration limit",
+                           np.broadcast_to(np.asarray(max_acceleration, float), (self.n,)), 1.0))
+        for what, values, limit_name, bound, sign in checks:
+            excess = sign * (values - bound)  # > 0 where the limit is violated
+            k, j = np.unravel_index(np.argmax(excess), excess.shape)
+            if excess[k, j] > 1e-12:
+                raise TorqueControlError(
+                    f"trajectory violates the {limit_name} of {names[j]}: {what} = "
+                    f"{values[k, j]:.4g} vs {bound[j]:.4g} at t = {times[k]:.3f} s")
+
+    def to_points(self, dt: float) -> "SampledTrajectory":
+        """Points every dt [s] from 0 to duration (the end included), with the analytic
+        q, v, a; quintic Hermite in between."""
+        if not dt > 0.0:
+            raise TorqueControlError(f"sampling period must be > 0 s, got {dt}")
+        k = int(np.floor(self.duration / dt + 1e-9))
+        times = np.arange(k + 1) * dt
+        if self.duration - times[-1] > 1e-9:
+            times = np.append(times, self.duration)
+        q, v, a = (np.array(x) for x in zip(*(self.sample(t) for t in times)))
+        return SampledTrajectory(times, q, v, a)
+
+
+class Sinusoid(Trajectory):
+    """q_d = q0 + A sin(w t + phase), v_d = A w cos(.), a_d = -A w^2 sin(.), w = 2 pi f.
+
+    Defined for all t; `duration` [s] is the span that `to_points` and `check_limits` cover.
+    """
+
+    def __init__(self, q0, amplitude, frequency, phase=0.0, duration: float = 10.0):
+        self.q0 = _vector("q0", q0)
+        self.n = self.q0.size
+        self.amplitude = _vector("amplitude", amplitude, self.n)
+        self.omega = 2.0 * np.pi * _vector("frequency", frequency, self.n)
+        self.phase = _vector("phase", phase, self.n)
+        self.duration = _positive_duration(duration)
+
+    def sample(self, t: float):
+        angle = self.omega * t + self.phase
+        s, c = np.sin(angle), np.cos(angle)
+        return (self.q0 + self.amplitude * s, self.amplitude * self.omega * c,
+                -self.amplitude * self.omega ** 2 * s)
+
+
+class SampledTrajectory(Trajectory):
+    """Points (times [s], positions, velocities, accelerations: (N, n) arrays), N >= 1.
+
+    Between t_k and t_k+1 (h = t_k+1 - t_k, s = (t - t_k)/h) each joint follows the quintic
+    that matches q, v, a at both ends; at the points it returns them exactly. Outside
+    [t_0, t_N-1] it holds the nearest end position with v_d = a_d = 0.
+    """
+
+    def __init__(self, times, positions, velocities=None, accelerations=None):
+        self.times = _array("times", times, 1)
+        self.positions = _array("positions", positions, 2)
+        shape = self.positions.shape
+        self.velocities = (np.zeros(shape) if velocities is None
+                           else _array("velocities", velocities, 2))
+        self.accelerations = (np.zeros(shape) if accelerations is None
+                              else _array("accelerations", accelerations, 2))
+        if shape[0] != self.times.size or shape[0] == 0:
+            raise TorqueControlError(f"trajectory has {self.times.size} times but {shape[0]} "
+                                     "positions (need the same number, at least one)")
+        for name in ("velocities", "accelerations"):
+            if getattr(self, name).shape != shape:
+                raise TorqueControlError(f"trajectory {name} have shape "
+                                         f"{getattr(self, name).shape}, positions {shape}")
+        if np.any(np.diff(self.times) <= 0.0):
+            k = int(np.argmax(np.diff(self.times) <= 0.0))
+            raise TorqueControlError(f"trajectory times must increase: t[{k + 1}] = "
+                                     f"{self.times[k + 1]} after t[{k}] = {self.times[k]}")
+        self.n = shape[1]
+        self.duration = float(self.times[-1])
+        self._times = self.times.tolist()  # bisect on a list is faster than on an array
+        self._coeffs = _quintic_coefficients(self.times, self.positions, self.velocities,
+                                             self.accelerations)
+        self._zero = np.zeros(self.n)
+
+    def sample(self, t: float):
+        """Quintic Hermite: q = sum_i c_i tau^i with tau = t - t_k, v and a its derivatives."""
+        if t >= self._times[-1] or t < self._times[0]:
+            end = -1 if t >= self._times[-1] else 0
+            if t == self._times[end]:
+                return (self.positions[end].copy(), self.velocities[end].copy(),
+                        self.accelerations[end].copy())
+            return self.positions[end].copy(), self._zero.copy(), self._zero.copy()
+        k = bisect.bisect_right(self._times, t) - 1
+        tau = t - self._times[k]
+        c = self._coeffs[k]
+        q = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
+        v = c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4] + tau * 5 * c[5])))
+        a = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
+        return q, v, a
+
+    def to_points(self, dt=None) -> "SampledTrajectory":
+        """Its own points when dt is None, else resampled every dt."""
+        return self if dt is None else super().to_points(dt)
+
+
+def point_to_point(times, waypoints, velocities=None, accelerations=None) -> SampledTrajectory:
+    """Quintic through waypoints (N, n) at times (N,) [s], at rest at each waypoint unless
+    velocities / accelerations are given."""
+    return SampledTrajectory(times, waypoints, velocities, accelerations)
+
+
+def hold(q, duration: float = 1.0) -> SampledTrajectory:
+    """Stay at q [rad] for duration [s]: v_d = a_d = 0."""
+    q = _vector("q", q)
+    return SampledTrajectory([0.0, _positive_duration(duration)], [q, q])
+
+
+def standard_sinusoid(model, duration: float = 10.0) -> Sinusoid:
+    """The project's reference motion for a model (iiwa, Panda): every joint swings about
+    the middle of its range at its own frequency f_i = 0.2 + 0.05 i Hz (i = 0..n-1), with
+    amplitude 30 % of the half range, capped so that |v_d| <= 40 % of the velocity limit."""
+    lim = model.limits
+    centre = 0.5 * (lim.lower + lim.upper)
+    frequency = 0.2 + 0.05 * np.arange(model.n)
+    amplitude = np.minimum(0.3 * 0.5 * (lim.upper - lim.lower),
+                           0.4 * lim.velocity / (2.0 * np.pi * frequency))
+    return Sinusoid(centre, amplitude, frequency, 0.0, duration)
+
+
+def _quintic_coefficients(t, q, v, a) -> np.ndarray:
+    """(N-1, 6, n): q(tau) = sum_i c_i tau^i on each segment, matching q, v, a at both ends."""
+    h = np.diff(t)[:, None]
+    dq = q[1:] - q[:-1]
+    v0, v1, a0, a1 = v[:-1], v[1:], a[:-1], a[1:]
+    c3 = (10 * dq - (6 * v0 + 4 * v1) * h - (1.5 * a0 - 0.5 * a1) * h ** 2) / h ** 3
+    c4 = (-15 * dq + (8 * v0 + 7 * v1) * h + (1.5 * a0 - a1) * h ** 2) / h ** 4
+    c5 = (6 * dq - 3 * (v0 + v1) * h - 0.5 * (a0 - a1) * h ** 2) / h ** 5
+    return np.stack([q[:-1], v0, 0.5 * a0, c3, c4, c5], axis=1)
+
+
+def _array(name: str, values, ndim: int) -> np.ndarray:
+    try:
+        out = np.array(values, dtype=float)
+    except (TypeError, ValueError):
+        raise TorqueControlError(f"trajectory {name} must be numbers") from None
+    if out.ndim != ndim:
+        raise TorqueControlError(f"trajectory {name} must be a {ndim}-d array, got shape "
+                                 f"{out.shape}")
+    if not np.all(np.isfinite(out)):
+        raise TorqueControlError(f"trajectory {name} must be finite")
+    return out
+
+
+def _vector(name: str, values, n: int | None = None) -> np.ndarray:
+    out = np.atleast_1d(_array(name, values, np.ndim(values)))
+    if n is not None:
+        if out.size not in (1, n) or out.ndim != 1:
+            raise TorqueControlError(f"{name} must be a scalar or {n} values, got {out.shape}")
+        out = np.broadcast_to(out, (n,)).copy()
+    elif out.ndim != 1:
+        raise TorqueControlError(f"{name} must be a vector, got shape {out.shape}")
+    return out
+
+
+def _positive_duration(duration) -> float:
+    if not (np.isfinite(duration) and duration > 0.0):
+        raise TorqueControlError(f"trajectory duration must be > 0 s, got {duration}")
+    return float(duration)

@@ -1,0 +1,193 @@
+"""The simulated arm: PyBullet, torque controlled, whose truth is the rigid-body model.
+
+Per step: tau_applied = clip(tau, -tau_max, tau_max); PyBullet integrates
+M(q) a + C(q, v) v + g(q) = tau_applied + tau_f(v) + tau_ext(t) over dt (semi-implicit
+Euler: v+ = v + dt a, q+ = q + dt v+), with friction tau_f and disturbance tau_ext the
+unmodelled effects. Joints the model does not control (the Panda's fingers) are made fixed
+joints at the model's lock position in the URDF PyBullet loads, so the controlled joints
+have exactly the dynamics of the pinocchio reduced model.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pinocchio as pin
+import pybullet as p
+
+from torque_control import urdf_edit
+from torque_control.errors import TorqueControlError
+
+GRAVITY = -9.81  # [m/s^2] along world z
+_NO_VELOCITY_CLAMP = 1e6  # [rad/s]
+
+
+class PyBulletPlant:
+    """One PyBullet physics client (DIRECT, or GUI) holding the truth model's robot."""
+
+    def __init__(self, truth_model, dt: float = 1e-3, torque_limits=None, friction=None,
+                 disturbance=None, gui: bool = False):
+        if not dt > 0.0:
+            raise TorqueControlError(f"plant time step must be > 0 s, got {dt}")
+        self.model = truth_model
+        self.n = truth_model.n
+        self.dt = float(dt)
+        limits = truth_model.limits.effort if torque_limits is None else torque_limits
+        self.torque_limits = np.broadcast_to(np.asarray(limits, dtype=float), (self.n,)).copy()
+        if np.any(~(self.torque_limits > 0.0)):
+            raise TorqueControlError(f"torque limits must be > 0 N m, got {self.torque_limits}")
+        self.friction = friction
+        self.disturbance = disturbance
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        if self.client < 0:
+            raise TorqueControlError("cannot start a PyBullet physics client")
+        self.body, self.joint_indices = self._load(truth_model)
+        self.applied_torque = np.zeros(self.n)
+        self.unmodelled_torque = np.zeros(self.n)
+        self.reset(truth_model.neutral(), np.zeros(self.n))
+
+    # --- setup --------------------------------------------------------------------------
+    def _load(self, model):
+        c = self.client
+        p.setGravity(0.0, 0.0, GRAVITY, physicsClientId=c)
+        p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSubSteps=0, physicsClientId=c)
+        fd, path = tempfile.mkstemp(suffix=".urdf", prefix="torque_control_plant_")
+        os.close(fd)
+        try:
+            model.write_urdf(path)
+            with open(path, encoding="utf-8") as f:
+                root = urdf_edit.parse(f.read())
+            _fix_uncontrolled_joints(root, model.joint_names)
+            with open(path, "w", encoding="utf-8") as f:
+                f.write(urdf_edit.to_string(root))
+            body = p.loadURDF(path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                              physicsClientId=c)
+        finally:
+            os.remove(path)
+        by_name = {}
+        for j in range(p.getNumJoints(body, physicsClientId=c)):
+            info = p.getJointInfo(body, j, physicsClientId=c)
+            by_name[info[1].decode()] = j
+            # The truth is the rigid-body model: no joint damping, no link damping, and no
+            # clamp of the joint velocity (Bullet's default clamp is 100 rad/s).
+            # (Two calls: combined with the damping arguments, pybullet 3.2.7 leaves a
+            # velocity-proportional torque in the dynamics.)
+            p.changeDynamics(body, j, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0,
+                             physicsClientId=c)
+            p.changeDynamics(body, j, maxJointVelocity=_NO_VELOCITY_CLAMP, physicsClientId=c)
+        p.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        indices = [by_name[name] for name in model.joint_names]
+        # Default velocity motors would hold the joints: disable them for torque control.
+        p.setJointMotorControlArray(body, indices, p.VELOCITY_CONTROL, forces=[0.0] * self.n,
+                                    physicsClientId=c)
+        return body, indices
+
+    def close(self) -> None:
+        if self.client is not None and p.isConnected(self.client):
+            p.disconnect(self.client)
+        self.client = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown: pybullet may be gone already
+            pass
+
+    # --- simulation ---------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """t [s] since the last reset (step count times dt, so it has no rounding drift)."""
+        return self._steps * self.dt
+
+    def reset(self, q0, v0=None) -> None:
+        """Put the arm at q0 [rad], v0 [rad/s] and the clock at t = 0."""
+        q0 = self._vector(q0, "q0")
+        v0 = np.zeros(self.n) if v0 is None else self._vector(v0, "v0")
+        for j, qi, vi in zip(self.joint_indices, q0, v0):
+            p.resetJointState(self.body, j, float(qi), float(vi), physicsClientId=self.client)
+        self._steps = 0
+        self.applied_torque = np.zeros(self.n)
+        self.unmodelled_torque = np.zeros(self.n)
+        self._read()
+
+    def state(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """(t [s], q [rad], v [rad/s])."""
+        return self.time, self._q.copy(), self._v.copy()
+
+    def step(self, tau) -> None:
+        """Apply the actuator torque tau [N m] (clipped to the limits) for one dt."""
+        tau = self._vector(tau, "torque command")
+        self.applied_torque = np.clip(tau, -self.torque_limits, self.torque_limits)
+        extra = np.zeros(self.n)
+        if self.friction is not None:
+            extra += self.friction.torque(self._v)
+        if self.disturbance is not None:
+            extra += self.disturbance.torque(self.time)
+        self.unmodelled_torque = extra
+        p.setJointMotorControlArray(self.body, self.joint_indices, p.TORQUE_CONTROL,
+                                    forces=(self.applied_torque + extra).tolist(),
+                                    physicsClientId=self.client)
+        p.stepSimulation(physicsClientId=self.client)
+        self._steps += 1
+        self._read()
+
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        """PyBullet's tau = M(q) a + C(q, v) v + g(q) (to check it against pinocchio)."""
+        tau = p.calculateInverseDynamics(self.body, list(map(float, q)), list(map(float, v)),
+                                         list(map(float, a)), physicsClientId=self.client)
+        return np.array(tau)
+
+    def _read(self) -> None:
+        states = p.getJointStates(self.body, self.joint_indices, physicsClientId=self.client)
+        self._q = np.array([s[0] for s in states])
+        self._v = np.array([s[1] for s in states])
+
+    def _vector(self, x, what: str) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.n,) or not np.all(np.isfinite(x)):
+            raise TorqueControlError(f"plant {what} must be {self.n} finite values at "
+                                     f"t = {self.time:.3f} s, got {np.array2string(x)}")
+        return x
+
+
+def _fix_uncontrolled_joints(root: ET.Element, controlled) -> None:
+    """Turn every movable joint that is not controlled into a fixed joint at its lock
+    position clip(0, lower, upper), the reference of the pinocchio reduced model."""
+    for joint in root.iter("joint"):
+        kind = joint.get("type")
+        if joint.get("name") in controlled or kind not in ("revolute", "continuous",
+                                                          "prismatic"):
+            continue
+        limit = joint.find("limit")
+        q_lock = 0.0
+        if kind != "continuous" and limit is not None:
+            q_lock = float(np.clip(0.0, float(limit.get("lower", 0.0)),
+                                   float(limit.get("upper", 0.0))))
+        origin = joint.find("origin")
+        if origin is None:
+            origin = ET.SubElement(joint, "origin")
+        xyz = np.array([float(x) for x in origin.get("xyz", "0 0 0").split()])
+        rot = pin.rpy.rpyToMatrix(*[float(x) for x in origin.get("rpy", "0 0 0").split()])
+        axis_el = joint.find("axis")
+        axis = np.array([float(x) for x in (axis_el.get("xyz", "1 0 0") if axis_el is not None
+                                            else "1 0 0").split()])
+        axis /= np.linalg.norm(axis)
+        if kind == "prismatic":
+            xyz = xyz + rot @ axis * q_lock
+        else:
+            rot = rot @ pin.exp3(axis * q_lock)
+        origin.set("xyz", " ".join(repr(float(x)) for x in xyz))
+        origin.set("rpy", " ".join(repr(float(x)) for x in pin.rpy.matrixToRpy(rot)))
+        joint.set("type", "fixed")
+        for child in ("mimic", "limit", "axis", "dynamics"):
+            for el in joint.findall(child):
+                joint.remove(el)

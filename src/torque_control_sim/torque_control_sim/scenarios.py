@@ -1,0 +1,138 @@
+"""Scenarios: how the plant's truth differs from the controller's nominal model.
+
+| name | truth vs nominal |
+|---|---|
+| nominal | exact |
+| payload | unknown 3 kg point mass 5 cm beyond the flange |
+| inertia_error | each link's mass and inertia scaled by a seeded factor in [0.8, 1.2] |
+| friction | unmodelled viscous + Coulomb joint friction (1 % of the effort limit each) |
+| disturbance | unmodelled external torque pulses (50 ms, up to M_ii * 30 rad/s^2) |
+| saturation | torque limits at 60 % of the standard trajectory's peak torque on its two most loaded joints |
+
+`build_scenario(name, robot)` gives the nominal model, the truth, the plant options and the
+uncertainty range that the robust laws' bounds are computed from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from torque_control.errors import TorqueControlError
+from torque_control.model import RobotModel
+from torque_control.trajectories import standard_sinusoid
+
+from .effects import Friction, TorquePulses
+from .plant import PyBulletPlant
+
+PAYLOAD_MASS = 3.0                 # [kg]
+PAYLOAD_COM = (0.0, 0.0, 0.05)     # [m] in the last joint's frame
+INERTIA_SCALE_RANGE = (0.8, 1.2)
+FRICTION_FRACTION = 0.01           # viscous [N m s/rad] and Coulomb [N m] per N m of effort
+DISTURBANCE_ACCELERATION = 30.0    # [rad/s^2] a pulse's torque is up to M_ii times this
+SATURATION_FRACTION = 0.6
+SATURATED_JOINTS = 2
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """What the controller may assume about the truth: payload mass in [lo, hi] kg at
+    `payload_com`, every link's mass and inertia scaled by a factor in [lo, hi]."""
+
+    payload_mass: tuple = (0.0, 0.0)
+    payload_com: tuple = PAYLOAD_COM
+    inertia_scale: tuple = (1.0, 1.0)
+
+
+@dataclass
+class Scenario:
+    name: str
+    description: str
+    nominal: RobotModel          # the controller's model
+    truth: RobotModel            # what the plant simulates
+    torque_limits: np.ndarray    # [N m], symmetric
+    friction: Friction | None
+    disturbance: TorquePulses | None
+    uncertainty: Uncertainty
+
+    def make_plant(self, dt: float = 1e-3, gui: bool = False) -> PyBulletPlant:
+        return PyBulletPlant(self.truth, dt, self.torque_limits, self.friction,
+                             self.disturbance, gui)
+
+
+@dataclass(frozen=True)
+class _Spec:
+    description: str
+    build: Callable[[RobotModel, int], dict]  # (nominal, seed) -> Scenario fields
+
+
+def _nominal(model, seed):
+    return {}
+
+
+def _payload(model, seed):
+    return dict(truth=model.with_payload(PAYLOAD_MASS, PAYLOAD_COM),
+                uncertainty=Uncertainty(payload_mass=(0.0, PAYLOAD_MASS)))
+
+
+def _inertia_error(model, seed):
+    factors = np.random.default_rng(seed).uniform(*INERTIA_SCALE_RANGE, model.n)
+    return dict(truth=model.with_inertia_scale(factors),
+                uncertainty=Uncertainty(inertia_scale=INERTIA_SCALE_RANGE))
+
+
+def _friction(model, seed):
+    effort = model.limits.effort
+    return dict(friction=Friction(FRICTION_FRACTION * effort, FRICTION_FRACTION * effort))
+
+
+def _disturbance(model, seed):
+    inertia = np.diag(model.mass_matrix(standard_sinusoid(model).q0))
+    return dict(disturbance=TorquePulses(model.n, DISTURBANCE_ACCELERATION * inertia, seed))
+
+
+def _saturation(model, seed):
+    peak = required_torque_peak(model)
+    limits = model.limits.effort.copy()
+    loaded = np.argsort(peak)[-SATURATED_JOINTS:]
+    limits[loaded] = SATURATION_FRACTION * peak[loaded]
+    return dict(torque_limits=limits)
+
+
+SCENARIOS: dict[str, _Spec] = {
+    "nominal": _Spec("exact model", _nominal),
+    "payload": _Spec(f"unknown {PAYLOAD_MASS:g} kg payload at the flange", _payload),
+    "inertia_error": _Spec("link masses and inertias off by up to 20 %", _inertia_error),
+    "friction": _Spec("unmodelled viscous + Coulomb joint friction", _friction),
+    "disturbance": _Spec("unmodelled external torque pulses", _disturbance),
+    "saturation": _Spec(f"torque limits at {SATURATION_FRACTION:.0%} of the peak on the "
+                        f"{SATURATED_JOINTS} most loaded joints", _saturation),
+}
+
+
+def scenario_names() -> list[str]:
+    return list(SCENARIOS)
+
+
+def required_torque_peak(model: RobotModel, duration: float = 10.0, dt: float = 1e-2):
+    """max_t |tau(t)| [N m] per joint, tau = M a_d + C v_d + g(q_d) along the standard
+    sinusoid (the torque an exact feedforward needs)."""
+    trajectory = standard_sinusoid(model, duration)
+    return np.max([np.abs(model.inverse_dynamics(*trajectory.sample(t)))
+                   for t in np.arange(0.0, duration, dt)], axis=0)
+
+
+def build_scenario(name: str, robot: str | RobotModel = "iiwa", seed: int = 0) -> Scenario:
+    """The scenario `name` on a robot (name of `torque_control.robots.ROBOTS`, URDF path, or
+    a model); `seed` draws the random parts (inertia factors, disturbance schedule)."""
+    spec = SCENARIOS.get(name)
+    if spec is None:
+        raise TorqueControlError(f"unknown scenario {name!r}; valid names: "
+                                 f"{', '.join(SCENARIOS)}")
+    nominal = robot if isinstance(robot, RobotModel) else RobotModel.from_urdf(robot)
+    fields = dict(truth=nominal, torque_limits=nominal.limits.effort.copy(), friction=None,
+                  disturbance=None, uncertainty=Uncertainty())
+    fields.update(spec.build(nominal, seed))
+    return Scenario(name, spec.description, nominal, **fields)
