@@ -5,7 +5,8 @@ M(q) a + C(q, v) v + g(q) = tau_applied + tau_f(v) + tau_ext(t) over dt (semi-im
 Euler: v+ = v + dt a, q+ = q + dt v+), with friction tau_f and disturbance tau_ext the
 unmodelled effects. Joints the model does not control (the Panda's fingers) are made fixed
 joints at the model's lock position in the URDF PyBullet loads, so the controlled joints
-have exactly the dynamics of the pinocchio reduced model.
+have exactly the dynamics of the pinocchio reduced model. PyBullet also keeps the joints within
+their URDF position limits (hard stops), which the rigid-body model does not describe.
 """
 
 from __future__ import annotations

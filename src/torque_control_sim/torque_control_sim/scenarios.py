@@ -5,9 +5,9 @@
 | nominal | exact |
 | payload | unknown 3 kg point mass 5 cm beyond the flange |
 | inertia_error | each link's mass and inertia scaled by a seeded factor in [0.8, 1.2] |
-| friction | unmodelled viscous + Coulomb joint friction (1 % of the effort limit each) |
+| friction | unmodelled viscous + Coulomb joint friction (b = m_ref 2 /s, f_c = m_ref 5 rad/s^2) |
 | disturbance | unmodelled external torque pulses (50 ms, up to M_ii * 30 rad/s^2) |
-| saturation | torque limits at 60 % of the standard trajectory's peak torque on its two most loaded joints |
+| saturation | torque limits at 85 % of the standard trajectory's peak torque on its two most loaded joints |
 
 `build_scenario(name, robot)` gives the nominal model, the truth, the plant options and the
 uncertainty range that the robust laws' bounds are computed from.
@@ -20,6 +20,7 @@ from typing import Callable
 
 import numpy as np
 
+from torque_control import bounds
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
 from torque_control.trajectories import standard_sinusoid
@@ -30,9 +31,14 @@ from .plant import PyBulletPlant
 PAYLOAD_MASS = 3.0                 # [kg]
 PAYLOAD_COM = (0.0, 0.0, 0.05)     # [m] in the last joint's frame
 INERTIA_SCALE_RANGE = (0.8, 1.2)
-FRICTION_FRACTION = 0.01           # viscous [N m s/rad] and Coulomb [N m] per N m of effort
+# Friction per joint scales with its reference inertia m_ref (`bounds.reference_inertia`):
+# friction explicit in v is stable only while dt (d tau_f / dv) / M_ii < 2, and the iiwa's
+# wrist has M_77 = 1e-3 kg m^2.
+FRICTION_VISCOUS_RATE = 2.0        # [1/s]: b = m_ref * this
+FRICTION_COULOMB_ACCELERATION = 5.0  # [rad/s^2]: f_c = m_ref * this
+FRICTION_SMOOTHING = 0.05          # [rad/s]
 DISTURBANCE_ACCELERATION = 30.0    # [rad/s^2] a pulse's torque is up to M_ii times this
-SATURATION_FRACTION = 0.6
+SATURATION_FRACTION = 0.85  # lower and the iiwa cannot hold itself up: it falls to the stops
 SATURATED_JOINTS = 2
 
 
@@ -84,8 +90,9 @@ def _inertia_error(model, seed):
 
 
 def _friction(model, seed):
-    effort = model.limits.effort
-    return dict(friction=Friction(FRICTION_FRACTION * effort, FRICTION_FRACTION * effort))
+    m_ref = bounds.reference_inertia(model)
+    return dict(friction=Friction(FRICTION_VISCOUS_RATE * m_ref,
+                                  FRICTION_COULOMB_ACCELERATION * m_ref, FRICTION_SMOOTHING))
 
 
 def _disturbance(model, seed):
