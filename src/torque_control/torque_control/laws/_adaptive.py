@@ -14,7 +14,7 @@ from ..gains import Gains, gain_field
 class AdaptationGains(Gains):
     """Gamma = diag per body and kind of parameter (their units differ); rate = Gamma^-1."""
 
-    gamma_mass: float | tuple = gain_field(1.0, "Gamma entry of each body's mass [s kg^-2 ...]")
+    gamma_mass: float | tuple = gain_field(1.0, "Gamma entry of each body's mass; rate 1/Gamma")
     gamma_first_moment: float | tuple = gain_field(1.0, "Gamma entry of each body's m c")
     gamma_inertia: float | tuple = gain_field(1.0, "Gamma entry of each body's inertia entries")
     parameter_range: float = gain_field(0.1, "projection box: each body's parameters within"
@@ -34,6 +34,8 @@ class ParameterEstimate:
     The box (bounds.parameter_box) contains every model of the stated uncertainty, and
     clipping is the projection in the Gamma metric (Gamma diagonal), so it never increases
     pi~^T Gamma pi~; it keeps the masses within [(1 - f) m_0, (1 + f) m_0 + payload_mass_max].
+    It does not keep every body physically consistent (|m c|^2 / m may exceed I): the law
+    that inverts M^ guards it.
     """
 
     def __init__(self, pi_0: np.ndarray):
@@ -67,7 +69,7 @@ class ParameterEstimate:
         return dt
 
     def seed(self, pi_hat: np.ndarray) -> None:
-        """Start from another law's estimate (bumpless switch), projected onto the box."""
+        """Set the estimate (e.g. from another law at a switch), projected onto the box."""
         np.clip(pi_hat, self.lower, self.upper, out=self.pi_hat)
 
     def lyapunov_term(self, pi: np.ndarray) -> float:

@@ -15,6 +15,11 @@ from .base import ControlLaw
 
 @dataclass(frozen=True)
 class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
+    # Phi = M^^-1 Y weighs the joints by M^-1 (condition ~4000 on the iiwa): slower rates
+    # than the passivity law's, tuned on the payload scenario (faster diverges at 1 kHz).
+    gamma_mass: float | tuple = gain_field(0.1, "Gamma entry of each body's mass; rate 1/Gamma")
+    gamma_first_moment: float | tuple = gain_field(100.0, "Gamma entry of each body's m c")
+    gamma_inertia: float | tuple = gain_field(1e6, "Gamma entry of each body's inertia entries")
     accel_cutoff: float = gain_field(100.0, "cutoff of the low-pass on the differentiated v"
                                      " (the measured a) [rad/s]", per_joint=False)
     max_condition: float = gain_field(1e6, "M^ is used only if positive definite with"

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..gains import TorquePDGains
+from ..gains import TorquePDGains, gain_field
 from . import register
 from ._adaptive import AdaptationGains, ParameterEstimate
 from ._slotine_li import SlotineLi
@@ -15,7 +15,9 @@ from .base import ControlLaw
 
 @dataclass(frozen=True)
 class PassivityAdaptiveGains(AdaptationGains, TorquePDGains):
-    pass
+    # Faster inertia rates let the estimate of the light distal bodies run off at 1 kHz.
+    gamma_inertia: float | tuple = gain_field(100.0, "Gamma entry of each body's inertia"
+                                              " entries")
 
 
 @register

@@ -19,7 +19,9 @@ class PassivityRobustGains(TorquePDGains):
     # Default: from_uncertainty(iiwa) (inertia +-10 %, no payload), rounded up (test_gains checks).
     rho: float = gain_field(0.8, "rho >= ||pi - pi_0||, bound on the parameter error",
                             lower_inclusive=True, per_joint=False)
-    eps: float = gain_field(0.5, "boundary layer thickness on ||Y^T r||", per_joint=False)
+    # (rho/eps) Y Y^T acts as a gain on r; lambda_max(M^-1 Y Y^T) reaches 7e5 on the iiwa
+    # standard motion, and below eps ~ 2500 the 1 kHz loop goes unstable.
+    eps: float = gain_field(3000.0, "boundary layer thickness on ||Y^T r||", per_joint=False)
 
     @classmethod
     def from_uncertainty(cls, model, parameter_range: float = 0.1,

@@ -22,7 +22,9 @@ class RobustInverseDynamicsGains(AccelerationPDGains):
                             " [rad/s^2]", lower_inclusive=True, per_joint=False)
     alpha: float = gain_field(0.112, "alpha >= ||M^-1 M^ - I|| (< 1): weight of the state"
                               " dependent part of rho", lower_inclusive=True, per_joint=False)
-    eps: float = gain_field(0.5, "boundary layer thickness on ||B^T P zeta|| [rad/s]",
+    # Inside the layer dy = (rho/eps) w adds (rho/eps) P22 ~ 1100 1/s of damping: the 1 kHz
+    # loop needs it below 2/dt, i.e. eps > rho P22 dt / 2 ~ 0.06.
+    eps: float = gain_field(0.1, "boundary layer thickness on ||B^T P zeta|| [rad/s]",
                             per_joint=False)
 
     def _validate_structure(self, n: int) -> None:
