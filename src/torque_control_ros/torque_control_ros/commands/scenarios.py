@@ -1,0 +1,125 @@
+"""`torque-control scenarios`: every law of the registry on every scenario (and saturation
+once more with the mass-inverse torque QP); writes DIR/scenarios.md and DIR/scenarios.png
+and prints the markdown table. A progress line per run goes to stderr."""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+
+from torque_control.errors import TorqueControlError
+from torque_control.laws import law_names
+from torque_control_sim.runs import prepare_run
+from torque_control_sim.scenarios import SCENARIOS, build_scenario
+
+QP_CASE = ("saturation", "mass_inverse")  # the QP's point: under saturation
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--out", default="reports", metavar="DIR",
+                        help="directory of scenarios.md and scenarios.png (default: %(default)s)")
+    parser.add_argument("--duration", type=float, default=5.0, metavar="S",
+                        help="simulated time per run [s] (default: %(default)s)")
+    parser.add_argument("--robot", default="iiwa", metavar="ROBOT",
+                        help="iiwa, panda or a URDF path (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of the scenarios' random parts (default: %(default)s)")
+
+
+def cases() -> list[tuple[str, str, str | None]]:
+    """(column label, scenario, torque QP weighting or None)."""
+    out = [(name, name, None) for name in SCENARIOS]
+    out.append((f"{QP_CASE[0]} + QP", *QP_CASE))
+    return out
+
+
+def run(args) -> int:
+    laws, columns = law_names(), cases()
+    scenarios = {name: build_scenario(name, args.robot, args.seed)
+                 for name in dict.fromkeys(s for _, s, _ in columns)}
+    results, notes = {}, {}
+    total, done = len(laws) * len(columns), 0
+    for label, scenario_name, qp in columns:
+        for law in laws:
+            done += 1
+            started = time.perf_counter()
+            try:
+                sim_run = prepare_run(law, scenarios[scenario_name], args.duration, qp)
+                try:
+                    results[law, label] = sim_run.simulate().metrics
+                finally:
+                    sim_run.close()
+                status = f"rms {results[law, label].rms_error:.3g} rad"
+            except TorqueControlError as exc:  # e.g. no robust design (alpha >= 1)
+                notes[law, label] = str(exc)
+                status = f"n/a: {exc}"
+            print(f"[{done}/{total}] {law} on {label}: {status} "
+                  f"({time.perf_counter() - started:.1f} s)", file=sys.stderr, flush=True)
+    os.makedirs(args.out, exist_ok=True)
+    table = markdown(laws, [c[0] for c in columns], results, notes, args)
+    with open(os.path.join(args.out, "scenarios.md"), "w", encoding="utf-8") as f:
+        f.write(table)
+    plot(os.path.join(args.out, "scenarios.png"), laws, [c[0] for c in columns], results, args)
+    print(table, end="")
+    return 0
+
+
+def markdown(laws, labels, results, notes, args) -> str:
+    def section(title, key, fmt):
+        rows = [f"### {title}", "", "| law | " + " | ".join(labels) + " |",
+                "|---|" + "---:|" * len(labels)]
+        for law in laws:
+            cells = [fmt(getattr(results[law, c], key)) if (law, c) in results else "n/a"
+                     for c in labels]
+            rows.append(f"| {law} | " + " | ".join(cells) + " |")
+        return rows + [""]
+
+    lines = [f"## Every law on every scenario ({args.robot}, standard sinusoid, "
+             f"{args.duration:g} s, 1 kHz, seed {args.seed})", ""]
+    lines += section("RMS tracking error [rad]", "rms_error", lambda x: f"{x:.3g}")
+    lines += section("RMS error over the last 20 % [rad]", "final_rms_error",
+                     lambda x: f"{x:.3g}")
+    lines += section("Max commanded torque [N m]", "max_abs_torque", lambda x: f"{x:.3g}")
+    lines += section("Commanded torques outside the limits [samples]", "limit_violations",
+                     lambda x: f"{x:d}")
+    lines += ["Scenarios: " + "; ".join(f"`{n}`: {s.description}" for n, s in
+                                        SCENARIOS.items())
+              + f"; `{QP_CASE[0]} + QP`: {QP_CASE[0]} with the {QP_CASE[1]} torque QP.", ""]
+    for (law, label), why in notes.items():
+        lines.append(f"- n/a {law} on {label}: {why}")
+    return "\n".join(lines).rstrip("\n") + "\n"
+
+
+def plot(path, laws, labels, results, args) -> None:
+    """Grouped bars: RMS error per scenario (groups) and law (colours), log scale."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(13, 6), layout="constrained")
+    bottom = ax.get_xaxis_transform()  # x in data, y in axes fraction
+    width = 0.8 / len(laws)
+    colours = plt.get_cmap("tab10").colors
+    for i, law in enumerate(laws):
+        xs, ys = [], []
+        for j, label in enumerate(labels):
+            x = j - 0.4 + (i + 0.5) * width
+            value = results[law, label].rms_error if (law, label) in results else math.nan
+            if math.isfinite(value):
+                xs.append(x)
+                ys.append(value)
+            else:
+                ax.text(x, 0.02, "n/a", rotation=90, ha="center", va="bottom", fontsize=8,
+                        transform=bottom)
+        ax.bar(xs, ys, width, label=law, color=colours[i % len(colours)])
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(labels)), labels)
+    ax.set_ylabel("RMS tracking error [rad]")
+    ax.set_title(f"Tracking error per law and scenario ({args.robot}, {args.duration:g} s)")
+    ax.grid(axis="y", which="major", alpha=0.4)
+    fig.legend(ncols=len(laws), fontsize=9, loc="outside lower center")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

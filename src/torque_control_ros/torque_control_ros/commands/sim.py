@@ -1,0 +1,72 @@
+"""`torque-control sim`: one law on one scenario without ROS (PyBullet plant, 1 kHz lockstep);
+prints the tracking metrics as a table or as JSON."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from torque_control.laws import law_class, law_names
+from torque_control_sim.runs import prepare_run
+from torque_control_sim.scenarios import build_scenario, scenario_names
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--controller", required=True, metavar="NAME",
+                        help=f"control law: {', '.join(law_names())}")
+    parser.add_argument("--scenario", default="nominal", metavar="NAME",
+                        help=f"plant truth vs model: {', '.join(scenario_names())} "
+                             "(default: %(default)s)")
+    parser.add_argument("--robot", default="iiwa", metavar="ROBOT",
+                        help="iiwa, panda or a URDF path (default: %(default)s)")
+    parser.add_argument("--duration", type=float, default=10.0, metavar="S",
+                        help="simulated time [s] (default: %(default)s)")
+    parser.add_argument("--torque-qp", metavar="WEIGHTING",
+                        help="optimise the torque within the limits after the law: identity or"
+                             " mass_inverse (default: none, the actuators clip)")
+    parser.add_argument("--qp-solver", default="dual", metavar="SOLVER",
+                        help="torque QP solver: primal (OSQP) or dual (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of the scenario's random parts (default: %(default)s)")
+    parser.add_argument("--json", action="store_true", help="print the metrics as JSON")
+
+
+def run(args) -> int:
+    law_class(args.controller)  # an unknown name fails before the models are built
+    scenario = build_scenario(args.scenario, args.robot, args.seed)
+    sim_run = prepare_run(args.controller, scenario, args.duration, args.torque_qp,
+                          args.qp_solver)
+    try:
+        result = sim_run.simulate()
+    finally:
+        sim_run.close()
+    summary = dict(controller=args.controller, scenario=args.scenario, robot=args.robot,
+                   torque_qp=args.torque_qp, seed=args.seed, **result.metrics.as_dict())
+    if sim_run.torque_qp is not None:
+        summary["qp_fallbacks"] = int(sim_run.torque_qp.fallbacks)
+    print(json.dumps(summary, indent=2) if args.json else format_table(summary,
+                                                                    scenario.nominal))
+    return 0
+
+
+def format_table(summary: dict, model) -> str:
+    """Per-joint errors and torques, then the scalar metrics."""
+    qp = f", torque QP {summary['torque_qp']}" if summary["torque_qp"] else ""
+    lines = [f"{summary['controller']} on {summary['scenario']} ({summary['robot']}, "
+             f"{summary['duration']:g} s{qp})", ""]
+    header = f"{'joint':<26}" + "".join(f"{i + 1:>10}" for i in range(model.n))
+    lines.append(header)
+    for key, label in (("rms_error_per_joint", "rms error [rad]"),
+                       ("max_error_per_joint", "max error [rad]"),
+                       ("max_abs_torque_per_joint", "max |tau| [N m]")):
+        lines.append(f"{label:<26}" + "".join(f"{x:>10.3g}" for x in summary[key]))
+    lines.append("")
+    for key, unit in (("rms_error", "rad"), ("max_error", "rad"), ("final_rms_error", "rad"),
+                      ("max_abs_torque", "N m"), ("limit_violations", "samples"),
+                      ("saturation_time", "s"), ("qp_fallbacks", "steps")):
+        if key in summary:
+            value = summary[key]
+            text = f"{value:d}" if isinstance(value, (int, np.integer)) else f"{value:.4g}"
+            lines.append(f"{key:<26}{text} {unit}")
+    return "\n".join(lines)
