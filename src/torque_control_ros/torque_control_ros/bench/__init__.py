@@ -1,0 +1,1 @@
+"""Benchmarks of `torque-control bench`: each figure beside the limit it is compared with."""
