@@ -127,11 +127,13 @@ class SampledTrajectory(Trajectory):
                         self.accelerations[end].copy())
             return self.positions[end].copy(), self._zero.copy(), self._zero.copy()
         k = bisect.bisect_right(self._times, t) - 1
-        tau = t - self._times[k]
-        c = self._coeffs[k]
-        q = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
-        v = c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4] + tau * 5 * c[5])))
-        a = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
+        x = t - self._times[k]
+        x2, x3 = x * x, x * x * x
+        # Rows: d^j/dtau^j of [1, tau, ..., tau^5] for j = 0, 1, 2 (one product: fast).
+        basis = np.array([[1.0, x, x2, x3, x2 * x2, x3 * x2],
+                          [0.0, 1.0, 2 * x, 3 * x2, 4 * x3, 5 * x2 * x2],
+                          [0.0, 0.0, 2.0, 6 * x, 12 * x2, 20 * x3]])
+        q, v, a = basis @ self._coeffs[k]
         return q, v, a
 
     def to_points(self, dt=None) -> "SampledTrajectory":
