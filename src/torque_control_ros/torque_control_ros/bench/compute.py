@@ -1,0 +1,81 @@
+"""Control-step compute time per law and torque-QP variant, beside one pinocchio RNEA call.
+
+The states are those of a real closed-loop run (the `saturation` scenario on the iiwa, so the
+QP has active limits); each law is timed over the same recorded states with a fresh
+instance. ROS-free.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from torque_control.laws import law_names
+from torque_control.torque_qp import TorqueQP
+from torque_control_sim.runs import prepare_run
+from torque_control_sim.scenarios import build_scenario
+
+QP_VARIANTS = (None, ("identity", "primal"), ("identity", "dual"),
+               ("mass_inverse", "primal"), ("mass_inverse", "dual"))
+
+
+def _percentiles(ns: np.ndarray) -> dict:
+    us = ns / 1e3
+    return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99))}
+
+
+def recorded_states(steps: int, robot: str = "iiwa"):
+    scenario = build_scenario("saturation", robot)
+    run = prepare_run("computed_torque", scenario, steps * 1e-3)
+    try:
+        result = run.simulate()
+    finally:
+        run.close()
+    return scenario, result
+
+
+def time_rnea(model, result) -> dict:
+    ns = np.empty(len(result.t), dtype=np.int64)
+    zero = np.zeros(model.n)
+    for k in range(len(result.t)):
+        t0 = time.perf_counter_ns()
+        model.inverse_dynamics(result.q[k], result.v[k], zero)
+        ns[k] = time.perf_counter_ns() - t0
+    return _percentiles(ns)
+
+
+def time_law(name: str, scenario, result, variant) -> dict:
+    run = prepare_run(name, scenario, len(result.t) * 1e-3)
+    run.close()  # only the law and its designed gains are needed
+    law = run.law
+    qp = None if variant is None else TorqueQP(scenario.nominal, variant[0], variant[1],
+                                               -scenario.torque_limits, scenario.torque_limits)
+    ns = np.empty(len(result.t), dtype=np.int64)
+    t, q, v, q_d, v_d, a_d = result.t, result.q, result.v, result.q_d, result.v_d, result.a_d
+    for k in range(len(t)):
+        t0 = time.perf_counter_ns()
+        tau = law.compute(t[k], q[k], v[k], q_d[k], v_d[k], a_d[k])
+        if qp is not None:
+            qp.solve(q[k], tau)
+        ns[k] = time.perf_counter_ns() - t0
+    out = _percentiles(ns)
+    if qp is not None:
+        out["fallbacks"] = int(qp.fallbacks)
+        out["steps_with_active_limits"] = int(qp.steps_with_active_limits)
+    return out
+
+
+def run(steps: int = 10_000, progress=print) -> dict:
+    scenario, result = recorded_states(steps)
+    rnea = time_rnea(scenario.nominal, result)
+    rows = []
+    for name in law_names():
+        for variant in QP_VARIANTS:
+            label = "none" if variant is None else f"{variant[0]}/{variant[1]}"
+            row = {"law": name, "qp": label, **time_law(name, scenario, result, variant)}
+            row["p99_over_rnea_p99"] = row["p99_us"] / rnea["p99_us"]
+            rows.append(row)
+            progress(f"  compute {name:27s} qp={label:20s} p50 {row['p50_us']:7.1f} us  "
+                     f"p99 {row['p99_us']:7.1f} us")
+    return {"steps": steps, "rnea": rnea, "laws": rows}

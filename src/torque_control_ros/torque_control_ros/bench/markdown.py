@@ -1,0 +1,59 @@
+"""docs/benchmarks.md from the benchmark results: the machine, then each figure beside its limit."""
+
+from __future__ import annotations
+
+import os
+import platform
+
+
+def machine() -> dict:
+    cpu = "unknown"
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f
+                        if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    mem_gib = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    return {"cpu": cpu, "cores": os.cpu_count(), "memory_gib": round(mem_gib, 1),
+            "python": platform.python_version(), "kernel": platform.release(),
+            "load_average_1min": os.getloadavg()[0]}
+
+
+def _table(header: list[str], rows: list[list]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return out + [""]
+
+
+def render(results: dict) -> str:
+    m = results["machine"]
+    lines = ["# Benchmarks", "",
+             "Written by `make bench` (`torque-control bench`); every figure is measured in the "
+             "same run as the limit beside it. Absolute times on a shared 2-core machine are "
+             "noisy: read the ratios.", "",
+             f"Machine: {m['cpu']}, {m['cores']} cores, {m['memory_gib']} GiB, Python "
+             f"{m['python']}, Linux {m['kernel']}, load average at start {m['load_average_1min']:.2f}.",
+             ""]
+    if "compute" in results:
+        c = results["compute"]
+        lines += [f"## 1. Control-step compute time (iiwa, {c['steps']} steps of a saturating run)",
+                  "", f"One pinocchio RNEA call on the same states: p50 {c['rnea']['p50_us']:.1f} us, "
+                  f"p99 {c['rnea']['p99_us']:.1f} us. Targets: p99 <= 60 us without QP, <= 150 us with.",
+                  ""]
+        rows = []
+        for r in c["laws"]:
+            target = 60.0 if r["qp"] == "none" else 150.0
+            rows.append([r["law"], r["qp"], f"{r['p50_us']:.1f}", f"{r['p99_us']:.1f}",
+                         f"{r['p99_over_rnea_p99']:.0f}x", f"{target:.0f}",
+                         "yes" if r["p99_us"] <= target else "**no**"])
+        lines += _table(["law", "torque QP", "p50 [us]", "p99 [us]", "p99 / RNEA p99",
+                         "target p99 [us]", "met"], rows)
+    for key in ("closed_loop", "realtime", "recorder", "replay", "memory"):
+        if key in results:
+            section = results[key]
+            lines += [f"## {section['title']}", ""]
+            lines += section.get("text", [])
+            if section.get("rows"):
+                lines += _table(section["header"], section["rows"])
+    return "\n".join(lines) + "\n"
