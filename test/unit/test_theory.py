@@ -7,7 +7,7 @@ simulation is an xfail(strict=True) whose reason gives the measured figures.
 import numpy as np
 import pytest
 
-from torque_control.gains import IIWA_REFERENCE_INERTIA, pd_from_frequency
+from torque_control.gains import IIWA_REFERENCE_INERTIA
 from torque_control.laws import gains_class, law_names, make_law
 from torque_control.torque_qp import TorqueQP
 from torque_control.trajectories import Sinusoid, hold, standard_sinusoid
@@ -43,14 +43,13 @@ def loop(law, plant, trajectory, duration, q_offset):
                            if np.ndim(states[0][key]) == 0}
 
 
-def adaptive_gains(name, scenario):
-    """Projection box from the scenario's stated uncertainty (payload mass range, inertia
-    scale range, a payload radius of twice the stated centre-of-mass distance)."""
+def stated_uncertainty(scenario):
+    """The scenario's stated uncertainty as a parameter box: inertia scale range, payload
+    mass range, a payload radius of twice the stated centre-of-mass distance."""
     u = scenario.uncertainty
-    return gains_class(name)(
-        parameter_range=max(abs(1.0 - s) for s in u.inertia_scale),
-        payload_mass_max=max(u.payload_mass),
-        payload_radius=2.0 * float(np.linalg.norm(u.payload_com)))
+    return dict(parameter_range=max(abs(1.0 - s) for s in u.inertia_scale),
+                payload_mass_max=max(u.payload_mass),
+                payload_radius=2.0 * float(np.linalg.norm(u.payload_com)))
 
 
 def per_period_rms(result):
@@ -116,15 +115,17 @@ def test_lyapunov_function_decreases_on_the_exact_model(lyapunov_runs, name):
 # --- 2./3. payload, repetitive task ----------------------------------------------------
 @pytest.fixture(scope="module")
 def payload_runs():
-    """The robust inverse dynamics runs with its default rho (inertia +-10 %): the text's
-    bound refuses this payload (alpha = ||M^-1 M^ - I|| ~ 6.5 >= 1, see test_bounds)."""
+    """Adaptive boxes and the passivity robust rho = ||pi - pi_0|| (3.05) come from the stated
+    uncertainty. Robust inverse dynamics runs with its default rho (inertia +-10 %): the
+    text's bound refuses this payload (alpha = ||M^-1 M^ - I|| ~ 6.5 >= 1, see test_bounds)."""
     scenario = build_scenario("payload")
     model = scenario.nominal
     standard = standard_sinusoid(model)
     trajectory = Sinusoid(standard.q0, standard.amplitude, 1.0 / PERIOD, 0.0, DURATION)
-    gains = {name: gains_class(name)() for name in
-             ("computed_torque", "robust_inverse_dynamics", "passivity_robust")}
-    gains.update({name: adaptive_gains(name, scenario) for name in
+    box = stated_uncertainty(scenario)
+    gains = {name: gains_class(name)() for name in ("computed_torque", "robust_inverse_dynamics")}
+    gains["passivity_robust"] = gains_class("passivity_robust").from_uncertainty(model, **box)
+    gains.update({name: gains_class(name)(**box) for name in
                   ("adaptive_inverse_dynamics", "passivity_adaptive")})
     return {name: simulate(make_law(name, model, g), scenario.make_plant(), trajectory)
             for name, g in gains.items()}

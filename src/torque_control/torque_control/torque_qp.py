@@ -21,18 +21,22 @@ import scipy.sparse as sp
 from .errors import TorqueControlError
 
 WEIGHTINGS = ("identity", "diagonal", "mass_inverse")
+_OSQP_MAX_ITER = 10000
 SOLVERS = ("primal", "dual")
 
 
 class TorqueQP:
     """`solve(q, tau_0) -> tau`; `active_limits` (last solve), `steps_with_active_limits`,
-    `fallbacks`, `steps` are counters."""
+    `fallbacks`, `steps` are counters. `tol`: solver tolerance (OSQP eps, dual multiplier
+    sign); `max_iter`: Hildreth sweeps of the dual. `weights`: the diagonal of Pi for
+    weighting="diagonal". Limits default to the model's effort limits."""
 
     def __init__(self, model, weighting: str = "mass_inverse", solver: str = "dual",
                  tau_min=None, tau_max=None, weights=None, tol: float = 1e-10,
-                 max_iter: int = 500):
+                 max_iter: int = 200):
         if weighting not in WEIGHTINGS:
-            raise TorqueControlError(f"unknown weighting {weighting!r}; use {', '.join(WEIGHTINGS)}")
+            raise TorqueControlError(f"unknown weighting {weighting!r}; use "
+                                     f"{', '.join(WEIGHTINGS)}")
         if solver not in SOLVERS:
             raise TorqueControlError(f"unknown solver {solver!r}; use {', '.join(SOLVERS)}")
         n = model.n
@@ -114,7 +118,7 @@ class TorqueQP:
         self._osqp = osqp.OSQP()
         self._osqp.setup(P, np.zeros(self.n), sp.identity(self.n, format="csc"), self.tau_min,
                          self.tau_max, verbose=False, polishing=True, warm_starting=True,
-                         eps_abs=self.tol, eps_rel=self.tol, max_iter=20 * self.max_iter,
+                         eps_abs=self.tol, eps_rel=self.tol, max_iter=_OSQP_MAX_ITER,
                          polish_refine_iter=5, scaling=0)  # scaling: polish fails on M^-1
 
     def _primal(self, q, tau_0):
@@ -160,7 +164,7 @@ class TorqueQP:
         if np.where(up, mu, -mu).min() < -self.tol:
             return False
         tau = tau_0 - W[:, J] @ mu
-        if (tau - self.tau_max).max() > self._limit_tol or (self.tau_min - tau).max() > self._limit_tol:
+        if max((tau - self.tau_max).max(), (self.tau_min - tau).max()) > self._limit_tol:
             return False
         self._lam[:] = 0.0
         self._lam[2 * J] = np.maximum(mu, 0.0)

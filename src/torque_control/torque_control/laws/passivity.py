@@ -34,7 +34,8 @@ class Passivity(ControlLaw):
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
         v_r, a_r = self.ref.update(q, v, q_d, v_d, a_d)
         m = self.model
-        return (m.mass_matrix(q) @ a_r + m.coriolis_matrix(q, v) @ v_r + m.gravity(q)
+        # RNEA with zero velocity is M a_r + g: no explicit M needed.
+        return (m.inverse_dynamics(q, np.zeros(self.n), a_r) + m.coriolis_matrix(q, v) @ v_r
                 + self.ref.feedback())
 
     def lyapunov(self) -> float:

@@ -19,9 +19,10 @@ class PassivityRobustGains(TorquePDGains):
     # Default: from_uncertainty(iiwa) (inertia +-10 %, no payload), rounded up (test_gains checks).
     rho: float = gain_field(0.8, "rho >= ||pi - pi_0||, bound on the parameter error",
                             lower_inclusive=True, per_joint=False)
-    # (rho/eps) Y Y^T acts as a gain on r; lambda_max(M^-1 Y Y^T) reaches 7e5 on the iiwa
-    # standard motion, and below eps ~ 2500 the 1 kHz loop goes unstable.
-    eps: float = gain_field(3000.0, "boundary layer thickness on ||Y^T r||", per_joint=False)
+    # Inside the layer (rho/eps) Y Y^T is a gain on r, and lambda_max(M^-1 Y Y^T) reaches 7e5
+    # on the iiwa's standard motion: the 1 kHz loop diverged there at rho/eps = 5e-4 and
+    # 1e-3 and held at 3e-4 (rho = 3.05, the 3 kg payload's bound, with this eps).
+    eps: float = gain_field(1e4, "boundary layer thickness on ||Y^T r||", per_joint=False)
 
     @classmethod
     def from_uncertainty(cls, model, parameter_range: float = 0.1,
