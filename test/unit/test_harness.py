@@ -138,3 +138,15 @@ def test_simulate_rejects_a_too_short_duration(nominal):
     run = prepare_run("pd_gravity", nominal, 1.0)
     with pytest.raises(TorqueControlError, match="shorter than one plant step"):
         simulate(run.law, run.plant, run.trajectory, 1e-5)
+
+
+def test_robust_boundary_layer_is_designed_for_the_sampled_loop():
+    scenario = build_scenario("inertia_error")
+    run = prepare_run("robust_inverse_dynamics", scenario, 2.0)
+    g = run.law.gains
+    p22 = np.linalg.norm(run.law.P[7:, 7:], 2)
+    assert g.alpha > 0.1 and g.rho > 1e3  # a real uncertainty, a large bound
+    assert_allclose(g.eps, (1.0 + g.alpha) * g.rho * p22 * run.plant.dt)
+    robust = run.simulate().metrics
+    nominal_law = prepare_run("computed_torque", scenario, 2.0).simulate().metrics
+    assert robust.rms_error < 0.5 * nominal_law.rms_error  # measured 0.0054 vs 0.019 rad

@@ -6,7 +6,10 @@ Gains start from each law's defaults (tuned on the iiwa) and are designed for th
   loop dynamics are the same on every robot;
 - the robust laws' rho (and alpha) come from the bounds tool for the scenario's stated
   uncertainty (payload mass range, inertia scale range), with Q_M = max_t ||a_d|| and the
-  velocities sampled up to 1.5 max_t |v_d| per joint;
+  velocities sampled up to 1.5 max_t |v_d| per joint; robust inverse dynamics' boundary
+  layer is widened to eps >= (1 + alpha) rho ||P22|| dt: inside it dy = (rho/eps) w changes
+  w by up to (1 + alpha) (rho/eps) ||P22|| dt w per step, stable below 2, so this keeps the
+  sampled loop at half its stability limit;
 - the adaptive laws' projection box is widened to contain the scenario's uncertainty.
 The desired motion is `standard_sinusoid` sampled at the plant's period (`to_points(dt)`),
 the trajectory the ROS controller receives.
@@ -23,6 +26,7 @@ from torque_control.laws import gains_class, law_class
 from torque_control.laws._adaptive import AdaptationGains
 from torque_control.laws.passivity_robust import PassivityRobustGains
 from torque_control.laws.robust_inverse_dynamics import RobustInverseDynamicsGains
+from torque_control.lyapunov import lyapunov_matrix
 from torque_control.trajectories import SampledTrajectory, standard_sinusoid
 
 from .harness import SimResult, simulate
@@ -50,8 +54,9 @@ class Run:
         self.plant.close()
 
 
-def design_gains(name: str, scenario: Scenario, trajectory) -> gains.Gains:
-    """The gains of law `name` for the scenario (see the module docstring)."""
+def design_gains(name: str, scenario: Scenario, trajectory, dt: float = 1e-3) -> gains.Gains:
+    """The gains of law `name` for the scenario and a loop period dt [s] (see the module
+    docstring)."""
     cls = gains_class(name)
     model, unc = scenario.nominal, scenario.uncertainty
     if issubclass(cls, RobustInverseDynamicsGains):
@@ -59,6 +64,9 @@ def design_gains(name: str, scenario: Scenario, trajectory) -> gains.Gains:
         g = cls.from_uncertainty(model, float(np.max(np.linalg.norm(a_d, axis=1))),
                                  unc.payload_mass, unc.payload_com, unc.inertia_scale,
                                  velocity_limit=VELOCITY_MARGIN * np.max(np.abs(v_d), axis=0))
+        P = lyapunov_matrix(g.vector("kp", model.n), g.vector("kv", model.n))
+        p22 = np.linalg.norm(P[model.n:, model.n:], 2)
+        g = g.replace(eps=max(g.eps, (1.0 + g.alpha) * g.rho * p22 * dt))
     elif issubclass(cls, PassivityRobustGains):
         g = cls.from_uncertainty(model, _relative_range(unc), max(unc.payload_mass),
                                  float(np.linalg.norm(unc.payload_com)))
@@ -80,7 +88,7 @@ def prepare_run(name: str, scenario: Scenario, duration: float, torque_qp: str |
     """Law `name` with its designed gains on the scenario's plant along the standard motion;
     `torque_qp`: None or the QP weighting ("identity", "mass_inverse") after the law."""
     trajectory = standard_sinusoid(scenario.nominal, duration).to_points(dt)
-    law = law_class(name)(scenario.nominal, design_gains(name, scenario, trajectory))
+    law = law_class(name)(scenario.nominal, design_gains(name, scenario, trajectory, dt))
     qp = None
     if torque_qp is not None:
         from torque_control.torque_qp import TorqueQP
