@@ -113,8 +113,9 @@ def test_several_plants_per_process_are_independent():
 def test_bad_commands_are_rejected():
     model = RobotModel.from_urdf("iiwa")
     with PyBulletPlant(model, DT) as plant:
-        with pytest.raises(TorqueControlError, match="7 finite values"):
+        with pytest.raises(TorqueControlError, match="7 finite values") as info:
             plant.step(np.full(7, np.nan))
+        assert "\n" not in str(info.value)
         with pytest.raises(TorqueControlError, match="7 finite values"):
             plant.reset(np.zeros(6))
 

@@ -156,7 +156,8 @@ class PyBulletPlant:
         x = np.asarray(x, dtype=float)
         if x.shape != (self.n,) or not np.all(np.isfinite(x)):
             raise TorqueControlError(f"plant {what} must be {self.n} finite values at "
-                                     f"t = {self.time:.3f} s, got {np.array2string(x)}")
+                                     f"t = {self.time:.3f} s, got "
+                                     f"{np.array2string(x, precision=4, max_line_width=10**6)}")
         return x
 
 

@@ -88,6 +88,7 @@ def prepare_run(name: str, scenario: Scenario, duration: float, torque_qp: str |
     """Law `name` with its designed gains on the scenario's plant along the standard motion;
     `torque_qp`: None or the QP weighting ("identity", "mass_inverse") after the law."""
     trajectory = standard_sinusoid(scenario.nominal, duration).to_points(dt)
+    trajectory.check_limits(scenario.nominal.limits, joint_names=scenario.nominal.joint_names)
     law = law_class(name)(scenario.nominal, design_gains(name, scenario, trajectory, dt))
     qp = None
     if torque_qp is not None:
