@@ -16,6 +16,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 N_JOINTS = 7
+# Reliable keep-last: a reader that stalls longer than DEPTH samples loses the oldest ones,
+# so the history covers 1 s of stall of a recorder on a loaded machine.
+DEPTH = 1000
 TOPICS = {
     "/joint_states": JointState,
     "/controller/commands": Float64MultiArray,
@@ -33,7 +36,7 @@ def main() -> None:
     node = rclpy.create_node("burst_publisher")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    pubs = {t: node.create_publisher(cls, t, 10) for t, cls in TOPICS.items()}
+    pubs = {t: node.create_publisher(cls, t, DEPTH) for t, cls in TOPICS.items()}
     published = dict.fromkeys(TOPICS, 0)
     try:
         while any(p.get_subscription_count() == 0 for p in pubs.values()):

@@ -16,26 +16,29 @@ import os
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
-from rclpy.parameter_client import AsyncParameterClient
+from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from . import run_info
 from .mcap_io import McapRunWriter
 
-# name -> type; a type of None is learnt from the graph.
+# name -> type (as controller_node and plant_node publish them); a topic given without a
+# type that is not listed here is subscribed once a publisher shows its type.
 DEFAULT_TOPICS = {
     "/joint_states": "sensor_msgs/msg/JointState",
     "/controller/commands": "std_msgs/msg/Float64MultiArray",
     "/controller/reference": "sensor_msgs/msg/JointState",
-    "/controller/tracking_error": None,
-    "/controller/parameter_estimates": None,
+    "/controller/tracking_error": "std_msgs/msg/Float64MultiArray",
+    "/controller/parameter_estimates": "std_msgs/msg/Float64MultiArray",
     "/controller/joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
 }
+# Latched topics (transient local, like the trajectory node's): a late recorder still gets them.
+LATCHED_TOPICS = {"/controller/joint_trajectory"}
 DEFAULT_DESCRIBED_NODES = ["controller", "plant", "trajectory"]
 _DEPTH = 1000  # a burst of 1 s at 1 kHz waits in the reader's history instead of being lost
 
@@ -79,11 +82,13 @@ class Recorder(Node):
         self.output = output
         self.received = 0
         self._subscriptions_by_topic = {}
-        self._param_clients = {name: AsyncParameterClient(self, name) for name in self.described}
-        self._pending_params = set()
+        self._param_clients = {}  # node -> (list, get) clients while being described
+        self._asked = set()
         for topic, msg_type in self.wanted.items():
             if msg_type:
-                self._subscribe(topic, msg_type, QoSProfile(depth=_DEPTH))
+                self._subscribe(topic, msg_type, QoSProfile(
+                    depth=_DEPTH, durability=DurabilityPolicy.TRANSIENT_LOCAL
+                    if topic in LATCHED_TOPICS else DurabilityPolicy.VOLATILE))
         self.create_timer(0.05, self._discover)
         self.get_logger().info(f"recording {len(self.wanted)} topics into {output}")
 
@@ -105,6 +110,9 @@ class Recorder(Node):
                               str(publishers[0].topic_type_hash) if publishers else "")
 
     def _discover(self) -> None:
+        if len(self._subscriptions_by_topic) == len(self.wanted) and not (
+                self.described or self._param_clients):
+            return  # everything found: no more graph queries
         graph = dict(self.get_topic_names_and_types())
         for topic, msg_type in self.wanted.items():
             if topic in self._subscriptions_by_topic or topic not in graph:
@@ -116,27 +124,39 @@ class Recorder(Node):
 
     # --- parameters of the described nodes -----------------------------------------
     def _describe_nodes(self) -> None:
-        for name, client in list(self._param_clients.items()):
-            if name in self._pending_params or not client.services_are_ready():
-                continue
-            self._pending_params.add(name)
-            client.list_parameters(callback=lambda f, name=name: self._got_names(name, f))
+        """Read the parameters of each described node once it is up (two service clients,
+        created when the node appears and destroyed after: an idle client costs a slot in
+        every wait of the executor)."""
+        present = {(ns.rstrip("/") + "/" + name) for name, ns in
+                   self.get_node_names_and_namespaces()}
+        for name in [n for n in self.described if "/" + n.lstrip("/") in present]:
+            self.described.remove(name)
+            remote = "/" + name.lstrip("/")
+            self._param_clients[remote] = (
+                self.create_client(ListParameters, remote + "/list_parameters"),
+                self.create_client(GetParameters, remote + "/get_parameters"))
+        for remote, clients in self._param_clients.items():
+            if remote not in self._asked and all(c.service_is_ready() for c in clients):
+                self._asked.add(remote)
+                clients[0].call_async(ListParameters.Request()).add_done_callback(
+                    lambda f, remote=remote: self._got_names(remote, f))
 
-    def _got_names(self, name: str, future) -> None:
+    def _got_names(self, remote: str, future) -> None:
         names = list(future.result().result.names)
-        self._param_clients[name].get_parameters(
-            names, callback=lambda f: self._got_values(name, names, f))
+        self._param_clients[remote][1].call_async(GetParameters.Request(names=names)) \
+            .add_done_callback(lambda f: self._got_values(remote, names, f))
 
-    def _got_values(self, name: str, names: list[str], future) -> None:
+    def _got_values(self, remote: str, names: list[str], future) -> None:
         values = {n: parameter_value_to_python(v) for n, v in zip(names, future.result().values)}
         stamp = self.get_clock().now().nanoseconds
-        self.writer.add_metadata(run_info.PARAMETERS + "/" + name.lstrip("/"),
+        self.writer.add_metadata(run_info.PARAMETERS + remote.lstrip("/"),
                                  run_info.parameters_record(values, stamp))
-        robot = values.get("robot") or values.get("robot_description")
+        robot = values.get("robot_description") or values.get("robot")
         if isinstance(robot, str) and robot:
             self._write_robot(robot)
-        del self._param_clients[name]
-        self.get_logger().info(f"parameters of {name}: {len(values)} recorded")
+        for client in self._param_clients.pop(remote):
+            self.destroy_client(client)
+        self.get_logger().info(f"parameters of {remote}: {len(values)} recorded")
 
     def _write_robot(self, source: str) -> None:
         if run_info.ROBOT_DESCRIPTION in self.writer.metadata_names:
@@ -182,8 +202,12 @@ def _adapted_qos(publishers) -> QoSProfile:
 def main(args=None) -> None:
     rclpy.init(args=args)  # its signal handlers turn SIGINT and SIGTERM into a shutdown
     node = Recorder()
+    # Measured: the SingleThreadedExecutor takes ~80 us per raw message here, the
+    # EventsExecutor more than twice that (and it did not stop on SIGINT).
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,0 +1,84 @@
+"""The recorder node over real DDS: every message at 1 kHz on all default topics, a finalized
+file on SIGINT / SIGTERM, readable chunks after SIGKILL."""
+
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from conftest import wait_for
+from mcap.reader import NonSeekingReader, make_reader
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+from torque_control_ros.mcap_io import McapRun
+
+STEPS = 2000  # 2 s at 1 kHz, 5 topics per step: 10 000 messages + diagnostics
+
+
+def record_burst(processes, path, steps: int, stop_signal):
+    recorder = processes.start("recorder", "--ros-args", "-p", f"output:={path}")
+    publisher = processes.start("burst_publisher.py", str(steps))
+    out, _ = publisher.communicate(timeout=120)
+    assert publisher.returncode == 0, processes.log("burst_publisher.py")
+    published = {line.split()[1]: int(line.split()[2]) for line in out.splitlines()
+                 if line.startswith("published ")}
+    assert published["/joint_states"] == steps
+    code = processes.stop(recorder, stop_signal)
+    return published, code
+
+
+def stamps_ns(messages):
+    return np.array([m.decode().header.stamp.sec * 10**9 + m.decode().header.stamp.nanosec
+                     for m in messages])
+
+
+@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM])
+def test_every_message_is_recorded_and_the_file_finalized(processes, tmp_path, stop_signal):
+    path = tmp_path / "run.mcap"
+    published, code = record_burst(processes, str(path), STEPS, stop_signal)
+    assert code == 0, processes.log("recorder")
+    run = McapRun(str(path))
+    assert not run.truncated
+    counts = run.counts()
+    for topic, n in published.items():
+        assert counts.get(topic) == n, f"{topic}: published {n}, recorded {counts.get(topic)}"
+    stamps = stamps_ns(run.topic("/joint_states"))
+    assert np.array_equal(stamps, np.arange(STEPS) * 1_000_000)  # none lost, none reordered
+    offered = yaml.safe_load(run.qos["/joint_states"])  # what the graph tells, as rosbag2 has it
+    assert [(q["reliability"], q["durability"]) for q in offered] == [("reliable", "volatile")]
+    with open(path, "rb") as f:  # summary and index written
+        summary = make_reader(f).get_summary()
+    assert summary.statistics.message_count == sum(published.values())
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with AnyReader([Path(path)], default_typestore=typestore) as reader:
+        assert {c.topic: c.msgcount for c in reader.connections} == published
+
+
+def test_a_killed_recorder_leaves_its_written_chunks_readable(processes, tmp_path):
+    path = tmp_path / "killed.mcap"
+    published, code = record_burst(processes, str(path), STEPS, signal.SIGKILL)
+    assert code == -signal.SIGKILL
+    run = McapRun(str(path))
+    assert run.truncated
+    stamps = stamps_ns(run.topic("/joint_states"))
+    assert len(stamps) > STEPS // 2  # at most the last, unfinished chunk is gone
+    assert np.array_equal(stamps, np.arange(len(stamps)) * 1_000_000)
+    with open(path, "rb") as f:  # the mcap library's stream mode reads them as well
+        topics = []
+        try:
+            for _, channel, _ in NonSeekingReader(f).iter_messages(log_time_order=False):
+                topics.append(channel.topic)
+        except Exception:  # EndOfFile at the cut
+            pass
+    assert topics.count("/joint_states") == len(stamps)
+
+
+def test_recorder_starts_and_stops_without_publishers(processes, tmp_path):
+    path = tmp_path / "empty.mcap"
+    recorder = processes.start("recorder", "--ros-args", "-p", f"output:={path}")
+    wait_for(lambda: "recording" in processes.log("recorder"), 30, "the recorder to start")
+    assert processes.stop(recorder) == 0
+    run = McapRun(str(path))
+    assert not run.truncated and run.messages == []
+    assert "torque_control.versions" in run.metadata
