@@ -139,6 +139,32 @@ def test_robust_laws_stay_in_the_boundary_layer_below_a_third_of_E0(payload_runs
     assert run.metrics.rms_error < e0 / 3.0
 
 
+@pytest.fixture(scope="module")
+def payload_standard_runs():
+    """The same claim on the standard motion (joints at 0.2 ... 0.5 Hz, faster wrist)."""
+    scenario = build_scenario("payload")
+    model = scenario.nominal
+    gains = {"computed_torque": gains_class("computed_torque")(),
+             "robust_inverse_dynamics": gains_class("robust_inverse_dynamics")(),
+             "passivity_robust": gains_class("passivity_robust").from_uncertainty(
+                 model, **stated_uncertainty(scenario))}
+    return {name: simulate(make_law(name, model, g), scenario.make_plant(),
+                           standard_sinusoid(model, DURATION)) for name, g in gains.items()}
+
+
+@pytest.mark.parametrize("name", [
+    "robust_inverse_dynamics",
+    pytest.param("passivity_robust", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured on the standard motion: 0.421 rad RMS vs E0 = 0.768 (0.55 E0); the 1 kHz "
+        "loop needs rho/eps <= 3e-4 (lambda_max(M^-1 Y Y^T) ~ 7e5 from the 1e-3 kg m^2 "
+        "wrist), which leaves the robust term too weak")))])
+def test_robust_laws_below_a_third_of_E0_on_the_standard_motion(payload_standard_runs, name):
+    e0 = payload_standard_runs["computed_torque"].metrics.rms_error
+    run = payload_standard_runs[name]
+    assert np.all(run.signals["in_boundary_layer"] == 1.0)
+    assert run.metrics.rms_error < e0 / 3.0
+
+
 @pytest.mark.parametrize("name", ["adaptive_inverse_dynamics", "passivity_adaptive"])
 def test_adaptive_laws_end_below_a_tenth_of_E0(payload_runs, name):
     e0 = payload_runs["computed_torque"].metrics.rms_error
