@@ -14,8 +14,7 @@ fi
 if [ -f "$_tc_root/install/local_setup.bash" ]; then
   # shellcheck disable=SC1091
   COLCON_CURRENT_PREFIX="$_tc_root/install" source "$_tc_root/install/local_setup.bash"
+  # The torque-control command line sits with the node executables (where `ros2 run` looks).
+  export PATH="$_tc_root/install/torque_control_ros/lib/torque_control_ros:$PATH"
 fi
 unset _tc_root
-# The torque-control command line sits with the node executables (where `ros2 run` looks).
-[ -d "$(dirname "${BASH_SOURCE[0]}")/../install/torque_control_ros/lib/torque_control_ros" ] \
-  && export PATH="$(cd "$(dirname "${BASH_SOURCE[0]}")/../install/torque_control_ros/lib/torque_control_ros" && pwd):$PATH"
