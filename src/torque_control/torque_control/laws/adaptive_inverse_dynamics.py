@@ -15,8 +15,9 @@ from .base import ControlLaw
 
 @dataclass(frozen=True)
 class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
-    # Phi = M^^-1 Y weighs the joints by M^-1 (condition ~4000 on the iiwa): slower rates
-    # than the passivity law's, tuned on the payload scenario (faster diverges at 1 kHz).
+    # Phi = M^^-1 Y weighs the joints by M^-1 (condition ~4000 on the iiwa), so these rates
+    # are far slower than the passivity law's; tuned on the payload scenario: 3x faster mass
+    # rates drove M^ indefinite most of the time, 10x slower missed E0/10 in 10 s.
     gamma_mass: float | tuple = gain_field(0.1, "Gamma entry of each body's mass; rate 1/Gamma")
     gamma_first_moment: float | tuple = gain_field(100.0, "Gamma entry of each body's m c")
     gamma_inertia: float | tuple = gain_field(1e6, "Gamma entry of each body's inertia entries")

@@ -15,7 +15,8 @@ from .base import ControlLaw
 
 @dataclass(frozen=True)
 class PassivityAdaptiveGains(AdaptationGains, TorquePDGains):
-    # Faster inertia rates let the estimate of the light distal bodies run off at 1 kHz.
+    # With Gamma = 1 on the inertia entries the exact-model run from a 0.05 rad offset
+    # diverged (5 rad error after 0.8 s): the light distal bodies' inertias ran off.
     gamma_inertia: float | tuple = gain_field(100.0, "Gamma entry of each body's inertia"
                                               " entries")
 
