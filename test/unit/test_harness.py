@@ -11,7 +11,7 @@ from torque_control.model import RobotModel
 from torque_control.trajectories import standard_sinusoid
 from torque_control_sim.harness import simulate
 from torque_control_sim.runs import design_gains, prepare_run
-from torque_control_sim.scenarios import (SCENARIOS, build_scenario, required_torque_peak,
+from torque_control_sim.scenarios import (SCENARIOS, build_scenario, required_torque_peaks,
                                           scenario_names)
 
 
@@ -63,8 +63,10 @@ def test_exact_model_tracks_and_pd_lags(nominal):
 
 def test_saturation_is_counted_and_the_qp_keeps_commands_within_limits():
     scenario = build_scenario("saturation")
-    peak = required_torque_peak(scenario.nominal)
-    assert np.count_nonzero(scenario.torque_limits < peak) == 2
+    peak, gravity_peak = required_torque_peaks(scenario.nominal)
+    below = scenario.torque_limits < peak
+    assert np.count_nonzero(below) == 2
+    assert np.all(scenario.torque_limits[below] > gravity_peak[below])  # can hold itself up
     clipped = prepare_run("computed_torque", scenario, 3.5).simulate()  # saturates from 3.04 s
     qp_run = prepare_run("computed_torque", scenario, 3.5, torque_qp="mass_inverse")
     optimised = qp_run.simulate()

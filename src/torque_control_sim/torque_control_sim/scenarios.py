@@ -7,7 +7,7 @@
 | inertia_error | each link's mass and inertia scaled by a seeded factor in [0.8, 1.2] |
 | friction | unmodelled viscous + Coulomb joint friction (b = m_ref 2 /s, f_c = m_ref 5 rad/s^2) |
 | disturbance | unmodelled external torque pulses (50 ms, up to M_ii * 30 rad/s^2) |
-| saturation | torque limits at 85 % of the standard trajectory's peak torque on its two most loaded joints |
+| saturation | on the two most loaded joints of the standard trajectory, torque limits that hold the peak gravity torque plus 30 % of the rest of the peak torque |
 
 `build_scenario(name, robot)` gives the nominal model, the truth, the plant options and the
 uncertainty range that the robust laws' bounds are computed from.
@@ -38,7 +38,9 @@ FRICTION_VISCOUS_RATE = 2.0        # [1/s]: b = m_ref * this
 FRICTION_COULOMB_ACCELERATION = 5.0  # [rad/s^2]: f_c = m_ref * this
 FRICTION_SMOOTHING = 0.05          # [rad/s]
 DISTURBANCE_ACCELERATION = 30.0    # [rad/s^2] a pulse's torque is up to M_ii times this
-SATURATION_FRACTION = 0.85  # lower and the iiwa cannot hold itself up: it falls to the stops
+# The limit keeps the peak gravity torque (below it the arm cannot hold itself up and falls
+# to the stops) plus this fraction of what the motion needs beyond it.
+SATURATION_DYNAMIC_FRACTION = 0.3
 SATURATED_JOINTS = 2
 
 
@@ -101,10 +103,10 @@ def _disturbance(model, seed):
 
 
 def _saturation(model, seed):
-    peak = required_torque_peak(model)
+    peak, gravity_peak = required_torque_peaks(model)
     limits = model.limits.effort.copy()
     loaded = np.argsort(peak)[-SATURATED_JOINTS:]
-    limits[loaded] = SATURATION_FRACTION * peak[loaded]
+    limits[loaded] = (gravity_peak + SATURATION_DYNAMIC_FRACTION * (peak - gravity_peak))[loaded]
     return dict(torque_limits=limits)
 
 
@@ -114,8 +116,8 @@ SCENARIOS: dict[str, _Spec] = {
     "inertia_error": _Spec("link masses and inertias off by up to 20 %", _inertia_error),
     "friction": _Spec("unmodelled viscous + Coulomb joint friction", _friction),
     "disturbance": _Spec("unmodelled external torque pulses", _disturbance),
-    "saturation": _Spec(f"torque limits at {SATURATION_FRACTION:.0%} of the peak on the "
-                        f"{SATURATED_JOINTS} most loaded joints", _saturation),
+    "saturation": _Spec(f"torque limits below the peak on the {SATURATED_JOINTS} most loaded"
+                        " joints (gravity + 30 % of the rest)", _saturation),
 }
 
 
@@ -123,12 +125,13 @@ def scenario_names() -> list[str]:
     return list(SCENARIOS)
 
 
-def required_torque_peak(model: RobotModel, duration: float = 10.0, dt: float = 1e-2):
-    """max_t |tau(t)| [N m] per joint, tau = M a_d + C v_d + g(q_d) along the standard
-    sinusoid (the torque an exact feedforward needs)."""
+def required_torque_peaks(model: RobotModel, duration: float = 10.0, dt: float = 1e-2):
+    """(max_t |tau(t)|, max_t |g(q_d(t))|) [N m] per joint along the standard sinusoid, with
+    tau = M a_d + C v_d + g(q_d) the torque an exact feedforward needs."""
     trajectory = standard_sinusoid(model, duration)
-    return np.max([np.abs(model.inverse_dynamics(*trajectory.sample(t)))
-                   for t in np.arange(0.0, duration, dt)], axis=0)
+    samples = [trajectory.sample(t) for t in np.arange(0.0, duration, dt)]
+    return (np.max([np.abs(model.inverse_dynamics(*x)) for x in samples], axis=0),
+            np.max([np.abs(model.gravity(x[0])) for x in samples], axis=0))
 
 
 def build_scenario(name: str, robot: str | RobotModel = "iiwa", seed: int = 0) -> Scenario:
