@@ -136,10 +136,6 @@ class SampledTrajectory(Trajectory):
         q, v, a = basis @ self._coeffs[k]
         return q, v, a
 
-    def to_points(self, dt=None) -> "SampledTrajectory":
-        """Its own points when dt is None, else resampled every dt."""
-        return self if dt is None else super().to_points(dt)
-
 
 def point_to_point(times, waypoints, velocities=None, accelerations=None) -> SampledTrajectory:
     """Quintic through waypoints (N, n) at times (N,) [s], at rest at each waypoint unless
