@@ -179,9 +179,10 @@ def test_adaptive_error_decreases_period_after_period(payload_runs, name):
 
 @pytest.mark.parametrize("name", [
     pytest.param("robust_inverse_dynamics", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured: per-period RMS 0.0455, 0.0480, 0.0533, 0.0607 rad (periods 2-5) grows by "
-        "1/3; the payload breaks the design's premise alpha < 1 (alpha ~ 6.5) and the "
-        "boundary-layer loop slowly drifts"))),
+        "measured: per-period RMS 0.0455, 0.0480, 0.0533, 0.0607 rad (periods 2-5), and on "
+        "to 0.140 by period 10 of a 20 s run (x1.18 per period): the payload breaks the "
+        "design's premise alpha < 1 (alpha ~ 6.5) and the boundary-layer loop slowly "
+        "diverges"))),
     "passivity_robust"])
 def test_robust_error_stays_flat_period_after_period(payload_runs, name):
     rms = per_period_rms(payload_runs[name])[1:]  # the first period holds the transient
