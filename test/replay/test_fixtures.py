@@ -33,7 +33,7 @@ def test_every_law_has_a_small_fixture_that_replays_exactly(law):
     assert os.path.getsize(path) < MAX_FIXTURE_BYTES
     recording = offline_replay.load(path)
     assert recording.parameters["controller_type"] == law
-    assert len(recording.steps) >= 1000
+    assert len(recording.steps) >= 1000  # over a second at 1 kHz
     result = offline_replay.replay(recording)
     assert np.max(result.deviation) <= offline_replay.DEFAULT_TOLERANCE, (
         f"{law}: replay deviates by {np.max(result.deviation):.3e} N m")
@@ -92,13 +92,13 @@ def test_unknown_gain_is_a_one_line_error():
     assert "no gain 'nope'" in out.stderr and "Traceback" not in out.stderr
 
 
-def test_regenerated_fixture_replays_like_the_committed_one(tmp_path, monkeypatch):
-    """`make fixtures` output is deterministic: a fresh run equals the committed file."""
+def test_regenerated_fixture_equals_the_committed_one(tmp_path):
+    """`make fixtures` is deterministic, and the committed fixture is up to date with the
+    code (else: run `make fixtures`, review, commit)."""
     sys.path.insert(0, FIXTURES)
     import regenerate
 
-    monkeypatch.setattr(regenerate, "HERE", str(tmp_path))
-    fresh = offline_replay.load(regenerate.regenerate("pd_gravity"))
+    fresh = offline_replay.load(regenerate.regenerate("pd_gravity", str(tmp_path)))
     committed = offline_replay.load(fixture("pd_gravity"))
     assert len(fresh.steps) == len(committed.steps)
     np.testing.assert_array_equal([s.tau for s in fresh.steps],

@@ -42,13 +42,13 @@ def test_rosbags_reads_topics_qos_and_messages():
         conns = {c.topic: c for c in reader.connections}
         assert conns["/joint_states"].msgtype == "sensor_msgs/msg/JointState"
         assert conns["/joint_states"].msgdef.format == MessageDefinitionFormat.MSG
-        assert conns["/joint_states"].msgcount == 2000
+        assert conns["/joint_states"].msgcount == 1500
         latched = conns["/controller/joint_trajectory"].ext.offered_qos_profiles[0]
         assert latched.durability == QosDurability.TRANSIENT_LOCAL
     with AnyReader([Path(FIXTURE)], default_typestore=typestore) as reader:
         states = [reader.deserialize(raw, c.msgtype) for c, _, raw in
                   reader.messages([c for c in reader.connections if c.topic == "/joint_states"])]
-    assert len(states) == 2000 and len(states[5].position) == 7
+    assert len(states) == 1500 and len(states[5].position) == 7
     stamps = [s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for s in states]
     assert np.all(np.diff(stamps) == 1_000_000)
 

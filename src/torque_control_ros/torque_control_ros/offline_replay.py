@@ -48,8 +48,10 @@ class Step:
     q: np.ndarray
     v: np.ndarray
     tau: np.ndarray                 # recorded command [N m]
-    reference: tuple | None         # recorded (q_d, v_d, a_d)
-    events: list = field(default_factory=list)  # ("trajectory", msg) / ("parameters", dict)
+    reference: tuple                # recorded (q_d, v_d, a_d)
+    state_data: bytes               # the recorded JointState (CDR)
+    # before this step: ("trajectory", msg, CDR) / ("parameters", {name: value}, None)
+    events: list = field(default_factory=list)
 
 
 @dataclass
@@ -98,7 +100,7 @@ def load(path: str) -> Recording:
                 msg.name) else None
             if order is not None and len(msg.position) == len(msg.velocity) == len(msg.name):
                 states[stamp_ns(msg.header.stamp)] = (np.asarray(msg.position)[order],
-                                                      np.asarray(msg.velocity)[order])
+                                                      np.asarray(msg.velocity)[order], m.data)
         elif m.topic == COMMAND_TOPIC:
             commands.append((np.asarray(m.decode().data, dtype=float), pending))
             pending = []
@@ -107,13 +109,13 @@ def load(path: str) -> Recording:
             references.append((stamp_ns(msg.header.stamp), np.asarray(msg.position),
                                np.asarray(msg.velocity), np.asarray(msg.effort)))
         elif m.topic == TRAJECTORY_TOPIC:
-            pending.append(("trajectory", m.decode()))
+            pending.append(("trajectory", m.decode(), m.data))
         elif m.topic == EVENTS_TOPIC and m.log_time_ns > snapshot_ns:
             msg = m.decode()
             if msg.node == CONTROLLER:
                 changes = {p.name: _value(p.value)
                            for p in list(msg.new_parameters) + list(msg.changed_parameters)}
-                pending.append(("parameters", changes))
+                pending.append(("parameters", changes, None))
     if not references:
         raise TorqueControlError(f"{path}: no {REFERENCE_TOPIC} recorded; cannot tell which "
                                  "state each command answers")
@@ -122,8 +124,8 @@ def load(path: str) -> Recording:
         if ns not in states:
             raise TorqueControlError(f"{path}: command {len(steps)} answers the state "
                                      f"stamped {ns} ns, which is not recorded")
-        q, v = states[ns]
-        steps.append(Step(ns, q, v, tau, (q_d, v_d, a_d), events))
+        q, v, data = states[ns]
+        steps.append(Step(ns, q, v, tau, (q_d, v_d, a_d), data, events))
     return Recording(path, parameters, model, steps, run.truncated)
 
 
@@ -167,19 +169,41 @@ def _trajectory(msg, model: RobotModel) -> tuple[SampledTrajectory, int] | None:
     return trajectory, stamp_ns(msg.header.stamp)
 
 
+def torque_limits(parameters: dict, model: RobotModel) -> np.ndarray:
+    """`torque_limits` when set, else the scenario's (as the controller node decides)."""
+    limits = parameters.get("torque_limits") or []
+    if limits:
+        return np.broadcast_to(np.asarray(limits, float), (model.n,)).copy()
+    from torque_control_sim.scenarios import build_scenario
+
+    return build_scenario(parameters.get("scenario", "nominal"), model,
+                          int(parameters.get("seed", 0))).torque_limits
+
+
 class ReplayController:
-    """What `controller_node` does per state, without ROS."""
+    """What `controller_node` does per state, without ROS: law, then the torque QP if on."""
 
     def __init__(self, model: RobotModel, parameters: dict):
         self.model = model
         self.values = dict(parameters)
         self.law_name = self.values["controller_type"]
         self.law = make_law(self.law_name, model, gains_of(self.law_name, self.values))
+        self.qp = self._torque_qp()
         self.trajectory = None
         self.start_ns = None
 
+    def _torque_qp(self):
+        if not self.values.get("torque_qp.enabled"):
+            return None
+        from torque_control.torque_qp import TorqueQP
+
+        limits = torque_limits(self.values, self.model)
+        return TorqueQP(self.model, self.values["torque_qp.weighting"],
+                        self.values["torque_qp.solver"], -limits, limits)
+
     def set_parameters(self, changes: dict) -> None:
         old_gains = gains_of(self.law_name, self.values)
+        old_qp = {k: v for k, v in self.values.items() if k.startswith("torque_")}
         self.values.update(changes)
         name = self.values["controller_type"]
         if name != self.law_name:
@@ -187,6 +211,8 @@ class ReplayController:
             self.law = make_law(name, self.model, gains_of(name, self.values))
         elif gains_of(name, self.values) != old_gains:
             self.law.set_gains(gains_of(name, self.values))
+        if {k: v for k, v in self.values.items() if k.startswith("torque_")} != old_qp:
+            self.qp = self._torque_qp()
 
     def set_trajectory(self, msg) -> None:
         accepted = _trajectory(msg, self.model)
@@ -198,7 +224,10 @@ class ReplayController:
         if self.start_ns is None:
             self.start_ns = ns
         q_d, v_d, a_d = self.trajectory.sample((ns - self.start_ns) * 1e-9)
-        return self.law.compute(ns * 1e-9, q, v, q_d, v_d, a_d), (q_d, v_d, a_d)
+        tau = self.law.compute(ns * 1e-9, q, v, q_d, v_d, a_d)
+        if self.qp is not None:
+            tau = self.qp.solve(q, tau)
+        return tau, (q_d, v_d, a_d)
 
 
 # --- the replay -------------------------------------------------------------------------
@@ -252,7 +281,7 @@ def replay(recording: Recording, overrides: dict | None = None,
     deviation = np.zeros(n)
     every = max(1, len(steps) // 10)
     for k, step in enumerate(steps):
-        for kind, payload in step.events:
+        for kind, payload, _ in step.events:
             if kind == "trajectory":
                 controller.set_trajectory(payload)
             else:
@@ -270,6 +299,31 @@ def replay(recording: Recording, overrides: dict | None = None,
     return ReplayResult(np.array([s.stamp_ns * 1e-9 for s in steps]), tau,
                         np.array([s.tau for s in steps]).reshape(len(steps), n), deviation,
                         _stack(signals, len(steps)), recording.model.joint_names)
+
+
+def table(joint_names, columns: dict) -> str:
+    """Markdown table: one row per joint, one column per (title: (n,) values)."""
+    lines = ["| joint | " + " | ".join(columns) + " |", "|" + "---|" * (len(columns) + 1)]
+    for i, name in enumerate(joint_names):
+        lines.append(f"| {name} | " + " | ".join(f"{v[i]:.3e}" for v in columns.values())
+                     + " |")
+    return "\n".join(lines)
+
+
+def verdict(joint_names, t, tau, tau_recorded, tolerance: float) -> tuple[bool, str]:
+    """(within tolerance, one readable line saying so or where and by how much not)."""
+    diff = np.abs(np.asarray(tau) - np.asarray(tau_recorded))
+    worst = float(np.max(diff, initial=0.0))
+    if worst <= tolerance:
+        return True, (f"replay: OK: max deviation {worst:.3e} N m <= tolerance "
+                      f"{tolerance:g} N m")
+    over = np.any(diff > tolerance, axis=1)
+    k, j = np.unravel_index(np.argmax(diff), diff.shape)
+    return False, (f"replay: MISMATCH: {joint_names[j]} deviates by {worst:.3e} N m > "
+                   f"tolerance {tolerance:g} N m; {int(np.count_nonzero(over))} of {len(over)} "
+                   f"steps off, the first at t = {t[np.argmax(over)]:.3f} s; worst at "
+                   f"t = {t[k]:.3f} s: replayed {tau[k][j]:.9g}, recorded "
+                   f"{tau_recorded[k][j]:.9g}")
 
 
 def _stack(signals: dict, k: int) -> dict:

@@ -42,16 +42,6 @@ class RunData:
     missed_states: int     # gaps in the state stamps (more than 1.5 nominal periods)
 
 
-def _limits(parameters: dict, model) -> np.ndarray:
-    limits = parameters.get("torque_limits") or []
-    if limits:
-        return np.broadcast_to(np.asarray(limits, float), (model.n,)).copy()
-    from torque_control_sim.scenarios import build_scenario
-
-    return build_scenario(parameters.get("scenario", "nominal"), model,
-                          int(parameters.get("seed", 0))).torque_limits
-
-
 def read(path: str) -> RunData:
     recording = offline_replay.load(path)
     run = McapRun(path)
@@ -73,8 +63,8 @@ def read(path: str) -> RunData:
     latency = np.array([c - state_log[s.stamp_ns] for c, s in zip(command_log, steps)]) * 1e-9
     return RunData(recording, run, np.array([s.stamp_ns for s in steps]) * 1e-9,
                    np.array([s.q for s in steps]), np.array([s.reference[0] for s in steps]),
-                   np.array([s.tau for s in steps]), _limits(recording.parameters,
-                                                             recording.model),
+                   np.array([s.tau for s in steps]), offline_replay.torque_limits(
+                       recording.parameters, recording.model),
                    np.array([state_log[s] for s in stamps]), latency, diagnostics,
                    int(np.sum(np.round(periods / nominal) - 1)) if periods.size else 0)
 

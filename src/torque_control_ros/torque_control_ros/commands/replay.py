@@ -36,14 +36,6 @@ def _progress(start: float):
     return report
 
 
-def _table(names, rows: dict) -> str:
-    header = "| joint | " + " | ".join(rows) + " |"
-    lines = [header, "|" + "---|" * (len(rows) + 1)]
-    for i, name in enumerate(names):
-        lines.append(f"| {name} | " + " | ".join(f"{v[i]:.3e}" for v in rows.values()) + " |")
-    return "\n".join(lines)
-
-
 def run(args) -> int:
     recording = offline_replay.load(args.run)
     law = args.controller or recording.parameters["controller_type"]
@@ -60,19 +52,12 @@ def run(args) -> int:
         changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
         print(f"what-if {changes}: torque difference to the recorded command [N m]")
         rms = np.sqrt(np.mean(diff ** 2, axis=0)) if len(diff) else result.deviation
-        print(_table(result.joint_names, {"max abs [N m]": result.deviation, "rms [N m]": rms}))
+        print(offline_replay.table(result.joint_names,
+                                   {"max abs [N m]": result.deviation, "rms [N m]": rms}))
         return 0
     print("max |replayed - recorded| torque per joint [N m]")
-    print(_table(result.joint_names, {"max deviation": result.deviation}))
-    worst = float(np.max(result.deviation, initial=0.0))
-    if worst > args.tolerance:
-        over = np.any(np.abs(diff) > args.tolerance, axis=1)
-        k, j = np.unravel_index(np.argmax(np.abs(diff)), diff.shape)
-        print(f"replay: MISMATCH: {result.joint_names[j]} deviates by {worst:.3e} N m > "
-              f"tolerance {args.tolerance:g} N m; {int(np.count_nonzero(over))} of {len(over)} "
-              f"steps off, the first at t = {result.t[np.argmax(over)]:.3f} s; worst at "
-              f"t = {result.t[k]:.3f} s: replayed {result.tau[k, j]:.9g}, recorded "
-              f"{result.tau_recorded[k, j]:.9g}", file=sys.stderr)
-        return EXIT_MISMATCH
-    print(f"replay: OK: max deviation {worst:.3e} N m <= tolerance {args.tolerance:g} N m")
-    return 0
+    print(offline_replay.table(result.joint_names, {"max deviation": result.deviation}))
+    ok, line = offline_replay.verdict(result.joint_names, result.t, result.tau,
+                                      result.tau_recorded, args.tolerance)
+    print(line, file=sys.stdout if ok else sys.stderr)
+    return 0 if ok else EXIT_MISMATCH

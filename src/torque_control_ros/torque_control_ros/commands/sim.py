@@ -30,6 +30,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the scenario's random parts (default: %(default)s)")
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    parser.add_argument("--record", metavar="RUN.mcap",
+                        help="also write the run as the ROS nodes' recording (MCAP), for "
+                             "`torque-control replay` and `report`")
 
 
 def run(args) -> int:
@@ -41,6 +44,12 @@ def run(args) -> int:
         result = sim_run.simulate()
     finally:
         sim_run.close()
+    if args.record:
+        from ..sim_record import record_simulation
+
+        record_simulation(args.record, result, sim_run.law, sim_run.trajectory,
+                          robot=args.robot, scenario=args.scenario, seed=args.seed,
+                          torque_limits=scenario.torque_limits, torque_qp=sim_run.torque_qp)
     summary = dict(controller=args.controller, scenario=args.scenario, robot=args.robot,
                    torque_qp=args.torque_qp, seed=args.seed, **result.metrics.as_dict())
     if sim_run.torque_qp is not None:
