@@ -134,3 +134,16 @@ def test_sampled_trajectory_rejects_bad_input(args, message):
     with pytest.raises(TorqueControlError, match=message) as info:
         SampledTrajectory(*args)
     assert "\n" not in str(info.value)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), points=st.integers(2, 8))
+def test_any_points_are_reproduced_and_joined_smoothly(seed, points):
+    rng = np.random.default_rng(seed)
+    times = np.cumsum(rng.uniform(0.05, 1.0, points))
+    q, v, a = (rng.uniform(-1.0, 1.0, (points, 3)) for _ in range(3))
+    trajectory = SampledTrajectory(times, q, v, a)
+    for k, t in enumerate(times):
+        assert_allclose(trajectory.sample(t), (q[k], v[k], a[k]), rtol=0, atol=0)
+        if 0 < k:  # the segment ending at t_k arrives at the point's q, v, a
+            assert_allclose(trajectory.sample(t - 1e-12), (q[k], v[k], a[k]), atol=1e-6)
