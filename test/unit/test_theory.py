@@ -231,7 +231,6 @@ def test_qp_runs_have_no_limit_violation_and_solvers_agree(saturation_runs):
 def test_mass_inverse_weighting_tracks_better_than_clipping(saturation_runs):
     runs, _ = saturation_runs
     assert runs["mass_inverse"].metrics.rms_error < runs["clipping"].metrics.rms_error
-    # Identity weighting is clipping (MATH.md 7): the same run up to the roundoff of the face
-    # step (1e-14 N m), which the saturated loop amplifies over 10 s.
+    # Identity weighting is clipping (MATH.md 7): the same run.
     assert runs["identity"].metrics.rms_error == pytest.approx(
-        runs["clipping"].metrics.rms_error, rel=1e-4)
+        runs["clipping"].metrics.rms_error, rel=1e-12)

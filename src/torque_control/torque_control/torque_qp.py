@@ -164,6 +164,7 @@ class TorqueQP:
         if np.where(up, mu, -mu).min() < -self.tol:
             return False
         tau = tau_0 - W[:, J] @ mu
+        tau[J] = bound  # exactly on the face (no roundoff): identity weighting is clipping
         if max((tau - self.tau_max).max(), (self.tau_min - tau).max()) > self._limit_tol:
             return False
         self._lam[:] = 0.0
