@@ -1,13 +1,12 @@
 """Scenarios: how the plant's truth differs from the controller's nominal model.
 
-| name | truth vs nominal |
-|---|---|
-| nominal | exact |
-| payload | unknown 3 kg point mass 5 cm beyond the flange |
-| inertia_error | each link's mass and inertia scaled by a seeded factor in [0.8, 1.2] |
-| friction | unmodelled viscous + Coulomb joint friction (b = m_ref 2 /s, f_c = m_ref 5 rad/s^2) |
-| disturbance | unmodelled external torque pulses (50 ms, up to M_ii * 30 rad/s^2) |
-| saturation | on the two most loaded joints of the standard trajectory, torque limits that hold the peak gravity torque plus 30 % of the rest of the peak torque |
+- nominal: exact.
+- payload: unknown 3 kg point mass 5 cm beyond the flange.
+- inertia_error: each link's mass and inertia scaled by a seeded factor in [0.8, 1.2].
+- friction: unmodelled viscous + Coulomb joint friction, b = m_ref 2/s, f_c = m_ref 5 rad/s^2.
+- disturbance: unmodelled external torque pulses, 50 ms, up to M_ii 30 rad/s^2 per joint.
+- saturation: torque limits below the standard motion's peak torque on its two most loaded
+  joints: the peak gravity torque + 30 % of the rest.
 
 `build_scenario(name, robot)` gives the nominal model, the truth, the plant options and the
 uncertainty range that the robust laws' bounds are computed from.
