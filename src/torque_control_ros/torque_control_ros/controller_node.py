@@ -1,0 +1,255 @@
+"""`controller`: model-based torque control, event driven by `/joint_states`.
+
+Per JointState (reordered by name; bad ones dropped and counted): sample the active trajectory
+at the state's stamp, run the law (`controller_type`) and the optional torque QP, publish
+- `~/commands` (std_msgs/Float64MultiArray, one torque [N m] per joint, `joints` order),
+- `~/reference` (sensor_msgs/JointState: position = q_d, velocity = v_d,
+  effort = a_d [rad/s^2], the desired acceleration; same stamp as the state),
+- `~/tracking_error` (Float64MultiArray: e = q_d - q then ed = v_d - v),
+- `~/parameter_estimates` (Float64MultiArray: pi^) while the law is adaptive,
+and at 1 Hz a `diagnostic_msgs/DiagnosticArray` on `/diagnostics`.
+
+Trajectories come on `~/joint_trajectory` (a joint_trajectory_controller's input); the
+controller commands nothing until it has one, then follows it from its header stamp (0: from
+the first state after it arrives); a bad one is rejected and the previous one stays. Each
+state stamp is answered once (the lockstep plant re-sends an unanswered state). Without a
+fresh state for `state_timeout` (wall clock) it reports the loss and commands nothing.
+Parameters change through the standard services, validated as a whole by the core.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from torque_control.blend import BumplessSwitch
+from torque_control.errors import TorqueControlError
+from torque_control.laws import law_names, make_law
+from torque_control.model import RobotModel
+from torque_control.torque_qp import SOLVERS, WEIGHTINGS, TorqueQP
+from torque_control_sim.scenarios import build_scenario, scenario_names
+from trajectory_msgs.msg import JointTrajectory
+
+from . import node_runtime
+from .controller_status import ControllerStatus
+from .conversions import (JointStateReader, float_array, joint_state, read_trajectory,
+                          time_to_ns)
+from .params import controller_settings, declare, describe, gain_parameters
+
+QP_DEFAULTS = inspect.signature(TorqueQP).parameters
+STATUS_PERIOD = 1.0     # [s] wall
+WATCHDOG_PERIOD = 0.02  # [s] wall: how often the state timeout is checked
+
+
+class ControllerNode(Node):
+    def __init__(self):
+        super().__init__("controller")
+        self.executor_name = node_runtime.declare_executor(self)
+        fixed = declare(self, self._fixed_parameters())
+        model = (RobotModel(fixed["robot_description"], "robot_description",
+                            fixed["joints"] or None) if fixed["robot_description"]
+                 else RobotModel.from_urdf(fixed["robot"], fixed["joints"] or None))
+        self.scenario = build_scenario(fixed["scenario"], model, fixed["seed"])
+        self.model = self.scenario.nominal
+        self.n = self.model.n
+        self.values = declare(self, self._live_parameters())
+        self.settings = self._validated(self.values)
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.add_post_set_parameters_callback(self.on_parameters_set)
+
+        self.reader = JointStateReader(self.model.joint_names)
+        self.status = ControllerStatus(fixed["robot"])
+        self.switch = BumplessSwitch(self._make_law(self.settings), self.settings.blend_time)
+        self.qp = self._make_qp(self.settings)
+        self.trajectory = None       # SampledTrajectory being followed
+        self.start_ns = None         # its start on the state clock; None: the next state
+        self.answered_ns = None      # stamp of the last state answered
+        self.last_state_wall = None  # monotonic time of the last good state
+        self.state_lost = False
+
+        qos = node_runtime.STREAM_QOS
+        self.command_pub = self.create_publisher(Float64MultiArray, "~/commands", qos)
+        self.reference_pub = self.create_publisher(JointState, "~/reference", qos)
+        self.error_pub = self.create_publisher(Float64MultiArray, "~/tracking_error", qos)
+        self.estimate_pub = self.create_publisher(Float64MultiArray, "~/parameter_estimates",
+                                                  qos)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "/joint_states", self.on_joint_state, qos)
+        self.create_subscription(JointTrajectory, "~/joint_trajectory", self.on_trajectory,
+                                 node_runtime.LATCHED_QOS)
+        self.create_timer(STATUS_PERIOD, self.publish_status)
+        self.create_timer(WATCHDOG_PERIOD, self.check_state_timeout)
+        self.error_labels = (("e|ed", 2), ("joint", self.n))
+        self.get_logger().info(f"{self.settings.controller_type} on {fixed['robot']} "
+                               f"({self.n} joints); waiting for a trajectory")
+
+    # --- parameters ---------------------------------------------------------------------
+    def _fixed_parameters(self):
+        ro = dict(read_only=True)
+        return [
+            ("robot", "iiwa", describe("robot name (torque_control.robots) or URDF path", **ro)),
+            ("robot_description", "", describe("URDF XML; overrides `robot` when set", **ro)),
+            ("joints", Parameter.Type.STRING_ARRAY,
+             describe("controlled joints; unset = the robot's own list", **ro)),
+            ("scenario", "nominal", describe(
+                "what the controller is told about the plant (its nominal model and torque "
+                f"limits, never the truth): {', '.join(scenario_names())}", **ro)),
+            ("seed", 0, describe("seed of the scenario's random parts", **ro)),
+        ]
+
+    def _live_parameters(self):
+        return [
+            ("controller_type", "pd_gravity",
+             describe(f"control law: {', '.join(law_names())}",
+                      additional_constraints=f"one of {law_names()}")),
+            *gain_parameters(),
+            ("torque_qp.enabled", False, describe("project the torque onto the limits (QP)")),
+            ("torque_qp.weighting", QP_DEFAULTS["weighting"].default,
+             describe(f"QP metric Pi: {', '.join(WEIGHTINGS)}")),
+            ("torque_qp.solver", QP_DEFAULTS["solver"].default,
+             describe(f"QP solver: {', '.join(SOLVERS)}")),
+            ("torque_limits", Parameter.Type.DOUBLE_ARRAY, describe(
+                "symmetric torque limits [N m], 1 or n values; unset = the scenario's")),
+            ("state_timeout", 0.25, describe("no JointState for this long [s] (wall) -> stop "
+                                            "commanding", lower=1e-3, upper=60.0)),
+            ("blend_time", 0.05, describe("bumpless blend of a law or gain change [s]",
+                                          lower=0.0, upper=10.0)),
+        ]
+
+    def _validated(self, values: dict):
+        return controller_settings(values, self.n, self.scenario.torque_limits,
+                                   WEIGHTINGS, SOLVERS)
+
+    def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Validate the whole candidate set; the old values stay unless it is valid."""
+        candidate = dict(self.values)
+        for p in params:
+            if p.name in candidate:
+                candidate[p.name] = p.value
+        try:
+            self._pending = (candidate, self._validated(candidate))
+        except TorqueControlError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def on_parameters_set(self, params: list[Parameter]) -> None:
+        """Apply a validated set from the next step on: a new law or new gains of the active
+        one blend in (a new instance of the law; adaptive estimates carry over)."""
+        self.values, settings = self._pending
+        old, self.settings = self.settings, settings
+        self.switch.blend_time = settings.blend_time
+        law = settings.controller_type
+        if law != old.controller_type or settings.gains[law] != old.gains[law]:
+            self.switch.switch_to(self._make_law(settings))
+            self.get_logger().info(f"blending into {law} over {settings.blend_time} s")
+        if (settings.qp_enabled, settings.qp_weighting, settings.qp_solver) != (
+                old.qp_enabled, old.qp_weighting, old.qp_solver) or not np.array_equal(
+                settings.torque_limits, old.torque_limits):
+            self.qp = self._make_qp(settings)
+
+    def _make_law(self, settings):
+        return make_law(settings.controller_type, self.model,
+                        settings.gains[settings.controller_type])
+
+    def _make_qp(self, settings):
+        if not settings.qp_enabled:
+            return None
+        return TorqueQP(self.model, settings.qp_weighting, settings.qp_solver,
+                        -settings.torque_limits, settings.torque_limits)
+
+    # --- inputs -------------------------------------------------------------------------
+    def on_trajectory(self, msg: JointTrajectory) -> None:
+        try:
+            trajectory, start_ns = read_trajectory(msg, self.model.joint_names,
+                                                   self.model.limits)
+        except TorqueControlError as exc:
+            kept = "the previous one stays active" if self.trajectory else "none is active"
+            self.get_logger().error(f"trajectory rejected: {exc}; {kept}")
+            return
+        self.trajectory, self.start_ns = trajectory, (start_ns or None)
+        self.get_logger().info(f"trajectory accepted: {trajectory.times.size} points over "
+                               f"{trajectory.duration:g} s")
+
+    def on_joint_state(self, msg: JointState) -> None:
+        start = time.perf_counter()
+        ns = time_to_ns(msg.header.stamp)
+        if ns == self.answered_ns:
+            return  # a re-sent state that was answered already
+        try:
+            q, v = self.reader.read(msg)
+        except TorqueControlError as exc:
+            self.status.count_drop(str(exc))
+            return
+        self.last_state_wall = time.monotonic()
+        if self.state_lost:
+            self.state_lost = False
+            self.get_logger().info("joint states are back: commanding again")
+        if self.trajectory is None:
+            return
+        if self.start_ns is None:
+            self.start_ns = ns
+        t = ns * 1e-9
+        q_d, v_d, a_d = self.trajectory.sample((ns - self.start_ns) * 1e-9)
+        tau = self.switch.compute(t, q, v, q_d, v_d, a_d)
+        saturated = bool(np.any(np.abs(tau) > self.settings.torque_limits))
+        if self.qp is not None:
+            tau = self.qp.solve(q, tau)
+        if not np.all(np.isfinite(tau)):
+            self.status.count_drop("the law returned a non-finite torque; nothing sent")
+            return
+        self.command_pub.publish(Float64MultiArray(data=tau))
+        self.answered_ns = ns
+        self.reference_pub.publish(joint_state(self.model.joint_names, ns, q_d, v_d, a_d))
+        self.error_pub.publish(float_array(np.concatenate([q_d - q, v_d - v]),
+                                           self.error_labels))
+        pi_hat = getattr(self.switch.law, "pi_hat", None)
+        if pi_hat is not None:
+            self.estimate_pub.publish(float_array(pi_hat))
+        self.status.count_step(time.perf_counter() - start, saturated)
+
+    # --- timers -------------------------------------------------------------------------
+    def check_state_timeout(self) -> None:
+        if self.state_lost or self.last_state_wall is None:
+            return
+        if time.monotonic() - self.last_state_wall > self.settings.state_timeout:
+            self.state_lost = True
+            self.get_logger().warn(f"no JointState for {self.settings.state_timeout} s: "
+                                   "stopped commanding")
+
+    def publish_status(self) -> None:
+        drops = self.status.period_drops()
+        if drops:
+            self.get_logger().warn(f"dropped {drops} input message(s) in the last "
+                                   f"{STATUS_PERIOD:g} s: {self.status.last_drop_reason}")
+        level, message = DiagnosticStatus.OK, "tracking"
+        if self.state_lost:
+            level, message = DiagnosticStatus.ERROR, (
+                f"no JointState for {self.settings.state_timeout} s: not commanding")
+        elif self.trajectory is None:
+            level, message = DiagnosticStatus.WARN, "waiting for a trajectory"
+        elif self.last_state_wall is None:
+            level, message = DiagnosticStatus.WARN, "waiting for joint states"
+        elif drops:
+            level, message = DiagnosticStatus.WARN, f"dropped {drops} message(s)"
+        law_state = self.switch.state() if self.status.steps else {}
+        inside = law_state.get("in_boundary_layer")
+        values = {"law": self.settings.controller_type,
+                  "blending": self.switch.blending,
+                  "boundary layer": "n/a" if inside is None else
+                  ("inside" if inside else "outside"),
+                  "torque_qp": self.settings.qp_enabled,
+                  "solver fallbacks": self.qp.fallbacks if self.qp else 0,
+                  "active torque limits": self.qp.active_limits if self.qp else 0}
+        self.diagnostics_pub.publish(self.status.build(
+            self.get_clock().now().to_msg(), level, message, values))
+
+
+def main(args=None) -> int:
+    return node_runtime.run(ControllerNode, args)

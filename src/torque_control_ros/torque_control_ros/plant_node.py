@@ -1,0 +1,152 @@
+"""`plant`: the simulated arm (PyBullet) behind a forward-effort-controller interface.
+
+Subscribes `command_topic` (std_msgs/Float64MultiArray, one torque per joint in `joints`
+order, as ros2_controllers' forward effort controller takes); publishes `/joint_states`
+(position, velocity and the applied, clipped effort of the last step; stamped with sim time)
+and `/clock`.
+
+Modes:
+- `realtime`: one step every `dt` of wall time with the latest command (zero-order hold).
+- `lockstep`: one step per command answering the latest state, as fast as the loop goes;
+  the run is deterministic. While no answer comes the latest state is re-sent every 0.05 s
+  (same stamp), so a controller that joins late still gets one.
+Command watchdog (realtime): without a fresh command for `command_timeout` the plant holds
+the arm with gravity compensation (nominal model) plus damping, and warns once per outage.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from torque_control.errors import TorqueControlError
+from torque_control.model import RobotModel
+from torque_control_sim.scenarios import build_scenario, scenario_names
+
+from . import node_runtime
+from .conversions import joint_state, ns_to_time, read_command, seconds_to_ns
+from .params import declare, describe, joint_vector
+
+MODES = ("realtime", "lockstep")
+LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
+
+
+class PlantNode(Node):
+    def __init__(self):
+        super().__init__("plant")
+        self.executor_name = node_runtime.declare_executor(self)
+        p = self._declare()
+        if p["mode"] not in MODES:
+            raise TorqueControlError(f"mode: unknown {p['mode']!r}; use one of {MODES}")
+        model = RobotModel.from_urdf(p["robot"], p["joints"] or None)
+        scenario = build_scenario(p["scenario"], model, p["seed"])
+        self.nominal = scenario.nominal
+        self.plant = scenario.make_plant(p["dt"], p["gui"])
+        self.n = model.n
+        self.joint_names = model.joint_names
+        self.hold_damping = p["hold_damping"]
+        self.command_timeout = p["command_timeout"]
+        self.lockstep = p["mode"] == "lockstep"
+        self.plant.reset(
+            joint_vector("initial_positions", p["initial_positions"], self.n, model.neutral()),
+            joint_vector("initial_velocities", p["initial_velocities"], self.n,
+                         np.zeros(self.n)))
+
+        self.state_pub = self.create_publisher(JointState, "/joint_states",
+                                               node_runtime.STREAM_QOS)
+        self.clock_pub = self.create_publisher(Clock, "/clock", node_runtime.STREAM_QOS)
+        self.create_subscription(Float64MultiArray, p["command_topic"], self.on_command,
+                                 node_runtime.STREAM_QOS)
+        self.command = None            # latest valid command, and when it came (monotonic)
+        self.command_time = -np.inf
+        self.holding = False           # watchdog engaged
+        self.last_publish = time.monotonic()
+        if self.lockstep:
+            self.create_timer(LOCKSTEP_RESEND_PERIOD / 2, self.resend_if_unanswered)
+        else:
+            self.create_timer(p["dt"], self.realtime_step)
+        self.get_logger().info(
+            f"{p['robot']} ({self.n} joints), scenario {p['scenario']}, dt {p['dt']} s, "
+            f"{p['mode']}, commands on {p['command_topic']}")
+        self.publish_state()
+
+    def _declare(self) -> dict:
+        ro = dict(read_only=True)
+        specs = [
+            ("robot", "iiwa", describe("robot name (torque_control.robots) or URDF path", **ro)),
+            ("joints", Parameter.Type.STRING_ARRAY,
+             describe("controlled joints; unset = the robot's own list", **ro)),
+            ("scenario", "nominal",
+             describe(f"truth vs nominal model: {', '.join(scenario_names())}", **ro)),
+            ("seed", 0, describe("seed of the scenario's random parts", **ro)),
+            ("dt", 1e-3, describe("simulation step [s]", lower=1e-5, upper=0.1, **ro)),
+            ("mode", "realtime", describe(f"stepping: {', '.join(MODES)}", **ro)),
+            ("gui", False, describe("open the PyBullet GUI", **ro)),
+            ("command_topic", "/controller/commands",
+             describe("effort command topic (Float64MultiArray in joints order)", **ro)),
+            ("command_timeout", 0.05, describe(
+                "no command for this long [s] (wall) -> hold: gravity compensation + damping",
+                lower=1e-3, upper=10.0, **ro)),
+            ("hold_damping", 5.0, describe("damping of the watchdog hold [N m s/rad]",
+                                           lower=0.0, upper=1e4, **ro)),
+            ("initial_positions", Parameter.Type.DOUBLE_ARRAY,
+             describe("q0 [rad], 1 or n values; unset = the model's neutral posture", **ro)),
+            ("initial_velocities", Parameter.Type.DOUBLE_ARRAY,
+             describe("v0 [rad/s], 1 or n values; unset = at rest", **ro)),
+        ]
+        return declare(self, specs)
+
+    # --- stepping -----------------------------------------------------------------------
+    def on_command(self, msg: Float64MultiArray) -> None:
+        try:
+            tau = read_command(msg, self.n)
+        except TorqueControlError as exc:
+            self.get_logger().warn(f"command dropped: {exc}", throttle_duration_sec=1.0)
+            return
+        self.command, self.command_time = tau, time.monotonic()
+        if self.holding:
+            self.holding = False
+            self.get_logger().info("commands are back: watchdog hold released")
+        if self.lockstep:
+            self.step(tau)
+
+    def realtime_step(self) -> None:
+        if time.monotonic() - self.command_time <= self.command_timeout:
+            self.step(self.command)
+            return
+        if not self.holding:
+            self.holding = True
+            self.get_logger().warn(
+                f"no command for {self.command_timeout} s: holding the arm (gravity "
+                f"compensation + damping {self.hold_damping} N m s/rad)")
+        _, q, v = self.plant.state()
+        self.step(self.nominal.gravity(q) - self.hold_damping * v)
+
+    def resend_if_unanswered(self) -> None:
+        if time.monotonic() - self.last_publish >= LOCKSTEP_RESEND_PERIOD:
+            self.publish_state()
+
+    def step(self, tau: np.ndarray) -> None:
+        self.plant.step(tau)
+        self.publish_state()
+
+    def publish_state(self) -> None:
+        t, q, v = self.plant.state()
+        ns = seconds_to_ns(t)
+        self.clock_pub.publish(Clock(clock=ns_to_time(ns)))
+        self.state_pub.publish(joint_state(self.joint_names, ns, q, v,
+                                           self.plant.applied_torque))
+        self.last_publish = time.monotonic()
+
+    def destroy_node(self):
+        self.plant.close()
+        return super().destroy_node()
+
+
+def main(args=None) -> int:
+    return node_runtime.run(PlantNode, args)
