@@ -9,6 +9,8 @@ import os
 import sys
 import time
 
+import numpy as np
+
 from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
 from torque_control_sim.runs import prepare_run
@@ -52,7 +54,8 @@ def run(args) -> int:
                 finally:
                     sim_run.close()
                 status = f"rms {results[law, label].rms_error:.3g} rad"
-            except TorqueControlError as exc:  # e.g. no robust design (alpha >= 1)
+            except (TorqueControlError, np.linalg.LinAlgError) as exc:
+                # no robust design (alpha >= 1), a law that diverged (non-finite torque)
                 notes[law, label] = str(exc)
                 status = f"n/a: {exc}"
             print(f"[{done}/{total}] {law} on {label}: {status} "
