@@ -18,6 +18,7 @@ from typing import Callable
 import numpy as np
 import yaml
 
+from torque_control.blend import BumplessSwitch
 from torque_control.errors import TorqueControlError
 from torque_control.laws import gains_class, law_names, make_law
 from torque_control.model import RobotModel
@@ -181,16 +182,21 @@ def torque_limits(parameters: dict, model: RobotModel) -> np.ndarray:
 
 
 class ReplayController:
-    """What `controller_node` does per state, without ROS: law, then the torque QP if on."""
+    """What `controller_node` does per state, without ROS: the law behind a bumpless switch
+    (a new law or new gains of the active one blend in over `blend_time`), then the torque
+    QP when enabled."""
 
     def __init__(self, model: RobotModel, parameters: dict):
         self.model = model
         self.values = dict(parameters)
-        self.law_name = self.values["controller_type"]
-        self.law = make_law(self.law_name, model, gains_of(self.law_name, self.values))
+        self.switch = BumplessSwitch(self._law(), float(self.values.get("blend_time", 0.05)))
         self.qp = self._torque_qp()
         self.trajectory = None
         self.start_ns = None
+
+    def _law(self):
+        name = self.values["controller_type"]
+        return make_law(name, self.model, gains_of(name, self.values))
 
     def _torque_qp(self):
         if not self.values.get("torque_qp.enabled"):
@@ -202,16 +208,14 @@ class ReplayController:
                         self.values["torque_qp.solver"], -limits, limits)
 
     def set_parameters(self, changes: dict) -> None:
-        old_gains = gains_of(self.law_name, self.values)
-        old_qp = {k: v for k, v in self.values.items() if k.startswith("torque_")}
+        old = dict(self.values)
         self.values.update(changes)
+        self.switch.blend_time = float(self.values.get("blend_time", 0.05))
         name = self.values["controller_type"]
-        if name != self.law_name:
-            self.law_name = name
-            self.law = make_law(name, self.model, gains_of(name, self.values))
-        elif gains_of(name, self.values) != old_gains:
-            self.law.set_gains(gains_of(name, self.values))
-        if {k: v for k, v in self.values.items() if k.startswith("torque_")} != old_qp:
+        if name != old["controller_type"] or gains_of(name, self.values) != gains_of(name, old):
+            self.switch.switch_to(self._law())
+        qp_keys = [k for k in self.values if k.startswith("torque_")]
+        if any(self.values.get(k) != old.get(k) for k in qp_keys):
             self.qp = self._torque_qp()
 
     def set_trajectory(self, msg) -> None:
@@ -224,7 +228,7 @@ class ReplayController:
         if self.start_ns is None:
             self.start_ns = ns
         q_d, v_d, a_d = self.trajectory.sample((ns - self.start_ns) * 1e-9)
-        tau = self.law.compute(ns * 1e-9, q, v, q_d, v_d, a_d)
+        tau = self.switch.compute(ns * 1e-9, q, v, q_d, v_d, a_d)
         if self.qp is not None:
             tau = self.qp.solve(q, tau)
         return tau, (q_d, v_d, a_d)
@@ -292,7 +296,7 @@ def replay(recording: Recording, overrides: dict | None = None,
                                      "any valid trajectory")
         tau[k], desired = controller.compute(step.stamp_ns, step.q, step.v)
         deviation = np.maximum(deviation, np.abs(desired[0] - step.reference[0]))
-        for name, value in controller.law.state().items():
+        for name, value in controller.switch.state().items():
             signals.setdefault(name, []).append(np.asarray(value, dtype=float))
         if progress is not None and (k + 1) % every == 0:
             progress(k + 1, len(steps))

@@ -48,6 +48,21 @@ def read_parameters(record: dict[str, str]) -> tuple[dict, int]:
     return values, int(record.get("_stamp_ns", 0))
 
 
+def ros_parameters_file(parameters: dict, node: str) -> str:
+    """A `--params-file` that starts `node` with the recorded parameters (unset ones and
+    empty arrays left out: they stay at the node's defaults)."""
+    tree: dict = {}
+    for name, value in sorted(parameters.items()):
+        if value is None or value == [] or name == "use_sim_time":
+            continue
+        *path, leaf = name.split(".")
+        branch = tree
+        for part in path:
+            branch = branch.setdefault(part, {})
+        branch[leaf] = _plain(value)
+    return yaml.safe_dump({node: {"ros__parameters": tree}}, sort_keys=False)
+
+
 def robot_record(source: str, urdf_xml: str) -> dict[str, str]:
     return {"source": source, "urdf": urdf_xml}
 

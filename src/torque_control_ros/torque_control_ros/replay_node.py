@@ -1,0 +1,211 @@
+"""`replay`: a recorded run played to a live controller node, whose torques are compared with
+the recorded commands (the ROS-level replay regression test).
+
+    replay RUN.mcap [--ros-args -p tolerance:=1e-9 -p output:=live.mcap -p controller:=controller]
+    replay --controller-params RUN.mcap > controller.yaml  # then: controller --ros-args
+                                                          #   --params-file controller.yaml
+
+The live controller must start with the recorded configuration (a parameter change at
+run time would blend in, unlike the recording): `--controller-params` prints it.
+Starts paused: nothing is sent until the controller is discovered (its state and trajectory
+subscriptions, its command publisher and its parameter services), so nothing is lost at the
+start. Then the controller's writable parameters are set to the recorded ones and the
+recorded steps are played in lockstep on their own timeline (sim time on `/clock`): the
+recorded JointState (unchanged CDR) of step k, and the next only once the controller has
+answered it; the recorded trajectories and parameter changes go out before the step they
+preceded in the recording (a parameter change waits for the controller's reply). A state
+left unanswered is re-sent every 0.2 s, as the lockstep plant does. Exit 0 when every torque
+matches within `tolerance`, 1 when not; `output` records what was sent and received.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.utilities import remove_ros_args
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+from . import offline_replay, run_info
+from .mcap_io import McapRunWriter
+
+RESEND_PERIOD = 0.2        # [s] wall, like the lockstep plant
+DISCOVERY_TIMEOUT = 60.0   # [s] wall
+STEP_TIMEOUT = 10.0        # [s] wall without an answer: the controller is gone
+_STREAM = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+_LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class ReplayNode(Node):
+    def __init__(self, path: str):
+        super().__init__("replay")
+        self.tolerance = self.declare_parameter(
+            "tolerance", offline_replay.DEFAULT_TOLERANCE).value
+        self.output = self.declare_parameter("output", "").value
+        controller = self.declare_parameter("controller", "controller").value
+        self.controller = "/" + controller.lstrip("/")
+        self.recording = offline_replay.load(path)
+        self.clock_pub = self.create_publisher(Clock, "/clock", _STREAM)
+        self.state_pub = self.create_publisher(JointState, "/joint_states", _STREAM)
+        self.trajectory_pub = self.create_publisher(
+            JointTrajectory, self.controller + "/joint_trajectory", _LATCHED)
+        self.commands: list[np.ndarray] = []
+        self.command_sub = self.create_subscription(
+            Float64MultiArray, self.controller + "/commands", self._on_command, _STREAM,
+            raw=True)
+        self.params = AsyncParameterClient(self, self.controller)
+        self.writer = None
+
+    def _on_command(self, data: bytes) -> None:
+        self.commands.append(data)
+        if self.writer is not None:
+            self.writer.write_cdr(offline_replay.COMMAND_TOPIC, data, time.time_ns())
+
+    # --- the run ------------------------------------------------------------------------
+    def spin_until(self, executor, predicate, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"replay: no {what} within {timeout:g} s")
+            executor.spin_once(timeout_sec=0.01)
+
+    def wait_for_controller(self, executor) -> None:
+        def discovered() -> bool:
+            return (self.state_pub.get_subscription_count() > 0
+                    and self.trajectory_pub.get_subscription_count() > 0
+                    and self.command_sub.get_publisher_count() > 0
+                    and self.params.services_are_ready())
+        self.spin_until(executor, discovered, DISCOVERY_TIMEOUT,
+                        f"controller {self.controller} discovered")
+
+    def set_parameters(self, executor, values: dict) -> None:
+        """Set `values` on the live controller at once; its read-only ones are skipped."""
+        values = {k: v for k, v in values.items() if v is not None and v != []}
+        names = sorted(values)
+        described = self.params.describe_parameters(names)
+        self.spin_until(executor, described.done, STEP_TIMEOUT, "parameter descriptions")
+        writable = [d.name for d in described.result().descriptors
+                    if d.name in values and not d.read_only]
+        if not writable:
+            return
+        future = self.params.set_parameters_atomically(
+            [Parameter(n, value=values[n]).to_parameter_msg() for n in writable])
+        self.spin_until(executor, future.done, STEP_TIMEOUT, "set_parameters reply")
+        result = future.result().result
+        if not result.successful:
+            raise RuntimeError(f"replay: the controller refused the recorded parameters: "
+                               f"{result.reason}")
+
+    def play(self, executor) -> np.ndarray:
+        """Every recorded step in lockstep; returns the live torques (K, n)."""
+        steps = self.recording.steps
+        self.set_parameters(executor, self.recording.parameters)
+        for k, step in enumerate(steps):
+            for kind, payload, data in step.events:
+                if kind == "trajectory":
+                    self.trajectory_pub.publish(data)
+                    self._record(offline_replay.TRAJECTORY_TOPIC, data, step.stamp_ns)
+                else:
+                    self.set_parameters(executor, payload)
+            self._send(step)
+            deadline = time.monotonic() + STEP_TIMEOUT
+            resend = time.monotonic() + RESEND_PERIOD
+            while len(self.commands) <= k:
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"replay: step {k}: no command within "
+                                       f"{STEP_TIMEOUT:g} s")
+                if time.monotonic() > resend:
+                    self._send(step)
+                    resend = time.monotonic() + RESEND_PERIOD
+                executor.spin_once(timeout_sec=0.005)
+            if (k + 1) % 1000 == 0:
+                print(f"replay: {k + 1}/{len(steps)} steps", file=sys.stderr, flush=True)
+        return np.array([_decode_command(c) for c in self.commands[:len(steps)]])
+
+    def _send(self, step) -> None:
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = divmod(step.stamp_ns, 1_000_000_000)
+        self.clock_pub.publish(clock)
+        self.state_pub.publish(step.state_data)
+        self._record(offline_replay.STATE_TOPIC, step.state_data, step.stamp_ns)
+
+    def _record(self, topic: str, data: bytes, stamp_ns: int) -> None:
+        if self.writer is not None:
+            self.writer.write_cdr(topic, data, stamp_ns)
+
+    def open_output(self) -> None:
+        if not self.output:
+            return
+        self.writer = McapRunWriter(self.output)
+        run = self.recording
+        self.writer.add_metadata(run_info.VERSIONS, run_info.versions())
+        self.writer.add_metadata(run_info.RUN, {"recorded_by": "replay node",
+                                                "replayed_file": run.path})
+        self.writer.add_metadata(run_info.PARAMETERS + self.controller.lstrip("/"),
+                                 run_info.parameters_record(run.parameters, 0))
+        for topic, msg_type in ((offline_replay.STATE_TOPIC, "sensor_msgs/msg/JointState"),
+                                (offline_replay.TRAJECTORY_TOPIC,
+                                 "trajectory_msgs/msg/JointTrajectory"),
+                                (offline_replay.COMMAND_TOPIC, "std_msgs/msg/Float64MultiArray")):
+            self.writer.add_topic(topic, msg_type)
+
+
+def _decode_command(data: bytes) -> np.ndarray:
+    return np.asarray(deserialize_message(data, Float64MultiArray).data, dtype=float)
+
+
+def main(args=None) -> int:
+    argv = remove_ros_args(sys.argv if args is None else args)[1:]
+    if len(argv) == 2 and argv[0] == "--controller-params":
+        print(run_info.ros_parameters_file(offline_replay.load(argv[1]).parameters,
+                                           "controller"), end="")
+        return 0
+    if len(argv) != 1:
+        print("usage: replay RUN.mcap [--ros-args -p tolerance:=1e-9 -p output:=live.mcap "
+              "-p controller:=controller]\n       replay --controller-params RUN.mcap",
+              file=sys.stderr)
+        return 2
+    rclpy.init(args=sys.argv if args is None else args)
+    node = ReplayNode(argv[0])
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    code = 0
+    try:
+        print(f"replay: {argv[0]}: {len(node.recording.steps)} steps; waiting for "
+              f"{node.controller}", flush=True)
+        node.wait_for_controller(executor)
+        node.open_output()
+        tau = node.play(executor)
+        rec = node.recording
+        recorded = np.array([s.tau for s in rec.steps])
+        deviation = np.max(np.abs(tau - recorded), axis=0)
+        print("max |live - recorded| torque per joint [N m]")
+        print(offline_replay.table(rec.model.joint_names, {"max deviation": deviation}))
+        ok, line = offline_replay.verdict(rec.model.joint_names,
+                                          np.array([s.stamp_ns for s in rec.steps]) * 1e-9,
+                                          tau, recorded, node.tolerance)
+        print(line, flush=True)
+        code = 0 if ok else 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    except (TimeoutError, RuntimeError) as exc:
+        print(exc, file=sys.stderr)
+        code = 3
+    finally:
+        if node.writer is not None:
+            node.writer.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
