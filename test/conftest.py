@@ -1,0 +1,147 @@
+"""Shared fixtures of the ROS tests: a DDS domain of this test session (local discovery only),
+node processes started from the install tree and ended by pid at teardown, and an in-process
+rclpy node spun by one executor in a background thread."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import threading
+import time
+
+import pytest
+import yaml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+INSTALL_LIB = os.path.join(ROOT, "install", "torque_control_ros", "lib", "torque_control_ros")
+
+
+@pytest.fixture(scope="session")
+def ros_domain() -> str:
+    """This session's ROS_DOMAIN_ID, set for the test process and every child."""
+    domain = str(1 + os.getpid() % 100)
+    os.environ["ROS_DOMAIN_ID"] = domain
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return domain
+
+
+class NodeProcesses:
+    """Executables of lib/torque_control_ros started with a params file; logs in `log_dir`."""
+
+    def __init__(self, log_dir: str):
+        self.log_dir = log_dir
+        self.started: list[subprocess.Popen] = []
+
+    def start(self, executable: str, node_name: str | None = None, params: dict | None = None,
+              *args: str) -> subprocess.Popen:
+        """`executable` with `params` for node `node_name` (default: the executable's name)."""
+        name = node_name or executable
+        tag = f"{name}-{len(self.started)}"
+        cmd = [os.path.join(INSTALL_LIB, executable), *args]
+        if params is not None:
+            path = os.path.join(self.log_dir, f"{tag}.yaml")
+            with open(path, "w") as f:
+                yaml.safe_dump({name: {"ros__parameters": params}}, f)
+            cmd += ["--ros-args", "--params-file", path]
+        log = open(os.path.join(self.log_dir, f"{tag}.log"), "w")
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy())
+        proc.log_path = log.name
+        self.started.append(proc)
+        return proc
+
+    @staticmethod
+    def stop(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 20.0) -> int:
+        if proc.poll() is None:
+            proc.send_signal(sig)
+        return proc.wait(timeout=timeout)
+
+    @staticmethod
+    def log(proc: subprocess.Popen) -> str:
+        with open(proc.log_path) as f:
+            return f.read()
+
+    def close(self) -> None:
+        for proc in self.started:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+
+
+@pytest.fixture(scope="module")
+def node_processes(ros_domain, tmp_path_factory):
+    procs = NodeProcesses(str(tmp_path_factory.mktemp("nodes")))
+    yield procs
+    procs.close()
+
+
+class Inbox(list):
+    """Received messages; `close()` ends the subscription."""
+
+    def close(self) -> None:
+        self.node.destroy_subscription(self.subscription)
+
+
+class ProbeNode:
+    """An rclpy node in its own context, spun in a thread; callbacks only append to lists."""
+
+    def __init__(self, name: str):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        try:
+            self.executor.spin()
+        except ExternalShutdownException:
+            pass
+
+    def collect(self, msg_type, topic: str, qos) -> "Inbox":
+        """Every message received on `topic`, appended in arrival order."""
+        inbox = Inbox()
+        inbox.subscription = self.node.create_subscription(msg_type, topic, inbox.append, qos)
+        inbox.node = self.node
+        return inbox
+
+    def call(self, srv_type, name: str, request, timeout: float = 10.0):
+        client = self.node.create_client(srv_type, name)
+        assert client.wait_for_service(timeout_sec=timeout), f"no service {name}"
+        future = client.call_async(request)
+        self.wait_for(future.done, timeout, f"the answer of {name}")
+        self.node.destroy_client(client)
+        return future.result()
+
+    @staticmethod
+    def wait_for(predicate, timeout: float, what: str):
+        """Poll until `predicate()` is truthy (returned) or fail after `timeout` s."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            value = predicate()
+            if value:
+                return value
+            time.sleep(0.02)
+        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self.thread.join(timeout=5.0)
+
+
+@pytest.fixture(scope="module")
+def probe(ros_domain, request):
+    node = ProbeNode(f"probe_{request.module.__name__.rsplit('.', 1)[-1]}")
+    yield node
+    node.close()

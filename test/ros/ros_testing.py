@@ -1,0 +1,67 @@
+"""Helpers of the ROS tests: QoS of the probe's subscriptions, stamps, the three-node loop."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from torque_control.model import RobotModel
+from torque_control_ros.conversions import read_trajectory
+from trajectory_msgs.msg import JointTrajectory
+
+# Deep enough that the probe keeps every message of a lockstep run.
+EVERY_MESSAGE = QoSProfile(depth=100000, reliability=QoSReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
+                     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+DT_NS = 1_000_000  # the plant's default 1 ms step
+STARTUP_TIMEOUT = 60.0  # [s] a node process on a loaded 2-core machine
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+@dataclass
+class Loop:
+    plant: object
+    trajectory_node: object
+    controller: object
+    trajectory: object      # the SampledTrajectory as the controller reads the message
+    commands: list          # every ~/commands, in order
+    references: list        # every ~/reference
+    states: list            # every /joint_states
+
+    def processes(self):
+        return (self.plant, self.trajectory_node, self.controller)
+
+    def close(self) -> None:
+        for inbox in (self.commands, self.references, self.states):
+            inbox.close()
+
+    def sim_time(self) -> float:
+        return stamp_ns(self.states[-1]) * 1e-9 if self.states else 0.0
+
+
+def start_loop(node_processes, probe, controller: dict, plant: dict | None = None,
+               trajectory: dict | None = None) -> Loop:
+    """Trajectory and controller nodes, then the lockstep plant started at the received
+    trajectory's first point (as the harness resets its plant)."""
+    commands = probe.collect(Float64MultiArray, "/controller/commands", EVERY_MESSAGE)
+    references = probe.collect(JointState, "/controller/reference", EVERY_MESSAGE)
+    states = probe.collect(JointState, "/joint_states", EVERY_MESSAGE)
+    sent = probe.collect(JointTrajectory, "/controller/joint_trajectory", LATCHED)
+    trajectory_node = node_processes.start("trajectory", params=trajectory or {"robot": "iiwa"})
+    controller_node = node_processes.start("controller", params=controller)
+    probe.wait_for(lambda: sent, STARTUP_TIMEOUT, "the trajectory node's message")
+    model = RobotModel.from_urdf(controller.get("robot", "iiwa"))
+    sampled, _ = read_trajectory(sent[0], model.joint_names, model.limits)
+    q0, v0, _ = sampled.sample(0.0)
+    plant_params = {"mode": "lockstep", "scenario": controller.get("scenario", "nominal"),
+                    "initial_positions": q0.tolist(), "initial_velocities": v0.tolist(),
+                    **(plant or {})}
+    plant_node = node_processes.start("plant", params=plant_params)
+    sent.close()
+    return Loop(plant_node, trajectory_node, controller_node, sampled, commands, references,
+                states)
