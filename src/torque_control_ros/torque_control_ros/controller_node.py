@@ -32,7 +32,6 @@ from std_msgs.msg import Float64MultiArray
 from torque_control.blend import BumplessSwitch
 from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names, make_law
-from torque_control.model import RobotModel
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS, TorqueQP
 from torque_control_sim.scenarios import build_scenario, scenario_names
 from trajectory_msgs.msg import JointTrajectory
@@ -41,7 +40,7 @@ from . import node_runtime
 from .controller_status import ControllerStatus
 from .conversions import (JointStateReader, float_array, joint_state, read_trajectory,
                           time_to_ns)
-from .params import controller_settings, declare, describe, gain_parameters
+from .params import controller_settings, declare, declare_robot, describe, gain_parameters
 
 QP_DEFAULTS = inspect.signature(TorqueQP).parameters
 STATUS_PERIOD = 1.0     # [s] wall
@@ -52,10 +51,8 @@ class ControllerNode(Node):
     def __init__(self):
         super().__init__("controller")
         self.executor_name = node_runtime.declare_executor(self)
+        model = declare_robot(self, with_description=True)
         fixed = declare(self, self._fixed_parameters())
-        model = (RobotModel(fixed["robot_description"], "robot_description",
-                            fixed["joints"] or None) if fixed["robot_description"]
-                 else RobotModel.from_urdf(fixed["robot"], fixed["joints"] or None))
         self.scenario = build_scenario(fixed["scenario"], model, fixed["seed"])
         self.model = self.scenario.nominal
         self.n = self.model.n
@@ -65,7 +62,7 @@ class ControllerNode(Node):
         self.add_post_set_parameters_callback(self.on_parameters_set)
 
         self.reader = JointStateReader(self.model.joint_names)
-        self.status = ControllerStatus(fixed["robot"])
+        self.status = ControllerStatus(self.get_parameter("robot").value)
         self.switch = BumplessSwitch(self._make_law(self.settings), self.settings.blend_time)
         self.qp = self._make_qp(self.settings)
         self.trajectory = None       # SampledTrajectory being followed
@@ -87,17 +84,13 @@ class ControllerNode(Node):
         self.create_timer(STATUS_PERIOD, self.publish_status)
         self.create_timer(WATCHDOG_PERIOD, self.check_state_timeout)
         self.error_labels = (("e|ed", 2), ("joint", self.n))
-        self.get_logger().info(f"{self.settings.controller_type} on {fixed['robot']} "
+        self.get_logger().info(f"{self.settings.controller_type} on {self.status.hardware_id} "
                                f"({self.n} joints); waiting for a trajectory")
 
     # --- parameters ---------------------------------------------------------------------
     def _fixed_parameters(self):
         ro = dict(read_only=True)
         return [
-            ("robot", "iiwa", describe("robot name (torque_control.robots) or URDF path", **ro)),
-            ("robot_description", "", describe("URDF XML; overrides `robot` when set", **ro)),
-            ("joints", Parameter.Type.STRING_ARRAY,
-             describe("controlled joints; unset = the robot's own list", **ro)),
             ("scenario", "nominal", describe(
                 "what the controller is told about the plant (its nominal model and torque "
                 f"limits, never the truth): {', '.join(scenario_names())}", **ro)),
@@ -115,8 +108,9 @@ class ControllerNode(Node):
              describe(f"QP metric Pi: {', '.join(WEIGHTINGS)}")),
             ("torque_qp.solver", QP_DEFAULTS["solver"].default,
              describe(f"QP solver: {', '.join(SOLVERS)}")),
-            ("torque_limits", Parameter.Type.DOUBLE_ARRAY, describe(
-                "symmetric torque limits [N m], 1 or n values; unset = the scenario's")),
+            ("torque_limits", self.scenario.torque_limits.tolist(), describe(
+                "symmetric torque limits [N m], 1 or n values (default: the scenario's)",
+                dynamic_typing=True)),
             ("state_timeout", 0.25, describe("no JointState for this long [s] (wall) -> stop "
                                             "commanding", lower=1e-3, upper=60.0)),
             ("blend_time", 0.05, describe("bumpless blend of a law or gain change [s]",
@@ -124,8 +118,7 @@ class ControllerNode(Node):
         ]
 
     def _validated(self, values: dict):
-        return controller_settings(values, self.n, self.scenario.torque_limits,
-                                   WEIGHTINGS, SOLVERS)
+        return controller_settings(values, self.n, WEIGHTINGS, SOLVERS)
 
     def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate the whole candidate set; the old values stay unless it is valid."""

@@ -4,7 +4,8 @@ SIGINT and SIGTERM only raise a stop flag; the spin loop checks it between callb
 least every `STOP_POLL` s while idle), so a signal never lands inside a callback half way
 through a publish, and the process ends with 0 and no traceback. (rclpy's own handler
 shuts the context down at once, which makes a running callback's next publish fail.)
-A configuration error (`TorqueControlError`) is logged on one line and exits with 2.
+A configuration error (`TorqueControlError`, or a parameter of the wrong type) is printed
+on one line and exits with 2.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import sys
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
@@ -63,7 +65,7 @@ def run(node_factory, args=None) -> int:
             executor.spin_once(timeout_sec=STOP_POLL)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except TorqueControlError as exc:
+    except (TorqueControlError, ParameterException) as exc:
         print(f"[ERROR] {exc}", file=sys.stderr)
         return 2
     finally:

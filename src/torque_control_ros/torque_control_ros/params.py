@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.parameter import Parameter
 from torque_control.errors import GainError, TorqueControlError
 from torque_control.gains import FieldSpec, Gains
 from torque_control.laws import gains_class, law_names
+from torque_control.model import RobotModel
 
 
 def describe(description: str, read_only: bool = False, lower: float | None = None,
@@ -29,13 +29,29 @@ def describe(description: str, read_only: bool = False, lower: float | None = No
 
 
 def declare(node, specs) -> dict:
-    """Declare (name, default or Parameter.Type, descriptor) triples; return name -> value.
-    A parameter declared by type and left unset reads as []."""
-    values = {}
-    for name, default, descriptor in specs:
-        value = node.declare_parameter(name, default, descriptor).value
-        values[name] = list(value or []) if isinstance(default, Parameter.Type) else value
-    return values
+    """Declare (name, default, descriptor) triples; return name -> value. Every parameter
+    has a real default (an unset one would make the GetParameters service fail as a whole)."""
+    return {name: node.declare_parameter(name, default, descriptor).value
+            for name, default, descriptor in specs}
+
+
+def declare_robot(node, with_description: bool = False) -> RobotModel:
+    """Declare `robot` (and `robot_description`), then `joints` with the robot's own joints
+    as default; return the model of those joints."""
+    ro = dict(read_only=True)
+    robot = node.declare_parameter("robot", "iiwa", describe(
+        "robot name (torque_control.robots: iiwa, panda) or URDF path", **ro)).value
+    xml = node.declare_parameter("robot_description", "", describe(
+        "URDF XML; overrides `robot` when set", **ro)).value if with_description else ""
+
+    def load(joints=None):
+        return (RobotModel(xml, "robot_description", joints) if xml
+                else RobotModel.from_urdf(robot, joints))
+
+    model = load()
+    joints = node.declare_parameter("joints", list(model.joint_names), describe(
+        "controlled joints (default: the robot's own)", **ro)).value
+    return model if tuple(joints) == model.joint_names else load(list(joints))
 
 
 def gain_descriptor(spec: FieldSpec) -> ParameterDescriptor:
@@ -81,11 +97,9 @@ def number_or_numbers(name: str, value):
             from None
 
 
-def joint_vector(name: str, value, n: int, default: np.ndarray) -> np.ndarray:
-    """An optional per-joint double array parameter: [] = default, else 1 or n values."""
+def joint_vector(name: str, value, n: int) -> np.ndarray:
+    """A per-joint double array parameter: 1 (for every joint) or n finite values."""
     values = np.asarray(number_or_numbers(name, value), dtype=float).ravel()
-    if values.size == 0:
-        return default.copy()
     if values.size not in (1, n) or not np.all(np.isfinite(values)):
         raise TorqueControlError(f"{name}: expected 1 or {n} finite values, got "
                                  f"{values.tolist()}")
@@ -106,8 +120,7 @@ class ControllerSettings:
     blend_time: float          # [s]
 
 
-def controller_settings(values: dict, n: int, default_limits: np.ndarray,
-                        weightings, solvers) -> ControllerSettings:
+def controller_settings(values: dict, n: int, weightings, solvers) -> ControllerSettings:
     """Validate a full set of controller parameter values; raise TorqueControlError with the
     first reason (parameter name first)."""
     law = values["controller_type"]
@@ -119,7 +132,7 @@ def controller_settings(values: dict, n: int, default_limits: np.ndarray,
         if values[key] not in choices:
             raise TorqueControlError(f"{key}: unknown {values[key]!r}; valid: "
                                      f"{', '.join(choices)}")
-    limits = joint_vector("torque_limits", values["torque_limits"], n, default_limits)
+    limits = joint_vector("torque_limits", values["torque_limits"], n)
     if np.any(limits <= 0.0):
         raise TorqueControlError(f"torque_limits: must be > 0 N m, got {limits.tolist()}")
     for key in ("state_timeout", "blend_time"):

@@ -20,7 +20,6 @@ import time
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -30,7 +29,7 @@ from torque_control_sim.scenarios import build_scenario, scenario_names
 
 from . import node_runtime
 from .conversions import joint_state, ns_to_time, read_command, seconds_to_ns
-from .params import declare, describe, joint_vector
+from .params import declare, declare_robot, describe, joint_vector
 
 MODES = ("realtime", "lockstep")
 LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
@@ -40,10 +39,10 @@ class PlantNode(Node):
     def __init__(self):
         super().__init__("plant")
         self.executor_name = node_runtime.declare_executor(self)
-        p = self._declare()
+        model = declare_robot(self)
+        p = self._declare(model)
         if p["mode"] not in MODES:
             raise TorqueControlError(f"mode: unknown {p['mode']!r}; use one of {MODES}")
-        model = RobotModel.from_urdf(p["robot"], p["joints"] or None)
         scenario = build_scenario(p["scenario"], model, p["seed"])
         self.nominal = scenario.nominal
         self.plant = scenario.make_plant(p["dt"], p["gui"])
@@ -52,10 +51,8 @@ class PlantNode(Node):
         self.hold_damping = p["hold_damping"]
         self.command_timeout = p["command_timeout"]
         self.lockstep = p["mode"] == "lockstep"
-        self.plant.reset(
-            joint_vector("initial_positions", p["initial_positions"], self.n, model.neutral()),
-            joint_vector("initial_velocities", p["initial_velocities"], self.n,
-                         np.zeros(self.n)))
+        self.plant.reset(joint_vector("initial_positions", p["initial_positions"], self.n),
+                         joint_vector("initial_velocities", p["initial_velocities"], self.n))
 
         self.state_pub = self.create_publisher(JointState, "/joint_states",
                                                node_runtime.STREAM_QOS)
@@ -71,16 +68,13 @@ class PlantNode(Node):
         else:
             self.create_timer(p["dt"], self.realtime_step)
         self.get_logger().info(
-            f"{p['robot']} ({self.n} joints), scenario {p['scenario']}, dt {p['dt']} s, "
+            f"{self.get_parameter('robot').value} ({self.n} joints), scenario {p['scenario']}, dt {p['dt']} s, "
             f"{p['mode']}, commands on {p['command_topic']}")
         self.publish_state()
 
-    def _declare(self) -> dict:
+    def _declare(self, model: RobotModel) -> dict:
         ro = dict(read_only=True)
-        specs = [
-            ("robot", "iiwa", describe("robot name (torque_control.robots) or URDF path", **ro)),
-            ("joints", Parameter.Type.STRING_ARRAY,
-             describe("controlled joints; unset = the robot's own list", **ro)),
+        return declare(self, [
             ("scenario", "nominal",
              describe(f"truth vs nominal model: {', '.join(scenario_names())}", **ro)),
             ("seed", 0, describe("seed of the scenario's random parts", **ro)),
@@ -94,12 +88,12 @@ class PlantNode(Node):
                 lower=1e-3, upper=10.0, **ro)),
             ("hold_damping", 5.0, describe("damping of the watchdog hold [N m s/rad]",
                                            lower=0.0, upper=1e4, **ro)),
-            ("initial_positions", Parameter.Type.DOUBLE_ARRAY,
-             describe("q0 [rad], 1 or n values; unset = the model's neutral posture", **ro)),
-            ("initial_velocities", Parameter.Type.DOUBLE_ARRAY,
-             describe("v0 [rad/s], 1 or n values; unset = at rest", **ro)),
-        ]
-        return declare(self, specs)
+            ("initial_positions", model.neutral().tolist(), describe(
+                "q0 [rad], 1 or n values (default: the neutral posture)", dynamic_typing=True,
+                **ro)),
+            ("initial_velocities", [0.0], describe("v0 [rad/s], 1 or n values",
+                                                   dynamic_typing=True, **ro)),
+        ])
 
     # --- stepping -----------------------------------------------------------------------
     def on_command(self, msg: Float64MultiArray) -> None:

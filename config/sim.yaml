@@ -1,0 +1,38 @@
+# The simulated run: KUKA iiwa carrying an unknown 3 kg payload, tracking the standard
+# sinusoid with the Slotine-Li adaptive law, plant and controller in lockstep at 1 kHz.
+# A standard ROS 2 params file (node_name: ros__parameters), read by
+# `torque-control bringup --config config/sim.yaml` and `ros2 launch torque_control_ros
+# sim.launch.py` (installed as share/torque_control_ros/config/sim.yaml), or by one node:
+# `controller --ros-args --params-file config/sim.yaml`.
+# Gains are per law, `<law>.<gain>`, a scalar or one value per joint; unset = the law's
+# defaults. Every parameter's range and meaning is in its descriptor
+# (`ros2 param describe /controller <name>`).
+plant:
+  ros__parameters:
+    robot: iiwa
+    scenario: payload             # the truth: nominal, payload, inertia_error, friction, ...
+    dt: 0.001                     # [s]
+    mode: lockstep                # or realtime (paced by the wall clock)
+    command_topic: /controller/commands
+    command_timeout: 0.05         # [s] wall, then gravity compensation + damping
+    hold_damping: 5.0             # [N m s/rad]
+trajectory:
+  ros__parameters:
+    robot: iiwa
+    motion: sinusoid              # the standard sinusoid: every joint about its range centre
+    duration: 10.0                # [s]
+    sample_dt: 0.01               # [s] between trajectory points (quintic in between)
+controller:
+  ros__parameters:
+    robot: iiwa
+    scenario: payload             # what the controller is told: nominal model, limits
+    controller_type: passivity_adaptive
+    passivity_adaptive.gamma_mass: 1.0
+    torque_qp.enabled: false
+    torque_qp.weighting: mass_inverse
+    torque_qp.solver: dual
+    state_timeout: 0.25           # [s] wall
+    blend_time: 0.05              # [s]
+recorder:
+  ros__parameters:
+    compression: zstd

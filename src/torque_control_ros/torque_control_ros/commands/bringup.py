@@ -1,0 +1,212 @@
+"""`torque-control bringup`: the simulated run as separate node processes, without `ros2 launch`.
+
+Starts the recorder (unless `--no-record`; into runs/<UTC timestamp>.mcap), the controller,
+the trajectory and the plant, each with `--ros-args --params-file CONFIG` (a standard ROS 2
+params file: `node_name: ros__parameters: ...`; every node reads its own section). Prints a
+progress line about once per second (sim time from /clock, tracking error from
+/controller/tracking_error). At `--duration` seconds of sim time, on Ctrl-C or SIGTERM, or
+when a node dies, it stops the nodes (SIGINT, then SIGTERM, then SIGKILL after a timeout;
+the recorder last). Exit code 0 only if every node ran to the end and exited with 0.
+The children run in their own process groups with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import signal
+import subprocess
+import time
+
+import numpy as np
+import yaml
+from torque_control.errors import TorqueControlError
+
+from ..conversions import time_to_ns
+
+NODES = ("controller", "trajectory", "plant")  # start order
+RECORDER = "recorder"
+STOP_TIMEOUT = 10.0     # [s] per signal before the next, harder one
+STALL_TIMEOUT = 60.0    # [s] wall without sim time advancing: the run is stuck
+STARTUP_TIMEOUT = 30.0  # [s] wall for the recorder, or the controller, to appear
+COMMANDS = "/controller/commands"
+PROGRESS_PERIOD = 1.0   # [s] wall
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--config", default="config/sim.yaml", metavar="YAML",
+                        help="ROS 2 params file of the nodes (default: %(default)s)")
+    parser.add_argument("--duration", type=float, metavar="S",
+                        help="stop after this much sim time [s] (default: run until Ctrl-C)")
+    parser.add_argument("--no-record", action="store_true",
+                        help="do not start the recorder")
+    parser.add_argument("--output", metavar="RUN.mcap",
+                        help="recording file (default: runs/<UTC timestamp>.mcap)")
+
+
+def run(args) -> int:
+    config = os.path.abspath(args.config)
+    _check_config(config)
+    if args.duration is not None and not args.duration > 0.0:
+        raise TorqueControlError(f"--duration must be > 0 s, got {args.duration}")
+    from ament_index_python.packages import get_package_prefix
+
+    lib = os.path.join(get_package_prefix("torque_control_ros"), "lib", "torque_control_ros")
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # this process and children
+    stop = _StopRequest()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, stop)
+    probe = _Probe()
+    children: dict[str, subprocess.Popen] = {}
+    try:
+        recorder = os.path.join(lib, RECORDER)
+        if not args.no_record and os.path.exists(recorder):
+            output = args.output or os.path.join("runs", datetime.datetime.now(
+                datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ") + ".mcap")
+            children[RECORDER] = _start(recorder, config, "-p", f"output:={output}")
+            print(f"bringup: recording into {output}", flush=True)
+            # The others start once it is up, so that it records the run from its start.
+            probe.spin_until(lambda: RECORDER in probe.node_names() or stop.raised
+                             or children[RECORDER].poll() is not None, STARTUP_TIMEOUT)
+        for name in NODES:
+            if name == "plant":  # last: the loop starts once the others' topics are matched
+                probe.spin_until(lambda: probe.node.count_publishers(COMMANDS) > 0
+                                 or stop.raised, STARTUP_TIMEOUT)
+            children[name] = _start(os.path.join(lib, name), config)
+        print("bringup: started " + ", ".join(f"{n} (pid {p.pid})"
+                                              for n, p in children.items()), flush=True)
+        died = _watch(probe, children, args.duration, stop)
+    finally:
+        codes = _stop_all(children)
+        probe.close()
+    for name, code in codes.items():
+        if code != 0:
+            print(f"bringup: {name} exited with {code}", flush=True)
+    if died:
+        print(f"bringup: {died} died during the run", flush=True)
+    return 1 if died or any(codes.values()) else 0
+
+
+class _StopRequest:
+    raised = False
+
+    def __call__(self, signum, frame) -> None:
+        self.raised = True
+
+
+def _check_config(path: str) -> None:
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f)
+    except OSError as exc:
+        raise TorqueControlError(f"cannot read config {path}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise TorqueControlError(f"config {path} is not YAML: {str(exc).splitlines()[0]}") \
+            from None
+    if not isinstance(data, dict) or not all(
+            isinstance(v, dict) and "ros__parameters" in v for v in data.values()):
+        raise TorqueControlError(f"config {path}: expected a ROS 2 params file "
+                                 "(node_name: ros__parameters: ...)")
+
+
+def _start(executable: str, config: str, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([executable, "--ros-args", "--params-file", config, *extra],
+                            env=dict(os.environ), start_new_session=True)
+
+
+class _Probe:
+    """bringup's own node: the graph, sim time (/clock), the latest tracking error."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Float64MultiArray
+
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("bringup")
+        self.t, self.error, self.since = 0.0, None, time.monotonic()
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
+        self.node.create_subscription(Float64MultiArray, "/controller/tracking_error",
+                                      self._on_error, qos)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+
+    def _on_clock(self, msg) -> None:
+        self.t, self.since = time_to_ns(msg.clock) * 1e-9, time.monotonic()
+
+    def _on_error(self, msg) -> None:
+        self.error = np.asarray(msg.data)
+
+    def node_names(self) -> list[str]:
+        return self.node.get_node_names()
+
+    def spin_once(self) -> None:
+        self.executor.spin_once(timeout_sec=0.05)
+
+    def spin_until(self, done, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while not done() and time.monotonic() < deadline:
+            self.spin_once()
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _watch(probe: _Probe, children: dict, duration: float | None, stop) -> str | None:
+    """Until the end of the run; return the name of a node that died, if one did."""
+    next_print = time.monotonic() + PROGRESS_PERIOD
+    probe.since = time.monotonic()
+    while not stop.raised:
+        probe.spin_once()
+        for name, proc in children.items():
+            if proc.poll() is not None:
+                return name
+        if time.monotonic() >= next_print:
+            next_print += PROGRESS_PERIOD
+            print(_progress(probe), flush=True)
+        if duration is not None and probe.t >= duration:
+            print(f"bringup: reached {duration:g} s of sim time", flush=True)
+            return None
+        if time.monotonic() - probe.since > STALL_TIMEOUT:
+            print(f"bringup: sim time stuck at {probe.t:.3f} s for {STALL_TIMEOUT:g} s",
+                  flush=True)
+            return "the loop"
+    print("bringup: stopping", flush=True)
+    return None
+
+
+def _progress(probe: _Probe) -> str:
+    if probe.error is None:
+        return f"bringup: t = {probe.t:7.3f} s  (no tracking error yet)"
+    e = probe.error[:probe.error.size // 2]  # e, then ed
+    return (f"bringup: t = {probe.t:7.3f} s  |e| = {np.linalg.norm(e):.3e} rad  "
+            f"max |e_i| = {np.max(np.abs(e)):.3e} rad")
+
+
+def _stop_all(children: dict) -> dict:
+    """SIGINT the nodes together, then the recorder; escalate to SIGTERM, SIGKILL after
+    STOP_TIMEOUT each; return name -> exit code."""
+    nodes = {n: p for n, p in children.items() if n != RECORDER}
+    recorder = {n: p for n, p in children.items() if n == RECORDER}
+    codes = {}
+    for group in (nodes, recorder):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            running = {n: p for n, p in group.items() if p.poll() is None}
+            for proc in running.values():
+                proc.send_signal(sig)
+            deadline = time.monotonic() + STOP_TIMEOUT
+            for name, proc in running.items():
+                try:
+                    proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    print(f"bringup: {name} ignored {signal.Signals(sig).name}", flush=True)
+        codes.update({n: p.wait() for n, p in group.items()})
+    return codes
