@@ -221,16 +221,18 @@ class ControllerNode(Node):
         if drops:
             self.get_logger().warn(f"dropped {drops} input message(s) in the last "
                                    f"{STATUS_PERIOD:g} s: {self.status.last_drop_reason}")
-        level, message = DiagnosticStatus.OK, "tracking"
+        problems = []  # (level, what), all of them in the message
         if self.state_lost:
-            level, message = DiagnosticStatus.ERROR, (
-                f"no JointState for {self.settings.state_timeout} s: not commanding")
-        elif self.trajectory is None:
-            level, message = DiagnosticStatus.WARN, "waiting for a trajectory"
+            problems.append((DiagnosticStatus.ERROR, f"no JointState for "
+                             f"{self.settings.state_timeout} s: not commanding"))
         elif self.last_state_wall is None:
-            level, message = DiagnosticStatus.WARN, "waiting for joint states"
-        elif drops:
-            level, message = DiagnosticStatus.WARN, f"dropped {drops} message(s)"
+            problems.append((DiagnosticStatus.WARN, "waiting for joint states"))
+        if self.trajectory is None:
+            problems.append((DiagnosticStatus.WARN, "waiting for a trajectory"))
+        if drops:
+            problems.append((DiagnosticStatus.WARN, f"dropped {drops} message(s)"))
+        level = max((lvl for lvl, _ in problems), default=DiagnosticStatus.OK)
+        message = "; ".join(what for _, what in problems) or "tracking"
         law_state = self.switch.state() if self.status.steps else {}
         inside = law_state.get("in_boundary_layer")
         values = {"law": self.settings.controller_type,
