@@ -15,7 +15,7 @@ plant:
     mode: lockstep                # or realtime (paced by the wall clock)
     command_topic: /controller/commands
     command_timeout: 0.05         # [s] wall, then gravity compensation + damping
-    hold_damping: 5.0             # [N m s/rad]
+    hold_damping: 20.0            # [1/s] tau = g(q) - hold_damping M(q) v
 trajectory:
   ros__parameters:
     robot: iiwa

@@ -11,7 +11,9 @@ Modes:
   the run is deterministic. While no answer comes the latest state is re-sent every 0.05 s
   (same stamp), so a controller that joins late still gets one.
 Command watchdog (realtime): without a fresh command for `command_timeout` the plant holds
-the arm with gravity compensation (nominal model) plus damping, and warns once per outage.
+the arm with gravity compensation plus damping, tau = g(q) - hold_damping M(q) v (nominal
+model: every joint's velocity decays at the same rate, light wrist joints included), and
+warns once per outage.
 """
 
 from __future__ import annotations
@@ -49,6 +51,9 @@ class PlantNode(Node):
         self.n = model.n
         self.joint_names = model.joint_names
         self.hold_damping = p["hold_damping"]
+        if not self.hold_damping * p["dt"] < 1.0:
+            raise TorqueControlError(f"hold_damping: {self.hold_damping} 1/s times dt "
+                                     f"{p['dt']} s must be < 1 (else the hold is unstable)")
         self.command_timeout = p["command_timeout"]
         self.lockstep = p["mode"] == "lockstep"
         self.plant.reset(joint_vector("initial_positions", p["initial_positions"], self.n),
@@ -86,8 +91,9 @@ class PlantNode(Node):
             ("command_timeout", 0.05, describe(
                 "no command for this long [s] (wall) -> hold: gravity compensation + damping",
                 lower=1e-3, upper=10.0, **ro)),
-            ("hold_damping", 5.0, describe("damping of the watchdog hold [N m s/rad]",
-                                           lower=0.0, upper=1e4, **ro)),
+            ("hold_damping", 20.0, describe(
+                "watchdog hold: tau = g(q) - hold_damping M(q) v, so v decays at this rate "
+                "[1/s]; needs hold_damping dt < 1", lower=0.0, upper=1e4, **ro)),
             ("initial_positions", model.neutral().tolist(), describe(
                 "q0 [rad], 1 or n values (default: the neutral posture)", dynamic_typing=True,
                 **ro)),
@@ -117,9 +123,9 @@ class PlantNode(Node):
             self.holding = True
             self.get_logger().warn(
                 f"no command for {self.command_timeout} s: holding the arm (gravity "
-                f"compensation + damping {self.hold_damping} N m s/rad)")
+                f"compensation + damping {self.hold_damping} 1/s)")
         _, q, v = self.plant.state()
-        self.step(self.nominal.gravity(q) - self.hold_damping * v)
+        self.step(self.nominal.gravity(q) - self.hold_damping * (self.nominal.mass_matrix(q) @ v))
 
     def resend_if_unanswered(self) -> None:
         if time.monotonic() - self.last_publish >= LOCKSTEP_RESEND_PERIOD:

@@ -1,0 +1,87 @@
+"""The realtime plant's command watchdog, with the probe as the controller: without a fresh
+command it holds the arm with gravity compensation + damping (and warns once per outage);
+fresh commands are applied; malformed ones are dropped and never applied."""
+
+import time
+
+import numpy as np
+import pytest
+from ros_testing import EVERY_MESSAGE, STARTUP_TIMEOUT, stamp_ns
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from torque_control.model import RobotModel
+
+MODEL = RobotModel.from_urdf("iiwa")
+Q0 = np.array([0.3, 0.5, -0.2, -1.0, 0.1, 0.4, 0.0])
+DAMPING = 20.0  # [1/s]
+TIMEOUT = 0.05
+HOLD_WARNING = f"no command for {TIMEOUT} s: holding the arm"
+
+
+@pytest.fixture(scope="module")
+def plant(node_processes, probe):
+    proc = node_processes.start("plant", params={
+        "mode": "realtime", "initial_positions": Q0.tolist(), "command_timeout": TIMEOUT,
+        "hold_damping": DAMPING})
+    states = probe.collect(JointState, "/joint_states", EVERY_MESSAGE)
+    probe.wait_for(lambda: len(states) > 300, STARTUP_TIMEOUT, "the plant's joint states")
+    proc.states = states
+    yield proc
+    assert node_processes.stop(proc) == 0, node_processes.log(proc)
+    assert "Traceback" not in node_processes.log(proc)
+
+
+def consecutive_pairs(states):
+    """(previous, next) states one step apart: the effort of `next` answers `previous`."""
+    for a, b in zip(states, states[1:]):
+        if stamp_ns(b) - stamp_ns(a) == 1_000_000:
+            yield a, b
+
+
+def hold_torque(msg) -> np.ndarray:
+    q = np.array(msg.position)
+    return MODEL.gravity(q) - DAMPING * MODEL.mass_matrix(q) @ np.array(msg.velocity)
+
+
+def test_without_commands_the_plant_holds_the_arm(plant, node_processes):
+    window = list(plant.states[-300:])
+    deviation = max(np.max(np.abs(np.array(b.effort) - hold_torque(a)))
+                    for a, b in consecutive_pairs(window))
+    assert deviation < 1e-9
+    q = np.array(window[-1].position)
+    assert np.max(np.abs(q - Q0)) < 1e-3  # exact gravity model: the arm stays put
+    assert node_processes.log(plant).count(HOLD_WARNING) == 1
+
+
+def send_for(probe, publisher, tau, seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        publisher.publish(Float64MultiArray(data=tau))
+        time.sleep(0.002)
+
+
+def test_fresh_commands_are_applied_and_bad_ones_dropped(plant, node_processes, probe):
+    commands = probe.node.create_publisher(Float64MultiArray, "/controller/commands",
+                                           EVERY_MESSAGE)
+    probe.wait_for(lambda: commands.get_subscription_count() > 0, STARTUP_TIMEOUT,
+                   "the plant's subscription")
+    tau = MODEL.gravity(Q0) + np.linspace(-0.5, 0.5, 7)
+    start = len(plant.states)
+    send_for(probe, commands, tau, 0.5)
+    applied = [np.array(m.effort) for m in plant.states[start:]]
+    assert sum(np.array_equal(e, tau) for e in applied) > 100
+    assert "commands are back" in node_processes.log(plant)
+
+    for bad, reason in (([1.0, 2.0], "command has 2 values, expected 7"),
+                        (np.where(np.arange(7) == 2, np.nan, tau),
+                         "command has a non-finite value")):
+        send_for(probe, commands, bad, 0.2)
+        probe.wait_for(lambda: f"command dropped: {reason}" in node_processes.log(plant), 5.0,
+                       f"the warning '{reason}'")
+        time.sleep(1.0)  # the plant warns about dropped commands at most once a second
+    assert all(np.all(np.isfinite(m.effort)) for m in plant.states[start:])
+    probe.wait_for(lambda: node_processes.log(plant).count(HOLD_WARNING) == 2, 5.0,
+                   "the second outage's warning")
+    last = list(plant.states[-50:])
+    assert max(np.max(np.abs(np.array(b.effort) - hold_torque(a)))
+               for a, b in consecutive_pairs(last)) < 1e-9
