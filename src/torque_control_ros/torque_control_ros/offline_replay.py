@@ -6,12 +6,13 @@ The controller is rebuilt the way `controller_node` builds itself: model from th
 robot description, `scenario` for the default torque limits, law `controller_type` with its
 gains; a trajectory starts at its header stamp (0: at the next state) and is sampled at
 (stamp - start) * 1e-9 s, the law called with t = stamp * 1e-9 s. Command i answers the
-state whose stamp the i-th `~/reference` carries. An event (trajectory, parameter change)
-applies from the first command recorded after it.
+state whose stamp the i-th `~/reference` carries. A trajectory applies from the first
+command recorded after it, a parameter change as placed by `replay` (see CHANGE_EARLY).
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -268,41 +269,94 @@ def parse_overrides(items: list[str], law: str) -> dict:
     return out
 
 
+# A parameter change reaches the recorder on /parameter_events, the commands it affects on
+# other topics, so their order in the file is only as good as the recorder's receipt (a
+# backlog on one subscription shifts it by up to that backlog). A change that acts on the
+# torque is therefore placed at the first step, from EARLY steps before its place in the file
+# to LATE after it, whose recorded command the unchanged controller does not reproduce.
+CHANGE_EARLY, CHANGE_LATE = 50, 2000  # [steps]
+
+
+@dataclass
+class _Change:
+    step: int       # the step it precedes in the file
+    values: dict
+
+
+def _acts_on_torque(values: dict) -> bool:
+    laws = tuple(f"{name}." for name in law_names())
+    return any(k in ("controller_type", "blend_time", "torque_limits")
+               or k.startswith(("torque_qp.",) + laws) for k in values)
+
+
 def replay(recording: Recording, overrides: dict | None = None,
-           progress: Callable[[int, int], None] | None = None) -> ReplayResult:
+           progress: Callable[[int, int], None] | None = None,
+           tolerance: float = DEFAULT_TOLERANCE) -> ReplayResult:
     """Replay every recorded step; `overrides` (parameter values) are a what-if: they replace
-    the recorded start values and recorded changes of the same parameters are ignored."""
+    the recorded start values, recorded changes of the same parameters are ignored, the
+    others applied where the plain replay places them."""
     overrides = dict(overrides or {})
     parameters = dict(recording.parameters, **overrides)
     if parameters.get("controller_type") not in law_names():
         raise TorqueControlError(f"unknown controller {parameters.get('controller_type')!r}; "
                                  f"valid names: {', '.join(law_names())}")
+    changes = [_Change(k, payload) for k, step in enumerate(recording.steps)
+               for kind, payload, _ in step.events if kind == "parameters"]
+    if not overrides:
+        return _run(recording, parameters, changes, tolerance, progress)[0]
+    located = _run(recording, recording.parameters, changes, tolerance, None)[1]
+    changes = [_Change(k, {p: v for p, v in c.values.items() if p not in overrides})
+               for k, c in zip(located, changes)]
+    return _run(recording, parameters, changes, None, progress)[0]
+
+
+def _run(recording: Recording, parameters: dict, changes: list[_Change],
+         search: float | None, progress) -> tuple[ReplayResult, list[int]]:
+    """The replay loop; with `search` (a tolerance) changes acting on the torque are placed
+    as described above, without it at their step. Returns the result and where each change
+    was applied."""
     controller = ReplayController(recording.model, parameters)
     steps = recording.steps
     n = recording.model.n
     tau = np.empty((len(steps), n))
     signals: dict[str, list] = {}
     deviation = np.zeros(n)
+    pending, located = list(changes), []
     every = max(1, len(steps) // 10)
     for k, step in enumerate(steps):
         for kind, payload, _ in step.events:
             if kind == "trajectory":
                 controller.set_trajectory(payload)
-            else:
-                controller.set_parameters({p: v for p, v in payload.items()
-                                           if p not in overrides})
         if controller.trajectory is None:
             raise TorqueControlError(f"{recording.path}: command {k} was recorded before "
                                      "any valid trajectory")
-        tau[k], desired = controller.compute(step.stamp_ns, step.q, step.v)
+        computed = None
+        while pending:
+            change = pending[0]
+            searching = search is not None and _acts_on_torque(change.values)
+            if k < change.step - (CHANGE_EARLY if searching else 0):
+                break
+            if searching and k < change.step + CHANGE_LATE:
+                trial = copy.deepcopy(controller)
+                computed = trial.compute(step.stamp_ns, step.q, step.v)
+                if np.max(np.abs(computed[0] - step.tau)) <= search:
+                    controller = trial
+                    break
+                computed = None
+            controller.set_parameters(change.values)
+            located.append(k)
+            pending.pop(0)
+        tau[k], desired = computed or controller.compute(step.stamp_ns, step.q, step.v)
         deviation = np.maximum(deviation, np.abs(desired[0] - step.reference[0]))
         for name, value in controller.switch.state().items():
             signals.setdefault(name, []).append(np.asarray(value, dtype=float))
         if progress is not None and (k + 1) % every == 0:
             progress(k + 1, len(steps))
-    return ReplayResult(np.array([s.stamp_ns * 1e-9 for s in steps]), tau,
-                        np.array([s.tau for s in steps]).reshape(len(steps), n), deviation,
-                        _stack(signals, len(steps)), recording.model.joint_names)
+    located += [c.step for c in pending]  # recorded after the last command
+    result = ReplayResult(np.array([s.stamp_ns * 1e-9 for s in steps]), tau,
+                          np.array([s.tau for s in steps]).reshape(len(steps), n), deviation,
+                          _stack(signals, len(steps)), recording.model.joint_names)
+    return result, located
 
 
 def table(joint_names, columns: dict) -> str:

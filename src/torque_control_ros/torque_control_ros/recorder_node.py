@@ -16,6 +16,7 @@ import os
 import sys
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
@@ -143,6 +144,9 @@ class Recorder(Node):
 
     def _got_names(self, remote: str, future) -> None:
         names = list(future.result().result.names)
+        if not names:  # seen from a node still starting: every node has use_sim_time
+            self._asked.discard(remote)
+            return
         self._param_clients[remote][1].call_async(GetParameters.Request(names=names)) \
             .add_done_callback(lambda f: self._got_values(remote, names, f))
 
@@ -210,6 +214,9 @@ def main(args=None) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        if rclpy.ok():
+            raise  # a real error; else the signal's shutdown raced the executor's wait
     finally:
         node.close()
         node.destroy_node()

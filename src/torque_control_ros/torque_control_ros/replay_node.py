@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -200,6 +201,10 @@ def main(args=None) -> int:
         code = 0 if ok else 1
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130
+    except RCLError:
+        if rclpy.ok():
+            raise
+        code = 130  # the signal's shutdown raced the executor's wait
     except (TimeoutError, RuntimeError) as exc:
         print(exc, file=sys.stderr)
         code = 3

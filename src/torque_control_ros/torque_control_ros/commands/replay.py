@@ -46,7 +46,8 @@ def run(args) -> int:
     note = " (file truncated: replaying what was written)" if recording.truncated else ""
     print(f"replay: {args.run}: {len(recording.steps)} steps of "
           f"{recording.parameters['controller_type']}{note}")
-    result = offline_replay.replay(recording, overrides, _progress(time.monotonic()))
+    result = offline_replay.replay(recording, overrides, _progress(time.monotonic()),
+                                   args.tolerance)
     diff = result.tau - result.tau_recorded
     if what_if:
         changes = ", ".join(f"{k}={v}" for k, v in overrides.items())

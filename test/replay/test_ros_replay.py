@@ -1,0 +1,81 @@
+"""Replay at the ROS level, over real DDS:
+- a live bringup (lockstep plant, controller, trajectory, recorder) with a gain changed in
+  the middle replays offline to 1e-9 from nothing but its file;
+- the `replay` executable drives a live controller through a golden fixture and finds the
+  recorded torques (the replay regression test a CI runs)."""
+
+import os
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+from conftest import wait_for
+from torque_control_ros import offline_replay, run_info
+from torque_control_ros.mcap_io import McapRun
+
+FIXTURES = os.path.join(os.path.dirname(__file__), "..", "fixtures")
+CHANGE_AT, TOTAL = 300, 900  # references before the gain change, and in all
+
+
+def test_live_run_with_a_gain_change_replays_offline(processes, tmp_path):
+    path = str(tmp_path / "live.mcap")
+    common = ["-p", "robot:=iiwa", "-p", "scenario:=inertia_error"]
+    recorder = processes.start("recorder", "--ros-args", "-p", f"output:={path}")
+    wait_for(lambda: "recording" in processes.log("recorder"), 30, "the recorder")
+    # Started in the order that loses nothing: the loop begins when the controller gets its
+    # trajectory, so the trajectory node comes last, once the recorder has found the plant
+    # and the controller (their topics are discovered with their parameter services); the
+    # trajectory is latched, the recorder gets it whenever it matches.
+    plant = processes.start("plant", "--ros-args", *common, "-p", "mode:=lockstep")
+    controller = processes.start("controller", "--ros-args", *common,
+                                 "-p", "controller_type:=computed_torque")
+    for node in ("plant", "controller"):
+        wait_for(lambda: f"parameters of /{node}" in processes.log("recorder"), 60,
+                 f"the recorder to describe the {node} node")
+    trajectory = processes.start("trajectory", "--ros-args", "-p", "robot:=iiwa",
+                                 "-p", "duration:=2.0", "-p", "sample_dt:=0.001")
+    changer = processes.start("change_gain.py", "computed_torque.kp", "[300.0]",
+                              str(CHANGE_AT), str(TOTAL))
+    out, _ = changer.communicate(timeout=180)
+    assert changer.returncode == 0, processes.log("change_gain.py")
+    for proc in (plant, trajectory, controller, recorder):
+        assert processes.stop(proc) == 0
+
+    run = McapRun(path)
+    assert not run.truncated
+    assert run_info.PARAMETERS + "controller" in run.metadata  # read at the start
+    assert run_info.ROBOT_DESCRIPTION in run.metadata and run_info.VERSIONS in run.metadata
+    changes = [m.decode() for m in run.topic("/parameter_events")
+               if m.decode().node == "/controller" and m.decode().changed_parameters]
+    assert [p.name for e in changes for p in e.changed_parameters] == ["computed_torque.kp"]
+
+    recording = offline_replay.load(path)
+    assert len(recording.steps) >= TOTAL
+    stamps = np.array([s.stamp_ns for s in recording.steps])
+    assert np.all(np.diff(stamps) == 1_000_000)  # every lockstep step, none lost
+    result = offline_replay.replay(recording)
+    assert np.max(result.deviation) <= offline_replay.DEFAULT_TOLERANCE, (
+        f"live run replays with {np.max(result.deviation):.3e} N m")
+    # Without the recorded change the replay does not match: the change was replayed.
+    frozen = offline_replay.replay(recording, {"computed_torque.kp": 400.0})
+    assert np.max(frozen.deviation) > 1e-3
+
+
+@pytest.mark.parametrize("law", ["passivity_adaptive", "robust_inverse_dynamics"])
+def test_live_controller_reproduces_a_golden_fixture(processes, tmp_path, law):
+    fixture = os.path.join(FIXTURES, f"{law}.mcap")
+    params = tmp_path / "controller.yaml"
+    printed = subprocess.run(["replay", "--controller-params", fixture], env=processes.env,
+                             capture_output=True, text=True, timeout=60, check=True).stdout
+    params.write_text(printed)
+    assert yaml.safe_load(printed)["controller"]["ros__parameters"]["controller_type"] == law
+    processes.start("controller", "--ros-args", "--params-file", str(params))
+    output = str(tmp_path / "replayed.mcap")
+    replay = processes.start("replay", fixture, "--ros-args", "-p", f"output:={output}")
+    out, _ = replay.communicate(timeout=180)
+    assert replay.returncode == 0, out + processes.log("replay")
+    assert "replay: OK" in out
+    steps = len(offline_replay.load(fixture).steps)
+    counts = McapRun(output).counts()
+    assert counts["/controller/commands"] == counts["/joint_states"] == steps
