@@ -95,10 +95,10 @@ def main(argv=None) -> int:
     executor = make_executor(args.executor)
     executor.add_node(node)
     try:
-        if args.role == "ping":
-            executor.spin_until_future_complete(node.finished)
-        else:
-            executor.spin()
+        # spin_once turns, as the nodes do (node_runtime): EventsExecutor.spin() and
+        # spin_until_future_complete() stalled here.
+        while rclpy.ok() and not (args.role == "ping" and node.finished.done()):
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
