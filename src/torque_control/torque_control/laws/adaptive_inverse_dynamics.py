@@ -36,7 +36,15 @@ class AdaptiveInverseDynamics(ControlLaw):
     low-pass (cutoff accel_cutoff) of the differentiated v. Where M^ is not positive definite
     or worse conditioned than max_condition (estimated from its Cholesky factor) the nominal
     M replaces it, in tau and in Phi.
-    pi^ is projected onto the box of `ParameterEstimate`.
+    pi^ is projected onto the box of `ParameterEstimate` and kept physically consistent
+    (each body's I_c = I - S(m c) / m >= 0, see `ParameterEstimate`). The box alone is not
+    enough: under unmodelled dynamics (the friction scenario) pi^ drifts, and a drift of the
+    last body's m c by 0.02-0.04 kg m, far inside its +-payload_mass_max payload_radius box,
+    made M^ singular (lambda_min(M^) from 9e-4 to 2e-6 kg m^2); M^^-1 in Phi then scaled the
+    update up by 500x and the explicit step threw pi^ across the box (max |tau| 2e6 N m).
+    With every body consistent its spatial inertia is positive semidefinite, and so is M^;
+    on that run M^ then stayed >= 0.42 M and the guard never acted. The guard remains the
+    safety net (e.g. for a seeded estimate with an indefinite I).
     V = zeta^T P zeta + pi~^T Gamma pi~, pi~ = pi^ - reference_pi (default the nominal pi).
     """
 
@@ -45,7 +53,7 @@ class AdaptiveInverseDynamics(ControlLaw):
 
     def __init__(self, model, gains=None):
         self.estimate_model = model.copy()  # holds pi^, updated in place
-        self.estimate = ParameterEstimate(model.pi)
+        self.estimate = ParameterEstimate(model.pi, physically_consistent=True)
         self.reference_pi = model.pi.copy()
         super().__init__(model, gains)
 

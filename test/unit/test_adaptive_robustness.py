@@ -1,0 +1,90 @@
+"""Adaptive inverse dynamics under unmodelled dynamics: pi^ drifts, the law must stay sane.
+
+On the friction scenario (unmodelled viscous + Coulomb friction) the estimate has no true
+value to converge to and drifts. Before pi^ was kept physically consistent, the last body's
+first moment drifted into |m c|^2 / m > I, M^ lost positive definiteness, and the 10 s run
+diverged: 3.59 rad RMS (computed torque: 0.163), max |tau| 4.1e6 N m, 33913 commanded
+samples outside the limits, the nominal-M fallback active 69 % of the time.
+Measured with the fix: 0.150 rad RMS, max |tau| 58 N m, no violation, no fallback.
+"""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from torque_control.laws import make_law
+from torque_control.laws._adaptive import _scaled_central_inertia, _INERTIA_INDEX
+from torque_control.model import RobotModel
+from torque_control_sim.runs import prepare_run
+from torque_control_sim.scenarios import build_scenario
+
+DURATION = 10.0
+RMS_RATIO = 1.5  # of computed torque's RMS error on the same run (measured: 0.92; was 22)
+
+
+def central_inertia_min_eigenvalues(pi):
+    """Per body, lambda_min(m I_c) (>= 0 for a physically consistent body)."""
+    bodies = pi.reshape(-1, 10)
+    return np.linalg.eigvalsh(_scaled_central_inertia(bodies[:, 0], bodies[:, 1:4],
+                                                      bodies[:, _INERTIA_INDEX]))[:, 0]
+
+
+@pytest.fixture(scope="module")
+def friction_runs():
+    scenario = build_scenario("friction")
+    results = {}
+    for name in ("computed_torque", "adaptive_inverse_dynamics"):
+        run = prepare_run(name, scenario, DURATION)
+        try:
+            results[name] = run.simulate()
+        finally:
+            run.close()
+    return scenario, results
+
+
+def test_adaptive_inverse_dynamics_stays_bounded_under_unmodelled_friction(friction_runs):
+    scenario, runs = friction_runs
+    run = runs["adaptive_inverse_dynamics"]
+    assert run.metrics.limit_violations == 0
+    assert np.all(np.abs(run.tau_cmd) <= scenario.torque_limits)
+    assert run.metrics.rms_error < RMS_RATIO * runs["computed_torque"].metrics.rms_error
+
+
+def test_the_drifting_estimate_stays_physically_consistent(friction_runs):
+    _, runs = friction_runs
+    signals = runs["adaptive_inverse_dynamics"].signals
+    assert np.all(signals["mass_fallback"] == 0.0)  # M^ never rejected by the guard
+    assert min(central_inertia_min_eigenvalues(p).min() for p in signals["pi_hat"]) >= 0.0
+
+
+@pytest.fixture(scope="module")
+def model():
+    return RobotModel.from_urdf("iiwa")
+
+
+def test_an_inconsistent_first_moment_is_moved_back_towards_the_nominal(model):
+    law = make_law("adaptive_inverse_dynamics", model)
+    bad = model.pi.copy()
+    h_0, h_bad = model.pi[-9:-6], np.array([0.02, 0.04, 0.006])
+    bad[-9:-6] = h_bad  # |m c|^2 / m = 6.7e-3 > I = 1.1e-3 kg m^2
+    assert central_inertia_min_eigenvalues(bad)[-1] < 0.0
+    law.pi_hat = bad
+    pi_hat = law.pi_hat.copy()
+    assert_allclose(pi_hat[:-9], bad[:-9])  # the other bodies, the last body's mass
+    assert_allclose(pi_hat[-6:], bad[-6:])  # and inertia are untouched
+    s = np.linalg.norm(pi_hat[-9:-6] - h_0) / np.linalg.norm(h_bad - h_0)
+    assert_allclose(pi_hat[-9:-6], h_0 + s * (h_bad - h_0), rtol=1e-12)  # on the segment
+    assert 0.0 < s < 1.0
+    assert central_inertia_min_eigenvalues(pi_hat).min() >= 0.0
+    further = pi_hat.copy()
+    further[-9:-6] = h_0 + (s + 1.0 / 250.0) * (h_bad - h_0)  # the step is found to 1/289
+    assert central_inertia_min_eigenvalues(further)[-1] < 0.0
+    assert np.all(pi_hat >= law.estimate.lower) and np.all(pi_hat <= law.estimate.upper)
+
+
+def test_passivity_adaptive_estimate_is_only_box_projected(model):
+    law = make_law("passivity_adaptive", model)
+    bad = model.pi.copy()
+    bad[-10 + 1:-10 + 4] = [0.02, 0.04, 0.006]
+    law.pi_hat = bad
+    assert_allclose(law.pi_hat, bad)
