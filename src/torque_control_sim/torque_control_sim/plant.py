@@ -17,7 +17,9 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pinocchio as pin
-import pybullet as p
+
+from . import _quiet_pybullet  # noqa: F401  (first: silences the import banner)
+import pybullet as p  # noqa: E402
 
 from torque_control import urdf_edit
 from torque_control.errors import TorqueControlError
