@@ -40,8 +40,9 @@ def test_every_law_has_a_small_fixture_that_replays_exactly(law):
     assert np.max(result.reference_deviation) < 1e-12  # same trajectory sampling
 
 
-def _copy_with_parameters(src: str, dst: str, changes: dict) -> None:
-    """The same recording, but its controller parameter record says `changes`."""
+def _copy_with_parameters(src: str, dst: str, changes: dict, keep=lambda k, m: True) -> None:
+    """The same recording, but its controller parameter record says `changes` (and only the
+    messages `keep(index, message)` accepts)."""
     run = McapRun(src)
     name = run_info.PARAMETERS + "controller"
     with McapRunWriter(dst) as w:
@@ -53,8 +54,9 @@ def _copy_with_parameters(src: str, dst: str, changes: dict) -> None:
                 w.add_metadata(record, data)
         for topic, msg_type in run.types.items():
             w.add_topic(topic, msg_type)
-        for m in run.messages:
-            w.write_cdr(m.topic, m.data, m.log_time_ns)
+        for k, m in enumerate(run.messages):
+            if keep(k, m):
+                w.write_cdr(m.topic, m.data, m.log_time_ns)
 
 
 def test_replay_command_passes_on_a_fixture():
@@ -75,6 +77,25 @@ def test_a_changed_gain_makes_the_replay_fail_readably(tmp_path):
     assert out.returncode == 1, out.stdout + out.stderr
     assert "MISMATCH" in out.stderr and "tolerance 1e-09 N m" in out.stderr
     assert any(name in out.stderr for name in recording.model.joint_names)
+
+
+def test_states_lost_by_the_recorder_are_rebuilt_from_the_tracking_error(tmp_path):
+    lossy = str(tmp_path / "lossy.mcap")
+    _copy_with_parameters(fixture("passivity_adaptive"), lossy, {},
+                          lambda k, m: not (m.topic == "/joint_states" and 200 <= k < 600))
+    recording = offline_replay.load(lossy)
+    assert recording.reconstructed > 50
+    assert np.max(offline_replay.replay(recording).deviation) <= 1e-9
+    out = torque_control("replay", lossy)
+    assert out.returncode == 0 and "rebuilt from the tracking error" in out.stdout
+
+
+def test_lost_commands_are_reported_not_mispaired(tmp_path):
+    lossy = str(tmp_path / "lost_command.mcap")
+    _copy_with_parameters(fixture("pd_gravity"), lossy, {},
+                          lambda k, m: not (m.topic == "/controller/commands" and k % 97 == 0))
+    out = torque_control("replay", lossy)
+    assert out.returncode == 2 and "the recorder lost messages" in out.stderr
 
 
 def test_what_if_reports_the_torque_difference_and_succeeds():

@@ -33,6 +33,7 @@ CONTROLLER = "/controller"
 STATE_TOPIC = "/joint_states"
 COMMAND_TOPIC = CONTROLLER + "/commands"
 REFERENCE_TOPIC = CONTROLLER + "/reference"
+ERROR_TOPIC = CONTROLLER + "/tracking_error"
 TRAJECTORY_TOPIC = CONTROLLER + "/joint_trajectory"
 EVENTS_TOPIC = "/parameter_events"
 DEFAULT_TOLERANCE = 1e-9  # [N m]
@@ -51,7 +52,7 @@ class Step:
     v: np.ndarray
     tau: np.ndarray                 # recorded command [N m]
     reference: tuple                # recorded (q_d, v_d, a_d)
-    state_data: bytes               # the recorded JointState (CDR)
+    state_data: bytes | None        # the recorded JointState (CDR); None: reconstructed
     # before this step: ("trajectory", msg, CDR) / ("parameters", {name: value}, None)
     events: list = field(default_factory=list)
 
@@ -63,6 +64,7 @@ class Recording:
     model: RobotModel
     steps: list[Step]
     truncated: bool
+    reconstructed: int = 0          # states rebuilt from the tracking error (lost ones)
 
 
 def _value(parameter_value):
@@ -94,7 +96,7 @@ def load(path: str) -> Recording:
     parameters, snapshot_ns = run_info.read_parameters(record)
     model = _model(parameters, run)
     index = {name: i for i, name in enumerate(model.joint_names)}
-    states, commands, references, pending = {}, [], [], []
+    states, commands, references, errors, pending = {}, [], [], [], []
     for m in run.messages:
         if m.topic == STATE_TOPIC:
             msg = m.decode()
@@ -110,6 +112,8 @@ def load(path: str) -> Recording:
             msg = m.decode()
             references.append((stamp_ns(msg.header.stamp), np.asarray(msg.position),
                                np.asarray(msg.velocity), np.asarray(msg.effort)))
+        elif m.topic == ERROR_TOPIC:
+            errors.append(np.asarray(m.decode().data, dtype=float))
         elif m.topic == TRAJECTORY_TOPIC:
             pending.append(("trajectory", m.decode(), m.data))
         elif m.topic == EVENTS_TOPIC and m.log_time_ns > snapshot_ns:
@@ -121,14 +125,24 @@ def load(path: str) -> Recording:
     if not references:
         raise TorqueControlError(f"{path}: no {REFERENCE_TOPIC} recorded; cannot tell which "
                                  "state each command answers")
-    steps = []
-    for (tau, events), (ns, q_d, v_d, a_d) in zip(commands, references):
-        if ns not in states:
-            raise TorqueControlError(f"{path}: command {len(steps)} answers the state "
-                                     f"stamped {ns} ns, which is not recorded")
-        q, v, data = states[ns]
+    if len(commands) != len(references):
+        raise TorqueControlError(
+            f"{path}: {len(commands)} commands but {len(references)} references recorded: "
+            "the recorder lost messages, so commands cannot be paired with their states")
+    steps, reconstructed = [], 0
+    for k, ((tau, events), (ns, q_d, v_d, a_d)) in enumerate(zip(commands, references)):
+        if ns in states:
+            q, v, data = states[ns]
+        elif len(errors) == len(references):
+            # A state the recorder lost: the controller's e = q_d - q and ed = v_d - v give
+            # it back (exactly while q is within a factor 2 of q_d, Sterbenz).
+            q, v, data = q_d - errors[k][:model.n], v_d - errors[k][model.n:], None
+            reconstructed += 1
+        else:
+            raise TorqueControlError(f"{path}: command {k} answers the state stamped {ns} ns,"
+                                     " which is not recorded")
         steps.append(Step(ns, q, v, tau, (q_d, v_d, a_d), data, events))
-    return Recording(path, parameters, model, steps, run.truncated)
+    return Recording(path, parameters, model, steps, run.truncated, reconstructed)
 
 
 # --- the controller, rebuilt ------------------------------------------------------------

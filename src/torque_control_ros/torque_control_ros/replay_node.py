@@ -31,7 +31,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -139,8 +139,14 @@ class ReplayNode(Node):
         clock = Clock()
         clock.clock.sec, clock.clock.nanosec = divmod(step.stamp_ns, 1_000_000_000)
         self.clock_pub.publish(clock)
-        self.state_pub.publish(step.state_data)
-        self._record(offline_replay.STATE_TOPIC, step.state_data, step.stamp_ns)
+        data = step.state_data
+        if data is None:  # lost by the recorder, rebuilt from the tracking error
+            msg = JointState(name=list(self.recording.model.joint_names), position=step.q,
+                             velocity=step.v)
+            msg.header.stamp = clock.clock
+            data = serialize_message(msg)
+        self.state_pub.publish(data)
+        self._record(offline_replay.STATE_TOPIC, data, step.stamp_ns)
 
     def _record(self, topic: str, data: bytes, stamp_ns: int) -> None:
         if self.writer is not None:

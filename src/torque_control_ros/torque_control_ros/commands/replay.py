@@ -44,6 +44,9 @@ def run(args) -> int:
         overrides["controller_type"] = args.controller
     what_if = bool(overrides)
     note = " (file truncated: replaying what was written)" if recording.truncated else ""
+    if recording.reconstructed:
+        note += (f" ({recording.reconstructed} states lost by the recorder, rebuilt from the "
+                 "tracking error)")
     print(f"replay: {args.run}: {len(recording.steps)} steps of "
           f"{recording.parameters['controller_type']}{note}")
     result = offline_replay.replay(recording, overrides, _progress(time.monotonic()),
