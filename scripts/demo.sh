@@ -11,3 +11,8 @@ echo "demo: wrote reports/scenarios.md and reports/scenarios.png"
 
 echo "demo: the same loop through the ROS nodes (plant, trajectory, controller, recorder)"
 torque-control bringup --config config/sim.yaml --duration "${DEMO_ROS_DURATION:-10}"
+
+echo "demo: report of the ROS run (plots and summary; the report also replays the run)"
+run="$(ls -t runs/*.mcap | head -n 1)"
+torque-control report "$run" --out reports/ros_run > /dev/null
+echo "demo: report of $run in reports/ros_run/summary.md (PNG plots next to it)"

@@ -65,6 +65,7 @@ class Recording:
     steps: list[Step]
     truncated: bool
     reconstructed: int = 0          # states rebuilt from the tracking error (lost ones)
+    unpaired: int = 0               # commands minus references: lost by the recorder
 
 
 def _value(parameter_value):
@@ -86,8 +87,9 @@ def _model(parameters: dict, run: McapRun) -> RobotModel:
     return RobotModel.from_urdf(robot, joints)
 
 
-def load(path: str) -> Recording:
-    """Read a run; raise TorqueControlError when it lacks what a replay needs."""
+def load(path: str, strict: bool = True) -> Recording:
+    """Read a run; raise TorqueControlError when it lacks what a replay needs. Not `strict`
+    (for plots): commands and references are paired in order even if some were lost."""
     run = McapRun(path)
     record = run.metadata.get(run_info.PARAMETERS + CONTROLLER.lstrip("/"))
     if record is None:
@@ -125,7 +127,7 @@ def load(path: str) -> Recording:
     if not references:
         raise TorqueControlError(f"{path}: no {REFERENCE_TOPIC} recorded; cannot tell which "
                                  "state each command answers")
-    if len(commands) != len(references):
+    if len(commands) != len(references) and strict:
         raise TorqueControlError(
             f"{path}: {len(commands)} commands but {len(references)} references recorded: "
             "the recorder lost messages, so commands cannot be paired with their states")
@@ -138,11 +140,14 @@ def load(path: str) -> Recording:
             # it back (exactly while q is within a factor 2 of q_d, Sterbenz).
             q, v, data = q_d - errors[k][:model.n], v_d - errors[k][model.n:], None
             reconstructed += 1
-        else:
+        elif strict:
             raise TorqueControlError(f"{path}: command {k} answers the state stamped {ns} ns,"
                                      " which is not recorded")
+        else:
+            continue
         steps.append(Step(ns, q, v, tau, (q_d, v_d, a_d), data, events))
-    return Recording(path, parameters, model, steps, run.truncated, reconstructed)
+    return Recording(path, parameters, model, steps, run.truncated, reconstructed,
+                     abs(len(commands) - len(references)))
 
 
 # --- the controller, rebuilt ------------------------------------------------------------

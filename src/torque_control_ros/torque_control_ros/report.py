@@ -36,36 +36,39 @@ class RunData:
     q_d: np.ndarray
     tau: np.ndarray        # commanded
     limits: np.ndarray     # (n,) symmetric torque limits [N m]
-    state_log_ns: np.ndarray     # receipt (log) time of every recorded state
-    command_latency: np.ndarray  # log time of command k - log time of its state [s]
+    stamps_ns: np.ndarray        # every recorded state stamp, sorted
+    state_log_ns: np.ndarray     # and its receipt (log) time
+    compute_ms: np.ndarray       # (P, 3): log time [s], mean, max compute time per status
     diagnostics: dict      # last status: key -> value
     missed_states: int     # gaps in the state stamps (more than 1.5 nominal periods)
 
 
 def read(path: str) -> RunData:
-    recording = offline_replay.load(path)
+    recording = offline_replay.load(path, strict=False)
     run = McapRun(path)
     steps = recording.steps
     if not steps:
         raise TorqueControlError(f"{path}: no command recorded")
-    state_log, command_log, diagnostics = {}, [], {}
+    state_log, compute, diagnostics = {}, [], {}
     for m in run.messages:
         if m.topic == offline_replay.STATE_TOPIC:
             state_log.setdefault(stamp_ns(m.decode().header.stamp), m.log_time_ns)
-        elif m.topic == offline_replay.COMMAND_TOPIC:
-            command_log.append(m.log_time_ns)
         elif m.topic == DIAGNOSTICS_TOPIC:
             for status in m.decode().status:
-                diagnostics.update({kv.key: kv.value for kv in status.values})
+                values = {kv.key: kv.value for kv in status.values}
+                diagnostics.update(values)
+                if "loop time max [ms]" in values:
+                    compute.append((m.log_time_ns * 1e-9, float(values["loop time mean [ms]"]),
+                                    float(values["loop time max [ms]"])))
     stamps = np.array(sorted(state_log))
     periods = np.diff(stamps)
     nominal = np.median(periods) if periods.size else 0
-    latency = np.array([c - state_log[s.stamp_ns] for c, s in zip(command_log, steps)]) * 1e-9
     return RunData(recording, run, np.array([s.stamp_ns for s in steps]) * 1e-9,
                    np.array([s.q for s in steps]), np.array([s.reference[0] for s in steps]),
                    np.array([s.tau for s in steps]), offline_replay.torque_limits(
                        recording.parameters, recording.model),
-                   np.array([state_log[s] for s in stamps]), latency, diagnostics,
+                   stamps, np.array([state_log[s] for s in stamps]),
+                   np.array(compute).reshape(-1, 3), diagnostics,
                    int(np.sum(np.round(periods / nominal) - 1)) if periods.size else 0)
 
 
@@ -121,14 +124,18 @@ def plot_torques(data: RunData, out_dir: str) -> str:
     fig, axes = _per_joint_figure(data, "Commanded torque and its limits")
     for i, ax in enumerate(axes):
         ax.plot(data.t, data.tau[:, i], color="tab:green", linewidth=1, label="command")
-        for sign in (1, -1):
-            ax.axhline(sign * data.limits[i], color="tab:red", linestyle="--", linewidth=1,
-                       label="limit" if sign == 1 else None)
-        peak = max(np.max(np.abs(data.tau[:, i])), 1e-9)
-        ax.set_ylim(-1.15 * max(peak, data.limits[i]), 1.15 * max(peak, data.limits[i]))
+        peak, limit = max(np.max(np.abs(data.tau[:, i])), 1e-9), data.limits[i]
+        if peak >= 0.3 * limit:  # near its limits: show them
+            for sign in (1, -1):
+                ax.axhline(sign * limit, color="tab:red", linestyle="--", linewidth=1)
+            ax.set_ylim(-1.15 * max(peak, limit), 1.15 * max(peak, limit))
+        else:  # far below: zoom on the torque, say where the limits are
+            ax.set_ylim(-1.3 * peak, 1.3 * peak)
+        ax.text(0.01, 0.92, f"limit +/-{limit:g} N m" + ("" if peak >= 0.3 * limit else
+                                                          f" (peak {peak / limit:.0%})"),
+                transform=ax.transAxes, fontsize="small", color="tab:red", va="top")
         ax.set_ylabel(f"{_short(data.recording.model.joint_names[i])}\n[N m]")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize="small")
     axes[-1].set_xlabel("t [s]")
     return _save(fig, out_dir, "torques.png")
 
@@ -181,18 +188,33 @@ def plot_law_signals(data: RunData, signals: dict, out_dir: str) -> str | None:
 
 
 def plot_timing(data: RunData, out_dir: str) -> str:
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 6))
-    fig.suptitle("Loop timing (recorder receipt times)")
-    periods = np.diff(data.state_log_ns) * 1e-6
-    if periods.size:
-        ax1.plot(np.arange(periods.size), periods, ".", markersize=2)
-    ax1.set_xlabel("state k")
-    ax1.set_ylabel("period of /joint_states [ms]")
-    if data.command_latency.size:
-        ax2.hist(1e3 * data.command_latency, bins=60, color="tab:purple")
-    ax2.set_xlabel("command receipt - state receipt [ms]")
-    ax2.set_ylabel("commands")
-    for ax in (ax1, ax2):
+    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(10, 9))
+    fig.suptitle("Loop timing")
+    if data.stamps_ns.size:
+        wall = (data.state_log_ns - data.state_log_ns[0]) * 1e-9
+        sim = (data.stamps_ns - data.stamps_ns[0]) * 1e-9
+        ax1.plot(wall, sim, color="tab:blue", label="sim time of the states")
+        ax1.plot([0, max(wall[-1], 1e-9)], [0, max(wall[-1], 1e-9)], "--", color="grey",
+                 label="real time")
+        ax1.legend(loc="upper left", fontsize="small")
+        periods = np.diff(data.state_log_ns) * 1e-6
+        if periods.size:
+            ax3.hist(periods, bins=80, color="tab:purple", log=True)
+    ax1.set_xlabel("time of receipt by the recorder [s]  (log time; sim time for sim --record)")
+    ax1.set_ylabel("sim time [s]")
+    if len(data.compute_ms):
+        t = data.compute_ms[:, 0] - data.compute_ms[0, 0]
+        ax2.plot(t, data.compute_ms[:, 1], "o-", label="mean per status period")
+        ax2.plot(t, data.compute_ms[:, 2], "s-", label="max per status period")
+        ax2.legend(loc="upper right", fontsize="small")
+    else:
+        ax2.text(0.5, 0.5, "no controller diagnostics in this run", ha="center",
+                 transform=ax2.transAxes)
+    ax2.set_xlabel("t [s] (diagnostics, 1 Hz)")
+    ax2.set_ylabel("controller compute [ms]")
+    ax3.set_xlabel("interval between states as received [ms]")
+    ax3.set_ylabel("states")
+    for ax in (ax1, ax2, ax3):
         ax.grid(alpha=0.3)
     return _save(fig, out_dir, "loop_timing.png")
 
@@ -232,11 +254,16 @@ def summary(data: RunData, result, plots: list[str]) -> str:
               f"max ||e|| = {np.max(norm):.3e} rad; time with any joint in saturation "
               f"{np.count_nonzero(np.any(sat, axis=1)) * dt:.3f} s.", "",
               "## Messages and solver", "",
-              f"- states missed (gaps in the /joint_states stamps): {data.missed_states}",
+              f"- states missing from the file (gaps in the /joint_states stamps): "
+              f"{data.missed_states}",
+              f"- lost by the recorder: {data.recording.unpaired} commands vs references"
+              f" unpaired, {data.recording.reconstructed} states rebuilt from the tracking "
+              "error",
               f"- dropped / bad messages (controller diagnostics): "
               f"{d.get('dropped messages (total)', 'not reported')}"
               + (f" (last reason: {d['last drop reason']})" if d.get("last drop reason") else ""),
-              f"- solver fallbacks: " + (", ".join(f"{k} {v}" for k, v in fallbacks.items())
+              f"- solver fallbacks: " + (", ".join(fallbacks.values()) + " (torque QP "
+                                         + ("on" if p.get("torque_qp.enabled") else "off") + ")"
                                          if fallbacks else "not reported (no torque QP)"),
               f"- controller loop time: mean {d.get('loop time mean [ms]', 'n/a')} ms, "
               f"max {d.get('loop time max [ms]', 'n/a')} ms (last diagnostics period)",
@@ -258,7 +285,7 @@ def write_report(path: str, out_dir: str) -> str:
     os.makedirs(out_dir, exist_ok=True)
     data = read(path)
     try:
-        result = offline_replay.replay(data.recording)
+        result = None if data.recording.unpaired else offline_replay.replay(data.recording)
     except TorqueControlError:
         result = None
     plots = [plot_tracking(data, out_dir), plot_error(data, out_dir),
