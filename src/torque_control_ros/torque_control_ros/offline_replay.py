@@ -146,8 +146,21 @@ def load(path: str, strict: bool = True) -> Recording:
         else:
             continue
         steps.append(Step(ns, q, v, tau, (q_d, v_d, a_d), data, events))
+    _first_trajectory_first(steps)
     return Recording(path, parameters, model, steps, run.truncated, reconstructed,
                      abs(len(commands) - len(references)))
+
+
+def _first_trajectory_first(steps: list[Step]) -> None:
+    """The controller commands only once it has a trajectory: if the recorder received the
+    (latched) first one after some commands, it reached the controller before them."""
+    for k, step in enumerate(steps):
+        for event in step.events:
+            if event[0] == "trajectory":
+                if k > 0:
+                    step.events.remove(event)
+                    steps[0].events.insert(0, event)
+                return
 
 
 # --- the controller, rebuilt ------------------------------------------------------------
