@@ -59,6 +59,7 @@ def start_loop(node_processes, probe, controller: dict, plant: dict | None = Non
     sampled, _ = read_trajectory(sent[0], model.joint_names, model.limits)
     q0, v0, _ = sampled.sample(0.0)
     plant_params = {"mode": "lockstep", "scenario": controller.get("scenario", "nominal"),
+                    "wait_for_subscribers": 2,  # the controller and the probe see step 0
                     "initial_positions": q0.tolist(), "initial_velocities": v0.tolist(),
                     **(plant or {})}
     plant_node = node_processes.start("plant", params=plant_params)

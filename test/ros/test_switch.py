@@ -74,9 +74,11 @@ def test_switch_to_passivity_adaptive_is_bumpless_and_tracks_better(node_process
                 np.max(np.linalg.norm(np.diff(tau_new[window], axis=0), axis=1)))
     bound = DT / BLEND_TIME * gap + alone
     print(f"switch at t = {t[k_s]:.3f} s: max step {np.max(step):.3f} N m <= bound "
-          f"{bound:.3f} N m; an unblended switch would jump {gap:.3f} N m")
+          f"{bound:.3f} N m; first step {step[0]:.3f} N m, unblended "
+          f"{np.linalg.norm(tau_new[k_s] - tau[k_s - 1]):.3f} N m")
     assert np.max(step) <= bound
-    assert np.linalg.norm(tau_new[k_s] - tau_old[k_s]) > np.max(step)  # the blend mattered
+    jump = np.linalg.norm(tau_new[k_s] - tau[k_s - 1])  # the first step, had it not blended
+    assert step[0] < 0.1 * jump
 
     error = np.linalg.norm(q_d - q, axis=1)
     before = np.sqrt(np.mean(error[(t >= t[k_s] - 1.0) & (t < t[k_s])] ** 2))

@@ -71,14 +71,15 @@ class ControllerNode(Node):
         self.last_state_wall = None  # monotonic time of the last good state
         self.state_lost = False
 
-        qos = node_runtime.STREAM_QOS
+        qos = node_runtime.PUBLISH_QOS
         self.command_pub = self.create_publisher(Float64MultiArray, "~/commands", qos)
         self.reference_pub = self.create_publisher(JointState, "~/reference", qos)
         self.error_pub = self.create_publisher(Float64MultiArray, "~/tracking_error", qos)
         self.estimate_pub = self.create_publisher(Float64MultiArray, "~/parameter_estimates",
                                                   qos)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "/joint_states", self.on_joint_state, qos)
+        self.create_subscription(JointState, "/joint_states", self.on_joint_state,
+                                 node_runtime.SUBSCRIBE_QOS)
         self.create_subscription(JointTrajectory, "~/joint_trajectory", self.on_trajectory,
                                  node_runtime.LATCHED_QOS)
         self.create_timer(STATUS_PERIOD, self.publish_status)

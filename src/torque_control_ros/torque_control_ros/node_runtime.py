@@ -26,8 +26,11 @@ EXECUTORS = {"events": EventsExecutor, "single_threaded": SingleThreadedExecutor
 DEFAULT_EXECUTOR = "events"
 STOP_POLL = 0.1  # [s] longest wait between two checks of the stop flag
 
-# State and command streams: reliable, so that lockstep never loses a step.
-STREAM_QOS = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
+# State and command streams: reliable, so that lockstep never loses a step. Writers keep a
+# second of samples (1 kHz) for a slow reliable reader such as a recorder (with a short
+# history they would drop the samples it has not acknowledged yet); readers keep a few.
+PUBLISH_QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE)
+SUBSCRIBE_QOS = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
 # A trajectory is latched like a joint_trajectory_controller client does: late joiners get it.
 LATCHED_QOS = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                          durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)

@@ -8,7 +8,8 @@ and `/clock`.
 Modes:
 - `realtime`: one step every `dt` of wall time with the latest command (zero-order hold).
 - `lockstep`: one step per command answering the latest state, as fast as the loop goes;
-  the run is deterministic. While no answer comes the latest state is re-sent every 0.05 s
+  the run is deterministic. It starts once `wait_for_subscribers` subscriptions of
+  /joint_states are matched; while no answer comes the latest state is re-sent every 0.05 s
   (same stamp), so a controller that joins late still gets one.
 Command watchdog (realtime): without a fresh command for `command_timeout` the plant holds
 the arm with gravity compensation plus damping, tau = g(q) - hold_damping M(q) v (nominal
@@ -60,10 +61,10 @@ class PlantNode(Node):
                          joint_vector("initial_velocities", p["initial_velocities"], self.n))
 
         self.state_pub = self.create_publisher(JointState, "/joint_states",
-                                               node_runtime.STREAM_QOS)
-        self.clock_pub = self.create_publisher(Clock, "/clock", node_runtime.STREAM_QOS)
+                                               node_runtime.PUBLISH_QOS)
+        self.clock_pub = self.create_publisher(Clock, "/clock", node_runtime.PUBLISH_QOS)
         self.create_subscription(Float64MultiArray, p["command_topic"], self.on_command,
-                                 node_runtime.STREAM_QOS)
+                                 node_runtime.SUBSCRIBE_QOS)
         self.command = None            # latest valid command, and when it came (monotonic)
         self.command_time = -np.inf
         self.holding = False           # watchdog engaged
@@ -73,9 +74,13 @@ class PlantNode(Node):
         else:
             self.create_timer(p["dt"], self.realtime_step)
         self.get_logger().info(
-            f"{self.get_parameter('robot').value} ({self.n} joints), scenario {p['scenario']}, dt {p['dt']} s, "
-            f"{p['mode']}, commands on {p['command_topic']}")
-        self.publish_state()
+            f"{self.get_parameter('robot').value} ({self.n} joints), scenario "
+            f"{p['scenario']}, dt {p['dt']} s, {p['mode']}, commands on {p['command_topic']}")
+        # Lockstep: the first state goes out from the resend timer once enough subscribers
+        # are matched; realtime steps from the start.
+        self.waiting_for = p["wait_for_subscribers"] if self.lockstep else 0
+        if not self.lockstep:
+            self.publish_state()
 
     def _declare(self, model: RobotModel) -> dict:
         ro = dict(read_only=True)
@@ -94,6 +99,10 @@ class PlantNode(Node):
             ("hold_damping", 20.0, describe(
                 "watchdog hold: tau = g(q) - hold_damping M(q) v, so v decays at this rate "
                 "[1/s]; needs hold_damping dt < 1", lower=0.0, upper=1e4, **ro)),
+            ("wait_for_subscribers", 1, describe(
+                "lockstep: the first state goes out once /joint_states has this many matched "
+                "subscriptions (the controller, and a recorder that should see every step)",
+                **ro)),
             ("initial_positions", model.neutral().tolist(), describe(
                 "q0 [rad], 1 or n values (default: the neutral posture)", dynamic_typing=True,
                 **ro)),
@@ -128,7 +137,12 @@ class PlantNode(Node):
         self.step(self.nominal.gravity(q) - self.hold_damping * (self.nominal.mass_matrix(q) @ v))
 
     def resend_if_unanswered(self) -> None:
-        if time.monotonic() - self.last_publish >= LOCKSTEP_RESEND_PERIOD:
+        if self.waiting_for:  # not started yet
+            if self.state_pub.get_subscription_count() < self.waiting_for:
+                return
+            self.waiting_for = 0
+            self.publish_state()
+        elif time.monotonic() - self.last_publish >= LOCKSTEP_RESEND_PERIOD:
             self.publish_state()
 
     def step(self, tau: np.ndarray) -> None:

@@ -30,6 +30,9 @@ STOP_TIMEOUT = 10.0     # [s] per signal before the next, harder one
 STALL_TIMEOUT = 60.0    # [s] wall without sim time advancing: the run is stuck
 STARTUP_TIMEOUT = 30.0  # [s] wall for the recorder, or the controller, to appear
 COMMANDS = "/controller/commands"
+# [s] after the graph shows them: the other participants' discovery of each other, so that
+# the recorder has the controller's topics matched before the first step
+DISCOVERY_SETTLE = 0.5
 PROGRESS_PERIOD = 1.0   # [s] wall
 
 
@@ -69,10 +72,13 @@ def run(args) -> int:
             probe.spin_until(lambda: RECORDER in probe.node_names() or stop.raised
                              or children[RECORDER].poll() is not None, STARTUP_TIMEOUT)
         for name in NODES:
-            if name == "plant":  # last: the loop starts once the others' topics are matched
-                probe.spin_until(lambda: probe.node.count_publishers(COMMANDS) > 0
-                                 or stop.raised, STARTUP_TIMEOUT)
-            children[name] = _start(os.path.join(lib, name), config)
+            if name == "plant":  # last: the loop starts once the others see each other
+                probe.spin_until(lambda: stop.raised or probe.sees(
+                    COMMANDS, RECORDER in children), STARTUP_TIMEOUT)
+                probe.spin_until(lambda: stop.raised, DISCOVERY_SETTLE)
+            extra = ("-p", "wait_for_subscribers:=2") if name == "plant" and \
+                RECORDER in children else ()  # the controller and the recorder
+            children[name] = _start(os.path.join(lib, name), config, *extra)
         print("bringup: started " + ", ".join(f"{n} (pid {p.pid})"
                                               for n, p in children.items()), flush=True)
         died = _watch(probe, children, args.duration, stop)
@@ -143,6 +149,14 @@ class _Probe:
 
     def node_names(self) -> list[str]:
         return self.node.get_node_names()
+
+    def sees(self, topic: str, recorded: bool) -> bool:
+        """The controller publishes `topic` (and the recorder subscribes to it)."""
+        if not any(p.node_name == "controller"
+                   for p in self.node.get_publishers_info_by_topic(topic)):
+            return False
+        return not recorded or any(s.node_name == RECORDER
+                                   for s in self.node.get_subscriptions_info_by_topic(topic))
 
     def spin_once(self) -> None:
         self.executor.spin_once(timeout_sec=0.05)

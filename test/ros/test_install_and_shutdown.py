@@ -1,0 +1,39 @@
+"""The executables sit where `ros2 run` looks, the package is in the ament index, the nodes
+start from there, and SIGINT / SIGTERM end a running loop cleanly (exit 0, no traceback)."""
+
+import os
+import signal
+
+import pytest
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from ros_testing import STARTUP_TIMEOUT, start_loop
+
+EXECUTABLES = ("plant", "trajectory", "controller")
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+PREFIX = os.path.join(ROOT, "install", "torque_control_ros")
+INSTALL_LIB = os.path.join(PREFIX, "lib", "torque_control_ros")  # where `ros2 run` looks
+
+
+def test_executables_and_ament_index():
+    assert os.path.samefile(get_package_prefix("torque_control_ros"), PREFIX)
+    assert os.path.isfile(os.path.join(PREFIX, "share", "ament_index", "resource_index",
+                                       "packages", "torque_control_ros"))
+    for name in EXECUTABLES:
+        path = os.path.join(INSTALL_LIB, name)
+        assert os.path.isfile(path) and os.access(path, os.X_OK), path
+    share = get_package_share_directory("torque_control_ros")
+    for data in ("launch/sim.launch.py", "config/sim.yaml", "package.xml"):
+        assert os.path.isfile(os.path.join(share, data)), data
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
+def test_a_running_loop_stops_cleanly_on(node_processes, probe, sig):
+    loop = start_loop(node_processes, probe, {"controller_type": "computed_torque"})
+    probe.wait_for(lambda: len(loop.commands) > 200, STARTUP_TIMEOUT, "the loop running")
+    for proc in loop.processes():
+        proc.send_signal(sig)
+    for proc in loop.processes():
+        log = node_processes.log(proc)
+        assert proc.wait(timeout=20) == 0, log
+        assert "Traceback" not in log and "Exception" not in log, log
+    loop.close()
