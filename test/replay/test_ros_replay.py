@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
-from conftest import wait_for
+from replay_processes import wait_for
 from torque_control_ros import offline_replay, run_info
 from torque_control_ros.mcap_io import McapRun
 
