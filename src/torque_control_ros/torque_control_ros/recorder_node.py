@@ -6,6 +6,10 @@ message, with the QoS the publishers offer. The parameters of the described node
 through their parameter services as soon as they are up; later changes are on
 `/parameter_events`. SIGINT/SIGTERM finalize the file; after SIGKILL the written chunks stay
 readable (see `mcap_io`).
+
+Parameters: `output` (default runs/<UTC timestamp>.mcap), `topics` (`name` or
+`name:pkg/msg/Type`; default DEFAULT_TOPICS), `describe_nodes` (whose parameters describe
+the run), `compression` (zstd or lz4).
 """
 
 from __future__ import annotations
@@ -71,11 +75,11 @@ class Recorder(Node):
     def __init__(self):
         super().__init__("recorder")
         output = self.declare_parameter("output", "").value or default_output()
-        topics = self.declare_parameter("topics", [""]).value
+        topics = self.declare_parameter("topics", list(DEFAULT_TOPICS)).value
         self.described = list(self.declare_parameter("describe_nodes",
                                                      DEFAULT_DESCRIBED_NODES).value)
         compression = self.declare_parameter("compression", "zstd").value
-        self.wanted = _topic_types(topics if topics != [""] else None)
+        self.wanted = _topic_types(topics)
         os.makedirs(os.path.dirname(os.path.abspath(output)), exist_ok=True)
         self.writer = McapRunWriter(output, compression=compression)
         self.writer.add_metadata(run_info.VERSIONS, run_info.versions())
@@ -182,8 +186,6 @@ class Recorder(Node):
 
 def _topic_types(entries) -> dict:
     """`name` or `name:pkg/msg/Type` entries -> {name: type or None}."""
-    if entries is None:
-        return dict(DEFAULT_TOPICS)
     out = {}
     for entry in entries:
         name, _, msg_type = entry.partition(":")
