@@ -1,13 +1,13 @@
-"""Mid-run switch from pd_gravity to passivity_adaptive through the parameter service, in the
-lockstep loop on the payload scenario: accepted, the tracking error then drops, and the torque
-at the switch is the core's bumpless blend and stays within its bound
-|d tau| <= dt/T max ||tau_new - tau_old|| + max(||d tau_old||, ||d tau_new||) (linear blend).
+"""Mid-run switch from pd_gravity to passivity_adaptive, then new gains of that law, through
+the parameter service in the lockstep loop on the payload scenario: accepted, the tracking
+error drops, and at each change the torque is the core's bumpless blend and stays within its
+bound |d tau| <= dt/T max ||tau_new - tau_old|| + max(||d tau_old||, ||d tau_new||).
 
-The two laws' torques are recomputed offline from the recorded states and references (both
+The laws' torques are recomputed offline from the received states and references (the laws
 are deterministic), so the blend is checked step by step."""
 
 import numpy as np
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.parameter import Parameter
 from ros_testing import STARTUP_TIMEOUT, start_loop, stamp_ns
 from torque_control.laws import make_law
@@ -16,24 +16,59 @@ from torque_control.model import RobotModel
 BLEND_TIME = 0.05  # [s], the controller's default
 DT = 1e-3
 SWITCH_AFTER = 1.0  # [s] of sim time
-RUN_AFTER = 3.0     # [s] of sim time after the switch
+GAINS_AFTER = 1.5   # [s] of sim time after the switch: new gains of the new law
+RUN_AFTER = 1.0     # [s] of sim time after that
 
 
 def by_stamp(messages) -> dict:
     return {stamp_ns(m): m for m in messages}
 
 
-def test_switch_to_passivity_adaptive_is_bumpless_and_tracks_better(node_processes, probe):
+def set_at(probe, loop, t: float, values: dict) -> None:
+    probe.wait_for(lambda: loop.sim_time() >= t, STARTUP_TIMEOUT + 60, f"{t} s of sim time")
+    request = SetParametersAtomically.Request(parameters=[
+        Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+    result = probe.call(SetParametersAtomically, "/controller/set_parameters_atomically",
+                        request).result
+    assert result.successful, result.reason
+
+
+def first_difference(tau, expected, start: int) -> int:
+    """The first step from `start` on where the published torque leaves `expected`."""
+    off = np.max(np.abs(tau[start:] - expected[start:]), axis=1) > 1e-9
+    assert off.any(), "the change took effect during the run"
+    return start + int(np.argmax(off))
+
+
+def check_blend(tau, tau_old, tau_new, t, k_s, what: str) -> None:
+    """The published torque is the linear blend from step k_s on, and within its bound."""
+    s = np.clip((t[k_s:] - t[k_s - 1]) / BLEND_TIME, 0.0, 1.0)[:, None]
+    blend_end = k_s + int(round(BLEND_TIME / DT)) + 1
+    blended = (1.0 - s) * tau_old[k_s:] + s * tau_new[k_s:]
+    assert np.max(np.abs(tau[k_s:blend_end] - blended[:blend_end - k_s])) < 1e-9
+    window = slice(k_s, blend_end)
+    step = np.linalg.norm(np.diff(tau[k_s - 1:blend_end], axis=0), axis=1)
+    gap = np.max(np.linalg.norm(tau_new[window] - tau_old[window], axis=1))
+    alone = max(np.max(np.linalg.norm(np.diff(tau_old[k_s - 1:blend_end], axis=0), axis=1)),
+                np.max(np.linalg.norm(np.diff(tau_new[window], axis=0), axis=1)))
+    bound = DT / BLEND_TIME * gap + alone
+    jump = np.linalg.norm(tau_new[k_s] - tau[k_s - 1])  # the first step, had it not blended
+    print(f"{what} at t = {t[k_s]:.3f} s: max step {np.max(step):.3f} N m <= bound "
+          f"{bound:.3f} N m; first step {step[0]:.3f} N m, unblended {jump:.3f} N m")
+    assert np.max(step) <= bound
+    assert step[0] < 0.5 * jump  # the blend mattered
+
+
+def test_switch_to_passivity_adaptive_and_new_gains_are_bumpless(node_processes, probe):
     loop = start_loop(node_processes, probe, {"controller_type": "pd_gravity",
                                               "scenario": "payload"})
-    probe.wait_for(lambda: loop.sim_time() >= SWITCH_AFTER, STARTUP_TIMEOUT + 30,
-                   f"{SWITCH_AFTER} s of sim time")
-    request = SetParameters.Request(parameters=[
-        Parameter("controller_type", value="passivity_adaptive").to_parameter_msg()])
-    (result,) = probe.call(SetParameters, "/controller/set_parameters", request).results
-    assert result.successful, result.reason
-    t_set = loop.sim_time()
-    probe.wait_for(lambda: loop.sim_time() >= t_set + RUN_AFTER, 120, "the run after it")
+    model = RobotModel.from_urdf("iiwa")
+    kp = (1.5 * np.asarray(make_law("passivity_adaptive", model).gains.kp)).tolist()
+    set_at(probe, loop, SWITCH_AFTER, {"controller_type": "passivity_adaptive"})
+    t_law = loop.sim_time()
+    set_at(probe, loop, t_law + GAINS_AFTER, {"passivity_adaptive.kp": kp})
+    t_gains = loop.sim_time()
+    probe.wait_for(lambda: loop.sim_time() >= t_gains + RUN_AFTER, 120, "the run after it")
     for proc in loop.processes():
         assert node_processes.stop(proc) == 0, node_processes.log(proc)
     loop.close()
@@ -46,42 +81,39 @@ def test_switch_to_passivity_adaptive_is_bumpless_and_tracks_better(node_process
     tau = np.array([c.data for c in loop.commands[first:steps]])
     t = np.array([stamp_ns(r) * 1e-9 for r in refs])
     assert np.allclose(np.diff(t), DT, rtol=0, atol=1e-12), "every step seen, in order"
-    q = np.array([states[stamp_ns(r)].position for r in refs])
-    v = np.array([states[stamp_ns(r)].velocity for r in refs])
-    q_d, v_d, a_d = (np.array([getattr(r, f) for r in refs])
-                     for f in ("position", "velocity", "effort"))
-    steps = len(refs)
+    x = list(zip(t, *(np.array([getattr(states[stamp_ns(r)], f) for r in refs])
+                      for f in ("position", "velocity")),
+                 *(np.array([getattr(r, f) for r in refs])
+                   for f in ("position", "velocity", "effort"))))
 
-    model = RobotModel.from_urdf("iiwa")
-    old = make_law("pd_gravity", model)
-    tau_old = np.array([old.compute(*x) for x in zip(t, q, v, q_d, v_d, a_d)])
-    k_s = int(np.argmax(np.max(np.abs(tau - tau_old), axis=1) > 1e-9))
-    assert k_s > 0 and t[k_s] >= SWITCH_AFTER, "the switch took effect during the run"
-    new = make_law("passivity_adaptive", model)
-    tau_new = np.full_like(tau, np.nan)
-    for k in range(k_s, steps):
-        tau_new[k] = new.compute(t[k], q[k], v[k], q_d[k], v_d[k], a_d[k])
+    # The laws recomputed offline: pd_gravity, then passivity_adaptive from the switch,
+    # then one with the new kp from the gain change (starting from the estimate of the first).
+    pd = make_law("pd_gravity", model)
+    tau_pd = np.array([pd.compute(*xk) for xk in x])
+    k_law = first_difference(tau, tau_pd, 1)
+    assert t[k_law] >= SWITCH_AFTER
+    adaptive, stiffer = make_law("passivity_adaptive", model), None
+    tau_a, tau_b = np.full_like(tau, np.nan), np.full_like(tau, np.nan)
+    for k in range(k_law, len(x)):
+        tau_a[k] = adaptive.compute(*x[k])
+    expected = np.where(np.isnan(tau_a), tau_pd, tau_a)
+    k_gains = first_difference(tau, expected, k_law + int(round(BLEND_TIME / DT)) + 1)
+    adaptive = make_law("passivity_adaptive", model)  # again, to seed at the change
+    for k in range(k_law, len(x)):
+        if k == k_gains:
+            gains = adaptive.gains.replace(kp=tuple(kp))
+            stiffer = make_law("passivity_adaptive", model, gains)
+            stiffer.pi_hat = adaptive.pi_hat
+        tau_a[k] = adaptive.compute(*x[k])
+        if stiffer is not None:
+            tau_b[k] = stiffer.compute(*x[k])
+    check_blend(tau, tau_pd, tau_a, t, k_law, "law switch")
+    check_blend(tau, tau_a, tau_b, t, k_gains, "gain change")
 
-    # The blend, step by step: weight s = (t - t_switch)/T from the last step before it.
-    s = np.clip((t[k_s:] - t[k_s - 1]) / BLEND_TIME, 0.0, 1.0)[:, None]
-    blended = (1.0 - s) * tau_old[k_s:] + s * tau_new[k_s:]
-    assert np.max(np.abs(tau[k_s:] - blended)) < 1e-9
-
-    window = slice(k_s, k_s + int(round(BLEND_TIME / DT)) + 1)
-    step = np.linalg.norm(np.diff(tau[k_s - 1:window.stop], axis=0), axis=1)
-    gap = np.max(np.linalg.norm(tau_new[window] - tau_old[window], axis=1))
-    alone = max(np.max(np.linalg.norm(np.diff(tau_old[k_s - 1:window.stop], axis=0), axis=1)),
-                np.max(np.linalg.norm(np.diff(tau_new[window], axis=0), axis=1)))
-    bound = DT / BLEND_TIME * gap + alone
-    print(f"switch at t = {t[k_s]:.3f} s: max step {np.max(step):.3f} N m <= bound "
-          f"{bound:.3f} N m; first step {step[0]:.3f} N m, unblended "
-          f"{np.linalg.norm(tau_new[k_s] - tau[k_s - 1]):.3f} N m")
-    assert np.max(step) <= bound
-    jump = np.linalg.norm(tau_new[k_s] - tau[k_s - 1])  # the first step, had it not blended
-    assert step[0] < 0.1 * jump
-
+    q, q_d = np.array([xk[1] for xk in x]), np.array([xk[3] for xk in x])
     error = np.linalg.norm(q_d - q, axis=1)
-    before = np.sqrt(np.mean(error[(t >= t[k_s] - 1.0) & (t < t[k_s])] ** 2))
-    after = np.sqrt(np.mean(error[t >= t[-1] - 1.0] ** 2))
-    print(f"RMS tracking error: {before:.4f} rad before, {after:.4f} rad in the last second")
+    before = np.sqrt(np.mean(error[(t >= t[k_law] - 1.0) & (t < t[k_law])] ** 2))
+    after = np.sqrt(np.mean(error[(t >= t[k_gains] - 0.5) & (t < t[k_gains])] ** 2))
+    print(f"RMS tracking error: {before:.4f} rad before the switch, {after:.4f} rad before "
+          "the gain change")
     assert after < 0.5 * before

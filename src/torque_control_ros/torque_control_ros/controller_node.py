@@ -191,12 +191,17 @@ class ControllerNode(Node):
             self.start_ns = ns
         t = ns * 1e-9
         q_d, v_d, a_d = self.trajectory.sample((ns - self.start_ns) * 1e-9)
-        tau = self.switch.compute(t, q, v, q_d, v_d, a_d)
-        saturated = bool(np.any(np.abs(tau) > self.settings.torque_limits))
-        if self.qp is not None:
-            tau = self.qp.solve(q, tau)
-        if not np.all(np.isfinite(tau)):
-            self.status.count_drop("the law returned a non-finite torque; nothing sent")
+        try:
+            tau = self.switch.compute(t, q, v, q_d, v_d, a_d)
+            saturated = bool(np.any(np.abs(tau) > self.settings.torque_limits))
+            if self.qp is not None:
+                tau = self.qp.solve(q, tau)
+        except np.linalg.LinAlgError as exc:  # e.g. a singular estimated mass matrix
+            tau = np.full(self.n, np.nan)
+            self.get_logger().error(f"{self.settings.controller_type}: {exc}",
+                                    throttle_duration_sec=1.0)
+        if not np.all(np.isfinite(tau)):  # nothing sent: the plant's watchdog holds the arm
+            self.status.count_drop("the law gave a non-finite torque; nothing sent")
             return
         self.command_pub.publish(Float64MultiArray(data=tau))
         self.answered_ns = ns

@@ -23,6 +23,9 @@ from rclpy.signals import SignalHandlerOptions
 from torque_control.errors import TorqueControlError
 
 EXECUTORS = {"events": EventsExecutor, "single_threaded": SingleThreadedExecutor}
+# Lockstep loop of the three nodes on the iiwa (2 shared cores, load 4-7), sim steps per wall
+# second: events 657-1094 (pd_gravity), 870-924 (passivity_adaptive); single_threaded
+# 530-555 and 422-515. The events executor is the faster one.
 DEFAULT_EXECUTOR = "events"
 STOP_POLL = 0.1  # [s] longest wait between two checks of the stop flag
 
