@@ -67,6 +67,18 @@ class Recording:
     reconstructed: int = 0          # states rebuilt from the tracking error (lost ones)
     unpaired: int = 0               # commands minus references: lost by the recorder
 
+    def gaps(self) -> tuple[int, float | None]:
+        """(steps missing between the recorded ones, time of the first gap [s]): steps the
+        recorder lost (a lockstep run answers every state, one period apart)."""
+        stamps = np.array([s.stamp_ns for s in self.steps])
+        if stamps.size < 3:
+            return 0, None
+        periods = np.diff(stamps)
+        missing = np.round(periods / np.median(periods)).astype(int) - 1
+        if not np.any(missing > 0):
+            return 0, None
+        return int(np.sum(missing[missing > 0])), float(stamps[np.argmax(missing > 0)] * 1e-9)
+
 
 def _value(parameter_value):
     name = _VALUE_FIELDS.get(parameter_value.type)

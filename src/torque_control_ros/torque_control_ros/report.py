@@ -256,6 +256,7 @@ def summary(data: RunData, result, plots: list[str]) -> str:
               "## Messages and solver", "",
               f"- states missing from the file (gaps in the /joint_states stamps): "
               f"{data.missed_states}",
+              f"- control steps missing between recorded ones: {data.recording.gaps()[0]}",
               f"- lost by the recorder: {data.recording.unpaired} commands vs references"
               f" unpaired, {data.recording.reconstructed} states rebuilt from the tracking "
               "error",

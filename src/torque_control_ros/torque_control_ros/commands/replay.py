@@ -49,6 +49,11 @@ def run(args) -> int:
                  "tracking error)")
     print(f"replay: {args.run}: {len(recording.steps)} steps of "
           f"{recording.parameters['controller_type']}{note}")
+    missing, first = recording.gaps()
+    if missing:
+        print(f"replay: warning: {missing} steps missing from the recording (the recorder lost "
+              f"them), the first after t = {first:.3f} s: a stateful law's replay departs "
+              "from the recording there", file=sys.stderr)
     result = offline_replay.replay(recording, overrides, _progress(time.monotonic()),
                                    args.tolerance)
     diff = result.tau - result.tau_recorded
