@@ -5,8 +5,8 @@ the trajectory and the plant, each with `--ros-args --params-file CONFIG` (a sta
 params file: `node_name: ros__parameters: ...`; every node reads its own section). Prints a
 progress line about once per second (sim time from /clock, tracking error from
 /controller/tracking_error). At `--duration` seconds of sim time, on Ctrl-C or SIGTERM, or
-when a node dies, it stops the nodes (SIGINT, then SIGTERM, then SIGKILL after a timeout;
-the recorder last). Exit code 0 only if every node ran to the end and exited with 0.
+when a node dies, it stops the nodes (SIGINT, then SIGTERM, then SIGKILL after a timeout):
+the plant first, the recorder last. Exit code 0 only if every node ran to the end and exited with 0.
 The children run in their own process groups with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
 """
 
@@ -27,6 +27,7 @@ from ..conversions import time_to_ns
 NODES = ("controller", "trajectory", "plant")  # start order
 RECORDER = "recorder"
 STOP_TIMEOUT = 10.0     # [s] per signal before the next, harder one
+RECORDER_DRAIN = 0.5    # [s] for the recorder to take the samples still in flight
 STALL_TIMEOUT = 60.0    # [s] wall without sim time advancing: the run is stuck
 STARTUP_TIMEOUT = 30.0  # [s] wall for the recorder, or the controller, to appear
 COMMANDS = "/controller/commands"
@@ -206,21 +207,25 @@ def _progress(probe: _Probe) -> str:
 
 
 def _stop_all(children: dict) -> dict:
-    """SIGINT the nodes together, then the recorder; escalate to SIGTERM, SIGKILL after
+    """SIGINT the plant (the loop stops), then, after the recorder has drained the last
+    samples, the other nodes, then the recorder; escalate to SIGTERM and SIGKILL after
     STOP_TIMEOUT each; return name -> exit code."""
-    nodes = {n: p for n, p in children.items() if n != RECORDER}
-    recorder = {n: p for n, p in children.items() if n == RECORDER}
+    groups = [[n for n in children if n == "plant"],
+              [n for n in children if n not in ("plant", RECORDER)],
+              [n for n in children if n == RECORDER]]
     codes = {}
-    for group in (nodes, recorder):
+    for group in groups:
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            running = {n: p for n, p in group.items() if p.poll() is None}
-            for proc in running.values():
-                proc.send_signal(sig)
+            running = [n for n in group if children[n].poll() is None]
+            for name in running:
+                children[name].send_signal(sig)
             deadline = time.monotonic() + STOP_TIMEOUT
-            for name, proc in running.items():
+            for name in running:
                 try:
-                    proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+                    children[name].wait(timeout=max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     print(f"bringup: {name} ignored {signal.Signals(sig).name}", flush=True)
-        codes.update({n: p.wait() for n, p in group.items()})
+        codes.update({n: children[n].wait() for n in group})
+        if group and RECORDER in children and children[RECORDER].poll() is None:
+            time.sleep(RECORDER_DRAIN)  # a node's unacknowledged samples die with it
     return codes
