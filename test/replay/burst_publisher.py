@@ -14,11 +14,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from torque_control_ros import node_runtime
 
 N_JOINTS = 7
-# Reliable keep-last: a reader that stalls longer than DEPTH samples loses the oldest ones,
-# so the history covers 1 s of stall of a recorder on a loaded machine.
-DEPTH = 1000
 TOPICS = {
     "/joint_states": JointState,
     "/controller/commands": Float64MultiArray,
@@ -36,7 +34,9 @@ def main() -> None:
     node = rclpy.create_node("burst_publisher")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    pubs = {t: node.create_publisher(cls, t, DEPTH) for t, cls in TOPICS.items()}
+    # The nodes' publisher QoS: reliable, a history that covers a reader's stall of ~1 s.
+    pubs = {t: node.create_publisher(cls, t, node_runtime.PUBLISH_QOS)
+            for t, cls in TOPICS.items()}
     published = dict.fromkeys(TOPICS, 0)
     try:
         while any(p.get_subscription_count() == 0 for p in pubs.values()):

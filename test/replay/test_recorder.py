@@ -1,7 +1,9 @@
 """The recorder node over real DDS: every message at 1 kHz on all default topics, a finalized
 file on SIGINT / SIGTERM, readable chunks after SIGKILL."""
 
+import os
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +18,17 @@ from torque_control_ros.mcap_io import McapRun
 STEPS = 2000  # 2 s at 1 kHz, 5 topics per step: 10 000 messages + diagnostics
 
 
-def record_burst(processes, path, steps: int, stop_signal):
+def record_burst(processes, path, steps: int, stop_signal, stall: float = 0.0):
+    """Record a burst; with `stall` the recorder is stopped (SIGSTOP) for that long [s] in
+    the middle of it, like a recorder starved on a busy machine."""
     recorder = processes.start("recorder", "--ros-args", "-p", f"output:={path}")
     publisher = processes.start("burst_publisher.py", str(steps))
+    if stall:
+        wait_for(lambda: McapRun(path).messages if os.path.exists(path) else [], 60,
+                 "the first chunk on disk")
+        recorder.send_signal(signal.SIGSTOP)
+        time.sleep(stall)
+        recorder.send_signal(signal.SIGCONT)
     out, _ = publisher.communicate(timeout=120)
     assert publisher.returncode == 0, processes.log("burst_publisher.py")
     published = {line.split()[1]: int(line.split()[2]) for line in out.splitlines()
@@ -53,6 +63,14 @@ def test_every_message_is_recorded_and_the_file_finalized(processes, tmp_path, s
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with AnyReader([Path(path)], default_typestore=typestore) as reader:
         assert {c.topic: c.msgcount for c in reader.connections} == published
+
+
+def test_a_stalled_recorder_catches_up_without_loss(processes, tmp_path):
+    path = tmp_path / "stalled.mcap"
+    published, code = record_burst(processes, str(path), 4000, signal.SIGINT, stall=0.3)
+    assert code == 0
+    counts = McapRun(str(path)).counts()
+    assert all(counts.get(t) == n for t, n in published.items()), (published, counts)
 
 
 def test_a_killed_recorder_leaves_its_written_chunks_readable(processes, tmp_path):
