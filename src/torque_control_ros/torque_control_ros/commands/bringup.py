@@ -27,7 +27,7 @@ from ..conversions import time_to_ns
 NODES = ("controller", "trajectory", "plant")  # start order
 RECORDER = "recorder"
 STOP_TIMEOUT = 10.0     # [s] per signal before the next, harder one
-RECORDER_DRAIN = 0.5    # [s] for the recorder to take the samples still in flight
+RECORDER_DRAIN = 0.2    # [s] for the recorder to take the samples still in flight
 STALL_TIMEOUT = 60.0    # [s] wall without sim time advancing: the run is stuck
 STARTUP_TIMEOUT = 30.0  # [s] wall for the recorder, or the controller, to appear
 COMMANDS = "/controller/commands"
