@@ -18,7 +18,7 @@ import struct
 import time
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Iterator
+from typing import Any
 
 import yaml
 from mcap.exceptions import EndOfFile, McapError

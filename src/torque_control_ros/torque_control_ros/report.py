@@ -25,6 +25,9 @@ from .mcap_io import McapRun, stamp_ns  # noqa: E402
 DIAGNOSTICS_TOPIC = "/diagnostics"
 ESTIMATES_TOPIC = offline_replay.CONTROLLER + "/parameter_estimates"
 _SATURATION_TOL = 1e-6  # [N m]
+_SIGNAL_LABELS = {"V": "V (Lyapunov)", "BtPzeta_norm": "||B^T P zeta||", "rho": "rho (bound)",
+                  "in_boundary_layer": "boundary layer", "blend_weight": "blend weight",
+                  "dy_norm": "||dy||", "dpi_norm": "||dpi||", "Ytr_norm": "||Y^T r||"}
 
 
 @dataclass
@@ -181,7 +184,7 @@ def plot_law_signals(data: RunData, signals: dict, out_dir: str) -> str | None:
         else:
             ax.plot(t, values, linewidth=1)
             ax.ticklabel_format(axis="y", useOffset=False)
-        ax.set_ylabel(name)
+        ax.set_ylabel(_SIGNAL_LABELS.get(name, name))
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("t [s]")
     return _save(fig, out_dir, "law_signals.png")
