@@ -98,6 +98,25 @@ def test_lost_commands_are_reported_not_mispaired(tmp_path):
     assert out.returncode == 2 and "the recorder lost messages" in out.stderr
 
 
+def test_a_trajectory_recorded_late_still_replays(tmp_path):
+    """The latched trajectory may reach the recorder after the controller's first commands
+    (even after the last one): it reached the controller before them."""
+    late = str(tmp_path / "late_trajectory.mcap")
+    _copy_with_parameters(fixture("computed_torque"), late, {},
+                          lambda k, m: m.topic != "/controller/joint_trajectory")
+    run = McapRun(fixture("computed_torque"))
+    with McapRunWriter(late + ".2") as w:  # the same, with the trajectory written last
+        for record, data in McapRun(late).metadata.items():
+            if record != "rosbag2":
+                w.add_metadata(record, data)
+        for topic, msg_type in run.types.items():
+            w.add_topic(topic, msg_type)
+        for m in McapRun(late).messages + run.topic("/controller/joint_trajectory"):
+            w.write_cdr(m.topic, m.data, m.log_time_ns)
+    result = offline_replay.replay(offline_replay.load(late + ".2"))
+    assert np.max(result.deviation) <= offline_replay.DEFAULT_TOLERANCE
+
+
 def test_what_if_reports_the_torque_difference_and_succeeds():
     out = torque_control("replay", fixture("computed_torque"), "--controller", "pd_gravity",
                          "--set", "kp=100")

@@ -158,19 +158,21 @@ def load(path: str, strict: bool = True) -> Recording:
         else:
             continue
         steps.append(Step(ns, q, v, tau, (q_d, v_d, a_d), data, events))
-    _first_trajectory_first(steps)
+    _first_trajectory_first(steps, pending)
     return Recording(path, parameters, model, steps, run.truncated, reconstructed,
                      abs(len(commands) - len(references)))
 
 
-def _first_trajectory_first(steps: list[Step]) -> None:
+def _first_trajectory_first(steps: list[Step], trailing: list) -> None:
     """The controller commands only once it has a trajectory: if the recorder received the
-    (latched) first one after some commands, it reached the controller before them."""
-    for k, step in enumerate(steps):
-        for event in step.events:
+    (latched) first one after some commands, even after the last, it reached the controller
+    before them."""
+    for k, events in [(k, step.events) for k, step in enumerate(steps)] + [(len(steps),
+                                                                            trailing)]:
+        for event in events:
             if event[0] == "trajectory":
-                if k > 0:
-                    step.events.remove(event)
+                if k > 0 and steps:
+                    events.remove(event)
                     steps[0].events.insert(0, event)
                 return
 
