@@ -79,3 +79,5 @@ def test_live_controller_reproduces_a_golden_fixture(processes, tmp_path, law):
     steps = len(offline_replay.load(fixture).steps)
     counts = McapRun(output).counts()
     assert counts["/controller/commands"] == counts["/joint_states"] == steps
+    again = offline_replay.replay(offline_replay.load(output))  # the live run's own file
+    assert np.max(again.deviation) <= offline_replay.DEFAULT_TOLERANCE

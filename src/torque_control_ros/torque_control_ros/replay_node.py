@@ -15,7 +15,8 @@ recorded JointState (unchanged CDR) of step k, and the next only once the contro
 answered it; the recorded trajectories and parameter changes go out before the step they
 preceded in the recording (a parameter change waits for the controller's reply). A state
 left unanswered is re-sent every 0.2 s, as the lockstep plant does. Exit 0 when every torque
-matches within `tolerance`, 1 when not; `output` records what was sent and received.
+matches within `tolerance`, 1 when not; `output` records what was sent and received (a file
+`torque-control replay` reads like any recording).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import time
 import numpy as np
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -66,8 +68,19 @@ class ReplayNode(Node):
         self.command_sub = self.create_subscription(
             Float64MultiArray, self.controller + "/commands", self._on_command, _STREAM,
             raw=True)
+        # What else the live controller says, for the `output` file (itself replayable).
+        for topic, cls in ((offline_replay.REFERENCE_TOPIC, JointState),
+                           (offline_replay.ERROR_TOPIC, Float64MultiArray),
+                           (offline_replay.EVENTS_TOPIC, ParameterEvent)):
+            self.create_subscription(cls, topic, lambda data, topic=topic: self._on_output(
+                topic, data), _STREAM, raw=True)
+        self.received = {offline_replay.REFERENCE_TOPIC: 0}
         self.params = AsyncParameterClient(self, self.controller)
         self.writer = None
+
+    def _on_output(self, topic: str, data: bytes) -> None:
+        self.received[topic] = self.received.get(topic, 0) + 1
+        self._record(topic, data, time.time_ns())
 
     def _on_command(self, data: bytes) -> None:
         self.commands.append(data)
@@ -133,6 +146,9 @@ class ReplayNode(Node):
                 executor.spin_once(timeout_sec=0.005)
             if (k + 1) % 1000 == 0:
                 print(f"replay: {k + 1}/{len(steps)} steps", file=sys.stderr, flush=True)
+        # The controller publishes the last reference after the last command.
+        self.spin_until(executor, lambda: self.received[offline_replay.REFERENCE_TOPIC]
+                        >= len(steps) or not self.writer, STEP_TIMEOUT, "last reference")
         return np.array([_decode_command(c) for c in self.commands[:len(steps)]])
 
     def _send(self, step) -> None:
@@ -162,10 +178,16 @@ class ReplayNode(Node):
                                                 "replayed_file": run.path})
         self.writer.add_metadata(run_info.PARAMETERS + self.controller.lstrip("/"),
                                  run_info.parameters_record(run.parameters, 0))
+        self.writer.add_metadata(run_info.ROBOT_DESCRIPTION, run_info.robot_record(
+            "replayed " + run.path, run.model.urdf_xml))
         for topic, msg_type in ((offline_replay.STATE_TOPIC, "sensor_msgs/msg/JointState"),
                                 (offline_replay.TRAJECTORY_TOPIC,
                                  "trajectory_msgs/msg/JointTrajectory"),
-                                (offline_replay.COMMAND_TOPIC, "std_msgs/msg/Float64MultiArray")):
+                                (offline_replay.COMMAND_TOPIC, "std_msgs/msg/Float64MultiArray"),
+                                (offline_replay.REFERENCE_TOPIC, "sensor_msgs/msg/JointState"),
+                                (offline_replay.ERROR_TOPIC, "std_msgs/msg/Float64MultiArray"),
+                                (offline_replay.EVENTS_TOPIC,
+                                 "rcl_interfaces/msg/ParameterEvent")):
             self.writer.add_topic(topic, msg_type)
 
 
