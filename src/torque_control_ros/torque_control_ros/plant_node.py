@@ -121,7 +121,7 @@ class PlantNode(Node):
         if self.holding:
             self.holding = False
             self.get_logger().info("commands are back: watchdog hold released")
-        if self.lockstep:
+        if self.lockstep and not self.waiting_for:  # no step before the first state is out
             self.step(tau)
 
     def realtime_step(self) -> None:
