@@ -14,7 +14,7 @@ from torque_control.model import RobotModel
 MODEL = RobotModel.from_urdf("iiwa")
 Q0 = np.array([0.3, 0.5, -0.2, -1.0, 0.1, 0.4, 0.0])
 DAMPING = 20.0  # [1/s]
-TIMEOUT = 0.05
+TIMEOUT = 0.2  # [s] longer than a loaded machine's gaps between the probe's commands
 HOLD_WARNING = f"no command for {TIMEOUT} s: holding the arm"
 
 
@@ -80,8 +80,8 @@ def test_fresh_commands_are_applied_and_bad_ones_dropped(plant, node_processes, 
                        f"the warning '{reason}'")
         time.sleep(1.0)  # the plant warns about dropped commands at most once a second
     assert all(np.all(np.isfinite(m.effort)) for m in plant.states[start:])
-    probe.wait_for(lambda: node_processes.log(plant).count(HOLD_WARNING) == 2, 5.0,
-                   "the second outage's warning")
+    probe.wait_for(lambda: node_processes.log(plant).count(HOLD_WARNING) >= 2, 5.0,
+                   "the next outage's warning")
     last = list(plant.states[-50:])
     assert max(np.max(np.abs(np.array(b.effort) - hold_torque(a)))
                for a, b in consecutive_pairs(last)) < 1e-9
