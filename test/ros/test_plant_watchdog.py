@@ -82,8 +82,8 @@ def test_fresh_commands_are_applied_and_bad_ones_dropped(plant, node_processes, 
     assert all(np.all(np.isfinite(m.effort)) for m in plant.states[start:])
     probe.wait_for(lambda: node_processes.log(plant).count(HOLD_WARNING) >= 2, 5.0,
                    "the next outage's warning")
-    held_from = len(plant.states)
-    probe.wait_for(lambda: len(plant.states) > held_from + 50, 5.0, "states of the hold")
-    last = list(plant.states[held_from:])
+    held_from = len(plant.states)  # and 0.2 s on, the probe has the hold's states too
+    probe.wait_for(lambda: len(plant.states) > held_from + 200, 5.0, "states of the hold")
+    last = list(plant.states[-50:])
     assert max(np.max(np.abs(np.array(b.effort) - hold_torque(a)))
                for a, b in consecutive_pairs(last)) < 1e-9
