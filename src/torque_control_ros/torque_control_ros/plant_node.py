@@ -28,6 +28,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
+from torque_control_sim.plant import PyBulletPlant
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
 from . import node_runtime
@@ -48,8 +49,13 @@ class PlantNode(Node):
             raise TorqueControlError(f"mode: unknown {p['mode']!r}; use one of {MODES}")
         scenario = build_scenario(p["scenario"], model, p["seed"])
         self.nominal = scenario.nominal
-        self.plant = scenario.make_plant(p["dt"], p["gui"])
         self.n = model.n
+        limits = declare(self, [("torque_limits", scenario.torque_limits.tolist(), describe(
+            "actuator limits [N m] the applied torque is clipped to, 1 or n values (default: "
+            "the scenario's)", read_only=True, dynamic_typing=True))])["torque_limits"]
+        self.plant = PyBulletPlant(scenario.truth, p["dt"],
+                                   joint_vector("torque_limits", limits, self.n),
+                                   scenario.friction, scenario.disturbance, p["gui"])
         self.joint_names = model.joint_names
         self.hold_damping = p["hold_damping"]
         if not self.hold_damping * p["dt"] < 1.0:
