@@ -37,3 +37,20 @@ def test_a_running_loop_stops_cleanly_on(node_processes, probe, sig):
         assert proc.wait(timeout=20) == 0, log
         assert "Traceback" not in log and "Exception" not in log, log
     loop.close()
+
+
+BAD_CONFIG = {
+    "plant": ({"dt": 1}, "expecting type 'DOUBLE'"),
+    "trajectory": ({"sinusoid.amplitude": [3.0]}, "violates the lower position limit"),
+    "controller": ({"computed_torque.kp": [1.0, 2.0]},
+                   "computed_torque.kp: expected a scalar or 7 values"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD_CONFIG))
+def test_a_bad_configuration_exits_with_2_and_one_line(node_processes, name):
+    params, reason = BAD_CONFIG[name]
+    proc = node_processes.start(name, params=params)
+    assert proc.wait(timeout=60) == 2
+    log = node_processes.log(proc)
+    assert reason in log and "Traceback" not in log, log
