@@ -23,18 +23,19 @@ def test_live_run_with_a_gain_change_replays_offline(processes, tmp_path):
     common = ["-p", "robot:=iiwa", "-p", "scenario:=inertia_error"]
     recorder = processes.start("recorder", "--ros-args", "-p", f"output:={path}")
     wait_for(lambda: "recording" in processes.log("recorder"), 30, "the recorder")
-    # Started in the order that loses nothing: the loop begins when the controller gets its
-    # trajectory, so the trajectory node comes last, once the recorder has found the plant
-    # and the controller (their topics are discovered with their parameter services); the
-    # trajectory is latched, the recorder gets it whenever it matches.
-    plant = processes.start("plant", "--ros-args", *common, "-p", "mode:=lockstep")
+    # Started in the order that loses nothing (as bringup does): the loop begins with the
+    # plant's first state, so the plant comes last, once the recorder has found the
+    # controller and the trajectory node (their topics are discovered with their parameter
+    # services), and it waits for both the controller and the recorder on /joint_states.
     controller = processes.start("controller", "--ros-args", *common,
                                  "-p", "controller_type:=computed_torque")
-    for node in ("plant", "controller"):
-        wait_for(lambda: f"parameters of /{node}" in processes.log("recorder"), 60,
-                 f"the recorder to describe the {node} node")
     trajectory = processes.start("trajectory", "--ros-args", "-p", "robot:=iiwa",
                                  "-p", "duration:=2.0", "-p", "sample_dt:=0.001")
+    for node in ("controller", "trajectory"):
+        wait_for(lambda: f"parameters of /{node}" in processes.log("recorder"), 60,
+                 f"the recorder to describe the {node} node")
+    plant = processes.start("plant", "--ros-args", *common, "-p", "mode:=lockstep",
+                            "-p", "wait_for_subscribers:=2")
     changer = processes.start("change_gain.py", "computed_torque.kp", "[300.0]",
                               str(CHANGE_AT), str(TOTAL))
     out, _ = changer.communicate(timeout=180)
