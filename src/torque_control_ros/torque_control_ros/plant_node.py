@@ -9,8 +9,9 @@ Modes:
 - `realtime`: one step every `dt` of wall time with the latest command (zero-order hold).
 - `lockstep`: one step per command answering the latest state, as fast as the loop goes;
   the run is deterministic. It starts once `wait_for_subscribers` subscriptions of
-  /joint_states are matched; while no answer comes the latest state is re-sent every 0.05 s
-  (same stamp), so a controller that joins late still gets one.
+  /joint_states and a command publisher are matched; while no answer comes the latest state
+  is re-sent every 0.05 s (same stamp; the controller answers a stamp once), so a controller
+  that gets its trajectory late still gets a state.
 Command watchdog (realtime): without a fresh command for `command_timeout` the plant holds
 the arm with gravity compensation plus damping, tau = g(q) - hold_damping M(q) v (nominal
 model: every joint's velocity decays at the same rate, light wrist joints included), and
@@ -69,8 +70,8 @@ class PlantNode(Node):
         self.state_pub = self.create_publisher(JointState, "/joint_states",
                                                node_runtime.PUBLISH_QOS)
         self.clock_pub = self.create_publisher(Clock, "/clock", node_runtime.PUBLISH_QOS)
-        self.create_subscription(Float64MultiArray, p["command_topic"], self.on_command,
-                                 node_runtime.SUBSCRIBE_QOS)
+        self.command_sub = self.create_subscription(
+            Float64MultiArray, p["command_topic"], self.on_command, node_runtime.SUBSCRIBE_QOS)
         self.command = None            # latest valid command, and when it came (monotonic)
         self.command_time = -np.inf
         self.holding = False           # watchdog engaged
@@ -143,8 +144,9 @@ class PlantNode(Node):
         self.step(self.nominal.gravity(q) - self.hold_damping * (self.nominal.mass_matrix(q) @ v))
 
     def resend_if_unanswered(self) -> None:
-        if self.waiting_for:  # not started yet
-            if self.state_pub.get_subscription_count() < self.waiting_for:
+        if self.waiting_for:  # not started yet: the first answer must not be lost either
+            if (self.state_pub.get_subscription_count() < self.waiting_for
+                    or self.command_sub.get_publisher_count() < 1):
                 return
             self.waiting_for = 0
             self.publish_state()
