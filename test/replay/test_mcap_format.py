@@ -1,6 +1,8 @@
 """Files written by `mcap_io` follow rosbag2's MCAP storage: third-party readers open them."""
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -105,3 +107,20 @@ def test_a_cut_file_still_yields_its_whole_chunks(tmp_path):
         except Exception:  # the cut record at the end
             pass
     assert seen >= len(run.messages)
+
+
+def test_writing_replaying_and_reporting_need_no_rclpy(tmp_path):
+    """The ROS-free harness records, and the offline tools read, without importing rclpy."""
+    code = f"""
+import sys
+from torque_control_ros.cli import main
+assert main(["sim", "--controller", "pd_gravity", "--duration", "0.2",
+             "--record", {str(tmp_path / 'sim.mcap')!r}]) == 0
+assert main(["replay", {str(tmp_path / 'sim.mcap')!r}]) == 0
+assert main(["report", {str(tmp_path / 'sim.mcap')!r}, "--out", {str(tmp_path)!r}]) == 0
+ros = sorted(m for m in sys.modules if m.split(".")[0] in ("rclpy", "rosidl_runtime_py"))
+assert not ros, ros
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
