@@ -115,7 +115,10 @@ def plot_error(data: RunData, out_dir: str) -> str:
         ax1.plot(data.t, 1e3 * e[:, i], label=_short(name), linewidth=1)
     ax1.set_ylabel("e per joint [mrad]")
     ax1.legend(ncol=4, fontsize="small", loc="upper right")
-    ax2.semilogy(data.t, np.maximum(np.linalg.norm(e, axis=1), 1e-12), color="k")
+    norm = np.linalg.norm(e, axis=1)
+    floor = max(float(np.max(norm)) * 1e-4, 1e-12)  # four decades: the start is e = 0
+    ax2.semilogy(data.t, np.maximum(norm, floor), color="k")
+    ax2.set_ylim(bottom=floor)
     ax2.set_ylabel("||e|| [rad]")
     ax2.set_xlabel("t [s]")
     for ax in (ax1, ax2):
