@@ -64,7 +64,7 @@ class ReplayNode(Node):
         self.state_pub = self.create_publisher(JointState, "/joint_states", _STREAM)
         self.trajectory_pub = self.create_publisher(
             JointTrajectory, self.controller + "/joint_trajectory", _LATCHED)
-        self.commands: list[np.ndarray] = []
+        self.commands: list[bytes] = []  # the live controller's, serialized
         self.command_sub = self.create_subscription(
             Float64MultiArray, self.controller + "/commands", self._on_command, _STREAM,
             raw=True)
@@ -72,7 +72,8 @@ class ReplayNode(Node):
         for topic, cls in ((offline_replay.REFERENCE_TOPIC, JointState),
                            (offline_replay.ERROR_TOPIC, Float64MultiArray),
                            (offline_replay.EVENTS_TOPIC, ParameterEvent)):
-            self.create_subscription(cls, topic, lambda data, topic=topic: self._on_output(
+            live = topic.replace(offline_replay.CONTROLLER, self.controller, 1)
+            self.create_subscription(cls, live, lambda data, topic=topic: self._on_output(
                 topic, data), _STREAM, raw=True)
         self.received = {offline_replay.REFERENCE_TOPIC: 0}
         self.params = AsyncParameterClient(self, self.controller)
