@@ -27,7 +27,8 @@ from ..conversions import time_to_ns
 NODES = ("controller", "trajectory", "plant")  # start order
 RECORDER = "recorder"
 STOP_TIMEOUT = 10.0     # [s] per signal before the next, harder one
-RECORDER_DRAIN = 0.2    # [s] for the recorder to take the samples still in flight
+RECORDER_DRAIN = 1.0    # [s] for the recorder to take the samples still in flight (the
+# writers keep 1 s of them; the controller may warn meanwhile that states stopped)
 STALL_TIMEOUT = 60.0    # [s] wall without sim time advancing: the run is stuck
 STARTUP_TIMEOUT = 30.0  # [s] wall for the recorder, or the controller, to appear
 COMMANDS = "/controller/commands"
@@ -226,6 +227,6 @@ def _stop_all(children: dict) -> dict:
                 except subprocess.TimeoutExpired:
                     print(f"bringup: {name} ignored {signal.Signals(sig).name}", flush=True)
         codes.update({n: children[n].wait() for n in group})
-        if group and RECORDER in children and children[RECORDER].poll() is None:
-            time.sleep(RECORDER_DRAIN)  # a node's unacknowledged samples die with it
+        if group is groups[0] and RECORDER in children and children[RECORDER].poll() is None:
+            time.sleep(RECORDER_DRAIN)  # while the loop's last samples are still held
     return codes
