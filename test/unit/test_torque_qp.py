@@ -65,6 +65,40 @@ def test_primal_and_dual_agree_and_respect_the_limits(model, solvers, weighting,
     assert primal.active_limits == dual.active_limits
 
 
+# Found by the test above (its solvers are shared, so each example is warm started by the one
+# before): after the first problem, Hildreth from the stale lambda did not converge on the
+# second in 200 sweeps (W = M(q), condition ~4000) and the dual fell back to clipping, e.g.
+# joint 4 at 24.21 (primal) vs -45.86 (dual) for (1297422015, 1271612440).
+@pytest.mark.parametrize("seeds", [(626647812, 3554618841), (1752177150, 1525463802),
+                                   (1620690762, 2111429532), (1297422015, 1271612440)])
+def test_dual_mass_inverse_converges_from_a_stale_warm_start(model, seeds):
+    primal, dual = (TorqueQP(model, "mass_inverse", s) for s in ("primal", "dual"))
+    for seed in seeds:
+        q, tau_0, tau_min, tau_max = problem(model, seed)
+        tau_p = with_limits(primal, tau_min, tau_max).solve(q, tau_0)
+        tau_d = with_limits(dual, tau_min, tau_max).solve(q, tau_0)
+    assert primal.fallbacks == dual.fallbacks == 0
+    assert_allclose(tau_d, tau_p, atol=1e-6, rtol=0)
+
+
+def test_dual_converges_where_the_active_set_guesses_cycle(model):
+    """Ill-conditioned W that are no M-matrices (condition up to 1e6): the primal-dual
+    active-set iteration cycles on some; the monotone active-set method must finish them."""
+    rng = np.random.default_rng(1)
+    dual = TorqueQP(model, "mass_inverse", "dual")
+    for _ in range(300):
+        Q = np.linalg.qr(rng.normal(size=(7, 7)))[0]
+        W = Q @ np.diag(np.logspace(0, rng.uniform(0, 6), 7)) @ Q.T
+        dual.inverse_weight = lambda q, W=W: W
+        tau_min, tau_max = -rng.uniform(1.0, 100.0, 7), rng.uniform(1.0, 100.0, 7)
+        tau_0 = rng.normal(0.0, 100.0, 7)
+        tau = with_limits(dual, tau_min, tau_max).solve(None, tau_0)
+        assert np.all(tau <= tau_max) and np.all(tau >= tau_min)
+        dual.weight = lambda q, Pi=np.linalg.inv(W): Pi  # for the KKT check
+        assert kkt_residual(dual, None, tau_0, tau) < 1e-6
+    assert dual.fallbacks == 0
+
+
 @pytest.mark.parametrize("weighting", ("identity", "diagonal"))
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))

@@ -5,8 +5,14 @@
 Pi is the identity, a constant diagonal, or M(q)^-1 (Gauss: least change of acceleration in
 the kinetic-energy metric). Solvers: "primal" (OSQP, set up once, updated and warm started
 each step) and "dual": min_{lambda >= 0} 1/2 lambda^T N W N^T lambda + lambda^T (c - N tau_0),
-W = Pi^-1, tau = tau_0 - W N^T lambda, by Hildreth coordinate descent with an exact step on
-the active face (solve W_AA mu = tau_0,A - bound_A) that ends it once the KKT conditions hold.
+W = Pi^-1, tau = tau_0 - W N^T lambda, by a primal-dual active-set iteration on lambda: guess
+the active joints A, solve the equality problem on them exactly (W_AA mu = tau_0,A - bound_A,
+mu = lambda_up - lambda_low), keep the joints whose multiplier has the right sign, add the
+violated bounds, until the KKT conditions hold; guessed from the last step's active set, then
+from the violated bounds. Exact face solves do not mind the conditioning of W (M(q): ~4000 on
+the iiwa), where Hildreth coordinate descent alone needs far more sweeps. Should PDAS cycle (W
+is no M-matrix), a few Hildreth sweeps from lambda = 0 warm start a monotone active-set method
+on lambda >= 0 (ratio test, one multiplier in or out per step), which cannot cycle.
 A tau_0 inside the limits is returned unchanged (lambda = 0 is optimal). Where a solver does
 not converge the result is the clipped tau_0, counted in `fallbacks`.
 """
@@ -23,12 +29,14 @@ from .errors import TorqueControlError
 WEIGHTINGS = ("identity", "diagonal", "mass_inverse")
 _OSQP_MAX_ITER = 10000
 SOLVERS = ("primal", "dual")
+_HILDRETH_SWEEPS = 3  # the warm start of the dual's monotone active-set method
 
 
 class TorqueQP:
     """`solve(q, tau_0) -> tau`; `active_limits` (last solve), `steps_with_active_limits`,
     `fallbacks`, `steps` are counters. `tol`: solver tolerance (OSQP eps, dual multiplier
-    sign); `max_iter`: Hildreth sweeps of the dual. `weights`: the diagonal of Pi for
+    sign); `max_iter`: iteration budget of the dual (active-set steps beyond the first solve
+    of each guess, and Hildreth sweeps). `weights`: the diagonal of Pi for
     weighting="diagonal". Limits default to the model's effort limits."""
 
     def __init__(self, model, weighting: str = "mass_inverse", solver: str = "dual",
@@ -130,16 +138,31 @@ class TorqueQP:
         result = self._osqp.solve(raise_error=False)  # a failure is a counted fallback
         return result.x if result.info.status_val == osqp.SolverStatus.OSQP_SOLVED else None
 
-    # --- dual: Hildreth with an exact step on the active face --------------------------
+    # --- dual: active set on the multipliers, Hildreth as its warm start ---------------
     def _dual(self, q, tau_0):
         W = self.inverse_weight(q)
         lam = self._lam
-        if self._face_step(W, tau_0, lam[0::2] > 0.0, lam[1::2] > 0.0) or self._face_step(
-                W, tau_0, tau_0 > self.tau_max, tau_0 < self.tau_min):
+        budget = self.max_iter
+        # A primal-dual active-set iteration (PDAS) from the last step's active set, then
+        # from the violated bounds: exact face solves, so it is blind to the conditioning of W.
+        if lam.any():
+            done, used = self._active_set(W, tau_0, lam[0::2] > 0.0, lam[1::2] > 0.0, budget)
+            if done:
+                return self._tau
+            budget -= used
+        done, used = self._active_set(W, tau_0, tau_0 > self.tau_max, tau_0 < self.tau_min,
+                                      budget)
+        if done:
             return self._tau
-        tau = tau_0 - W @ (lam[0::2] - lam[1::2])
+        budget -= used
+        # PDAS can cycle where W is no M-matrix (M(q) far from diagonal): a few Hildreth
+        # sweeps from lambda = 0 (a stale lambda may be far off) warm start a monotone
+        # active-set method on lambda >= 0, which cannot cycle.
+        lam[:] = 0.0
+        tau = np.array(tau_0, dtype=float)
         diag = np.diag(W)
-        for _ in range(self.max_iter):
+        for _ in range(min(budget, _HILDRETH_SWEEPS)):
+            budget -= 1
             for j in range(self.n):
                 for k, sign, bound in ((2 * j, 1.0, self.tau_max[j]),
                                        (2 * j + 1, -1.0, -self.tau_min[j])):
@@ -148,30 +171,91 @@ class TorqueQP:
                     if new != lam[k]:
                         tau -= (sign * (new - lam[k])) * W[:, j]
                         lam[k] = new
-            if self._face_step(W, tau_0, lam[0::2] > 0.0, lam[1::2] > 0.0):
-                return self._tau
-        lam[:] = 0.0
+        if self._monotone_active_set(W, tau_0, budget):
+            return self._tau
+        self._lam[:] = 0.0
         return None
 
-    def _face_step(self, W, tau_0, upper, lower) -> bool:
-        """Solve the equality problem on the active joints; True (lambda, tau set) if KKT."""
-        J = np.flatnonzero(upper | lower)
-        if len(J) == 0 or (upper & lower).any():
-            return False
-        up = upper[J]
-        bound = np.where(up, self.tau_max[J], self.tau_min[J])
-        mu = np.linalg.solve(W[J][:, J], tau_0[J] - bound)  # mu = lambda_up - lambda_low
-        if np.where(up, mu, -mu).min() < -self.tol:
-            return False
-        tau = tau_0 - W[:, J] @ mu
-        tau[J] = bound  # exactly on the face (no roundoff): identity weighting is clipping
-        if max((tau - self.tau_max).max(), (self.tau_min - tau).max()) > self._limit_tol:
-            return False
-        self._lam[:] = 0.0
-        self._lam[2 * J] = np.maximum(mu, 0.0)
-        self._lam[2 * J + 1] = np.maximum(-mu, 0.0)
-        self._tau = tau
-        return True
+    def _monotone_active_set(self, W, tau_0, budget) -> bool:
+        """Primal active-set method on the dual (a bound-constrained QP in lambda >= 0) from
+        the feasible self._lam: step to the minimiser on the free multipliers (the face
+        solve); where that would make one negative, stop on the first one to reach 0 and
+        release it; at a minimiser, free the most violated bound. The dual objective falls
+        at every step: no cycling. True (lambda, tau set) once the KKT conditions hold."""
+        lam = self._lam
+        mu = lam[0::2] - lam[1::2]  # lambda_up - lambda_low per joint
+        upper, lower = mu > 0.0, mu < 0.0
+        for _ in range(budget + 1):
+            J = np.flatnonzero(upper | lower)
+            up = upper[J]
+            sign = np.where(up, 1.0, -1.0)
+            bound = np.where(up, self.tau_max[J], self.tau_min[J])
+            target = np.zeros(self.n)
+            if len(J):
+                target[J] = np.linalg.solve(W[J][:, J], tau_0[J] - bound)
+            wrong = sign * target[J] < -self.tol
+            if wrong.any():  # ratio test: the step to target ends where a multiplier hits 0
+                now, new = sign[wrong] * mu[J[wrong]], sign[wrong] * target[J[wrong]]
+                ratios = now / (now - new)
+                i = int(np.argmin(ratios))
+                mu[J] += ratios[i] * (target[J] - mu[J])
+                out = J[np.flatnonzero(wrong)[i]]
+                mu[out] = 0.0
+                upper[out] = lower[out] = False
+                continue
+            mu = target
+            tau = tau_0 - W @ mu
+            tau[J] = bound
+            over, under = tau - self.tau_max, self.tau_min - tau
+            j = int(np.argmax(np.maximum(over, under)))
+            if max(over[j], under[j]) <= self._limit_tol:
+                lam[:] = 0.0
+                lam[2 * J] = np.maximum(mu[J], 0.0)
+                lam[2 * J + 1] = np.maximum(-mu[J], 0.0)
+                self._tau = tau
+                return True
+            if over[j] > under[j]:
+                upper[j] = True
+            else:
+                lower[j] = True
+        return False
+
+    def _active_set(self, W, tau_0, upper, lower, budget):
+        """PDAS from the guess (upper, lower): solve the equality problem on the guessed
+        active joints (W_AA mu = tau_0,A - bound_A, tau = tau_0 - W_:A mu), keep the joints
+        whose multiplier has the right sign, add the violated bounds, repeat. Returns
+        (KKT holds: lambda and tau are set, face solves beyond the first). Stops on a
+        repeated set (a cycle) or when the budget is spent."""
+        seen = None  # the sets tried, made on the first miss (the usual step needs one solve)
+        for used in range(budget + 1):
+            J = np.flatnonzero(upper | lower)
+            up = upper[J]
+            bound = np.where(up, self.tau_max[J], self.tau_min[J])
+            if len(J):
+                mu = np.linalg.solve(W[J][:, J], tau_0[J] - bound)  # lambda_up - lambda_low
+                tau = tau_0 - W[:, J] @ mu
+                tau[J] = bound  # exactly on the face (no roundoff): identity is clipping
+                keep = np.where(up, mu, -mu) >= -self.tol
+            else:
+                tau, mu, keep = np.array(tau_0, dtype=float), np.zeros(0), np.zeros(0, bool)
+            over = tau - self.tau_max
+            under = self.tau_min - tau
+            if keep.all() and max(over.max(), under.max()) <= self._limit_tol:
+                self._lam[:] = 0.0
+                self._lam[2 * J] = np.maximum(mu, 0.0)
+                self._lam[2 * J + 1] = np.maximum(-mu, 0.0)
+                self._tau = tau
+                return True, used
+            if seen is None:
+                seen = {(upper.tobytes(), lower.tobytes())}
+            upper, lower = over > self._limit_tol, under > self._limit_tol
+            upper[J[up & keep]] = True
+            lower[J[~up & keep]] = True
+            key = (upper.tobytes(), lower.tobytes())
+            if key in seen:
+                break
+            seen.add(key)
+        return False, used
 
 
 def _vector(value, n: int) -> np.ndarray:
