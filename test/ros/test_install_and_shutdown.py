@@ -1,12 +1,15 @@
 """The executables sit where `ros2 run` looks, the package is in the ament index, the nodes
-start from there, and SIGINT / SIGTERM end a running loop cleanly (exit 0, no traceback)."""
+start from there, a controller started after the trajectory node still gets the (latched)
+trajectory, SIGINT / SIGTERM end a running loop cleanly (exit 0, no traceback), and a bad
+configuration ends a node with 2 and a one-line reason."""
 
 import os
 import signal
 
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
-from ros_testing import STARTUP_TIMEOUT, start_loop
+from ros_testing import LATCHED, STARTUP_TIMEOUT, start_loop
+from trajectory_msgs.msg import JointTrajectory
 
 EXECUTABLES = ("plant", "trajectory", "controller")
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -24,6 +27,18 @@ def test_executables_and_ament_index():
     share = get_package_share_directory("torque_control_ros")
     for data in ("launch/sim.launch.py", "config/sim.yaml", "package.xml"):
         assert os.path.isfile(os.path.join(share, data)), data
+
+
+def test_a_late_controller_still_gets_the_trajectory(node_processes, probe):
+    sent = probe.collect(JointTrajectory, "/controller/joint_trajectory", LATCHED)
+    trajectory = node_processes.start("trajectory", params={"motion": "hold"})
+    probe.wait_for(lambda: sent, STARTUP_TIMEOUT, "the trajectory")
+    controller = node_processes.start("controller", params={})
+    probe.wait_for(lambda: "trajectory accepted" in node_processes.log(controller),
+                   STARTUP_TIMEOUT, "the controller to accept it")
+    for proc in (controller, trajectory):
+        assert node_processes.stop(proc) == 0, node_processes.log(proc)
+    sent.close()
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
