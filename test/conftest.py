@@ -12,6 +12,13 @@ import time
 
 import pytest
 import yaml
+from hypothesis import settings
+
+# Fixed seeds: property tests draw the same examples on every run (CI is reproducible);
+# HYPOTHESIS_PROFILE=explore draws new ones, for hunting bugs locally.
+settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
+settings.register_profile("explore", deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 INSTALL_LIB = os.path.join(ROOT, "install", "torque_control_ros", "lib", "torque_control_ros")
