@@ -2,7 +2,7 @@
 SHELL := /bin/bash
 ENV := source scripts/env.sh &&
 
-.PHONY: setup demo test bench fixtures clean
+.PHONY: setup demo test bench fixtures docs clean
 
 setup:
 	@bash scripts/setup.sh
@@ -18,6 +18,9 @@ bench: setup
 
 fixtures: setup
 	@$(ENV) python test/fixtures/regenerate.py
+
+docs: setup
+	@$(ENV) python -m torque_control.laws._catalog > docs/controllers.md
 
 clean:
 	rm -rf build install log .venv .pytest_cache

@@ -1,0 +1,35 @@
+"""docs/controllers.md, written from the registry: each law's equation and its gains with the
+ranges and meanings the ROS parameter descriptors also use (so the docs cannot drift)."""
+
+from __future__ import annotations
+
+import inspect
+
+from . import LAWS
+
+
+def _value(value) -> str:
+    if isinstance(value, tuple):
+        return "[" + ", ".join(f"{x:.4g}" for x in value) + "]"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def markdown() -> str:
+    lines = ["# Controllers", "",
+             "Generated from the law registry (`torque_control.laws`) by `make docs`; "
+             "`test/unit/test_docs.py` fails when it is out of date. Symbols as in "
+             "`MATH.md`. On the controller node every gain is the parameter "
+             "`<law>.<gain>` (a scalar or one value per joint where marked).", ""]
+    for name, cls in LAWS.items():
+        lines += [f"## `{name}`", "", "```", inspect.cleandoc(cls.__doc__ or ""), "```", "",
+                  "| gain | default | range | per joint | meaning |", "|---|---|---|---|---|"]
+        for s in cls.Gains.field_specs():
+            low = "[" if s.lower_inclusive else "("
+            lines.append(f"| `{s.name}` | {_value(s.default)} | {low}{s.lower:g}, {s.upper:g}] "
+                         f"| {'yes' if s.per_joint else 'no'} | {s.description} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(markdown(), end="")
