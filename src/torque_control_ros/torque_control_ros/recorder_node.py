@@ -18,9 +18,12 @@ import datetime
 import importlib
 import os
 import sys
+import time
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.clock import ClockType
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
@@ -46,6 +49,8 @@ DEFAULT_TOPICS = {
 LATCHED_TOPICS = {"/controller/joint_trajectory"}
 DEFAULT_DESCRIBED_NODES = ["controller", "plant", "trajectory"]
 _DEPTH = 1000  # a burst of 1 s at 1 kHz waits in the reader's history instead of being lost
+_BATCH_WAIT = 0.005  # [s] after a first message, then take what came meanwhile in one go
+_DRAIN_ROUNDS = 200  # most rounds of taking one message per topic in one callback
 
 
 def default_output() -> str:
@@ -87,6 +92,9 @@ class Recorder(Node):
         self.output = output
         self.received = 0
         self._subscriptions_by_topic = {}
+        self._raw_subscriptions = []  # (topic, type, subscription), drained together
+        self._clock = self.get_clock()
+        self._now = self._clock_ns()
         self._param_clients = {}  # node -> (list, get) clients while being described
         self._asked = set()
         for topic, msg_type in self.wanted.items():
@@ -100,13 +108,48 @@ class Recorder(Node):
     # --- topics ----------------------------------------------------------------------
     def _subscribe(self, topic: str, msg_type: str, qos: QoSProfile) -> None:
         def on_message(data: bytes, topic=topic, msg_type=msg_type) -> None:
-            if topic not in self.writer.topics:
-                self._declare(topic, msg_type)
-            self.writer.write_cdr(topic, data, self.get_clock().now().nanoseconds)
-            self.received += 1
+            self._now = self._clock_ns()
+            self._write(topic, msg_type, data)
+            time.sleep(_BATCH_WAIT)  # let the next messages come in, then take them in one go
+            self._drain()
 
-        self._subscriptions_by_topic[topic] = self.create_subscription(
+        subscription = self.create_subscription(
             _message_class(msg_type), topic, on_message, qos, raw=True)
+        self._subscriptions_by_topic[topic] = subscription
+        self._raw_subscriptions.append((topic, msg_type, subscription))
+
+    def _write(self, topic: str, msg_type: str, data: bytes) -> None:
+        if topic not in self.writer.topics:
+            self._declare(topic, msg_type)
+        self.writer.write_cdr(topic, data, self._now())
+        self.received += 1
+
+    def _clock_ns(self):
+        """The log time source: the node's clock; when it is the system clock (no sim time)
+        time.time_ns, the same time without building an rclpy Time per message."""
+        clock = self._clock
+        if clock.clock_type == ClockType.ROS_TIME and not clock.ros_time_is_active:
+            return time.time_ns
+        return lambda: clock.now().nanoseconds
+
+    def _drain(self) -> None:
+        """Take what else waits in the subscriptions' queues, one message per topic a
+        round, without a trip through the executor's wait set (measured: ~80 us of wait-set
+        work per message against a few us to take and write one). Bounded, so the timers
+        still run under a sustained stream."""
+        for _ in range(_DRAIN_ROUNDS):
+            took = False
+            for topic, msg_type, subscription in self._raw_subscriptions:
+                try:
+                    with subscription.handle:
+                        taken = subscription.handle.take_message(subscription.msg_type, True)
+                except InvalidHandle:
+                    continue
+                if taken is not None:
+                    self._write(topic, msg_type, taken[0])
+                    took = True
+            if not took:
+                return
 
     def _declare(self, topic: str, msg_type: str) -> None:
         publishers = [p for p in self.get_publishers_info_by_topic(topic)
