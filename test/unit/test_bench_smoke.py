@@ -1,0 +1,18 @@
+"""`torque-control bench` keeps running (speed itself is measured by `make bench`, not here)."""
+
+import json
+import subprocess
+
+
+def test_compute_section_writes_markdown_and_json(tmp_path):
+    md, js = tmp_path / "b.md", tmp_path / "b.json"
+    result = subprocess.run(["torque-control", "bench", "--only", "compute", "--steps", "100",
+                             "--markdown", str(md), "--json", str(js)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    data = json.loads(js.read_text())
+    laws = {row["law"] for row in data["compute"]["laws"]}
+    from torque_control.laws import law_names
+    assert laws == set(law_names())
+    assert all(row["p99_us"] > 0 for row in data["compute"]["laws"])
+    assert "## 1. Control-step compute time" in md.read_text()
