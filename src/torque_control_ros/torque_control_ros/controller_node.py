@@ -14,12 +14,13 @@ controller commands nothing until it has one, then follows it from its header st
 the first state after it arrives); a bad one is rejected and the previous one stays. Each
 state stamp is answered once (the lockstep plant re-sends an unanswered state). Without a
 fresh state for `state_timeout` (wall clock) it reports the loss and commands nothing.
-Parameters change through the standard services, validated as a whole by the core.
+Parameters change through the standard services, validated as a whole by the core. The
+per-step logic (trajectory, law behind the bumpless switch, torque QP) is
+`torque_control.controller.Controller`, which the offline replay runs as well.
 """
 
 from __future__ import annotations
 
-import inspect
 import time
 
 import numpy as np
@@ -29,10 +30,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from torque_control.blend import BumplessSwitch
+from torque_control.controller import DEFAULTS, Controller, positive_seconds
 from torque_control.errors import TorqueControlError
-from torque_control.laws import law_names, make_law
-from torque_control.torque_qp import SOLVERS, WEIGHTINGS, TorqueQP
+from torque_control.laws import law_names
+from torque_control.torque_qp import SOLVERS, WEIGHTINGS
 from torque_control_sim.scenarios import build_scenario, scenario_names
 from trajectory_msgs.msg import JointTrajectory
 
@@ -40,9 +41,8 @@ from . import node_runtime
 from .controller_status import ControllerStatus
 from .conversions import (JointStateReader, float_array, joint_state, read_trajectory,
                           time_to_ns)
-from .params import controller_settings, declare, declare_robot, describe, gain_parameters
+from .params import declare, declare_robot, describe, gain_parameters
 
-QP_DEFAULTS = inspect.signature(TorqueQP).parameters
 STATUS_PERIOD = 1.0     # [s] wall
 WATCHDOG_PERIOD = 0.02  # [s] wall: how often the state timeout is checked
 
@@ -57,16 +57,13 @@ class ControllerNode(Node):
         self.model = self.scenario.nominal
         self.n = self.model.n
         self.values = declare(self, self._live_parameters())
-        self.settings = self._validated(self.values)
+        self.state_timeout = positive_seconds("state_timeout", self.values["state_timeout"])
+        self.controller = Controller(self.model, self.values)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
 
         self.reader = JointStateReader(self.model.joint_names)
         self.status = ControllerStatus(self.get_parameter("robot").value)
-        self.switch = BumplessSwitch(self._make_law(self.settings), self.settings.blend_time)
-        self.qp = self._make_qp(self.settings)
-        self.trajectory = None       # SampledTrajectory being followed
-        self.start_ns = None         # its start on the state clock; None: the next state
         self.answered_ns = None      # stamp of the last state answered
         self.last_state_wall = None  # monotonic time of the last good state
         self.state_lost = False
@@ -85,8 +82,9 @@ class ControllerNode(Node):
         self.create_timer(STATUS_PERIOD, self.publish_status)
         self.create_timer(WATCHDOG_PERIOD, self.check_state_timeout)
         self.error_labels = (("e|ed", 2), ("joint", self.n))
-        self.get_logger().info(f"{self.settings.controller_type} on {self.status.hardware_id} "
-                               f"({self.n} joints); waiting for a trajectory")
+        self.get_logger().info(f"{self.controller.settings.controller_type} on "
+                               f"{self.status.hardware_id} ({self.n} joints); waiting for a "
+                               "trajectory")
 
     # --- parameters ---------------------------------------------------------------------
     def _fixed_parameters(self):
@@ -100,26 +98,24 @@ class ControllerNode(Node):
 
     def _live_parameters(self):
         return [
-            ("controller_type", "pd_gravity",
+            ("controller_type", DEFAULTS["controller_type"],
              describe(f"control law: {', '.join(law_names())}",
                       additional_constraints=f"one of {law_names()}")),
             *gain_parameters(),
-            ("torque_qp.enabled", False, describe("project the torque onto the limits (QP)")),
-            ("torque_qp.weighting", QP_DEFAULTS["weighting"].default,
+            ("torque_qp.enabled", DEFAULTS["torque_qp.enabled"],
+             describe("project the torque onto the limits (QP)")),
+            ("torque_qp.weighting", DEFAULTS["torque_qp.weighting"],
              describe(f"QP metric Pi: {', '.join(WEIGHTINGS)}")),
-            ("torque_qp.solver", QP_DEFAULTS["solver"].default,
+            ("torque_qp.solver", DEFAULTS["torque_qp.solver"],
              describe(f"QP solver: {', '.join(SOLVERS)}")),
             ("torque_limits", self.scenario.torque_limits.tolist(), describe(
                 "symmetric torque limits [N m], 1 or n values (default: the scenario's)",
                 dynamic_typing=True)),
             ("state_timeout", 0.25, describe("no JointState for this long [s] (wall) -> stop "
                                             "commanding", lower=1e-3, upper=60.0)),
-            ("blend_time", 0.05, describe("bumpless blend of a law or gain change [s]",
-                                          lower=0.0, upper=10.0)),
+            ("blend_time", DEFAULTS["blend_time"], describe(
+                "bumpless blend of a law or gain change [s]", lower=0.0, upper=10.0)),
         ]
-
-    def _validated(self, values: dict):
-        return controller_settings(values, self.n, WEIGHTINGS, SOLVERS)
 
     def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate the whole candidate set; the old values stay unless it is valid."""
@@ -128,35 +124,20 @@ class ControllerNode(Node):
             if p.name in candidate:
                 candidate[p.name] = p.value
         try:
-            self._pending = (candidate, self._validated(candidate))
+            self.controller.validate(candidate)
+            self._pending = (candidate, positive_seconds("state_timeout",
+                                                         candidate["state_timeout"]))
         except TorqueControlError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def on_parameters_set(self, params: list[Parameter]) -> None:
-        """Apply a validated set from the next step on: a new law or new gains of the active
-        one blend in (a new instance of the law; adaptive estimates carry over)."""
-        self.values, settings = self._pending
-        old, self.settings = self.settings, settings
-        self.switch.blend_time = settings.blend_time
-        law = settings.controller_type
-        if law != old.controller_type or settings.gains[law] != old.gains[law]:
-            self.switch.switch_to(self._make_law(settings))
-            self.get_logger().info(f"blending into {law} over {settings.blend_time} s")
-        if (settings.qp_enabled, settings.qp_weighting, settings.qp_solver) != (
-                old.qp_enabled, old.qp_weighting, old.qp_solver) or not np.array_equal(
-                settings.torque_limits, old.torque_limits):
-            self.qp = self._make_qp(settings)
-
-    def _make_law(self, settings):
-        return make_law(settings.controller_type, self.model,
-                        settings.gains[settings.controller_type])
-
-    def _make_qp(self, settings):
-        if not settings.qp_enabled:
-            return None
-        return TorqueQP(self.model, settings.qp_weighting, settings.qp_solver,
-                        -settings.torque_limits, settings.torque_limits)
+        """Apply a validated set from the next step on (see `Controller.apply`)."""
+        self.values, self.state_timeout = self._pending
+        if self.controller.apply(self.values):
+            settings = self.controller.settings
+            self.get_logger().info(f"blending into {settings.controller_type} over "
+                                   f"{settings.blend_time} s")
 
     # --- inputs -------------------------------------------------------------------------
     def on_trajectory(self, msg: JointTrajectory) -> None:
@@ -164,10 +145,11 @@ class ControllerNode(Node):
             trajectory, start_ns = read_trajectory(msg, self.model.joint_names,
                                                    self.model.limits)
         except TorqueControlError as exc:
-            kept = "the previous one stays active" if self.trajectory else "none is active"
+            kept = ("the previous one stays active" if self.controller.trajectory
+                    else "none is active")
             self.get_logger().error(f"trajectory rejected: {exc}; {kept}")
             return
-        self.trajectory, self.start_ns = trajectory, (start_ns or None)
+        self.controller.set_trajectory(trajectory, start_ns)
         self.get_logger().info(f"trajectory accepted: {trajectory.times.size} points over "
                                f"{trajectory.duration:g} s")
 
@@ -185,41 +167,35 @@ class ControllerNode(Node):
         if self.state_lost:
             self.state_lost = False
             self.get_logger().info("joint states are back: commanding again")
-        if self.trajectory is None:
+        controller = self.controller
+        if controller.trajectory is None:
             return
-        if self.start_ns is None:
-            self.start_ns = ns
-        t = ns * 1e-9
-        q_d, v_d, a_d = self.trajectory.sample((ns - self.start_ns) * 1e-9)
         try:
-            tau = self.switch.compute(t, q, v, q_d, v_d, a_d)
-            saturated = bool(np.any(np.abs(tau) > self.settings.torque_limits))
-            if self.qp is not None:
-                tau = self.qp.solve(q, tau)
+            tau = controller.compute(ns, q, v)
         except np.linalg.LinAlgError as exc:  # e.g. a singular estimated mass matrix
             tau = np.full(self.n, np.nan)
-            self.get_logger().error(f"{self.settings.controller_type}: {exc}",
+            self.get_logger().error(f"{controller.settings.controller_type}: {exc}",
                                     throttle_duration_sec=1.0)
         if not np.all(np.isfinite(tau)):  # nothing sent: the plant's watchdog holds the arm
             self.status.count_drop("the law gave a non-finite torque; nothing sent")
             return
         self.command_pub.publish(Float64MultiArray(data=tau))
         self.answered_ns = ns
-        self.reference_pub.publish(joint_state(self.model.joint_names, ns, q_d, v_d, a_d))
-        self.error_pub.publish(float_array(np.concatenate([q_d - q, v_d - v]),
-                                           self.error_labels))
-        pi_hat = getattr(self.switch.law, "pi_hat", None)
+        self.reference_pub.publish(joint_state(self.model.joint_names, ns,
+                                               *controller.reference))
+        self.error_pub.publish(float_array(controller.error, self.error_labels))
+        pi_hat = controller.pi_hat
         if pi_hat is not None:
             self.estimate_pub.publish(float_array(pi_hat))
-        self.status.count_step(time.perf_counter() - start, saturated)
+        self.status.count_step(time.perf_counter() - start, controller.saturated)
 
     # --- timers -------------------------------------------------------------------------
     def check_state_timeout(self) -> None:
         if self.state_lost or self.last_state_wall is None:
             return
-        if time.monotonic() - self.last_state_wall > self.settings.state_timeout:
+        if time.monotonic() - self.last_state_wall > self.state_timeout:
             self.state_lost = True
-            self.get_logger().warn(f"no JointState for {self.settings.state_timeout} s: "
+            self.get_logger().warn(f"no JointState for {self.state_timeout} s: "
                                    "stopped commanding")
 
     def publish_status(self) -> None:
@@ -230,24 +206,25 @@ class ControllerNode(Node):
         problems = []  # (level, what), all of them in the message
         if self.state_lost:
             problems.append((DiagnosticStatus.ERROR, f"no JointState for "
-                             f"{self.settings.state_timeout} s: not commanding"))
+                             f"{self.state_timeout} s: not commanding"))
         elif self.last_state_wall is None:
             problems.append((DiagnosticStatus.WARN, "waiting for joint states"))
-        if self.trajectory is None:
+        controller, qp = self.controller, self.controller.qp
+        if controller.trajectory is None:
             problems.append((DiagnosticStatus.WARN, "waiting for a trajectory"))
         if drops:
             problems.append((DiagnosticStatus.WARN, f"dropped {drops} message(s)"))
         level = max((lvl for lvl, _ in problems), default=DiagnosticStatus.OK)
         message = "; ".join(what for _, what in problems) or "tracking"
-        law_state = self.switch.state() if self.status.steps else {}
+        law_state = controller.law_state() if self.status.steps else {}
         inside = law_state.get("in_boundary_layer")
-        values = {"law": self.settings.controller_type,
-                  "blending": self.switch.blending,
+        values = {"law": controller.settings.controller_type,
+                  "blending": controller.blending,
                   "boundary layer": "n/a" if inside is None else
                   ("inside" if inside else "outside"),
-                  "torque_qp": self.settings.qp_enabled,
-                  "solver fallbacks": self.qp.fallbacks if self.qp else 0,
-                  "active torque limits": self.qp.active_limits if self.qp else 0}
+                  "torque_qp": controller.settings.qp_enabled,
+                  "solver fallbacks": qp.fallbacks if qp else 0,
+                  "active torque limits": qp.active_limits if qp else 0}
         self.diagnostics_pub.publish(self.status.build(
             self.get_clock().now().to_msg(), level, message, values))
 

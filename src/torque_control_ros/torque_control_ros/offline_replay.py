@@ -2,12 +2,12 @@
 in the order they were recorded, through a controller rebuilt from the recorded
 configuration; each torque is compared with the recorded command.
 
-The controller is rebuilt the way `controller_node` builds itself: model from the recorded
-robot description, `scenario` for the default torque limits, law `controller_type` with its
-gains; a trajectory starts at its header stamp (0: at the next state) and is sampled at
-(stamp - start) * 1e-9 s, the law called with t = stamp * 1e-9 s. Command i answers the
-state whose stamp the i-th `~/reference` carries. A trajectory applies from the first
-command recorded after it, a parameter change as placed by `replay` (see CHANGE_EARLY).
+The controller is the one `controller_node` runs (`torque_control.controller.Controller`),
+built from the recorded parameters: model from the recorded robot description, `scenario`
+for the default torque limits; a trajectory starts at its header stamp (0: at the next
+state). Command i answers the state whose stamp the i-th `~/reference` carries. A trajectory
+applies from the first command recorded after it, a parameter change as placed by `replay`
+(see CHANGE_EARLY).
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from typing import Callable
 import numpy as np
 import yaml
 
-from torque_control.blend import BumplessSwitch
+from torque_control.controller import Controller
 from torque_control.errors import TorqueControlError
-from torque_control.laws import gains_class, law_names, make_law
+from torque_control.laws import gains_class, law_names
 from torque_control.model import RobotModel
 from torque_control.robots import ROBOTS
 from torque_control.trajectories import SampledTrajectory
@@ -178,18 +178,6 @@ def _first_trajectory_first(steps: list[Step], trailing: list) -> None:
 
 
 # --- the controller, rebuilt ------------------------------------------------------------
-def _number(value):
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return tuple(float(x) for x in value)
-    return float(value)
-
-
-def gains_of(law: str, values: dict):
-    cls = gains_class(law)
-    return cls(**{s.name: _number(values[f"{law}.{s.name}"]) for s in cls.field_specs()
-                  if f"{law}.{s.name}" in values})
-
-
 def _trajectory(msg, model: RobotModel) -> tuple[SampledTrajectory, int] | None:
     """The trajectory as `conversions.read_trajectory` reads it; None if it would reject it."""
     names = list(msg.joint_names)
@@ -228,57 +216,20 @@ def torque_limits(parameters: dict, model: RobotModel) -> np.ndarray:
                           int(parameters.get("seed", 0))).torque_limits
 
 
-class ReplayController:
-    """What `controller_node` does per state, without ROS: the law behind a bumpless switch
-    (a new law or new gains of the active one blend in over `blend_time`), then the torque
-    QP when enabled."""
+def build_controller(model: RobotModel, parameters: dict) -> Controller:
+    """The controller node's core from the recorded parameters (limits: `torque_limits`)."""
+    return Controller(model, dict(parameters,
+                                  torque_limits=torque_limits(parameters, model).tolist()))
 
-    def __init__(self, model: RobotModel, parameters: dict):
-        self.model = model
-        self.values = dict(parameters)
-        self.switch = BumplessSwitch(self._law(), float(self.values.get("blend_time", 0.05)))
-        self.qp = self._torque_qp()
-        self.trajectory = None
-        self.start_ns = None
 
-    def _law(self):
-        name = self.values["controller_type"]
-        return make_law(name, self.model, gains_of(name, self.values))
+def _set_trajectory(controller: Controller, msg) -> None:
+    accepted = _trajectory(msg, controller.model)
+    if accepted is not None:
+        controller.set_trajectory(*accepted)
 
-    def _torque_qp(self):
-        if not self.values.get("torque_qp.enabled"):
-            return None
-        from torque_control.torque_qp import TorqueQP
 
-        limits = torque_limits(self.values, self.model)
-        return TorqueQP(self.model, self.values["torque_qp.weighting"],
-                        self.values["torque_qp.solver"], -limits, limits)
-
-    def set_parameters(self, changes: dict) -> None:
-        old = dict(self.values)
-        self.values.update(changes)
-        self.switch.blend_time = float(self.values.get("blend_time", 0.05))
-        name = self.values["controller_type"]
-        if name != old["controller_type"] or gains_of(name, self.values) != gains_of(name, old):
-            self.switch.switch_to(self._law())
-        qp_keys = [k for k in self.values if k.startswith("torque_")]
-        if any(self.values.get(k) != old.get(k) for k in qp_keys):
-            self.qp = self._torque_qp()
-
-    def set_trajectory(self, msg) -> None:
-        accepted = _trajectory(msg, self.model)
-        if accepted is not None:
-            self.trajectory, start = accepted
-            self.start_ns = start or None
-
-    def compute(self, ns: int, q: np.ndarray, v: np.ndarray):
-        if self.start_ns is None:
-            self.start_ns = ns
-        q_d, v_d, a_d = self.trajectory.sample((ns - self.start_ns) * 1e-9)
-        tau = self.switch.compute(ns * 1e-9, q, v, q_d, v_d, a_d)
-        if self.qp is not None:
-            tau = self.qp.solve(q, tau)
-        return tau, (q_d, v_d, a_d)
+def _compute(controller: Controller, step: Step) -> tuple[np.ndarray, tuple]:
+    return controller.compute(step.stamp_ns, step.q, step.v), controller.reference
 
 
 # --- the replay -------------------------------------------------------------------------
@@ -361,7 +312,7 @@ def _run(recording: Recording, parameters: dict, changes: list[_Change],
     """The replay loop; with `search` (a tolerance) changes acting on the torque are placed
     as described above, without it at their step. Returns the result and where each change
     was applied."""
-    controller = ReplayController(recording.model, parameters)
+    controller = build_controller(recording.model, parameters)
     steps = recording.steps
     n = recording.model.n
     tau = np.empty((len(steps), n))
@@ -372,7 +323,7 @@ def _run(recording: Recording, parameters: dict, changes: list[_Change],
     for k, step in enumerate(steps):
         for kind, payload, _ in step.events:
             if kind == "trajectory":
-                controller.set_trajectory(payload)
+                _set_trajectory(controller, payload)
         if controller.trajectory is None:
             raise TorqueControlError(f"{recording.path}: command {k} was recorded before "
                                      "any valid trajectory")
@@ -384,17 +335,17 @@ def _run(recording: Recording, parameters: dict, changes: list[_Change],
                 break
             if searching and k < change.step + CHANGE_LATE:
                 trial = copy.deepcopy(controller)
-                computed = trial.compute(step.stamp_ns, step.q, step.v)
+                computed = _compute(trial, step)
                 if np.max(np.abs(computed[0] - step.tau)) <= search:
                     controller = trial
                     break
                 computed = None
-            controller.set_parameters(change.values)
+            controller.apply(change.values)
             located.append(k)
             pending.pop(0)
-        tau[k], desired = computed or controller.compute(step.stamp_ns, step.q, step.v)
+        tau[k], desired = computed or _compute(controller, step)
         deviation = np.maximum(deviation, np.abs(desired[0] - step.reference[0]))
-        for name, value in controller.switch.state().items():
+        for name, value in controller.law_state().items():
             signals.setdefault(name, []).append(np.asarray(value, dtype=float))
         if progress is not None and (k + 1) % every == 0:
             progress(k + 1, len(steps))
