@@ -20,6 +20,7 @@ warns once per outage.
 
 from __future__ import annotations
 
+import array
 import time
 
 import numpy as np
@@ -33,11 +34,16 @@ from torque_control_sim.plant import PyBulletPlant
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
 from . import node_runtime
-from .conversions import joint_state, ns_to_time, read_command, seconds_to_ns
+from .conversions import NS, joint_state, read_command, seconds_to_ns
 from .params import declare, declare_robot, describe, joint_vector
 
 MODES = ("realtime", "lockstep")
 LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
+
+
+def _doubles(values) -> array.array:
+    """A float64[] field's value that its setter takes without checking every element."""
+    return array.array("d", np.ascontiguousarray(values, dtype=float).tobytes())
 
 
 class PlantNode(Node):
@@ -67,6 +73,9 @@ class PlantNode(Node):
         self.plant.reset(joint_vector("initial_positions", p["initial_positions"], self.n),
                          joint_vector("initial_velocities", p["initial_velocities"], self.n))
 
+        self._state_msg = joint_state(self.joint_names, 0, np.zeros(self.n), np.zeros(self.n),
+                                      np.zeros(self.n))
+        self._clock_msg = Clock()
         self.state_pub = self.create_publisher(JointState, "/joint_states",
                                                node_runtime.PUBLISH_QOS)
         self.clock_pub = self.create_publisher(Clock, "/clock", node_runtime.PUBLISH_QOS)
@@ -160,9 +169,18 @@ class PlantNode(Node):
     def publish_state(self) -> None:
         t, q, v = self.plant.state()
         ns = seconds_to_ns(t)
-        self.clock_pub.publish(Clock(clock=ns_to_time(ns)))
-        self.state_pub.publish(joint_state(self.joint_names, ns, q, v,
-                                           self.plant.applied_torque))
+        # One message of each, refilled every step (building a JointState from numpy arrays
+        # cost ~39 us a step, mostly the field setters' per-element checks; array('d') ~6 us).
+        clock = self._clock_msg.clock
+        clock.sec, clock.nanosec = divmod(ns, NS)
+        self.clock_pub.publish(self._clock_msg)
+        msg = self._state_msg
+        stamp = msg.header.stamp
+        stamp.sec, stamp.nanosec = divmod(ns, NS)
+        msg.position = _doubles(q)
+        msg.velocity = _doubles(v)
+        msg.effort = _doubles(self.plant.applied_torque)
+        self.state_pub.publish(msg)
         self.last_publish = time.monotonic()
 
     def destroy_node(self):
