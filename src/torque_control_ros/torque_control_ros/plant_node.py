@@ -39,6 +39,7 @@ from .params import declare, declare_robot, describe, joint_vector
 
 MODES = ("realtime", "lockstep")
 LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
+MAX_CATCH_UP = 20  # realtime: most steps taken at once to catch up with the wall clock
 
 
 def _doubles(values) -> array.array:
@@ -88,7 +89,10 @@ class PlantNode(Node):
         if self.lockstep:
             self.create_timer(LOCKSTEP_RESEND_PERIOD / 2, self.resend_if_unanswered)
         else:
-            self.create_timer(p["dt"], self.realtime_step)
+            self.dt = p["dt"]
+            self.steps_due_from = time.monotonic()  # the wall-clock schedule: step k at + k dt
+            self.steps_taken = 0
+            self.create_timer(p["dt"], self.realtime_tick)
         self.get_logger().info(
             f"{self.get_parameter('robot').value} ({self.n} joints), scenario "
             f"{p['scenario']}, dt {p['dt']} s, {p['mode']}, commands on {p['command_topic']}")
@@ -139,6 +143,20 @@ class PlantNode(Node):
             self.get_logger().info("commands are back: watchdog hold released")
         if self.lockstep and not self.waiting_for:  # no step before the first state is out
             self.step(tau)
+
+    def realtime_tick(self) -> None:
+        """The steps due by now on the wall-clock schedule: one, or after a late wake-up
+        the ones missed (at most MAX_CATCH_UP; further behind, the schedule restarts), so
+        sim time keeps up with wall time instead of losing the late steps."""
+        # step k is due at steps_due_from + k dt (the timer's own schedule, a little later)
+        due = int((time.monotonic() - self.steps_due_from) / self.dt + 0.05) - self.steps_taken
+        if due > MAX_CATCH_UP:
+            self.steps_due_from += (due - 1) * self.dt
+            due = 1
+        due = max(due, 1)  # a tick always steps (as the plain timer did)
+        for _ in range(due):
+            self.steps_taken += 1
+            self.realtime_step()
 
     def realtime_step(self) -> None:
         if time.monotonic() - self.command_time <= self.command_timeout:
