@@ -17,13 +17,17 @@ import re
 import struct
 import time
 from dataclasses import dataclass
+from io import BytesIO
+from types import SimpleNamespace
 from functools import lru_cache
 from typing import Any
 
 import yaml
 from mcap.exceptions import EndOfFile, McapError
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, get_chunk_data_stream
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
@@ -291,25 +295,43 @@ class McapRun:
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         decoders: dict[int, Any] = {}
+        # Per channel: (topic, type, decoder), set when its first message is read.
+        by_channel: dict[int, tuple] = {}
+        append = self.messages.append
+
+        def on_record(record) -> None:
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+                by_channel.pop(record.id, None)
+                self.types[record.topic] = schemas[record.schema_id].name
+                self.qos[record.topic] = record.metadata.get("offered_qos_profiles", "")
+            elif isinstance(record, Message):
+                on_message(record.channel_id, record.log_time, record.data)
+            elif isinstance(record, Metadata):
+                self.metadata[record.name] = dict(record.metadata)
+
+        def on_message(channel_id: int, log_time: int, data: bytes) -> None:
+            known = by_channel.get(channel_id)
+            if known is None:
+                channel = channels[channel_id]
+                if channel.schema_id not in decoders:
+                    decoders[channel.schema_id] = _decoder(schemas[channel.schema_id])
+                known = by_channel[channel_id] = (channel.topic, self.types[channel.topic],
+                                                  decoders[channel.schema_id])
+            append(RecordedMessage(known[0], known[1], log_time, data, known[2]))
+
         with open(self.path, "rb") as f:
-            records = StreamReader(f, validate_crcs=True).records
+            # Chunks come whole and are taken apart here (struct on the decompressed bytes:
+            # the mcap reader's per-field stream reads were most of a replay's load time).
+            records = StreamReader(f, validate_crcs=True, emit_chunks=True).records
             try:
                 for record in records:
-                    if isinstance(record, Schema):
-                        schemas[record.id] = record
-                    elif isinstance(record, Channel):
-                        channels[record.id] = record
-                        self.types[record.topic] = schemas[record.schema_id].name
-                        self.qos[record.topic] = record.metadata.get("offered_qos_profiles", "")
-                    elif isinstance(record, Message):
-                        channel = channels[record.channel_id]
-                        if channel.schema_id not in decoders:
-                            decoders[channel.schema_id] = _decoder(schemas[channel.schema_id])
-                        self.messages.append(RecordedMessage(
-                            channel.topic, self.types[channel.topic], record.log_time,
-                            record.data, decoders[channel.schema_id]))
-                    elif isinstance(record, Metadata):
-                        self.metadata[record.name] = dict(record.metadata)
+                    if isinstance(record, Chunk):
+                        _read_chunk(record, on_record, on_message)
+                    else:
+                        on_record(record)
             except (McapError, EOFError, struct.error, ValueError) as exc:
                 if not _is_truncation(exc):
                     raise
@@ -329,7 +351,166 @@ def _is_truncation(exc: Exception) -> bool:
     return isinstance(exc, (EndOfFile, EOFError, struct.error)) or "truncat" in str(exc)
 
 
+def _read_chunk(chunk: Chunk, on_record, on_message) -> None:
+    """The records of a chunk in order, like mcap's `breakup_chunk` (same CRC check)."""
+    stream, length = get_chunk_data_stream(chunk, validate_crc=True)
+    data = stream.read(length)
+    end, pos = len(data), 0
+    unpack_head, unpack_message = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
+    while pos < end:
+        if pos + 9 > end:
+            raise EndOfFile()
+        opcode, length = unpack_head(data, pos)
+        pos += 9
+        stop = pos + length
+        if stop > end:
+            raise EndOfFile()
+        if opcode == Opcode.MESSAGE:
+            channel_id, _, log_time, _ = unpack_message(data, pos)
+            on_message(channel_id, log_time, data[pos + 22:stop])
+        elif opcode == Opcode.SCHEMA:
+            on_record(Schema.read(ReadDataStream(BytesIO(data[pos:stop]))))
+        elif opcode == Opcode.CHANNEL:
+            on_record(Channel.read(ReadDataStream(BytesIO(data[pos:stop]))))
+        pos = stop
+
+
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+
+
 def _decoder(schema: Schema):
     if schema.encoding != SchemaEncoding.ROS2:
         raise McapError(f"schema {schema.name}: encoding {schema.encoding!r}, expected ros2msg")
-    return generate_dynamic(schema.name, schema.data.decode())[schema.name]
+    generic = generate_dynamic(schema.name, schema.data.decode())[schema.name]
+    fast = _FAST_DECODERS.get(_normalize(schema.name, ""))
+    if fast is None or schema.data.decode() != message_definition_or_none(schema.name):
+        return generic
+
+    def decode(data: bytes):
+        try:
+            return fast(data)
+        except (struct.error, IndexError, ValueError, UnicodeDecodeError):
+            return generic(data)
+
+    return decode
+
+
+def message_definition_or_none(msg_type: str) -> str | None:
+    try:
+        return message_definition(msg_type)
+    except FileNotFoundError:
+        return None
+
+
+# --- fast CDR decoding of the fixed-layout streams ------------------------------------
+# Objects like mcap_ros2's dynamic decoder gives (SimpleNamespace, lists for arrays), for
+# the per-step topics; any other layout, or bytes that do not parse whole, go the generic way.
+class Time(SimpleNamespace):
+    pass
+
+
+class Header(SimpleNamespace):
+    pass
+
+
+class JointState(SimpleNamespace):
+    pass
+
+
+class MultiArrayDimension(SimpleNamespace):
+    pass
+
+
+class MultiArrayLayout(SimpleNamespace):
+    pass
+
+
+class Float64MultiArray(SimpleNamespace):
+    pass
+
+
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+_LITTLE_ENDIAN_CDR = (b"\x00\x01", b"\x00\x03")
+
+
+class _Cdr:
+    __slots__ = ("data", "pos")
+
+    def __init__(self, data: bytes):
+        if data[:2] not in _LITTLE_ENDIAN_CDR:
+            raise ValueError("not little-endian CDR")
+        self.data, self.pos = data, 4
+
+    def u32(self) -> int:
+        self.pos += -(self.pos - 4) % 4
+        (value,) = _U32.unpack_from(self.data, self.pos)
+        self.pos += 4
+        return value
+
+    def string(self) -> str:
+        n = self.u32()
+        start = self.pos
+        self.pos += n
+        if n < 1 or self.pos > len(self.data) or self.data[self.pos - 1] != 0:
+            raise ValueError("bad string")
+        return self.data[start:self.pos - 1].decode()
+
+    def doubles(self) -> list:
+        n = self.u32()
+        if n:
+            self.pos += -(self.pos - 4) % 8
+        start = self.pos
+        self.pos += 8 * n
+        if self.pos > len(self.data):
+            raise ValueError("short array")
+        return list(struct.unpack_from(f"<{n}d", self.data, start))
+
+    def done(self) -> None:
+        if len(self.data) - self.pos >= 4:  # CDR pads the end to 4 bytes, nothing more
+            raise ValueError("bytes left")
+
+
+def _header(cdr: _Cdr) -> Header:
+    sec, nanosec = _STAMP.unpack_from(cdr.data, 4)
+    cdr.pos = 12
+    return Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=cdr.string())
+
+
+_names_seen: list = [b"", None]  # the last frame_id + name block: bytes, (frame_id, names)
+
+
+def _joint_state(data: bytes) -> JointState:
+    cdr = _Cdr(data)
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    block, known = _names_seen
+    if known is not None and data.startswith(block, 12):  # the same joints as last time
+        cdr.pos = 12 + len(block)
+        frame_id, names = known[0], list(known[1])
+    else:
+        cdr.pos = 12
+        frame_id = cdr.string()
+        names = [cdr.string() for _ in range(cdr.u32())]
+        _names_seen[:] = [data[12:cdr.pos], (frame_id, tuple(names))]
+    header = Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=frame_id)
+    msg = JointState(header=header, name=names, position=cdr.doubles(),
+                     velocity=cdr.doubles(), effort=cdr.doubles())
+    cdr.done()
+    return msg
+
+
+def _float64_multi_array(data: bytes) -> Float64MultiArray:
+    cdr = _Cdr(data)
+    dims = []
+    for _ in range(cdr.u32()):
+        label = cdr.string()
+        dims.append(MultiArrayDimension(label=label, size=cdr.u32(), stride=cdr.u32()))
+    layout = MultiArrayLayout(dim=dims, data_offset=cdr.u32())
+    msg = Float64MultiArray(layout=layout, data=cdr.doubles())
+    cdr.done()
+    return msg
+
+
+_FAST_DECODERS = {"sensor_msgs/msg/JointState": _joint_state,
+                  "std_msgs/msg/Float64MultiArray": _float64_multi_array}
