@@ -129,3 +129,17 @@ def keep_physically_consistent(bodies: np.ndarray, h_0: np.ndarray) -> None:
             k = int(np.count_nonzero(ok))  # consistent up to a point, then not (convexity)
             lo, hi = (s[k - 1] if k > 0 else lo), (s[k] if k < _GRID else hi)
         bodies[b, 1:4] = h_0[b] + lo * step
+
+
+class EstimatedParameters:
+    """`pi_hat` of an adaptive law (its `estimate`): read, or seeded from another law's."""
+
+    estimate: ParameterEstimate
+
+    @property
+    def pi_hat(self) -> np.ndarray:
+        return self.estimate.pi_hat
+
+    @pi_hat.setter
+    def pi_hat(self, value: np.ndarray) -> None:
+        self.estimate.seed(value)

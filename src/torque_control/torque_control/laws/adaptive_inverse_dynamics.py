@@ -9,7 +9,7 @@ import numpy as np
 from ..gains import AccelerationPDGains, gain_field
 from ..lyapunov import lyapunov_matrix
 from . import register
-from ._adaptive import AdaptationGains, ParameterEstimate
+from ._adaptive import AdaptationGains, EstimatedParameters, ParameterEstimate
 from .base import ControlLaw
 
 
@@ -29,7 +29,7 @@ class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
 
 
 @register
-class AdaptiveInverseDynamics(ControlLaw):
+class AdaptiveInverseDynamics(EstimatedParameters, ControlLaw):
     """tau = M^(q) y + C^(q, v) v + g^(q), y = a_d + Kv ed + Kp e, hats from pi^ (MATH.md 3).
 
     pi^_dot = Gamma^-1 Phi^T B^T P zeta, Phi = M^^-1 Y(q, v, a), with a the first-order
@@ -63,14 +63,6 @@ class AdaptiveInverseDynamics(ControlLaw):
         self.P = lyapunov_matrix(self.kp, self.kv)
         self._BtP = self.P[self.n:]
         self.estimate.configure(self.gains, self.n)
-
-    @property
-    def pi_hat(self) -> np.ndarray:
-        return self.estimate.pi_hat
-
-    @pi_hat.setter
-    def pi_hat(self, value: np.ndarray) -> None:
-        self.estimate.seed(value)
 
     def reset(self) -> None:
         self.estimate.reset()

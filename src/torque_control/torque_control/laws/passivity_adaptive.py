@@ -8,7 +8,7 @@ import numpy as np
 
 from ..gains import TorquePDGains, gain_field
 from . import register
-from ._adaptive import AdaptationGains, ParameterEstimate
+from ._adaptive import AdaptationGains, EstimatedParameters, ParameterEstimate
 from ._slotine_li import SlotineLi
 from .base import ControlLaw
 
@@ -22,7 +22,7 @@ class PassivityAdaptiveGains(AdaptationGains, TorquePDGains):
 
 
 @register
-class PassivityAdaptive(ControlLaw):
+class PassivityAdaptive(EstimatedParameters, ControlLaw):
     """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed,  pi^_dot = Gamma^-1 Y^T r  (MATH.md 6).
 
     pi^ is projected onto the box of `ParameterEstimate`. Closed loop
@@ -41,14 +41,6 @@ class PassivityAdaptive(ControlLaw):
     def _configure(self) -> None:
         self.ref = SlotineLi(self.gains.vector("kp", self.n), self.gains.vector("kv", self.n))
         self.estimate.configure(self.gains, self.n)
-
-    @property
-    def pi_hat(self) -> np.ndarray:
-        return self.estimate.pi_hat
-
-    @pi_hat.setter
-    def pi_hat(self, value: np.ndarray) -> None:
-        self.estimate.seed(value)
 
     def reset(self) -> None:
         self.estimate.reset()

@@ -121,13 +121,19 @@ def _observe(domain_id: int, seconds: float, warmup: float, wait_for: float = 60
     return a[keep], s[keep]
 
 
-def closed_loop(domain_id: int, executor: str, seconds: float = 10.0) -> dict:
-    nodes = Nodes(domain_id, "lockstep", executor=executor)
+def _observed_run(nodes: Nodes, domain_id: int, seconds: float):
+    """(arrivals, stamps, peak RSS per node, exit codes) of one run of `nodes`."""
     try:
         arrivals, stamps = _observe(domain_id, seconds, warmup=2.0)
         rss = nodes.peak_rss()
     finally:
         codes = nodes.stop()
+    return arrivals, stamps, rss, codes
+
+
+def closed_loop(domain_id: int, executor: str, seconds: float = 10.0) -> dict:
+    arrivals, stamps, rss, codes = _observed_run(
+        Nodes(domain_id, "lockstep", executor=executor), domain_id, seconds)
     steps = len(arrivals)
     return {"steps_per_s": steps / seconds, "real_time_factor": (stamps[-1] - stamps[0]) /
             (arrivals[-1] - arrivals[0]) if steps > 1 else 0.0, "rss_mib": rss,
@@ -135,12 +141,8 @@ def closed_loop(domain_id: int, executor: str, seconds: float = 10.0) -> dict:
 
 
 def realtime(domain_id: int, seconds: float, record_path: str) -> dict:
-    nodes = Nodes(domain_id, "realtime", record=record_path)
-    try:
-        arrivals, stamps = _observe(domain_id, seconds, warmup=2.0)
-        rss = nodes.peak_rss()
-    finally:
-        codes = nodes.stop()
+    arrivals, stamps, rss, codes = _observed_run(
+        Nodes(domain_id, "realtime", record=record_path), domain_id, seconds)
     period = np.diff(arrivals)
     dt = float(np.median(np.diff(stamps)))
     # A step misses its deadline when its state arrives more than one period late against
