@@ -34,7 +34,6 @@ STOP_POLL = 0.1  # [s] longest wait between two checks of the stop flag
 # history they would drop the samples it has not acknowledged yet); readers keep a few.
 PUBLISH_QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE)
 SUBSCRIBE_QOS = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
-STREAM_QOS = SUBSCRIBE_QOS  # its name before the split (the bench's observer still uses it)
 # A trajectory is latched like a joint_trajectory_controller client does: late joiners get it.
 LATCHED_QOS = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                          durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)

@@ -91,7 +91,7 @@ def _observe(domain_id: int, seconds: float, warmup: float, wait_for: float = 60
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
-    from torque_control_ros.node_runtime import STREAM_QOS
+    from torque_control_ros.node_runtime import SUBSCRIBE_QOS
 
     rclpy.init()
     node = rclpy.create_node("bench_observer")
@@ -101,7 +101,7 @@ def _observe(domain_id: int, seconds: float, warmup: float, wait_for: float = 60
         arrivals.append(time.perf_counter())
         stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
 
-    node.create_subscription(JointState, "/joint_states", on_state, STREAM_QOS)
+    node.create_subscription(JointState, "/joint_states", on_state, SUBSCRIBE_QOS)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
