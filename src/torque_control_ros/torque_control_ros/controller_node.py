@@ -39,8 +39,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
 from .controller_status import ControllerStatus
-from .conversions import (JointStateReader, float_array, joint_state, read_trajectory,
-                          time_to_ns)
+from .conversions import (JointStateReader, doubles, float_array, joint_state,
+                          read_trajectory, set_stamp, time_to_ns)
 from .params import declare, declare_robot, describe, gain_parameters
 
 STATUS_PERIOD = 1.0     # [s] wall
@@ -81,7 +81,12 @@ class ControllerNode(Node):
                                  node_runtime.LATCHED_QOS)
         self.create_timer(STATUS_PERIOD, self.publish_status)
         self.create_timer(WATCHDOG_PERIOD, self.check_state_timeout)
-        self.error_labels = (("e|ed", 2), ("joint", self.n))
+        # One message per topic, refilled every step (see `conversions.doubles`).
+        zeros = np.zeros(self.n)
+        self._command_msg = Float64MultiArray()
+        self._reference_msg = joint_state(self.model.joint_names, 0, zeros, zeros, zeros)
+        self._error_msg = float_array(np.zeros(2 * self.n), (("e|ed", 2), ("joint", self.n)))
+        self._estimate_msg = Float64MultiArray()
         self.get_logger().info(f"{self.controller.settings.controller_type} on "
                                f"{self.status.hardware_id} ({self.n} joints); waiting for a "
                                "trajectory")
@@ -179,14 +184,21 @@ class ControllerNode(Node):
         if not np.all(np.isfinite(tau)):  # nothing sent: the plant's watchdog holds the arm
             self.status.count_drop("the law gave a non-finite torque; nothing sent")
             return
-        self.command_pub.publish(Float64MultiArray(data=tau))
+        self._command_msg.data = doubles(tau)
+        self.command_pub.publish(self._command_msg)
         self.answered_ns = ns
-        self.reference_pub.publish(joint_state(self.model.joint_names, ns,
-                                               *controller.reference))
-        self.error_pub.publish(float_array(controller.error, self.error_labels))
+        reference = self._reference_msg
+        set_stamp(reference.header.stamp, ns)
+        q_d, v_d, a_d = controller.reference
+        reference.position, reference.velocity, reference.effort = (
+            doubles(q_d), doubles(v_d), doubles(a_d))
+        self.reference_pub.publish(reference)
+        self._error_msg.data = doubles(np.ravel(controller.error))
+        self.error_pub.publish(self._error_msg)
         pi_hat = controller.pi_hat
         if pi_hat is not None:
-            self.estimate_pub.publish(float_array(pi_hat))
+            self._estimate_msg.data = doubles(pi_hat)
+            self.estimate_pub.publish(self._estimate_msg)
         self.status.count_step(time.perf_counter() - start, controller.saturated)
 
     # --- timers -------------------------------------------------------------------------

@@ -6,6 +6,8 @@ report the message); nothing here lets a NaN through.
 
 from __future__ import annotations
 
+import array
+
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from sensor_msgs.msg import JointState
@@ -57,6 +59,16 @@ class JointStateReader:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise TorqueControlError("JointState has a non-finite position or velocity")
         return q, v
+
+
+def doubles(values) -> array.array:
+    """A float64[] field's value that its setter takes without checking every element
+    (setting numpy arrays costs ~39 us per JointState, array('d') ~6 us)."""
+    return array.array("d", np.ascontiguousarray(values, dtype=float).tobytes())
+
+
+def set_stamp(stamp, ns: int) -> None:
+    stamp.sec, stamp.nanosec = divmod(ns, NS)
 
 
 def joint_state(names, stamp_ns: int, position, velocity, effort) -> JointState:

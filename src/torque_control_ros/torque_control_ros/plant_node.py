@@ -20,7 +20,6 @@ warns once per outage.
 
 from __future__ import annotations
 
-import array
 import time
 
 import numpy as np
@@ -34,17 +33,12 @@ from torque_control_sim.plant import PyBulletPlant
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
 from . import node_runtime
-from .conversions import NS, joint_state, read_command, seconds_to_ns
+from .conversions import doubles, joint_state, read_command, seconds_to_ns, set_stamp
 from .params import declare, declare_robot, describe, joint_vector
 
 MODES = ("realtime", "lockstep")
 LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
 MAX_CATCH_UP = 20  # realtime: most steps taken at once to catch up with the wall clock
-
-
-def _doubles(values) -> array.array:
-    """A float64[] field's value that its setter takes without checking every element."""
-    return array.array("d", np.ascontiguousarray(values, dtype=float).tobytes())
 
 
 class PlantNode(Node):
@@ -187,17 +181,14 @@ class PlantNode(Node):
     def publish_state(self) -> None:
         t, q, v = self.plant.state()
         ns = seconds_to_ns(t)
-        # One message of each, refilled every step (building a JointState from numpy arrays
-        # cost ~39 us a step, mostly the field setters' per-element checks; array('d') ~6 us).
-        clock = self._clock_msg.clock
-        clock.sec, clock.nanosec = divmod(ns, NS)
+        # One message of each, refilled every step (see `doubles`).
+        set_stamp(self._clock_msg.clock, ns)
         self.clock_pub.publish(self._clock_msg)
         msg = self._state_msg
-        stamp = msg.header.stamp
-        stamp.sec, stamp.nanosec = divmod(ns, NS)
-        msg.position = _doubles(q)
-        msg.velocity = _doubles(v)
-        msg.effort = _doubles(self.plant.applied_torque)
+        set_stamp(msg.header.stamp, ns)
+        msg.position = doubles(q)
+        msg.velocity = doubles(v)
+        msg.effort = doubles(self.plant.applied_torque)
         self.state_pub.publish(msg)
         self.last_publish = time.monotonic()
 
