@@ -244,7 +244,7 @@ def summary(data: RunData, result, plots: list[str]) -> str:
              f"({model.n} joints), scenario {p.get('scenario', 'nominal')}",
              f"- duration: {data.t[-1] - data.t[0]:.3f} s, {len(data.t)} control steps, "
              f"period {1e3 * dt:.3f} ms",
-             f"- versions: " + ", ".join(f"{k} {v}" for k, v in sorted(versions.items())),
+             "- versions: " + ", ".join(f"{k} {v}" for k, v in sorted(versions.items())),
              "", "## Tracking", "",
              "| joint | RMS error [rad] | max error [rad] | max abs torque [N m] | limit [N m] "
              "| time in saturation [s] |", "|---|---|---|---|---|---|"]
@@ -269,7 +269,7 @@ def summary(data: RunData, result, plots: list[str]) -> str:
               f"- dropped / bad messages (controller diagnostics): "
               f"{d.get('dropped messages (total)', 'not reported')}"
               + (f" (last reason: {d['last drop reason']})" if d.get("last drop reason") else ""),
-              f"- solver fallbacks: " + (", ".join(fallbacks.values()) + " (torque QP "
+              "- solver fallbacks: " + (", ".join(fallbacks.values()) + " (torque QP "
                                          + ("on" if p.get("torque_qp.enabled") else "off") + ")"
                                          if fallbacks else "not reported (no torque QP)"),
               f"- controller loop time: mean {d.get('loop time mean [ms]', 'n/a')} ms, "
