@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
   <exec_depend>torque_control</exec_depend>
   <exec_depend>torque_control_sim</exec_depend>
+  <exec_depend>torque_control_runs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -14,7 +14,7 @@ from rosbags.interfaces import MessageDefinitionFormat
 from rosbags.rosbag2 import Reader as Rosbag2Reader
 from rosbags.interfaces import QosDurability
 from rosbags.typesys import Stores, get_typestore
-from torque_control_ros.mcap_io import McapRun, McapRunWriter, message_definition
+from torque_control_runs.mcap_io import McapRun, McapRunWriter, message_definition
 
 FIXTURE = os.path.join(os.path.dirname(__file__), "..", "fixtures", "passivity_adaptive.mcap")
 

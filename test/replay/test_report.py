@@ -5,7 +5,7 @@ import shutil
 import subprocess
 
 import numpy as np
-from torque_control_ros import offline_replay
+from torque_control_runs import offline_replay
 
 FIXTURES = os.path.join(os.path.dirname(__file__), "..", "fixtures")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

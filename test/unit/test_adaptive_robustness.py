@@ -15,7 +15,7 @@ from numpy.testing import assert_allclose
 from torque_control.laws import make_law
 from torque_control.laws._adaptive import _scaled_central_inertia, _INERTIA_INDEX
 from torque_control.model import RobotModel
-from torque_control_sim.runs import prepare_run
+from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import build_scenario
 
 DURATION = 10.0

@@ -12,7 +12,7 @@ from torque_control.errors import GainError, TorqueControlError
 from torque_control.laws import make_law
 from torque_control.model import RobotModel
 from torque_control.trajectories import hold
-from torque_control_sim.runs import prepare_run
+from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import build_scenario
 
 MS = 1_000_000  # [ns]

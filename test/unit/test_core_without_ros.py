@@ -1,4 +1,5 @@
-"""The math knows no ROS: the core packages import, and compute, with rclpy unimportable."""
+"""The math knows no ROS: the core packages (and the ROS-free runs package) import, and
+compute, with rclpy unimportable."""
 
 import subprocess
 import sys
@@ -16,7 +17,7 @@ PROBE = textwrap.dedent("""
             return None
 
     sys.meta_path.insert(0, NoRos())
-    for package in ("torque_control", "torque_control_sim"):
+    for package in ("torque_control", "torque_control_sim", "torque_control_runs"):
         root = importlib.import_module(package)
         for info in pkgutil.walk_packages(root.__path__, package + "."):
             importlib.import_module(info.name)
@@ -48,3 +49,27 @@ def test_probe_really_refuses_ros():
                             timeout=60)
     assert result.returncode != 0
     assert "ROS import refused: rclpy" in result.stderr
+
+
+# The ROS-free subcommands of the `torque-control` entry point, run with ROS refused.
+CLI_PROBE = PROBE.split("for package")[0] + textwrap.dedent("""
+    import os, sys
+    from torque_control_ros.cli import main
+    out = sys.argv[1]
+    run = os.path.join(out, "run.mcap")
+    assert main(["sim", "--controller", "pd_gravity", "--duration", "0.05", "--record", run]) == 0
+    assert main(["replay", run]) == 0
+    assert main(["report", run, "--out", os.path.join(out, "report")]) == 0
+    assert main(["scenarios", "--out", out, "--duration", "0.01"]) == 0
+    leaked = sorted(m for m in sys.modules if m.split(".")[0] == "rclpy")
+    assert not leaked, leaked
+    print("ok")
+""")
+
+
+def test_ros_free_commands_run_without_ros(tmp_path):
+    result = subprocess.run([sys.executable, "-c", CLI_PROBE, str(tmp_path)], capture_output=True,
+                            text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.splitlines()[-1] == "ok"
+    assert (tmp_path / "scenarios.md").exists() and (tmp_path / "report").is_dir()

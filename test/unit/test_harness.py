@@ -10,7 +10,7 @@ from torque_control.metrics import tracking_metrics
 from torque_control.model import RobotModel
 from torque_control.trajectories import standard_sinusoid
 from torque_control_sim.harness import simulate
-from torque_control_sim.runs import design_gains, prepare_run
+from torque_control_sim.experiment import design_gains, prepare_run
 from torque_control_sim.scenarios import (SCENARIOS, build_scenario, required_torque_peaks,
                                           scenario_names)
 

@@ -30,8 +30,8 @@ from rclpy.parameter import parameter_value_to_python
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from . import run_info
-from .mcap_io import McapRunWriter
+from torque_control_runs import run_info
+from torque_control_runs.mcap_io import McapRunWriter
 
 # name -> type (as controller_node and plant_node publish them); a topic given without a
 # type that is not listed here is subscribed once a publisher shows its type.

@@ -40,8 +40,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from . import offline_replay, run_info
-from .mcap_io import McapRunWriter
+from torque_control_runs import offline_replay, run_info
+from torque_control_runs.mcap_io import McapRunWriter
 
 RESEND_PERIOD = 0.2        # [s] wall, like the lockstep plant
 DISCOVERY_TIMEOUT = 60.0   # [s] wall

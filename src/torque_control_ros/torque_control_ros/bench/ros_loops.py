@@ -156,7 +156,7 @@ def realtime(domain_id: int, seconds: float, record_path: str) -> dict:
 
 
 def recorder_figures(path: str, sim_seconds: float) -> dict:
-    from torque_control_ros.mcap_io import McapRun
+    from torque_control_runs.mcap_io import McapRun
 
     run = McapRun(path)
     counts = run.counts()

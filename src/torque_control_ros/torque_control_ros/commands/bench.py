@@ -21,11 +21,11 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from torque_control_ros.bench import markdown
+    from torque_control_runs.bench import markdown
 
     results = {"machine": markdown.machine()}
     if "compute" in args.only:
-        from torque_control_ros.bench import compute
+        from torque_control_runs.bench import compute
 
         print("bench: control-step compute time", flush=True)
         results["compute"] = compute.run(args.steps)

@@ -13,7 +13,7 @@ import numpy as np
 
 from torque_control.laws import law_names
 from torque_control.torque_qp import TorqueQP
-from torque_control_sim.runs import prepare_run
+from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import build_scenario
 
 QP_VARIANTS = (None, ("identity", "primal"), ("identity", "dual"),

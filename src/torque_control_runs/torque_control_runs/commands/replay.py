@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from .. import offline_replay
+from torque_control_runs import offline_replay
 
 EXIT_MISMATCH = 1
 

@@ -12,7 +12,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from ..report import write_report  # matplotlib only when the command runs
+    from torque_control_runs.report import write_report  # matplotlib only when the command runs
 
     out = args.out or os.path.splitext(args.run)[0] + "_report"
     summary = write_report(args.run, out)

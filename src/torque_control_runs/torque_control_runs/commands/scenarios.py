@@ -13,7 +13,7 @@ import numpy as np
 
 from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
-from torque_control_sim.runs import prepare_run
+from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import SCENARIOS, build_scenario
 
 QP_CASE = ("saturation", "mass_inverse")  # the QP's point: under saturation

@@ -8,7 +8,7 @@ import json
 import numpy as np
 
 from torque_control.laws import law_class, law_names
-from torque_control_sim.runs import prepare_run
+from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
 
@@ -45,7 +45,7 @@ def run(args) -> int:
     finally:
         sim_run.close()
     if args.record:
-        from ..sim_record import record_simulation
+        from torque_control_runs.sim_record import record_simulation
 
         record_simulation(args.record, result, sim_run.law, sim_run.trajectory,
                           robot=args.robot, scenario=args.scenario, seed=args.seed,

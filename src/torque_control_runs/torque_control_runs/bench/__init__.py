@@ -1,0 +1,1 @@
+"""ROS-free benchmark parts: control-step compute time and the markdown report."""

@@ -1,0 +1,1 @@
+"""The ROS-free subcommands of `torque-control` (see `torque_control_runs.cli`)."""
