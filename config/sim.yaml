@@ -25,7 +25,6 @@ trajectory:
 controller:
   ros__parameters:
     robot: iiwa
-    scenario: payload             # what the controller is told: nominal model, limits
     controller_type: passivity_adaptive
     passivity_adaptive.gamma_mass: 1.0
     torque_qp.enabled: false

@@ -9,6 +9,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from torque_control.model import RobotModel
 from torque_control_ros.conversions import read_trajectory
+from torque_control_sim.scenarios import build_scenario
 from trajectory_msgs.msg import JointTrajectory
 
 # Deep enough that the probe keeps every message of a lockstep run.
@@ -47,7 +48,12 @@ class Loop:
 def start_loop(node_processes, probe, controller: dict, plant: dict | None = None,
                trajectory: dict | None = None) -> Loop:
     """Trajectory and controller nodes, then the lockstep plant started at the received
-    trajectory's first point (as the harness resets its plant)."""
+    trajectory's first point (as the harness resets its plant). A `scenario` in `controller`
+    is the plant's; the controller gets its torque limits (it knows no scenarios)."""
+    controller = dict(controller)
+    scenario = controller.pop("scenario", "nominal")
+    controller.setdefault("torque_limits", build_scenario(
+        scenario, controller.get("robot", "iiwa")).torque_limits.tolist())
     commands = probe.collect(Float64MultiArray, "/controller/commands", EVERY_MESSAGE)
     references = probe.collect(JointState, "/controller/reference", EVERY_MESSAGE)
     states = probe.collect(JointState, "/joint_states", EVERY_MESSAGE)
@@ -58,7 +64,7 @@ def start_loop(node_processes, probe, controller: dict, plant: dict | None = Non
     model = RobotModel.from_urdf(controller.get("robot", "iiwa"))
     sampled, _ = read_trajectory(sent[0], model.joint_names, model.limits)
     q0, v0, _ = sampled.sample(0.0)
-    plant_params = {"mode": "lockstep", "scenario": controller.get("scenario", "nominal"),
+    plant_params = {"mode": "lockstep", "scenario": scenario,
                     "wait_for_subscribers": 2,  # the controller and the probe see step 0
                     "initial_positions": q0.tolist(), "initial_velocities": v0.tolist(),
                     **(plant or {})}

@@ -4,7 +4,8 @@
 - `SampledTrajectory`: points (t_k, q_k, v_k, a_k), quintic Hermite between points (exact at
   the points). This is what a `trajectory_msgs/JointTrajectory` carries; the ROS controller
   samples received trajectories with this class. `point_to_point` builds one through
-  waypoints (zero v, a at each waypoint unless given); `hold` keeps a posture.
+  waypoints (zero v, a at each waypoint unless given); `hold` keeps a posture;
+  `from_points` reads (and validates) a message's points.
 Every trajectory has `sample(t)`, `duration`, `check_limits(limits)` and `to_points(dt)`.
 """
 
@@ -135,6 +136,63 @@ class SampledTrajectory(Trajectory):
                           [0.0, 0.0, 2.0, 6 * x, 12 * x2, 20 * x3]])
         q, v, a = basis @ self._coeffs[k]
         return q, v, a
+
+
+def from_points(point_joints, times, positions, velocities, accelerations, joint_names,
+                limits) -> SampledTrajectory:
+    """The points of a `trajectory_msgs/JointTrajectory` (the message's `joint_names`; per
+    point its time [s] and its positions, velocities, accelerations, each one value per joint
+    name or, velocities and accelerations, empty at every point: at rest) as a
+    `SampledTrajectory` in `joint_names` order.
+
+    Raises:
+        TorqueControlError: no points, unknown, missing or repeated joints, ragged points,
+            non-increasing times, non-finite values, positions or velocities outside `limits`
+            (`JointLimits`).
+    """
+    if not len(times):
+        raise TorqueControlError("trajectory has no points")
+    index = joint_index(joint_names, list(point_joints), "trajectory")
+    width = len(point_joints)
+    columns = {}
+    for field, rows in (("positions", positions), ("velocities", velocities),
+                        ("accelerations", accelerations)):
+        sizes = {len(row) for row in rows}
+        if field != "positions" and sizes == {0}:
+            continue  # omitted: at rest at every point
+        if sizes != {width}:
+            raise TorqueControlError(f"trajectory {field}: every point needs {width} values "
+                                     f"(one per joint name), got sizes {sorted(sizes)}")
+        columns[field] = np.array([list(row) for row in rows])[:, index]
+    trajectory = SampledTrajectory(times, columns["positions"], columns.get("velocities"),
+                                   columns.get("accelerations"))
+    _check_points_within(trajectory, joint_names, limits)
+    return trajectory
+
+
+def _check_points_within(trajectory: SampledTrajectory, joint_names, limits) -> None:
+    q, v = trajectory.positions, np.abs(trajectory.velocities)
+    for what, bad in (("below the lower position limit", q < limits.lower),
+                      ("above the upper position limit", q > limits.upper),
+                      ("above the velocity limit", v > limits.velocity)):
+        if np.any(bad):
+            k, j = np.argwhere(bad)[0]
+            raise TorqueControlError(f"trajectory point {k} of {joint_names[j]} is {what} "
+                                     f"(t = {trajectory.times[k]:.3f} s)")
+
+
+def joint_index(wanted, names: list[str], what: str) -> np.ndarray:
+    """Index of each of `wanted` in `names`; a `trajectory` must name exactly the wanted
+    joints, a `JointState` may name more. Raises TorqueControlError on a repeated, missing
+    (or, trajectory, unknown) name."""
+    if len(set(names)) != len(names):
+        raise TorqueControlError(f"{what} repeats a joint name: {names}")
+    unknown = sorted(set(names) - set(wanted)) if what == "trajectory" else []
+    missing = [j for j in wanted if j not in names]
+    if unknown or missing:
+        raise TorqueControlError(f"{what} joints do not match the controlled joints: "
+                                 f"unknown {unknown}, missing {missing}")
+    return np.array([names.index(j) for j in wanted], dtype=int)
 
 
 def point_to_point(times, waypoints, velocities=None, accelerations=None) -> SampledTrajectory:

@@ -34,7 +34,6 @@ from torque_control.controller import DEFAULTS, Controller, positive_seconds
 from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
-from torque_control_sim.scenarios import build_scenario, scenario_names
 from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
@@ -51,10 +50,7 @@ class ControllerNode(Node):
     def __init__(self):
         super().__init__("controller")
         self.executor_name = node_runtime.declare_executor(self)
-        model = declare_robot(self, with_description=True)
-        fixed = declare(self, self._fixed_parameters())
-        self.scenario = build_scenario(fixed["scenario"], model, fixed["seed"])
-        self.model = self.scenario.nominal
+        self.model = declare_robot(self, with_description=True)
         self.n = self.model.n
         self.values = declare(self, self._live_parameters())
         self.state_timeout = positive_seconds("state_timeout", self.values["state_timeout"])
@@ -92,15 +88,6 @@ class ControllerNode(Node):
                                "trajectory")
 
     # --- parameters ---------------------------------------------------------------------
-    def _fixed_parameters(self):
-        ro = dict(read_only=True)
-        return [
-            ("scenario", "nominal", describe(
-                "what the controller is told about the plant (its nominal model and torque "
-                f"limits, never the truth): {', '.join(scenario_names())}", **ro)),
-            ("seed", 0, describe("seed of the scenario's random parts", **ro)),
-        ]
-
     def _live_parameters(self):
         return [
             ("controller_type", DEFAULTS["controller_type"],
@@ -113,8 +100,9 @@ class ControllerNode(Node):
              describe(f"QP metric Pi: {', '.join(WEIGHTINGS)}")),
             ("torque_qp.solver", DEFAULTS["torque_qp.solver"],
              describe(f"QP solver: {', '.join(SOLVERS)}")),
-            ("torque_limits", self.scenario.torque_limits.tolist(), describe(
-                "symmetric torque limits [N m], 1 or n values (default: the scenario's)",
+            ("torque_limits", self.model.limits.effort.tolist(), describe(
+                "symmetric torque limits [N m], 1 or n values (default: the robot "
+                "description's effort limits)",
                 dynamic_typing=True)),
             ("state_timeout", 0.25, describe("no JointState for this long [s] (wall) -> stop "
                                             "commanding", lower=1e-3, upper=60.0)),

@@ -13,7 +13,7 @@ from builtin_interfaces.msg import Duration, Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from torque_control.errors import TorqueControlError
-from torque_control.trajectories import SampledTrajectory
+from torque_control.trajectories import SampledTrajectory, from_points, joint_index
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 NS = 1_000_000_000
@@ -47,7 +47,7 @@ class JointStateReader:
     def read(self, msg: JointState) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) of the controlled joints; raises TorqueControlError on bad input."""
         if msg.name != self._names:
-            self._index = _index_by_name(self.joint_names, list(msg.name), "JointState")
+            self._index = joint_index(self.joint_names, list(msg.name), "JointState")
             self._names = list(msg.name)
         n_msg = len(msg.name)
         if len(msg.position) != n_msg or len(msg.velocity) != n_msg:
@@ -117,47 +117,11 @@ def trajectory_msg(trajectory: SampledTrajectory, joint_names, start_ns: int = 0
 
 
 def read_trajectory(msg: JointTrajectory, joint_names, limits) -> tuple[SampledTrajectory, int]:
-    """(trajectory in the model's joint order, start stamp [ns], 0 = on first state).
-
-    Rejects unknown or missing joints, ragged points, non-increasing times, non-finite values
-    and positions or velocities outside `limits` (`JointLimits`)."""
-    if not msg.points:
-        raise TorqueControlError("trajectory has no points")
-    index = _index_by_name(joint_names, list(msg.joint_names), "trajectory")
-    width = len(msg.joint_names)
-    columns = {}
-    for field in ("positions", "velocities", "accelerations"):
-        sizes = {len(getattr(p, field)) for p in msg.points}
-        if field != "positions" and sizes == {0}:
-            continue  # omitted: at rest at every point
-        if sizes != {width}:
-            raise TorqueControlError(f"trajectory {field}: every point needs {width} values "
-                                     f"(one per joint name), got sizes {sorted(sizes)}")
-        columns[field] = np.array([getattr(p, field) for p in msg.points])[:, index]
-    times = [time_to_ns(p.time_from_start) * 1e-9 for p in msg.points]
-    trajectory = SampledTrajectory(times, columns["positions"], columns.get("velocities"),
-                                   columns.get("accelerations"))
-    _check_points_within(trajectory, joint_names, limits)
+    """(trajectory in the model's joint order, start stamp [ns], 0 = on first state); the
+    checks are `trajectories.from_points`'."""
+    points = msg.points
+    trajectory = from_points(msg.joint_names, [time_to_ns(p.time_from_start) * 1e-9
+                                               for p in points],
+                             [p.positions for p in points], [p.velocities for p in points],
+                             [p.accelerations for p in points], joint_names, limits)
     return trajectory, time_to_ns(msg.header.stamp)
-
-
-def _check_points_within(trajectory: SampledTrajectory, joint_names, limits) -> None:
-    q, v = trajectory.positions, np.abs(trajectory.velocities)
-    for what, bad in (("below the lower position limit", q < limits.lower),
-                      ("above the upper position limit", q > limits.upper),
-                      ("above the velocity limit", v > limits.velocity)):
-        if np.any(bad):
-            k, j = np.argwhere(bad)[0]
-            raise TorqueControlError(f"trajectory point {k} of {joint_names[j]} is {what} "
-                                     f"(t = {trajectory.times[k]:.3f} s)")
-
-
-def _index_by_name(wanted, names: list[str], what: str) -> np.ndarray:
-    if len(set(names)) != len(names):
-        raise TorqueControlError(f"{what} repeats a joint name: {names}")
-    unknown = sorted(set(names) - set(wanted)) if what == "trajectory" else []
-    missing = [j for j in wanted if j not in names]
-    if unknown or missing:
-        raise TorqueControlError(f"{what} joints do not match the controlled joints: "
-                                 f"unknown {unknown}, missing {missing}")
-    return np.array([names.index(j) for j in wanted], dtype=int)

@@ -3,8 +3,8 @@ in the order they were recorded, through a controller rebuilt from the recorded
 configuration; each torque is compared with the recorded command.
 
 The controller is the one `controller_node` runs (`torque_control.controller.Controller`),
-built from the recorded parameters: model from the recorded robot description, `scenario`
-for the default torque limits; a trajectory starts at its header stamp (0: at the next
+built from the recorded parameters: model and default torque limits from the recorded robot
+description; a trajectory starts at its header stamp (0: at the next
 state). Command i answers the state whose stamp the i-th `~/reference` carries. A trajectory
 applies from the first command recorded after it, a parameter change as placed by `replay`
 (see CHANGE_EARLY).
@@ -24,7 +24,7 @@ from torque_control.errors import TorqueControlError
 from torque_control.laws import gains_class, law_names
 from torque_control.model import RobotModel
 from torque_control.robots import ROBOTS
-from torque_control.trajectories import SampledTrajectory
+from torque_control.trajectories import SampledTrajectory, from_points
 
 from . import run_info
 from .mcap_io import McapRun, stamp_ns
@@ -179,41 +179,25 @@ def _first_trajectory_first(steps: list[Step], trailing: list) -> None:
 
 # --- the controller, rebuilt ------------------------------------------------------------
 def _trajectory(msg, model: RobotModel) -> tuple[SampledTrajectory, int] | None:
-    """The trajectory as `conversions.read_trajectory` reads it; None if it would reject it."""
-    names = list(msg.joint_names)
-    if not msg.points or sorted(names) != sorted(model.joint_names):
-        return None
-    index = [names.index(j) for j in model.joint_names]
-    columns = {}
-    for name in ("positions", "velocities", "accelerations"):
-        sizes = {len(getattr(p, name)) for p in msg.points}
-        if name != "positions" and sizes == {0}:
-            continue
-        if sizes != {len(names)}:
-            return None
-        columns[name] = np.array([getattr(p, name) for p in msg.points])[:, index]
-    times = [stamp_ns(p.time_from_start) * 1e-9 for p in msg.points]
+    """The trajectory as the controller node reads it (`trajectories.from_points`); None
+    where the node rejects it."""
+    points = msg.points
     try:
-        trajectory = SampledTrajectory(times, columns["positions"], columns.get("velocities"),
-                                       columns.get("accelerations"))
+        trajectory = from_points(msg.joint_names, [stamp_ns(p.time_from_start) * 1e-9
+                                                   for p in points],
+                                 [p.positions for p in points], [p.velocities for p in points],
+                                 [p.accelerations for p in points], model.joint_names,
+                                 model.limits)
     except TorqueControlError:
-        return None
-    lim = model.limits
-    if (np.any(trajectory.positions < lim.lower) or np.any(trajectory.positions > lim.upper)
-            or np.any(np.abs(trajectory.velocities) > lim.velocity)):
         return None
     return trajectory, stamp_ns(msg.header.stamp)
 
 
 def torque_limits(parameters: dict, model: RobotModel) -> np.ndarray:
-    """`torque_limits` when set, else the scenario's (as the controller node decides)."""
-    limits = parameters.get("torque_limits") or []
-    if limits:
-        return np.broadcast_to(np.asarray(limits, float), (model.n,)).copy()
-    from torque_control_sim.scenarios import build_scenario
-
-    return build_scenario(parameters.get("scenario", "nominal"), model,
-                          int(parameters.get("seed", 0))).torque_limits
+    """`torque_limits` when set, else the robot description's effort limits (as the
+    controller node decides)."""
+    limits = parameters.get("torque_limits") or model.limits.effort
+    return np.broadcast_to(np.asarray(limits, float), (model.n,)).copy()
 
 
 def build_controller(model: RobotModel, parameters: dict) -> Controller:
