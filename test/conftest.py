@@ -5,14 +5,13 @@ rclpy node spun by one executor in a background thread."""
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import threading
-import time
 
 import pytest
 import yaml
 from hypothesis import settings
+from process_helpers import kill_all, stop, wait_for
 
 # Fixed seeds: property tests draw the same examples on every run (CI is reproducible);
 # HYPOTHESIS_PROFILE=explore draws new ones, for hunting bugs locally.
@@ -57,11 +56,7 @@ class NodeProcesses:
         self.started.append(proc)
         return proc
 
-    @staticmethod
-    def stop(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 20.0) -> int:
-        if proc.poll() is None:
-            proc.send_signal(sig)
-        return proc.wait(timeout=timeout)
+    stop = staticmethod(stop)
 
     @staticmethod
     def log(proc: subprocess.Popen) -> str:
@@ -69,10 +64,7 @@ class NodeProcesses:
             return f.read()
 
     def close(self) -> None:
-        for proc in self.started:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+        kill_all(self.started)
 
 
 @pytest.fixture(scope="module")
@@ -127,16 +119,7 @@ class ProbeNode:
         self.node.destroy_client(client)
         return future.result()
 
-    @staticmethod
-    def wait_for(predicate, timeout: float, what: str):
-        """Poll until `predicate()` is truthy (returned) or fail after `timeout` s."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            value = predicate()
-            if value:
-                return value
-            time.sleep(0.02)
-        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+    wait_for = staticmethod(wait_for)
 
     def close(self) -> None:
         import rclpy

@@ -4,12 +4,11 @@ discovery only, and every started process ended (by its pid) when the test is ov
 
 import os
 import shutil
-import signal
 import subprocess
 import sys
-import time
 
 import pytest
+from process_helpers import kill_all, stop
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -45,21 +44,14 @@ class Processes:
         self.started.append(proc)
         return proc
 
-    @staticmethod
-    def stop(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 20.0) -> int:
-        if proc.poll() is None:
-            proc.send_signal(sig)
-        return proc.wait(timeout=timeout)
+    stop = staticmethod(stop)
 
     def log(self, name: str) -> str:
         with open(os.path.join(self.log_dir, f"{name}.log")) as f:
             return f.read()
 
     def close(self) -> None:
-        for proc in self.started:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+        kill_all(self.started)
 
 
 @pytest.fixture
@@ -67,13 +59,3 @@ def processes(ros_env, tmp_path):
     procs = Processes(ros_env, str(tmp_path))
     yield procs
     procs.close()
-
-
-def wait_for(predicate, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from torque_control.laws import law_names
 from torque_control_runs import offline_replay, run_info
-from torque_control_runs.mcap_io import McapRun, McapRunWriter
+from torque_control_runs.mcap_reader import McapRun
+from torque_control_runs.mcap_writer import McapRunWriter
 
 FIXTURES = os.path.join(os.path.dirname(__file__), "..", "fixtures")
 MAX_FIXTURE_BYTES = 2_000_000

@@ -1,4 +1,4 @@
-"""Files written by `mcap_io` follow rosbag2's MCAP storage: third-party readers open them."""
+"""Files written by `mcap_writer` follow rosbag2's MCAP storage: third-party readers open them."""
 
 import os
 import subprocess
@@ -14,7 +14,9 @@ from rosbags.interfaces import MessageDefinitionFormat
 from rosbags.rosbag2 import Reader as Rosbag2Reader
 from rosbags.interfaces import QosDurability
 from rosbags.typesys import Stores, get_typestore
-from torque_control_runs.mcap_io import McapRun, McapRunWriter, message_definition
+from torque_control_runs.mcap_reader import McapRun
+from torque_control_runs.mcap_writer import McapRunWriter
+from torque_control_runs.msg_definitions import message_definition
 
 FIXTURE = os.path.join(os.path.dirname(__file__), "..", "fixtures", "passivity_adaptive.mcap")
 

@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from replay_processes import wait_for
+from process_helpers import wait_for
 from mcap.reader import NonSeekingReader, make_reader
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
-from torque_control_runs.mcap_io import McapRun
+from torque_control_runs.mcap_reader import McapRun
 
 STEPS = 2000  # 2 s at 1 kHz, 5 topics per step: 10 000 messages + diagnostics
 

@@ -10,9 +10,9 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
-from replay_processes import wait_for
+from process_helpers import wait_for
 from torque_control_runs import offline_replay, run_info
-from torque_control_runs.mcap_io import McapRun
+from torque_control_runs.mcap_reader import McapRun
 
 FIXTURES = os.path.join(os.path.dirname(__file__), "..", "fixtures")
 CHANGE_AT, TOTAL = 300, 900  # references before the gain change, and in all

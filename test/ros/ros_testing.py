@@ -9,6 +9,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from torque_control.model import RobotModel
 from torque_control_ros.conversions import read_trajectory
+from torque_control_runs import contract
 from torque_control_sim.scenarios import build_scenario
 from trajectory_msgs.msg import JointTrajectory
 
@@ -21,7 +22,7 @@ STARTUP_TIMEOUT = 60.0  # [s] a node process on a loaded 2-core machine
 
 
 def stamp_ns(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    return contract.stamp_ns(msg.header.stamp)
 
 
 @dataclass

@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 import yaml
-from torque_control_runs.mcap_io import McapRun
+from torque_control_runs.mcap_reader import McapRun
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CONFIG = os.path.join(ROOT, "config", "sim.yaml")

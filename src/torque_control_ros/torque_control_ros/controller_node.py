@@ -34,12 +34,13 @@ from torque_control.controller import DEFAULTS, Controller, positive_seconds
 from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
+from torque_control_runs import contract
 from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
 from .controller_status import ControllerStatus
 from .conversions import (JointStateReader, doubles, float_array, joint_state,
-                          read_trajectory, set_stamp, time_to_ns)
+                          read_trajectory, set_stamp)
 from .params import declare, declare_robot, describe, gain_parameters
 
 STATUS_PERIOD = 1.0     # [s] wall
@@ -65,15 +66,18 @@ class ControllerNode(Node):
         self.state_lost = False
 
         qos = node_runtime.PUBLISH_QOS
-        self.command_pub = self.create_publisher(Float64MultiArray, "~/commands", qos)
-        self.reference_pub = self.create_publisher(JointState, "~/reference", qos)
-        self.error_pub = self.create_publisher(Float64MultiArray, "~/tracking_error", qos)
-        self.estimate_pub = self.create_publisher(Float64MultiArray, "~/parameter_estimates",
+        self.command_pub = self.create_publisher(Float64MultiArray, f"~/{contract.COMMANDS}", qos)
+        self.reference_pub = self.create_publisher(JointState, f"~/{contract.REFERENCE}", qos)
+        self.error_pub = self.create_publisher(Float64MultiArray, f"~/{contract.TRACKING_ERROR}",
+                                          qos)
+        self.estimate_pub = self.create_publisher(Float64MultiArray,
+                                             f"~/{contract.PARAMETER_ESTIMATES}",
                                                   qos)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "/joint_states", self.on_joint_state,
+        self.create_subscription(JointState, contract.STATE_TOPIC, self.on_joint_state,
                                  node_runtime.SUBSCRIBE_QOS)
-        self.create_subscription(JointTrajectory, "~/joint_trajectory", self.on_trajectory,
+        self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",
+                                 self.on_trajectory,
                                  node_runtime.LATCHED_QOS)
         self.create_timer(STATUS_PERIOD, self.publish_status)
         self.create_timer(WATCHDOG_PERIOD, self.check_state_timeout)
@@ -148,7 +152,7 @@ class ControllerNode(Node):
 
     def on_joint_state(self, msg: JointState) -> None:
         start = time.perf_counter()
-        ns = time_to_ns(msg.header.stamp)
+        ns = contract.stamp_ns(msg.header.stamp)
         if ns == self.answered_ns:
             return  # a re-sent state that was answered already
         try:

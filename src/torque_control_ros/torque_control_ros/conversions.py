@@ -1,4 +1,5 @@
-"""Messages <-> core types. Time travels as integer nanoseconds; seconds are `ns * 1e-9`.
+"""Messages <-> core types. Time travels as integer nanoseconds (`contract.stamp_ns`);
+seconds are `ns * 1e-9`.
 
 Bad input raises `TorqueControlError` with a one-line reason (the nodes drop, count and
 report the message); nothing here lets a NaN through.
@@ -14,26 +15,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from torque_control.errors import TorqueControlError
 from torque_control.trajectories import SampledTrajectory, from_points, joint_index
+from torque_control_runs.contract import seconds_to_ns, split_ns, stamp_ns
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-NS = 1_000_000_000
-
-
-def time_to_ns(stamp) -> int:
-    """builtin_interfaces Time or Duration -> integer nanoseconds."""
-    return stamp.sec * NS + stamp.nanosec
-
-
 def ns_to_time(ns: int) -> Time:
-    return Time(sec=ns // NS, nanosec=ns % NS)
+    sec, nanosec = split_ns(ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def ns_to_duration(ns: int) -> Duration:
-    return Duration(sec=ns // NS, nanosec=ns % NS)
-
-
-def seconds_to_ns(t: float) -> int:
-    return int(round(t * NS))
+    sec, nanosec = split_ns(ns)
+    return Duration(sec=sec, nanosec=nanosec)
 
 
 class JointStateReader:
@@ -68,7 +60,7 @@ def doubles(values) -> array.array:
 
 
 def set_stamp(stamp, ns: int) -> None:
-    stamp.sec, stamp.nanosec = divmod(ns, NS)
+    stamp.sec, stamp.nanosec = split_ns(ns)
 
 
 def joint_state(names, stamp_ns: int, position, velocity, effort) -> JointState:
@@ -120,8 +112,8 @@ def read_trajectory(msg: JointTrajectory, joint_names, limits) -> tuple[SampledT
     """(trajectory in the model's joint order, start stamp [ns], 0 = on first state); the
     checks are `trajectories.from_points`'."""
     points = msg.points
-    trajectory = from_points(msg.joint_names, [time_to_ns(p.time_from_start) * 1e-9
+    trajectory = from_points(msg.joint_names, [stamp_ns(p.time_from_start) * 1e-9
                                                for p in points],
                              [p.positions for p in points], [p.velocities for p in points],
                              [p.accelerations for p in points], joint_names, limits)
-    return trajectory, time_to_ns(msg.header.stamp)
+    return trajectory, stamp_ns(msg.header.stamp)

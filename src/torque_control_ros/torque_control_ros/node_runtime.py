@@ -1,4 +1,8 @@
-"""What every node process shares: one persistent executor, clean exit on Ctrl-C/SIGTERM.
+"""What every node process shares: one main loop (`run`), one persistent executor, clean
+exit on Ctrl-C/SIGTERM, the QoS profiles of `torque_control_runs.contract`.
+
+The Jazzy pattern: rclpy.init(); spin in try/except (KeyboardInterrupt,
+ExternalShutdownException); finally node.destroy_node(), rclpy.try_shutdown().
 
 SIGINT and SIGTERM only raise a stop flag; the spin loop checks it between callbacks (and at
 least every `STOP_POLL` s while idle), so a signal never lands inside a callback half way
@@ -21,6 +25,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from torque_control.errors import TorqueControlError
+from torque_control_runs import contract
 
 EXECUTORS = {"events": EventsExecutor, "single_threaded": SingleThreadedExecutor}
 # Lockstep loop of the three nodes on the iiwa (2 shared cores, load 4-7), sim steps per wall
@@ -29,14 +34,18 @@ EXECUTORS = {"events": EventsExecutor, "single_threaded": SingleThreadedExecutor
 DEFAULT_EXECUTOR = "events"
 STOP_POLL = 0.1  # [s] longest wait between two checks of the stop flag
 
-# State and command streams: reliable, so that lockstep never loses a step. Writers keep a
-# second of samples (1 kHz) for a slow reliable reader such as a recorder (with a short
-# history they would drop the samples it has not acknowledged yet); readers keep a few.
-PUBLISH_QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE)
-SUBSCRIBE_QOS = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
-# A trajectory is latched like a joint_trajectory_controller client does: late joiners get it.
-LATCHED_QOS = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
-                         durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+_QOS_POLICIES = {"reliability": QoSReliabilityPolicy, "durability": QoSDurabilityPolicy}
+
+
+def qos_profile(plain: dict) -> QoSProfile:
+    """rclpy's QoSProfile of a contract QoS ({"reliability": "reliable", "depth": 10, ...})."""
+    return QoSProfile(**{k: _QOS_POLICIES[k][v.upper()] if k in _QOS_POLICIES else v
+                         for k, v in plain.items()})
+
+
+PUBLISH_QOS = qos_profile(contract.PUBLISH_QOS)
+SUBSCRIBE_QOS = qos_profile(contract.SUBSCRIBE_QOS)
+LATCHED_QOS = qos_profile(contract.LATCHED_QOS)
 
 
 def declare_executor(node) -> str:
@@ -48,34 +57,53 @@ def declare_executor(node) -> str:
     return name
 
 
-class _StopFlag:
+class StopFlag:
+    """Set by SIGINT and SIGTERM (`install`); with `interrupt`, the signal also raises
+    KeyboardInterrupt (a scripted run that waits inside its own loops)."""
+
     raised = False
+
+    def __init__(self, interrupt: bool = False):
+        self.interrupt = interrupt
 
     def __call__(self, signum, frame) -> None:
         self.raised = True
+        if self.interrupt:
+            raise KeyboardInterrupt
+
+    @classmethod
+    def install(cls, interrupt: bool = False) -> "StopFlag":
+        stop = cls(interrupt)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, stop)
+        return stop
 
 
-def run(node_factory, args=None) -> int:
-    """Create the node, spin it on its executor until a signal, return the exit code."""
-    stop = _StopFlag()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, stop)
+def run(node_factory, args=None, work=None) -> int:
+    """Create the node, spin it on its executor (`node.executor_name`) until a signal, or
+    run `work(node, executor) -> exit code`; clean up and return the exit code (0 after a
+    signal, 130 when it cut `work` short; 2 on a configuration error). The node's `close()`,
+    if it has one, runs before it is destroyed."""
+    stop = StopFlag.install(interrupt=work is not None)
     rclpy.init(args=sys.argv if args is None else args,
                signal_handler_options=SignalHandlerOptions.NO)
-    node = None
+    node, code = None, 0
     try:
         node = node_factory()
         executor = EXECUTORS[node.executor_name]()
         executor.add_node(node)
-        while not stop.raised:  # the persistent executor, one callback (or timeout) a turn
+        if work is not None:
+            code = work(node, executor)
+        while work is None and not stop.raised:  # one callback (or timeout) a turn
             executor.spin_once(timeout_sec=STOP_POLL)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        code = 130 if work is not None else 0
     except (TorqueControlError, ParameterException) as exc:
         print(f"[ERROR] {exc}", file=sys.stderr)
-        return 2
+        code = 2
     finally:
         if node is not None:
+            getattr(node, "close", lambda: None)()
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code

@@ -30,10 +30,11 @@ from std_msgs.msg import Float64MultiArray
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
 from torque_control_sim.plant import PyBulletPlant
+from torque_control_runs import contract
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
 from . import node_runtime
-from .conversions import doubles, joint_state, read_command, seconds_to_ns, set_stamp
+from .conversions import doubles, joint_state, read_command, set_stamp
 from .params import declare, declare_robot, describe, joint_vector
 
 MODES = ("realtime", "lockstep")
@@ -71,9 +72,10 @@ class PlantNode(Node):
         self._state_msg = joint_state(self.joint_names, 0, np.zeros(self.n), np.zeros(self.n),
                                       np.zeros(self.n))
         self._clock_msg = Clock()
-        self.state_pub = self.create_publisher(JointState, "/joint_states",
+        self.state_pub = self.create_publisher(JointState, contract.STATE_TOPIC,
                                                node_runtime.PUBLISH_QOS)
-        self.clock_pub = self.create_publisher(Clock, "/clock", node_runtime.PUBLISH_QOS)
+        self.clock_pub = self.create_publisher(Clock, contract.CLOCK_TOPIC,
+                                               node_runtime.PUBLISH_QOS)
         self.command_sub = self.create_subscription(
             Float64MultiArray, p["command_topic"], self.on_command, node_runtime.SUBSCRIBE_QOS)
         self.command = None            # latest valid command, and when it came (monotonic)
@@ -105,7 +107,7 @@ class PlantNode(Node):
             ("dt", 1e-3, describe("simulation step [s]", lower=1e-5, upper=0.1, **ro)),
             ("mode", "realtime", describe(f"stepping: {', '.join(MODES)}", **ro)),
             ("gui", False, describe("open the PyBullet GUI", **ro)),
-            ("command_topic", "/controller/commands",
+            ("command_topic", contract.COMMAND_TOPIC,
              describe("effort command topic (Float64MultiArray in joints order)", **ro)),
             ("command_timeout", 0.05, describe(
                 "no command for this long [s] (wall) -> hold: gravity compensation + damping",
@@ -180,7 +182,7 @@ class PlantNode(Node):
 
     def publish_state(self) -> None:
         t, q, v = self.plant.state()
-        ns = seconds_to_ns(t)
+        ns = contract.seconds_to_ns(t)
         # One message of each, refilled every step (see `doubles`).
         set_stamp(self._clock_msg.clock, ns)
         self.clock_pub.publish(self._clock_msg)

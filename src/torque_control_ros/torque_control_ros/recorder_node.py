@@ -5,7 +5,7 @@ discovered); others once a publisher shows their type. The channel is declared a
 message, with the QoS the publishers offer. The parameters of the described nodes are read
 through their parameter services as soon as they are up; later changes are on
 `/parameter_events`. SIGINT/SIGTERM finalize the file; after SIGKILL the written chunks stay
-readable (see `mcap_io`).
+readable (see `torque_control_runs.mcap_writer`).
 
 Parameters: `output` (default runs/<UTC timestamp>.mcap), `topics` (`name` or
 `name:pkg/msg/Type`; default DEFAULT_TOPICS), `describe_nodes` (whose parameters describe
@@ -14,48 +14,31 @@ the run), `compression` (zstd or lz4).
 
 from __future__ import annotations
 
-import datetime
 import importlib
 import os
 import sys
 import time
 
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import ClockType
 from rclpy.exceptions import InvalidHandle
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from torque_control_runs import run_info
-from torque_control_runs.mcap_io import McapRunWriter
+from torque_control_runs import contract, run_info
+from torque_control_runs.mcap_writer import McapRunWriter
 
-# name -> type (as controller_node and plant_node publish them); a topic given without a
-# type that is not listed here is subscribed once a publisher shows its type.
-DEFAULT_TOPICS = {
-    "/joint_states": "sensor_msgs/msg/JointState",
-    "/controller/commands": "std_msgs/msg/Float64MultiArray",
-    "/controller/reference": "sensor_msgs/msg/JointState",
-    "/controller/tracking_error": "std_msgs/msg/Float64MultiArray",
-    "/controller/parameter_estimates": "std_msgs/msg/Float64MultiArray",
-    "/controller/joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-    "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
-}
-# Latched topics (transient local, like the trajectory node's): a late recorder still gets them.
-LATCHED_TOPICS = {"/controller/joint_trajectory"}
+from . import node_runtime
+
+# name -> type (`contract.RECORDED_TOPICS`); a topic given without a type that is not listed
+# there is subscribed once a publisher shows its type.
+DEFAULT_TOPICS = contract.RECORDED_TOPICS
 DEFAULT_DESCRIBED_NODES = ["controller", "plant", "trajectory"]
 _DEPTH = 1000  # a burst of 1 s at 1 kHz waits in the reader's history instead of being lost
 _BATCH_WAIT = 0.005  # [s] after a first message, then take what came meanwhile in one go
 _DRAIN_ROUNDS = 200  # most rounds of taking one message per topic in one callback
-
-
-def default_output() -> str:
-    return os.path.join("runs", datetime.datetime.now(datetime.timezone.utc)
-                        .strftime("%Y%m%dT%H%M%SZ") + ".mcap")
 
 
 def _message_class(msg_type: str):
@@ -65,8 +48,8 @@ def _message_class(msg_type: str):
 
 def _qos_dict(qos: QoSProfile) -> dict:
     def duration(d):
-        ns = d.nanoseconds
-        return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+        sec, nsec = contract.split_ns(d.nanoseconds)
+        return {"sec": sec, "nsec": nsec}
 
     return {"history": qos.history.short_key, "depth": qos.depth,
             "reliability": qos.reliability.short_key, "durability": qos.durability.short_key,
@@ -79,7 +62,10 @@ def _qos_dict(qos: QoSProfile) -> dict:
 class Recorder(Node):
     def __init__(self):
         super().__init__("recorder")
-        output = self.declare_parameter("output", "").value or default_output()
+        # Measured: the SingleThreadedExecutor takes ~80 us per raw message here, the
+        # EventsExecutor more than twice that.
+        self.executor_name = "single_threaded"
+        output = self.declare_parameter("output", "").value or contract.default_recording_path()
         topics = self.declare_parameter("topics", list(DEFAULT_TOPICS)).value
         self.described = list(self.declare_parameter("describe_nodes",
                                                      DEFAULT_DESCRIBED_NODES).value)
@@ -101,7 +87,7 @@ class Recorder(Node):
             if msg_type:
                 self._subscribe(topic, msg_type, QoSProfile(
                     depth=_DEPTH, durability=DurabilityPolicy.TRANSIENT_LOCAL
-                    if topic in LATCHED_TOPICS else DurabilityPolicy.VOLATILE))
+                    if topic in contract.LATCHED_TOPICS else DurabilityPolicy.VOLATILE))
         self.create_timer(0.05, self._discover)
         self.get_logger().info(f"recording {len(self.wanted)} topics into {output}")
 
@@ -248,21 +234,5 @@ def _adapted_qos(publishers) -> QoSProfile:
                       else DurabilityPolicy.VOLATILE)
 
 
-def main(args=None) -> None:
-    rclpy.init(args=args)  # its signal handlers turn SIGINT and SIGTERM into a shutdown
-    node = Recorder()
-    # Measured: the SingleThreadedExecutor takes ~80 us per raw message here, the
-    # EventsExecutor more than twice that (and it did not stop on SIGINT).
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RCLError:
-        if rclpy.ok():
-            raise  # a real error; else the signal's shutdown raced the executor's wait
-    finally:
-        node.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
+def main(args=None) -> int:
+    return node_runtime.run(Recorder, args)

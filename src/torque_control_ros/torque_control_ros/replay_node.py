@@ -25,14 +25,10 @@ import sys
 import time
 
 import numpy as np
-import rclpy
-from rclpy._rclpy_pybind11 import RCLError
 from rcl_interfaces.msg import ParameterEvent
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
@@ -40,42 +36,47 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from torque_control_runs import offline_replay, run_info
-from torque_control_runs.mcap_io import McapRunWriter
+from torque_control_runs import contract, offline_replay, run_info
+from torque_control_runs.mcap_writer import McapRunWriter
+
+from . import node_runtime
 
 RESEND_PERIOD = 0.2        # [s] wall, like the lockstep plant
 DISCOVERY_TIMEOUT = 60.0   # [s] wall
 STEP_TIMEOUT = 10.0        # [s] wall without an answer: the controller is gone
-_STREAM = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-_LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+_STREAM = node_runtime.PUBLISH_QOS  # both ways: the replay keeps every answer
+_LATCHED = node_runtime.LATCHED_QOS
 
 
 class ReplayNode(Node):
     def __init__(self, path: str):
         super().__init__("replay")
+        self.executor_name = "single_threaded"
         self.tolerance = self.declare_parameter(
             "tolerance", offline_replay.DEFAULT_TOLERANCE).value
         self.output = self.declare_parameter("output", "").value
-        controller = self.declare_parameter("controller", "controller").value
-        self.controller = "/" + controller.lstrip("/")
+        controller = self.declare_parameter("controller", contract.CONTROLLER).value
+        self.controller = "/" + controller.strip("/")
         self.recording = offline_replay.load(path)
-        self.clock_pub = self.create_publisher(Clock, "/clock", _STREAM)
-        self.state_pub = self.create_publisher(JointState, "/joint_states", _STREAM)
+        self.clock_pub = self.create_publisher(Clock, contract.CLOCK_TOPIC, _STREAM)
+        self.state_pub = self.create_publisher(JointState, contract.STATE_TOPIC, _STREAM)
         self.trajectory_pub = self.create_publisher(
-            JointTrajectory, self.controller + "/joint_trajectory", _LATCHED)
+            JointTrajectory, contract.controller_topic(contract.JOINT_TRAJECTORY, self.controller),
+            _LATCHED)
         self.commands: list[bytes] = []  # the live controller's, serialized
         self.command_sub = self.create_subscription(
-            Float64MultiArray, self.controller + "/commands", self._on_command, _STREAM,
+            Float64MultiArray, contract.controller_topic(contract.COMMANDS, self.controller),
+            self._on_command, _STREAM,
             raw=True)
         # What else the live controller says, for the `output` file (itself replayable).
-        for topic, cls in ((offline_replay.REFERENCE_TOPIC, JointState),
-                           (offline_replay.ERROR_TOPIC, Float64MultiArray),
-                           (offline_replay.EVENTS_TOPIC, ParameterEvent)):
-            live = topic.replace(offline_replay.CONTROLLER, self.controller, 1)
+        for topic, cls in ((contract.REFERENCE_TOPIC, JointState),
+                           (contract.ERROR_TOPIC, Float64MultiArray),
+                           (contract.EVENTS_TOPIC, ParameterEvent)):
+            live = contract.controller_topic(topic.rsplit("/", 1)[1], self.controller) \
+                if topic.startswith(contract.controller_topic("")) else topic
             self.create_subscription(cls, live, lambda data, topic=topic: self._on_output(
                 topic, data), _STREAM, raw=True)
-        self.received = {offline_replay.REFERENCE_TOPIC: 0}
+        self.received = {contract.REFERENCE_TOPIC: 0}
         self.params = AsyncParameterClient(self, self.controller)
         self.writer = None
 
@@ -86,7 +87,7 @@ class ReplayNode(Node):
     def _on_command(self, data: bytes) -> None:
         self.commands.append(data)
         if self.writer is not None:
-            self.writer.write_cdr(offline_replay.COMMAND_TOPIC, data, time.time_ns())
+            self.writer.write_cdr(contract.COMMAND_TOPIC, data, time.time_ns())
 
     # --- the run ------------------------------------------------------------------------
     def spin_until(self, executor, predicate, timeout: float, what: str) -> None:
@@ -131,7 +132,7 @@ class ReplayNode(Node):
             for kind, payload, data in step.events:
                 if kind == "trajectory":
                     self.trajectory_pub.publish(data)
-                    self._record(offline_replay.TRAJECTORY_TOPIC, data, step.stamp_ns)
+                    self._record(contract.TRAJECTORY_TOPIC, data, step.stamp_ns)
                 else:
                     self.set_parameters(executor, payload)
             self._send(step)
@@ -148,13 +149,13 @@ class ReplayNode(Node):
             if (k + 1) % 1000 == 0:
                 print(f"replay: {k + 1}/{len(steps)} steps", file=sys.stderr, flush=True)
         # The controller publishes the last reference after the last command.
-        self.spin_until(executor, lambda: self.received[offline_replay.REFERENCE_TOPIC]
+        self.spin_until(executor, lambda: self.received[contract.REFERENCE_TOPIC]
                         >= len(steps) or not self.writer, STEP_TIMEOUT, "last reference")
         return np.array([_decode_command(c) for c in self.commands[:len(steps)]])
 
     def _send(self, step) -> None:
         clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = divmod(step.stamp_ns, 1_000_000_000)
+        clock.clock.sec, clock.clock.nanosec = contract.split_ns(step.stamp_ns)
         self.clock_pub.publish(clock)
         data = step.state_data
         if data is None:  # lost by the recorder, rebuilt from the tracking error
@@ -163,11 +164,15 @@ class ReplayNode(Node):
             msg.header.stamp = clock.clock
             data = serialize_message(msg)
         self.state_pub.publish(data)
-        self._record(offline_replay.STATE_TOPIC, data, step.stamp_ns)
+        self._record(contract.STATE_TOPIC, data, step.stamp_ns)
 
     def _record(self, topic: str, data: bytes, stamp_ns: int) -> None:
         if self.writer is not None:
             self.writer.write_cdr(topic, data, stamp_ns)
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
 
     def open_output(self) -> None:
         if not self.output:
@@ -181,13 +186,13 @@ class ReplayNode(Node):
                                  run_info.parameters_record(run.parameters, 0))
         self.writer.add_metadata(run_info.ROBOT_DESCRIPTION, run_info.robot_record(
             "replayed " + run.path, run.model.urdf_xml))
-        for topic, msg_type in ((offline_replay.STATE_TOPIC, "sensor_msgs/msg/JointState"),
-                                (offline_replay.TRAJECTORY_TOPIC,
+        for topic, msg_type in ((contract.STATE_TOPIC, "sensor_msgs/msg/JointState"),
+                                (contract.TRAJECTORY_TOPIC,
                                  "trajectory_msgs/msg/JointTrajectory"),
-                                (offline_replay.COMMAND_TOPIC, "std_msgs/msg/Float64MultiArray"),
-                                (offline_replay.REFERENCE_TOPIC, "sensor_msgs/msg/JointState"),
-                                (offline_replay.ERROR_TOPIC, "std_msgs/msg/Float64MultiArray"),
-                                (offline_replay.EVENTS_TOPIC,
+                                (contract.COMMAND_TOPIC, "std_msgs/msg/Float64MultiArray"),
+                                (contract.REFERENCE_TOPIC, "sensor_msgs/msg/JointState"),
+                                (contract.ERROR_TOPIC, "std_msgs/msg/Float64MultiArray"),
+                                (contract.EVENTS_TOPIC,
                                  "rcl_interfaces/msg/ParameterEvent")):
             self.writer.add_topic(topic, msg_type)
 
@@ -207,17 +212,17 @@ def main(args=None) -> int:
               "-p controller:=controller]\n       replay --controller-params RUN.mcap",
               file=sys.stderr)
         return 2
-    rclpy.init(args=sys.argv if args is None else args)
-    node = ReplayNode(argv[0])
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    code = 0
-    try:
+
+    def work(node, executor) -> int:
         print(f"replay: {argv[0]}: {len(node.recording.steps)} steps; waiting for "
               f"{node.controller}", flush=True)
-        node.wait_for_controller(executor)
-        node.open_output()
-        tau = node.play(executor)
+        try:
+            node.wait_for_controller(executor)
+            node.open_output()
+            tau = node.play(executor)
+        except (TimeoutError, RuntimeError) as exc:
+            print(exc, file=sys.stderr)
+            return 3
         rec = node.recording
         recorded = np.array([s.tau for s in rec.steps])
         deviation = np.max(np.abs(tau - recorded), axis=0)
@@ -227,19 +232,6 @@ def main(args=None) -> int:
                                           np.array([s.stamp_ns for s in rec.steps]) * 1e-9,
                                           tau, recorded, node.tolerance)
         print(line, flush=True)
-        code = 0 if ok else 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 130
-    except RCLError:
-        if rclpy.ok():
-            raise
-        code = 130  # the signal's shutdown raced the executor's wait
-    except (TimeoutError, RuntimeError) as exc:
-        print(exc, file=sys.stderr)
-        code = 3
-    finally:
-        if node.writer is not None:
-            node.writer.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+        return 0 if ok else 1
+
+    return node_runtime.run(lambda: ReplayNode(argv[0]), args, work)

@@ -19,6 +19,7 @@ from rclpy.node import Node
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
 from torque_control.trajectories import Sinusoid, hold, point_to_point, standard_sinusoid
+from torque_control_runs import contract
 from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
@@ -67,7 +68,7 @@ class TrajectoryNode(Node):
         ro = dict(read_only=True)
         numbers = dict(read_only=True, dynamic_typing=True)
         p = declare(self, [
-            ("topic", "/controller/joint_trajectory", describe("where to send it", **ro)),
+            ("topic", contract.TRAJECTORY_TOPIC, describe("where to send it", **ro)),
             ("motion", "sinusoid", describe(f"one of {', '.join(MOTIONS)}", **ro)),
             ("duration", 10.0, describe("length of the sinusoid or hold [s]",
                                         lower=1e-3, upper=1e6, **ro)),

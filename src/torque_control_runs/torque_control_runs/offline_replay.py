@@ -27,15 +27,10 @@ from torque_control.robots import ROBOTS
 from torque_control.trajectories import SampledTrajectory, from_points
 
 from . import run_info
-from .mcap_io import McapRun, stamp_ns
+from .contract import (COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, EVENTS_TOPIC, REFERENCE_TOPIC,
+                       STATE_TOPIC, TRAJECTORY_TOPIC, stamp_ns)
+from .mcap_reader import McapRun
 
-CONTROLLER = "/controller"
-STATE_TOPIC = "/joint_states"
-COMMAND_TOPIC = CONTROLLER + "/commands"
-REFERENCE_TOPIC = CONTROLLER + "/reference"
-ERROR_TOPIC = CONTROLLER + "/tracking_error"
-TRAJECTORY_TOPIC = CONTROLLER + "/joint_trajectory"
-EVENTS_TOPIC = "/parameter_events"
 DEFAULT_TOLERANCE = 1e-9  # [N m]
 
 # rcl_interfaces/ParameterValue type -> field holding the value
@@ -103,7 +98,7 @@ def load(path: str, strict: bool = True) -> Recording:
     """Read a run; raise TorqueControlError when it lacks what a replay needs. Not `strict`
     (for plots): commands and references are paired in order even if some were lost."""
     run = McapRun(path)
-    record = run.metadata.get(run_info.PARAMETERS + CONTROLLER.lstrip("/"))
+    record = run.metadata.get(run_info.PARAMETERS + CONTROLLER)
     if record is None:
         raise TorqueControlError(f"{path}: no controller parameters recorded (metadata "
                                  f"{run_info.PARAMETERS}controller)")
@@ -132,7 +127,7 @@ def load(path: str, strict: bool = True) -> Recording:
             pending.append(("trajectory", m.decode(), m.data))
         elif m.topic == EVENTS_TOPIC and m.log_time_ns > snapshot_ns:
             msg = m.decode()
-            if msg.node == CONTROLLER:
+            if msg.node == "/" + CONTROLLER:
                 changes = {p.name: _value(p.value)
                            for p in list(msg.new_parameters) + list(msg.changed_parameters)}
                 pending.append(("parameters", changes, None))

@@ -20,10 +20,9 @@ import numpy as np  # noqa: E402
 from torque_control.errors import TorqueControlError  # noqa: E402
 
 from . import offline_replay, run_info  # noqa: E402
-from .mcap_io import McapRun, stamp_ns  # noqa: E402
+from .contract import DIAGNOSTICS_TOPIC, ESTIMATES_TOPIC, STATE_TOPIC, stamp_ns  # noqa: E402
+from .mcap_reader import McapRun  # noqa: E402
 
-DIAGNOSTICS_TOPIC = "/diagnostics"
-ESTIMATES_TOPIC = offline_replay.CONTROLLER + "/parameter_estimates"
 _SATURATION_TOL = 1e-6  # [N m]
 _SIGNAL_LABELS = {"V": "V (Lyapunov)", "BtPzeta_norm": "||B^T P zeta||", "rho": "rho (bound)",
                   "in_boundary_layer": "boundary layer", "blend_weight": "blend weight",
@@ -54,7 +53,7 @@ def read(path: str) -> RunData:
         raise TorqueControlError(f"{path}: no command recorded")
     state_log, compute, diagnostics = {}, [], {}
     for m in run.messages:
-        if m.topic == offline_replay.STATE_TOPIC:
+        if m.topic == STATE_TOPIC:
             state_log.setdefault(stamp_ns(m.decode().header.stamp), m.log_time_ns)
         elif m.topic == DIAGNOSTICS_TOPIC:
             for status in m.decode().status:

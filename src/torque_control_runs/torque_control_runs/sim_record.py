@@ -11,26 +11,17 @@ import numpy as np
 from torque_control.laws import law_names, make_law
 
 from . import run_info
-from .mcap_io import DEFAULT_QOS, McapRunWriter, stamp_from_seconds
+from .contract import (COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, ESTIMATES_TOPIC, LATCHED_TOPICS,
+                       OFFERED_QOS, RECORDED_TOPICS, REFERENCE_TOPIC, STATE_TOPIC,
+                       TRAJECTORY_TOPIC, seconds_to_ns, stamp_from_seconds)
+from .mcap_writer import McapRunWriter
 
-CONTROLLER = "controller"
-STATE_TOPIC = "/joint_states"
-COMMAND_TOPIC = f"/{CONTROLLER}/commands"
-REFERENCE_TOPIC = f"/{CONTROLLER}/reference"
-ERROR_TOPIC = f"/{CONTROLLER}/tracking_error"
-ESTIMATES_TOPIC = f"/{CONTROLLER}/parameter_estimates"
-TRAJECTORY_TOPIC = f"/{CONTROLLER}/joint_trajectory"
-
-_STREAM = [dict(DEFAULT_QOS)]
-_LATCHED = [dict(DEFAULT_QOS, depth=1, durability="transient_local")]
-TOPICS = {  # topic: (type, offered QoS), as the nodes publish them
-    STATE_TOPIC: ("sensor_msgs/msg/JointState", _STREAM),
-    COMMAND_TOPIC: ("std_msgs/msg/Float64MultiArray", _STREAM),
-    REFERENCE_TOPIC: ("sensor_msgs/msg/JointState", _STREAM),
-    ERROR_TOPIC: ("std_msgs/msg/Float64MultiArray", _STREAM),
-    ESTIMATES_TOPIC: ("std_msgs/msg/Float64MultiArray", _STREAM),
-    TRAJECTORY_TOPIC: ("trajectory_msgs/msg/JointTrajectory", _LATCHED),
-}
+_STREAM = [dict(OFFERED_QOS)]
+_LATCHED = [dict(OFFERED_QOS, depth=1, durability="transient_local")]
+# topic: (type, offered QoS) of the streams a simulation has, as the nodes publish them
+TOPICS = {topic: (RECORDED_TOPICS[topic], _LATCHED if topic in LATCHED_TOPICS else _STREAM)
+          for topic in (STATE_TOPIC, COMMAND_TOPIC, REFERENCE_TOPIC, ERROR_TOPIC,
+                        ESTIMATES_TOPIC, TRAJECTORY_TOPIC)}
 
 
 def controller_parameters(law, robot: str, scenario: str, seed: int, torque_limits,
@@ -87,7 +78,7 @@ def record_simulation(path: str, result, law, trajectory, *, robot: str, scenari
         w.write(TRAJECTORY_TOPIC, _trajectory(trajectory, names), 0)
         previous_effort = np.zeros(len(names))
         for k, t in enumerate(result.t):
-            ns = int(round(t * 1e9))
+            ns = seconds_to_ns(t)
             w.write(STATE_TOPIC, {"header": _header(t), "name": names,
                                   "position": result.q[k].tolist(),
                                   "velocity": result.v[k].tolist(),

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -27,10 +27,10 @@ N_JOINTS = 7
 
 
 def make_executor(kind: str):
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    return SingleThreadedExecutor()
+    """An executor of `node_runtime.EXECUTORS` by its name."""
+    from torque_control_ros.node_runtime import EXECUTORS
+
+    return EXECUTORS[kind]()
 
 
 class Pong(Node):
@@ -88,7 +88,8 @@ def main(argv=None) -> int:
     parser.add_argument("role", choices=["ping", "pong"])
     parser.add_argument("--count", type=int, default=5000)
     parser.add_argument("--warmup", type=int, default=200)
-    parser.add_argument("--executor", choices=["single", "events"], default="single")
+    parser.add_argument("--executor", choices=["single_threaded", "events"],
+                        default="single_threaded")
     args = parser.parse_args(argv)
     rclpy.init()
     node = Pong() if args.role == "pong" else Ping(args.count, args.warmup)

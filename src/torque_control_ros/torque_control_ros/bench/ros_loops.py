@@ -91,6 +91,8 @@ def _observe(domain_id: int, seconds: float, warmup: float, wait_for: float = 60
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
+    from torque_control_runs.contract import STATE_TOPIC, stamp_ns
+
     from torque_control_ros.node_runtime import SUBSCRIBE_QOS
 
     rclpy.init()
@@ -99,9 +101,9 @@ def _observe(domain_id: int, seconds: float, warmup: float, wait_for: float = 60
 
     def on_state(msg):
         arrivals.append(time.perf_counter())
-        stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        stamps.append(stamp_ns(msg.header.stamp) * 1e-9)
 
-    node.create_subscription(JointState, "/joint_states", on_state, SUBSCRIBE_QOS)
+    node.create_subscription(JointState, STATE_TOPIC, on_state, SUBSCRIBE_QOS)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
@@ -156,7 +158,7 @@ def realtime(domain_id: int, seconds: float, record_path: str) -> dict:
 
 
 def recorder_figures(path: str, sim_seconds: float) -> dict:
-    from torque_control_runs.mcap_io import McapRun
+    from torque_control_runs.mcap_reader import McapRun
 
     run = McapRun(path)
     counts = run.counts()
@@ -178,11 +180,11 @@ def run(sections, args, progress=print) -> dict:
     out = {}
     if "closed_loop" in sections:
         rows = []
-        for executor in ("events", "single"):
+        for executor in ("events", "single_threaded"):
             progress(f"bench: ping-pong ({executor} executor)")
             base = pingpong(executor, 5000, domain)
             progress(f"bench: lockstep loop ({executor} executor)")
-            loop = closed_loop(domain, "single_threaded" if executor == "single" else executor)
+            loop = closed_loop(domain, executor)
             rows.append([executor, f"{base['round_trips_per_s']:.0f}",
                          f"{loop['steps_per_s']:.0f}",
                          f"{loop['steps_per_s'] / base['round_trips_per_s']:.2f}",

@@ -12,7 +12,6 @@ The children run in their own process groups with ROS_AUTOMATIC_DISCOVERY_RANGE=
 
 from __future__ import annotations
 
-import datetime
 import os
 import signal
 import subprocess
@@ -22,7 +21,9 @@ import numpy as np
 import yaml
 from torque_control.errors import TorqueControlError
 
-from ..conversions import time_to_ns
+from torque_control_runs import contract
+
+from ..node_runtime import StopFlag
 
 NODES = ("controller", "trajectory", "plant")  # start order
 RECORDER = "recorder"
@@ -31,7 +32,7 @@ RECORDER_DRAIN = 1.0    # [s] for the recorder to take the samples still in flig
 # writers keep 1 s of them; the controller may warn meanwhile that states stopped)
 STALL_TIMEOUT = 60.0    # [s] wall without sim time advancing: the run is stuck
 STARTUP_TIMEOUT = 30.0  # [s] wall for the recorder, or the controller, to appear
-COMMANDS = "/controller/commands"
+COMMANDS = contract.COMMAND_TOPIC
 # [s] after the graph shows them: the other participants' discovery of each other, so that
 # the recorder has the controller's topics matched before the first step
 DISCOVERY_SETTLE = 0.5
@@ -58,16 +59,13 @@ def run(args) -> int:
 
     lib = os.path.join(get_package_prefix("torque_control_ros"), "lib", "torque_control_ros")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # this process and children
-    stop = _StopRequest()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, stop)
+    stop = StopFlag.install()
     probe = _Probe()
     children: dict[str, subprocess.Popen] = {}
     try:
         recorder = os.path.join(lib, RECORDER)
         if not args.no_record and os.path.exists(recorder):
-            output = args.output or os.path.join("runs", datetime.datetime.now(
-                datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ") + ".mcap")
+            output = args.output or contract.default_recording_path()
             children[RECORDER] = _start(recorder, config, "-p", f"output:={output}")
             print(f"bringup: recording into {output}", flush=True)
             # The others start once it is up, so that it records the run from its start.
@@ -93,13 +91,6 @@ def run(args) -> int:
     if died:
         print(f"bringup: {died} died during the run", flush=True)
     return 1 if died or any(codes.values()) else 0
-
-
-class _StopRequest:
-    raised = False
-
-    def __call__(self, signum, frame) -> None:
-        self.raised = True
 
 
 def _check_config(path: str) -> None:
@@ -137,14 +128,14 @@ class _Probe:
         self.node = rclpy.create_node("bringup")
         self.t, self.error, self.since = 0.0, None, time.monotonic()
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
-        self.node.create_subscription(Float64MultiArray, "/controller/tracking_error",
+        self.node.create_subscription(Clock, contract.CLOCK_TOPIC, self._on_clock, qos)
+        self.node.create_subscription(Float64MultiArray, contract.ERROR_TOPIC,
                                       self._on_error, qos)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
 
     def _on_clock(self, msg) -> None:
-        self.t, self.since = time_to_ns(msg.clock) * 1e-9, time.monotonic()
+        self.t, self.since = contract.stamp_ns(msg.clock) * 1e-9, time.monotonic()
 
     def _on_error(self, msg) -> None:
         self.error = np.asarray(msg.data)

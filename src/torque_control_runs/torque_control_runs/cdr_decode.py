@@ -1,0 +1,133 @@
+"""Fast CDR decoding of the fixed-layout per-step streams (JointState, Float64MultiArray),
+ROS-free and self-contained: objects like mcap_ros2's decoder gives (SimpleNamespace, lists
+for arrays). Bytes that do not parse whole raise; the reader then uses mcap_ros2's decoder.
+(mcap_ros2's per-field decoding was most of a replay's load time.)
+"""
+
+from __future__ import annotations
+
+import struct
+from types import SimpleNamespace
+
+from .msg_definitions import normalize_type
+
+
+class Time(SimpleNamespace):
+    pass
+
+
+class Header(SimpleNamespace):
+    pass
+
+
+class JointState(SimpleNamespace):
+    pass
+
+
+class MultiArrayDimension(SimpleNamespace):
+    pass
+
+
+class MultiArrayLayout(SimpleNamespace):
+    pass
+
+
+class Float64MultiArray(SimpleNamespace):
+    pass
+
+
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+_LITTLE_ENDIAN_CDR = (b"\x00\x01", b"\x00\x03")
+
+
+class _Cdr:
+    __slots__ = ("data", "pos")
+
+    def __init__(self, data: bytes):
+        if data[:2] not in _LITTLE_ENDIAN_CDR:
+            raise ValueError("not little-endian CDR")
+        self.data, self.pos = data, 4
+
+    def u32(self) -> int:
+        self.pos += -(self.pos - 4) % 4
+        (value,) = _U32.unpack_from(self.data, self.pos)
+        self.pos += 4
+        return value
+
+    def string(self) -> str:
+        n = self.u32()
+        start = self.pos
+        self.pos += n
+        if n < 1 or self.pos > len(self.data) or self.data[self.pos - 1] != 0:
+            raise ValueError("bad string")
+        return self.data[start:self.pos - 1].decode()
+
+    def doubles(self) -> list:
+        n = self.u32()
+        if n:
+            self.pos += -(self.pos - 4) % 8
+        start = self.pos
+        self.pos += 8 * n
+        if self.pos > len(self.data):
+            raise ValueError("short array")
+        return list(struct.unpack_from(f"<{n}d", self.data, start))
+
+    def done(self) -> None:
+        if len(self.data) - self.pos >= 4:  # CDR pads the end to 4 bytes, nothing more
+            raise ValueError("bytes left")
+
+
+def _header(cdr: _Cdr) -> Header:
+    sec, nanosec = _STAMP.unpack_from(cdr.data, 4)
+    cdr.pos = 12
+    return Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=cdr.string())
+
+
+class _JointStateDecoder:
+    """Decodes JointState; the frame_id and names of the last message are kept (a run sends
+    the same joints every step), per decoder."""
+
+    def __init__(self):
+        self._block = b""     # the last frame_id + name block, as bytes
+        self._known = None    # and its (frame_id, names)
+
+    def __call__(self, data: bytes) -> JointState:
+        cdr = _Cdr(data)
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        if self._known is not None and data.startswith(self._block, 12):
+            cdr.pos = 12 + len(self._block)
+            frame_id, names = self._known[0], list(self._known[1])
+        else:
+            cdr.pos = 12
+            frame_id = cdr.string()
+            names = [cdr.string() for _ in range(cdr.u32())]
+            self._block, self._known = data[12:cdr.pos], (frame_id, tuple(names))
+        header = Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=frame_id)
+        msg = JointState(header=header, name=names, position=cdr.doubles(),
+                         velocity=cdr.doubles(), effort=cdr.doubles())
+        cdr.done()
+        return msg
+
+
+def _float64_multi_array(data: bytes) -> Float64MultiArray:
+    cdr = _Cdr(data)
+    dims = []
+    for _ in range(cdr.u32()):
+        label = cdr.string()
+        dims.append(MultiArrayDimension(label=label, size=cdr.u32(), stride=cdr.u32()))
+    layout = MultiArrayLayout(dim=dims, data_offset=cdr.u32())
+    msg = Float64MultiArray(layout=layout, data=cdr.doubles())
+    cdr.done()
+    return msg
+
+
+class FastDecoders:
+    """The fast decoders of one reader: `decoder_for(type)` or None for other types."""
+
+    def __init__(self):
+        self._decoders = {"sensor_msgs/msg/JointState": _JointStateDecoder(),
+                          "std_msgs/msg/Float64MultiArray": _float64_multi_array}
+
+    def decoder_for(self, msg_type: str):
+        return self._decoders.get(normalize_type(msg_type, ""))

@@ -1,0 +1,101 @@
+"""The contract between the nodes and the recordings (ROS-free): topic names, message types,
+QoS (plain values; `torque_control_ros.node_runtime.qos_profile` builds rclpy's QoSProfile
+from them), time stamps as integer nanoseconds, where a recording goes by default.
+
+The nodes publish, the recorder records, the replays read and the sim recording writes these
+names; `sim --record` writes the offered QoS of `OFFERED_QOS` (rosbag2's record of rclpy's
+default publisher).
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+
+# --- topics ---------------------------------------------------------------------------
+CONTROLLER = "controller"  # the controller node's name; its topics are ~/<name>
+COMMANDS, REFERENCE, TRACKING_ERROR = "commands", "reference", "tracking_error"
+PARAMETER_ESTIMATES, JOINT_TRAJECTORY = "parameter_estimates", "joint_trajectory"
+
+
+def controller_topic(name: str, controller: str = CONTROLLER) -> str:
+    """`/<controller>/<name>`: a controller topic's absolute name."""
+    return f"/{controller.strip('/')}/{name}"
+
+
+STATE_TOPIC = "/joint_states"
+CLOCK_TOPIC = "/clock"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+EVENTS_TOPIC = "/parameter_events"
+COMMAND_TOPIC = controller_topic(COMMANDS)
+REFERENCE_TOPIC = controller_topic(REFERENCE)
+ERROR_TOPIC = controller_topic(TRACKING_ERROR)
+ESTIMATES_TOPIC = controller_topic(PARAMETER_ESTIMATES)
+TRAJECTORY_TOPIC = controller_topic(JOINT_TRAJECTORY)
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+FLOAT_ARRAY = "std_msgs/msg/Float64MultiArray"
+JOINT_TRAJECTORY_TYPE = "trajectory_msgs/msg/JointTrajectory"
+
+# What a run records, in this order (the recorder's default `topics`): name -> type.
+RECORDED_TOPICS = {
+    STATE_TOPIC: JOINT_STATE,
+    COMMAND_TOPIC: FLOAT_ARRAY,
+    REFERENCE_TOPIC: JOINT_STATE,
+    ERROR_TOPIC: FLOAT_ARRAY,
+    ESTIMATES_TOPIC: FLOAT_ARRAY,
+    TRAJECTORY_TOPIC: JOINT_TRAJECTORY_TYPE,
+    DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
+    EVENTS_TOPIC: "rcl_interfaces/msg/ParameterEvent",
+}
+# Latched (transient local, like the trajectory node's): a late subscriber still gets it.
+LATCHED_TOPICS = frozenset({TRAJECTORY_TOPIC})
+
+# --- QoS ------------------------------------------------------------------------------
+# State and command streams: reliable, so that lockstep never loses a step. Writers keep a
+# second of samples (1 kHz) for a slow reliable reader such as a recorder (with a short
+# history they would drop the samples it has not acknowledged yet); readers keep a few.
+PUBLISH_QOS = {"reliability": "reliable", "depth": 1000}
+SUBSCRIBE_QOS = {"reliability": "reliable", "depth": 10}
+# A trajectory is latched like a joint_trajectory_controller client does: late joiners get it.
+LATCHED_QOS = {"reliability": "reliable", "depth": 1, "durability": "transient_local"}
+
+DURATION_INFINITE = {"sec": 9223372036, "nsec": 854775807}
+# What rclpy's default publisher offers (reliable, volatile, keep last 10), as rosbag2 writes
+# an offered profile into a recording.
+OFFERED_QOS = {"history": "keep_last", "depth": 10, "reliability": "reliable",
+               "durability": "volatile", "deadline": DURATION_INFINITE,
+               "lifespan": DURATION_INFINITE, "liveliness": "automatic",
+               "liveliness_lease_duration": DURATION_INFINITE,
+               "avoid_ros_namespace_conventions": False}
+
+# --- time -----------------------------------------------------------------------------
+NS = 1_000_000_000  # nanoseconds per second
+
+
+def stamp_ns(stamp) -> int:
+    """builtin_interfaces Time or Duration (or anything with sec, nanosec) -> [ns]."""
+    return stamp.sec * NS + stamp.nanosec
+
+
+def seconds_to_ns(t: float) -> int:
+    """t [s] -> [ns], rounded to the nanosecond."""
+    return int(round(t * NS))
+
+
+def split_ns(ns: int) -> tuple[int, int]:
+    """[ns] -> (sec, nanosec) of a builtin_interfaces Time."""
+    return divmod(ns, NS)
+
+
+def stamp_from_seconds(t: float) -> dict:
+    """builtin_interfaces/Time of t [s] as a plain dict (rounded to the nanosecond)."""
+    sec, nanosec = split_ns(seconds_to_ns(t))
+    return {"sec": sec, "nanosec": nanosec}
+
+
+# --- files ----------------------------------------------------------------------------
+def default_recording_path() -> str:
+    """runs/<UTC timestamp>.mcap: where the recorder and bringup write when not told."""
+    return os.path.join("runs", datetime.datetime.now(datetime.timezone.utc)
+                        .strftime("%Y%m%dT%H%M%SZ") + ".mcap")

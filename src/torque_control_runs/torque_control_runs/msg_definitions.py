@@ -1,0 +1,75 @@
+"""ROS 2 message definitions (ROS-free): the `ros2msg` text rosbag2 stores as an MCAP schema,
+read from the installed `.msg` files (AMENT_PREFIX_PATH, then /opt/ros/jazzy)."""
+
+from __future__ import annotations
+
+import os
+import re
+
+_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
+               "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
+_DELIMITER = "=" * 80 + "\n"
+
+
+def _share_dirs() -> list[str]:
+    prefixes = os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
+    return [os.path.join(p, "share") for p in prefixes if p] + ["/opt/ros/jazzy/share"]
+
+
+def normalize_type(type_name: str, package: str) -> str:
+    """'Header' / 'std_msgs/Header' / 'std_msgs/msg/Header' -> 'std_msgs/msg/Header'."""
+    parts = type_name.split("/")
+    if len(parts) == 1:
+        return "std_msgs/msg/Header" if type_name == "Header" else f"{package}/msg/{type_name}"
+    return f"{parts[0]}/msg/{parts[-1]}"
+
+
+def _msg_file(msg_type: str) -> str:
+    package, _, name = msg_type.split("/")
+    for share in _share_dirs():
+        path = os.path.join(share, package, "msg", name + ".msg")
+        if os.path.isfile(path):
+            with open(path, encoding="utf-8") as f:
+                return f.read()
+    raise FileNotFoundError(f"no definition of {msg_type} under AMENT_PREFIX_PATH "
+                            f"(share/{package}/msg/{name}.msg)")
+
+
+def _dependencies(msg_type: str) -> list[str]:
+    package = msg_type.split("/")[0]
+    deps = set()
+    for line in _msg_file(msg_type).splitlines():
+        fields = line.split("#", 1)[0].split()
+        if len(fields) < 2:
+            continue
+        base = re.sub(r"(\[.*\]|<=\d+)$", "", fields[0])
+        if base not in _PRIMITIVES:
+            deps.add(normalize_type(base, package))
+    return sorted(deps)
+
+
+def message_definition(msg_type: str) -> str:
+    """Full ros2msg text of `pkg/msg/Type` as rosbag2 stores it: the type's .msg file, then
+    each dependency (depth first, once) after a `====` line and `MSG: pkg/Type`."""
+    msg_type = normalize_type(msg_type, "")
+    seen = {msg_type}
+    text = []
+
+    def append(t: str) -> None:
+        text.append(_msg_file(t))
+        for dep in _dependencies(t):
+            if dep not in seen:
+                seen.add(dep)
+                package, _, name = dep.split("/")
+                text.append(f"\n{_DELIMITER}MSG: {package}/{name}\n")
+                append(dep)
+
+    append(msg_type)
+    return "".join(text)
+
+
+def message_definition_or_none(msg_type: str) -> str | None:
+    try:
+        return message_definition(msg_type)
+    except FileNotFoundError:
+        return None
