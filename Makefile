@@ -2,7 +2,7 @@
 SHELL := /bin/bash
 ENV := source scripts/env.sh &&
 
-.PHONY: setup demo test bench fixtures docs clean
+.PHONY: setup lint demo test bench fixtures docs clean
 
 setup:
 	@bash scripts/setup.sh
@@ -10,7 +10,10 @@ setup:
 demo: setup
 	@$(ENV) bash scripts/demo.sh
 
-test: setup
+lint: setup
+	@$(ENV) ruff check .
+
+test: setup lint
 	@$(ENV) python -m pytest test $(PYTEST_ARGS)
 
 bench: setup

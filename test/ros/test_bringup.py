@@ -22,7 +22,7 @@ def bringup(*args, **kw) -> subprocess.Popen:
 
 
 def started_pids(output: str) -> list[int]:
-    line = next(l for l in output.splitlines() if l.startswith("bringup: started"))
+    line = next(x for x in output.splitlines() if x.startswith("bringup: started"))
     return [int(p) for p in re.findall(r"pid (\d+)", line)]
 
 

@@ -19,7 +19,6 @@ import os
 import sys
 import time
 
-import rclpy
 from rclpy.clock import ClockType
 from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node

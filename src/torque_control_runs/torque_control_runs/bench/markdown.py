@@ -33,14 +33,15 @@ def render(results: dict) -> str:
              "same run as the limit beside it. Absolute times on a shared 2-core machine are "
              "noisy: read the ratios.", "",
              f"Machine: {m['cpu']}, {m['cores']} cores, {m['memory_gib']} GiB, Python "
-             f"{m['python']}, Linux {m['kernel']}, load average at start {m['load_average_1min']:.2f}.",
+             f"{m['python']}, Linux {m['kernel']}, load average at start "
+             f"{m['load_average_1min']:.2f}.",
              ""]
     if "compute" in results:
         c = results["compute"]
-        lines += [f"## 1. Control-step compute time (iiwa, {c['steps']} steps of a saturating run)",
-                  "", f"One pinocchio RNEA call on the same states: p50 {c['rnea']['p50_us']:.1f} us, "
-                  f"p99 {c['rnea']['p99_us']:.1f} us. Targets: p99 <= 60 us without QP, <= 150 us with.",
-                  ""]
+        lines += [f"## 1. Control-step compute time (iiwa, {c['steps']} steps of a saturating "
+                  "run)", "", "One pinocchio RNEA call on the same states: p50 "
+                  f"{c['rnea']['p50_us']:.1f} us, p99 {c['rnea']['p99_us']:.1f} us. Targets: "
+                  "p99 <= 60 us without QP, <= 150 us with.", ""]
         rows = []
         for r in c["laws"]:
             target = 60.0 if r["qp"] == "none" else 150.0
