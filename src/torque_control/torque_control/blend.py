@@ -70,10 +70,6 @@ class BumplessSwitch:
             self._blend = None
         return tau
 
-    def reset(self) -> None:
-        self.law.reset()
-        self._blend = None
-
     def state(self) -> dict:
         weight = 1.0 if self._blend is None else self._blend.weight(self._t)
         return {**self.law.state(), "blend_weight": weight}

@@ -167,7 +167,11 @@ class Controller:
         self.trajectory, self.start_ns = trajectory, (start_ns or None)
 
     def compute(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The torque for the state (q, v) stamped `stamp_ns`."""
+        """The torque for the state (q, v) stamped `stamp_ns`.
+
+        Raises:
+            TorqueControlError: no trajectory has been set (`set_trajectory`).
+        """
         if self.trajectory is None:
             raise TorqueControlError("no trajectory to follow")
         if self.start_ns is None:

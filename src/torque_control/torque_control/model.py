@@ -55,6 +55,11 @@ class RobotModel:
 
         `joints`: the controlled joint names (default: every revolute/prismatic joint, or the
         robot's own list). `limits`: overrides {"lower"|"upper"|"velocity"|"effort": value}.
+
+        Raises:
+            ModelError: the file is missing or not a loadable URDF, a joint is unknown, a limit
+                kind is unknown, a joint lacks a limit (and no override gives it), or a lower
+                position limit is not below the upper one.
         """
         path, default_joints = resolve_robot(path)
         if not os.path.isfile(path):
@@ -132,13 +137,6 @@ class RobotModel:
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """tau = M(q) a + C(q, v) v + g(q) (RNEA)."""
         return pin.rnea(self.model, self.data, q, v, a).copy()
-
-    def mass_matrix_dot(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """dM/dt along v (for the Mdot - 2C check)."""
-        pin.computeCoriolisMatrix(self.model, self.data, q, v)
-        C = self.data.C
-        # Pinocchio's C satisfies Mdot = C + C^T.
-        return C + C.T
 
     def regressor(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Y(q, v, a) with Y pi = M a + C v + g (n x 10 bodies)."""

@@ -37,7 +37,12 @@ class TorqueQP:
     `fallbacks`, `steps` are counters. `tol`: solver tolerance (OSQP eps, dual multiplier
     sign); `max_iter`: iteration budget of the dual (active-set steps beyond the first solve
     of each guess, and Hildreth sweeps). `weights`: the diagonal of Pi for
-    weighting="diagonal". Limits default to the model's effort limits."""
+    weighting="diagonal". Limits default to the model's effort limits.
+
+    Raises:
+        TorqueControlError: (constructor) unknown `weighting` or `solver`, `tau_min` not below
+            `tau_max` for every joint, or a diagonal weight <= 0.
+    """
 
     def __init__(self, model, weighting: str = "mass_inverse", solver: str = "dual",
                  tau_min=None, tau_max=None, weights=None, tol: float = 1e-10,

@@ -39,7 +39,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
 from .controller_status import ControllerStatus
-from .conversions import (JointStateReader, doubles, float_array, joint_state,
+from .conversions import (JointStateReader, float64_field, float_array, joint_state,
                           read_trajectory, set_stamp)
 from .params import declare, declare_robot, describe, gain_parameters
 
@@ -81,7 +81,7 @@ class ControllerNode(Node):
                                  node_runtime.LATCHED_QOS)
         self.create_timer(STATUS_PERIOD, self.publish_status)
         self.create_timer(WATCHDOG_PERIOD, self.check_state_timeout)
-        # One message per topic, refilled every step (see `conversions.doubles`).
+        # One message per topic, refilled every step (see `conversions.float64_field`).
         zeros = np.zeros(self.n)
         self._command_msg = Float64MultiArray()
         self._reference_msg = joint_state(self.model.joint_names, 0, zeros, zeros, zeros)
@@ -176,20 +176,20 @@ class ControllerNode(Node):
         if not np.all(np.isfinite(tau)):  # nothing sent: the plant's watchdog holds the arm
             self.status.count_drop("the law gave a non-finite torque; nothing sent")
             return
-        self._command_msg.data = doubles(tau)
+        self._command_msg.data = float64_field(tau)
         self.command_pub.publish(self._command_msg)
         self.answered_ns = ns
         reference = self._reference_msg
         set_stamp(reference.header.stamp, ns)
         q_d, v_d, a_d = controller.reference
         reference.position, reference.velocity, reference.effort = (
-            doubles(q_d), doubles(v_d), doubles(a_d))
+            float64_field(q_d), float64_field(v_d), float64_field(a_d))
         self.reference_pub.publish(reference)
-        self._error_msg.data = doubles(np.ravel(controller.error))
+        self._error_msg.data = float64_field(np.ravel(controller.error))
         self.error_pub.publish(self._error_msg)
         pi_hat = controller.pi_hat
         if pi_hat is not None:
-            self._estimate_msg.data = doubles(pi_hat)
+            self._estimate_msg.data = float64_field(pi_hat)
             self.estimate_pub.publish(self._estimate_msg)
         self.status.count_step(time.perf_counter() - start, controller.saturated)
 

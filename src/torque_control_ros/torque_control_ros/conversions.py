@@ -53,7 +53,7 @@ class JointStateReader:
         return q, v
 
 
-def doubles(values) -> array.array:
+def float64_field(values) -> array.array:
     """A float64[] field's value that its setter takes without checking every element
     (setting numpy arrays costs ~39 us per JointState, array('d') ~6 us)."""
     return array.array("d", np.ascontiguousarray(values, dtype=float).tobytes())

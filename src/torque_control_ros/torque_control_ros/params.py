@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from torque_control.controller import joint_vector, number_or_numbers  # noqa: F401 (re-exported)
 from torque_control.gains import FieldSpec
 from torque_control.laws import gains_class, law_names
 from torque_control.model import RobotModel

@@ -27,6 +27,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from torque_control.controller import joint_vector
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
 from torque_control_sim.plant import PyBulletPlant
@@ -34,8 +35,8 @@ from torque_control_runs import contract
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
 from . import node_runtime
-from .conversions import doubles, joint_state, read_command, set_stamp
-from .params import declare, declare_robot, describe, joint_vector
+from .conversions import float64_field, joint_state, read_command, set_stamp
+from .params import declare, declare_robot, describe
 
 MODES = ("realtime", "lockstep")
 LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
@@ -183,14 +184,14 @@ class PlantNode(Node):
     def publish_state(self) -> None:
         t, q, v = self.plant.state()
         ns = contract.seconds_to_ns(t)
-        # One message of each, refilled every step (see `doubles`).
+        # One message of each, refilled every step (see `float64_field`).
         set_stamp(self._clock_msg.clock, ns)
         self.clock_pub.publish(self._clock_msg)
         msg = self._state_msg
         set_stamp(msg.header.stamp, ns)
-        msg.position = doubles(q)
-        msg.velocity = doubles(v)
-        msg.effort = doubles(self.plant.applied_torque)
+        msg.position = float64_field(q)
+        msg.velocity = float64_field(v)
+        msg.effort = float64_field(self.plant.applied_torque)
         self.state_pub.publish(msg)
         self.last_publish = time.monotonic()
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 from rclpy.node import Node
+from torque_control.controller import joint_vector
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
 from torque_control.trajectories import Sinusoid, hold, point_to_point, standard_sinusoid
@@ -24,7 +25,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
 from .conversions import trajectory_msg
-from .params import declare, declare_robot, describe, joint_vector
+from .params import declare, declare_robot, describe
 
 MOTIONS = ("sinusoid", "waypoints", "hold")
 

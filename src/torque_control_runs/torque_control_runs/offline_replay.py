@@ -287,8 +287,8 @@ def replay(recording: Recording, overrides: dict | None = None,
 
 
 def _run(recording: Recording, parameters: dict, changes: list[_Change],
-         search: float | None, progress) -> tuple[ReplayResult, list[int]]:
-    """The replay loop; with `search` (a tolerance) changes acting on the torque are placed
+         placement_tolerance: float | None, progress) -> tuple[ReplayResult, list[int]]:
+    """The replay loop; with `placement_tolerance` [N m] changes acting on the torque are placed
     as described above, without it at their step. Returns the result and where each change
     was applied."""
     controller = build_controller(recording.model, parameters)
@@ -309,13 +309,13 @@ def _run(recording: Recording, parameters: dict, changes: list[_Change],
         computed = None
         while pending:
             change = pending[0]
-            searching = search is not None and _acts_on_torque(change.values)
+            searching = placement_tolerance is not None and _acts_on_torque(change.values)
             if k < change.step - (CHANGE_EARLY if searching else 0):
                 break
             if searching and k < change.step + CHANGE_LATE:
                 trial = copy.deepcopy(controller)
                 computed = _compute(trial, step)
-                if np.max(np.abs(computed[0] - step.tau)) <= search:
+                if np.max(np.abs(computed[0] - step.tau)) <= placement_tolerance:
                     controller = trial
                     break
                 computed = None

@@ -44,6 +44,12 @@ def gains_class(name: str):
 
 
 def make_law(name: str, model, gains=None) -> ControlLaw:
+    """The law `name` of the registry on `model`, with `gains` (default: the law's own).
+
+    Raises:
+        TorqueControlError: `name` is not registered (the message lists the valid names).
+        GainError: `gains` fail their `validate(n)` ("<field>: <why>").
+    """
     return law_class(name)(model, gains)
 
 
