@@ -14,23 +14,16 @@ import sys
 import time
 
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from torque_control_ros import node_runtime
+
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 N_JOINTS = 7
-
-
-def make_executor(kind: str):
-    """An executor of `node_runtime.EXECUTORS` by its name."""
-    from torque_control_ros.node_runtime import EXECUTORS
-
-    return EXECUTORS[kind]()
 
 
 class Pong(Node):
@@ -91,27 +84,25 @@ def main(argv=None) -> int:
     parser.add_argument("--executor", choices=["single_threaded", "events"],
                         default="single_threaded")
     args = parser.parse_args(argv)
-    rclpy.init()
-    node = Pong() if args.role == "pong" else Ping(args.count, args.warmup)
-    executor = make_executor(args.executor)
-    executor.add_node(node)
-    try:
-        # spin_once turns, as the nodes do (node_runtime): EventsExecutor.spin() and
-        # spin_until_future_complete() stalled here.
-        while rclpy.ok() and not (args.role == "ping" and node.finished.done()):
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if args.role == "ping" and node.finished.done():
-            rtt_us = node.rtt[args.warmup:] * 1e6
-            print(json.dumps({"round_trips_per_s": args.count / node.wall,
-                              "rtt_p50_us": float(np.percentile(rtt_us, 50)),
-                              "rtt_p99_us": float(np.percentile(rtt_us, 99))}))
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
 
+    def make_node():
+        node = Pong() if args.role == "pong" else Ping(args.count, args.warmup)
+        node.executor_name = args.executor
+        return node
+
+    def ping(node, executor) -> int:
+        # spin_once turns, as the nodes do: EventsExecutor.spin() and
+        # spin_until_future_complete() stalled here.
+        while not node.finished.done():
+            executor.spin_once(timeout_sec=0.1)
+        rtt_us = node.rtt[args.warmup:] * 1e6
+        print(json.dumps({"round_trips_per_s": args.count / node.wall,
+                          "rtt_p50_us": float(np.percentile(rtt_us, 50)),
+                          "rtt_p99_us": float(np.percentile(rtt_us, 99))}))
+        return 0
+
+    # The pong spins until SIGINT; the ping until its round trips are done.
+    return node_runtime.run(make_node, [], ping if args.role == "ping" else None)
 
 if __name__ == "__main__":
     sys.exit(main())
