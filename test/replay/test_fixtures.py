@@ -119,11 +119,20 @@ def test_a_trajectory_recorded_late_still_replays(tmp_path):
 
 def test_what_if_reports_the_torque_difference_and_succeeds():
     out = torque_control("replay", fixture("computed_torque"), "--controller", "pd_gravity",
-                         "--set", "kp=100")
+                         "--set", "kp=10")
     assert out.returncode == 0, out.stderr
-    assert "what-if" in out.stdout and "pd_gravity.kp=100" in out.stdout
+    assert "what-if" in out.stdout and "pd_gravity.kp=10" in out.stdout
     rows = [line for line in out.stdout.splitlines() if line.startswith("| lbr_iiwa")]
     assert len(rows) == 7 and any(float(r.split("|")[2]) > 1e-3 for r in rows)
+
+
+def test_a_gain_the_sampled_loop_cannot_hold_is_refused_as_the_node_refuses_it():
+    # kp = 100 N m/rad on the iiwa wrist (0.9e-3 kg m^2) with kv = 0.04: zeta 0.07, below the
+    # omega T / 4 = 0.08 that the held torque needs at 1 kHz (gain_limits).
+    out = torque_control("replay", fixture("computed_torque"), "--controller", "pd_gravity",
+                         "--set", "kp=100")
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert "pd_gravity.kp/kv: joint 7 would make the loop at T = 0.001 s unstable" in out.stderr
 
 
 def test_unknown_gain_is_a_one_line_error():

@@ -8,8 +8,9 @@ Both laws run during the blend. Per step of length dt the torque changes by at m
 
 with s'_max = 1 (linear) or 1.5 (smooth): the first term is the switch's own jump, the
 second what either law would do alone. Between the two adaptive laws the new one starts from
-the old one's estimate (both expose a settable `pi_hat`). Switching during a blend blends
-out of the current blend.
+the old one's estimate (both expose a settable `pi_hat`), if it is finite: a non-finite one
+is never carried (the new law keeps its nominal). Switching during a blend blends out of the
+current blend.
 """
 
 from __future__ import annotations
@@ -25,9 +26,21 @@ class _Blend:
     def __init__(self, old, new, t_start: float, blend_time: float, shape: str):
         self.old, self.new, self.t_start, self.blend_time = old, new, t_start, blend_time
         self.shape = SHAPES[shape][0]
+        self._t, self._elapsed = t_start, 0.0
 
     def weight(self, t: float) -> float:
-        return self.shape(min(max((t - self.t_start) / self.blend_time, 0.0), 1.0))
+        """s of the time elapsed since the start; time counts only where it advances (a
+        step back in t neither undoes the blend nor stalls it until t catches up)."""
+        if t > self._t:
+            self._elapsed += t - self._t
+            self._t = t
+        elif t < self._t:
+            self._t = t
+        return self.shape(min(max(self._elapsed / self.blend_time, 0.0), 1.0))
+
+    def laws(self) -> list:
+        old = self.old.laws() if isinstance(self.old, _Blend) else [self.old]
+        return [*old, self.new]
 
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
         s = self.weight(t)
@@ -55,7 +68,8 @@ class BumplessSwitch:
     def switch_to(self, new_law, t: float | None = None) -> None:
         """Blend from now (default: the time of the last compute) into `new_law`."""
         t = self._t if t is None else t
-        if hasattr(new_law, "pi_hat") and hasattr(self.law, "pi_hat"):
+        if (hasattr(new_law, "pi_hat") and hasattr(self.law, "pi_hat")
+                and np.all(np.isfinite(self.law.pi_hat))):
             new_law.pi_hat = self.law.pi_hat
         outgoing = self._blend if self._blend is not None else self.law
         self._blend = _Blend(outgoing, new_law, t, self.blend_time, self.shape)
@@ -69,6 +83,10 @@ class BumplessSwitch:
         if self._blend.weight(t) >= 1.0:
             self._blend = None
         return tau
+
+    def laws(self) -> list:
+        """Every law computing now: the active one and, during a blend, those blended out."""
+        return [self.law] if self._blend is None else self._blend.laws()
 
     def reset(self) -> None:
         self.law.reset()

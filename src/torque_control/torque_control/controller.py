@@ -4,7 +4,11 @@ replay both run, so that they cannot drift apart.
 Settings are parameter-style values `{"controller_type": ..., "<law>.<gain>": ...,
 "torque_qp.enabled"/"weighting"/"solver": ..., "torque_limits": [N m] (1 or n), "blend_time":
 [s]}`, validated as a whole (`controller_settings`); a missing one takes its default (every
-gain its spec's), except `torque_limits`; keys the core does not know are ignored.
+gain its spec's), except `torque_limits`; keys the core does not know are ignored. Safety
+settings: `state_guard.position_margin` [rad] (1 or n; default 10 % of each joint's range),
+`state_guard.velocity_factor`, `state_guard.max_stamp_jump` [s] (see `state_guard`),
+`torque_rate_limit` [N m/s] (1 or n, 0: off, the default), `control_period` [s] (the period
+the gains must be stable at, `gain_limits`).
 
     c = Controller(model, values)
     c.set_trajectory(sampled, start_ns)  # 0 or None: it starts at the next state
@@ -13,8 +17,14 @@ gain its spec's), except `torque_limits`; keys the core does not know are ignore
 
 Per step: q_d, v_d, a_d = trajectory.sample(...), tau = the law behind a `BumplessSwitch`
 (a new law or new gains of the active one blend in over `blend_time`), then the torque QP
-when enabled. `reference`, `error`, `saturated` (before the QP), `law_state()`, `pi_hat`
-describe the last step.
+when enabled, then the last stage that always runs: an optional torque-rate limit
+|tau - tau_prev| <= torque_rate_limit (stamp - stamp_prev) and the clip |tau| <= torque_limits.
+Before the step the state passes `StateGuard` (a rejected one raises `StateRejected` and
+changes nothing); after it every running adaptive law's pi^ is checked (`EstimateWatch`): a
+non-finite or out-of-box one is put back to the last good one and the step computed again;
+a law that still gives no finite torque (or raises LinAlgError) is replaced for that step by
+g(q). `events` counts each of these. `reference`, `error`, `saturated` (before the QP),
+`law_state()`, `pi_hat` describe the last step.
 """
 
 from __future__ import annotations
@@ -27,27 +37,42 @@ import numpy as np
 
 from .blend import BumplessSwitch
 from .errors import GainError, TorqueControlError
+from .gain_limits import GainLimits
 from .gains import Gains
-from .laws import gains_class, law_names, make_law
+from .laws import gains_class, law_class, law_names, make_law
+from .state_guard import (DEFAULT_MAX_STAMP_JUMP, DEFAULT_VELOCITY_FACTOR, EstimateWatch,
+                          StateGuard, default_margin)
 from .torque_qp import SOLVERS, WEIGHTINGS, TorqueQP
 
 _QP = inspect.signature(TorqueQP).parameters
 DEFAULTS = {"controller_type": "pd_gravity", "torque_qp.enabled": False,
             "torque_qp.weighting": _QP["weighting"].default,
-            "torque_qp.solver": _QP["solver"].default, "blend_time": 0.05}
+            "torque_qp.solver": _QP["solver"].default, "blend_time": 0.05,
+            "state_guard.velocity_factor": DEFAULT_VELOCITY_FACTOR,
+            "state_guard.max_stamp_jump": DEFAULT_MAX_STAMP_JUMP,
+            "torque_rate_limit": 0.0, "control_period": 1e-3}
+EVENTS = ("rejected states", "estimate resets", "law failures", "clipped", "rate limited")
 
 
 def number_or_numbers(name: str, value):
-    """A parameter value as float or tuple of floats; anything else is a GainError."""
-    if isinstance(value, (bool, str)) or value is None:
-        raise GainError(f"{name}: must be a number or an array of numbers, got {value!r}")
-    if isinstance(value, (int, float)):
+    """A parameter value as float or tuple of floats; anything else (a bool, an array with a
+    bool: bools are not numbers) is a GainError."""
+    bad = GainError(f"{name}: must be a number or an array of numbers, got {value!r}")
+    if isinstance(value, (bool, np.bool_, str)) or value is None:
+        raise bad
+    if isinstance(value, (int, float, np.integer, np.floating)):
         return float(value)
     try:
-        return tuple(float(x) for x in value)
+        items = list(value)
+    except TypeError:
+        raise bad from None
+    if any(isinstance(x, (bool, np.bool_, str)) for x in items) or getattr(
+            value, "dtype", None) == np.bool_:
+        raise bad
+    try:
+        return tuple(float(x) for x in items)
     except (TypeError, ValueError):
-        raise GainError(f"{name}: must be a number or an array of numbers, got {value!r}") \
-            from None
+        raise bad from None
 
 
 def joint_vector(name: str, value, n: int) -> np.ndarray:
@@ -87,11 +112,25 @@ class ControllerSettings:
     qp_solver: str
     torque_limits: np.ndarray  # [N m], symmetric, (n,)
     blend_time: float          # [s]
+    position_margin: np.ndarray | None = None  # [rad] (n,); None: the model's default
+    velocity_factor: float = DEFAULT_VELOCITY_FACTOR
+    max_stamp_jump: float = DEFAULT_MAX_STAMP_JUMP   # [s]
+    torque_rate_limit: np.ndarray | None = None      # [N m/s] (n,), inf: off
+    control_period: float = 1e-3                     # [s]
 
 
-def controller_settings(values: dict, n: int) -> ControllerSettings:
+def _nonnegative_joint_vector(key: str, value, n: int) -> np.ndarray:
+    out = joint_vector(key, value, n)
+    if np.any(out < 0.0):
+        raise TorqueControlError(f"{key}: must be >= 0, got {out.tolist()}")
+    return out
+
+
+def controller_settings(values: dict, n: int,
+                        gain_limits: GainLimits | None = None) -> ControllerSettings:
     """Validate a full set of values; raise TorqueControlError with the first reason (the
-    parameter's name first)."""
+    parameter's name first). With `gain_limits` (built for `control_period`) kp, kv must
+    also keep the sampled loop stable."""
     values = {**DEFAULTS, **values}
     law = values["controller_type"]
     if law not in law_names():
@@ -107,9 +146,27 @@ def controller_settings(values: dict, n: int) -> ControllerSettings:
     limits = joint_vector("torque_limits", values["torque_limits"], n)
     if np.any(limits <= 0.0):
         raise TorqueControlError(f"torque_limits: must be > 0 N m, got {limits.tolist()}")
+    period = positive_seconds("control_period", values["control_period"])
+    if gain_limits is not None:
+        if gain_limits.period != period:
+            gain_limits = GainLimits(period, gain_limits.inertia_min)
+        for name in law_names():
+            gain_limits.check(name, law_class(name), gains[name], n)
+    margin = values.get("state_guard.position_margin")
+    margin = None if margin is None else _nonnegative_joint_vector(
+        "state_guard.position_margin", margin, n)
+    factor = number_or_numbers("state_guard.velocity_factor",
+                               values["state_guard.velocity_factor"])
+    if not isinstance(factor, float) or not 0.0 < factor < math.inf:
+        raise TorqueControlError(f"state_guard.velocity_factor: must be a finite number > 0, "
+                                 f"got {factor!r}")
+    rate = _nonnegative_joint_vector("torque_rate_limit", values["torque_rate_limit"], n)
     return ControllerSettings(law, gains, bool(values["torque_qp.enabled"]),
                               values["torque_qp.weighting"], values["torque_qp.solver"], limits,
-                              positive_seconds("blend_time", values["blend_time"]))
+                              positive_seconds("blend_time", values["blend_time"]), margin,
+                              factor, positive_seconds("state_guard.max_stamp_jump",
+                                                       values["state_guard.max_stamp_jump"]),
+                              np.where(rate > 0.0, rate, np.inf), period)
 
 
 class Controller:
@@ -118,9 +175,18 @@ class Controller:
     def __init__(self, model, values: dict):
         self.model, self.n = model, model.n
         self.values = dict(values)
-        self.settings = controller_settings(self.values, self.n)
+        self.gain_limits = GainLimits.from_model(model, 1e-3)
+        self.settings = controller_settings(self.values, self.n, self.gain_limits)
         self.switch = BumplessSwitch(self._make_law(self.settings), self.settings.blend_time)
         self.qp = self._make_qp(self.settings)
+        self.guard = self._make_guard(self.settings)
+        self.estimates = EstimateWatch()
+        self.events = dict.fromkeys(EVENTS, 0)  # totals, see the module docstring
+        self.last_event = ""     # what the last event was, one line
+        self._last_tau = None    # (t, tau) of the last command, for the rate limit
+        self._t_law = None       # the law's time of the last step [s]
+        self._t_offset = 0.0     # law time - state time [s]: 0 until a new clock starts
+        self._new_clock = False  # a new trajectory: the next state may start a new clock
         self.trajectory = None   # SampledTrajectory being followed
         self.start_ns = None     # its start on the state clock; None: the next state
         self.reference = None    # (q_d, v_d, a_d) of the last step
@@ -130,15 +196,17 @@ class Controller:
     # --- settings -----------------------------------------------------------------------
     def validate(self, changes: dict) -> ControllerSettings:
         """The settings `changes` would give; raises (with the reason) if they are invalid."""
-        return controller_settings({**self.values, **changes}, self.n)
+        return controller_settings({**self.values, **changes}, self.n, self.gain_limits)
 
     def apply(self, changes: dict) -> bool:
         """Validate, then apply all of `changes` from the next step on (nothing if invalid).
         A new law or new gains of the active one blend in (a new instance of the law;
         adaptive estimates carry over). Returns whether a blend started."""
         values = {**self.values, **changes}
-        settings = controller_settings(values, self.n)
+        settings = controller_settings(values, self.n, self.gain_limits)
         old, self.values, self.settings = self.settings, values, settings
+        last_ns, self.guard = self.guard.last_ns, self._make_guard(settings)
+        self.guard.last_ns = last_ns
         self.switch.blend_time = settings.blend_time
         law = settings.controller_type
         blend = law != old.controller_type or settings.gains[law] != old.gains[law]
@@ -154,6 +222,11 @@ class Controller:
         return make_law(settings.controller_type, self.model,
                         settings.gains[settings.controller_type])
 
+    def _make_guard(self, settings: ControllerSettings) -> StateGuard:
+        margin = (default_margin(self.model) if settings.position_margin is None
+                  else settings.position_margin)
+        return StateGuard(self.model, margin, settings.velocity_factor, settings.max_stamp_jump)
+
     def _make_qp(self, settings: ControllerSettings):
         if not settings.qp_enabled:
             return None
@@ -165,20 +238,90 @@ class Controller:
         """Follow `trajectory` (a SampledTrajectory) from `start_ns` on the state clock
         (0 or None: from the next state)."""
         self.trajectory, self.start_ns = trajectory, (start_ns or None)
+        self.guard.restart_clock()  # a new trajectory may come with a new state clock
+        self._new_clock = True
 
     def compute(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The torque for the state (q, v) stamped `stamp_ns`."""
+        """The torque for the state (q, v) stamped `stamp_ns`, finite and within the limits;
+        raises StateRejected (nothing changed) for an implausible state."""
         if self.trajectory is None:
             raise TorqueControlError("no trajectory to follow")
+        try:
+            self.guard.check(stamp_ns, q, v)
+        except TorqueControlError as exc:
+            self._event("rejected states", str(exc))
+            raise
         if self.start_ns is None:
             self.start_ns = stamp_ns
         self._state = (q, v)
         self.reference = self.trajectory.sample((stamp_ns - self.start_ns) * 1e-9)
-        tau = self.switch.compute(stamp_ns * 1e-9, q, v, *self.reference)
+        t = self._law_time(stamp_ns)
+        tau = self._law_torque(t, q, v)
         self.saturated = bool(np.any(np.abs(tau) > self.settings.torque_limits))
         if self.qp is not None:
             tau = self.qp.solve(q, tau)
+        return self._last_stage(t, tau)
+
+    def _law_time(self, stamp_ns: int) -> float:
+        """stamp 1e-9 s, shifted after a new clock so that the laws' time goes on by one
+        control period instead of jumping (their integrators take dt from it)."""
+        t = stamp_ns * 1e-9 + self._t_offset
+        if self._new_clock and self._t_law is not None and not (
+                0.0 < t - self._t_law <= self.settings.max_stamp_jump):
+            self._t_offset += self._t_law + self.settings.control_period - t
+            t = stamp_ns * 1e-9 + self._t_offset
+        self._new_clock = False
+        self._t_law = t
+        return t
+
+    def _law_torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The law's torque, with every running estimate checked after the update."""
+        tau = self._try_law(t, q, v)
+        if self._check_estimates() or tau is None:
+            tau = self._try_law(t, q, v)  # once more from the good estimates (dt = 0)
+            self._check_estimates()
+        if tau is None:
+            self._event("law failures", f"{self.settings.controller_type} gave no finite "
+                        "torque: g(q) commanded for this step")
+            tau = self.model.gravity(q)
         return tau
+
+    def _try_law(self, t, q, v):
+        try:
+            tau = self.switch.compute(t, q, v, *self.reference)
+        except np.linalg.LinAlgError:  # e.g. a singular estimated mass matrix
+            return None
+        return tau if np.all(np.isfinite(tau)) else None
+
+    def _check_estimates(self) -> bool:
+        laws = self.switch.laws()
+        reset = [law.name for law in laws if self.estimates.check(law)]
+        self.estimates.forget(laws)
+        if reset:
+            self._event("estimate resets", f"{', '.join(reset)}: non-finite or out-of-box "
+                        "estimate put back to the last good one")
+        return bool(reset)
+
+    def _last_stage(self, t: float, tau: np.ndarray) -> np.ndarray:
+        """Rate limit (if on) then the clip to the torque limits: what goes on the wire."""
+        settings = self.settings
+        if self._last_tau is not None and np.any(np.isfinite(settings.torque_rate_limit)):
+            t_last, last = self._last_tau
+            step = settings.torque_rate_limit * max(t - t_last, 0.0)
+            limited = np.clip(tau, last - step, last + step)
+            if np.any(limited != tau):
+                self._event("rate limited", "torque rate limited to torque_rate_limit")
+            tau = limited
+        limits = settings.torque_limits
+        if np.any(np.abs(tau) > limits):
+            self._event("clipped", "torque clipped to torque_limits")
+            tau = np.clip(tau, -limits, limits)
+        self._last_tau = (t, tau.copy())
+        return tau
+
+    def _event(self, name: str, what: str) -> None:
+        self.events[name] += 1
+        self.last_event = what
 
     @property
     def error(self) -> np.ndarray:

@@ -1,0 +1,124 @@
+"""Plausibility of the controller's inputs and of its adaptive estimates (no ROS).
+
+`StateGuard.check(stamp_ns, q, v)` raises `StateRejected` (one line, naming the check) for a
+state the controller must not act on:
+
+- a non-finite or absurd q or v (1e308 is finite, and Y(q, v) of it is not),
+- q outside [lower - margin, upper + margin] (margin per joint, default 10 % of the range),
+- |v| > velocity_factor * velocity limit (default 2),
+- a stamp < 0, not after the last accepted one (a repeat, backwards, a zero after the start),
+  or more than max_stamp_jump after it (default 1 s: longer than any gap the state watchdog
+  lets pass, short enough that no integrator of a law takes a step of more than 1 s).
+
+A rejected state changes nothing, so the next plausible one (after the last accepted stamp)
+is accepted: the controller leaves the fault with valid states again. `restart_clock()`
+forgets the last stamp (a plant restarted on a new clock).
+
+`EstimateWatch` keeps, per adaptive law, the last estimate pi^ that was finite and inside its
+box [estimate.lower, estimate.upper]; `check(law)` after every update puts that one back when
+the current one is not, and says whether it had to.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import TorqueControlError
+
+DEFAULT_MARGIN_FRACTION = 0.1   # of each joint's position range
+DEFAULT_VELOCITY_FACTOR = 2.0   # times the velocity limit
+DEFAULT_MAX_STAMP_JUMP = 1.0    # [s]
+BOX_TOLERANCE = 1e-9            # relative, for rounding in the projection
+
+
+class StateRejected(TorqueControlError):
+    """A state that fails a plausibility check; the message names the check."""
+
+
+def default_margin(model) -> np.ndarray:
+    """[rad or m] per joint: DEFAULT_MARGIN_FRACTION of the joint's position range."""
+    return DEFAULT_MARGIN_FRACTION * (model.limits.upper - model.limits.lower)
+
+
+class StateGuard:
+    """See the module docstring; `margin` (n,), `velocity_factor`, `max_stamp_jump` [s]."""
+
+    def __init__(self, model, margin: np.ndarray, velocity_factor: float,
+                 max_stamp_jump: float):
+        self.joint_names = model.joint_names
+        self.lower = model.limits.lower - margin
+        self.upper = model.limits.upper + margin
+        self.v_max = velocity_factor * model.limits.velocity
+        self.max_jump_ns = int(round(max_stamp_jump * 1e9))
+        self.last_ns: int | None = None   # stamp of the last accepted state
+
+    def restart_clock(self) -> None:
+        self.last_ns = None
+
+    def check(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> None:
+        """Raise StateRejected, or accept the state (its stamp becomes the last one)."""
+        if stamp_ns < 0:
+            raise StateRejected(f"state stamp {stamp_ns * 1e-9:.9f} s is negative")
+        last = self.last_ns
+        if last is not None and stamp_ns <= last:
+            raise StateRejected(f"state stamp {stamp_ns * 1e-9:.9f} s does not advance (last "
+                                f"{last * 1e-9:.9f} s)")
+        if last is not None and stamp_ns - last > self.max_jump_ns:
+            raise StateRejected(f"state stamp jumps {(stamp_ns - last) * 1e-9:.6g} s ahead "
+                                f"(max_stamp_jump {self.max_jump_ns * 1e-9:g} s)")
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise StateRejected("state has a non-finite position or velocity")
+        outside = (q < self.lower) | (q > self.upper)
+        if np.any(outside):
+            j = int(np.argmax(outside))
+            raise StateRejected(f"state position {self.joint_names[j]} = {q[j]:.6g} is outside "
+                                f"[{self.lower[j]:.6g}, {self.upper[j]:.6g}] (limits + margin)")
+        fast = np.abs(v) > self.v_max
+        if np.any(fast):
+            j = int(np.argmax(fast))
+            raise StateRejected(f"state velocity {self.joint_names[j]} = {v[j]:.6g} exceeds "
+                                f"{self.v_max[j]:.6g} (velocity_factor x the limit)")
+        self.last_ns = stamp_ns
+
+
+def estimate_ok(estimate) -> bool:
+    """pi^ finite and inside [lower, upper] up to rounding."""
+    pi = estimate.pi_hat
+    slack = BOX_TOLERANCE * (1.0 + np.abs(estimate.lower) + np.abs(estimate.upper))
+    return bool(np.all(np.isfinite(pi)) and np.all(pi >= estimate.lower - slack)
+                and np.all(pi <= estimate.upper + slack))
+
+
+class EstimateWatch:
+    """The last good pi^ of each adaptive law it has seen (by identity)."""
+
+    def __init__(self):
+        self._good: dict[int, tuple[object, np.ndarray]] = {}
+        self.resets = 0   # estimates put back, in total
+
+    def check(self, law) -> bool:
+        """After an update of `law`: keep its pi^ if good, else put the last good one back
+        (the law's nominal pi if none). Returns whether it had to; no-op if not adaptive."""
+        estimate = getattr(law, "estimate", None)
+        if estimate is None:
+            return False
+        key = id(law)
+        if estimate_ok(estimate):
+            entry = self._good.get(key)
+            if entry is None or entry[0] is not law:
+                self._good[key] = (law, estimate.pi_hat.copy())
+            else:
+                entry[1][:] = estimate.pi_hat
+            return False
+        entry = self._good.get(key)
+        good = entry[1] if entry is not None and entry[0] is law else estimate.pi_0
+        law.pi_hat = good        # the law's own setter (projects; good is in the box)
+        estimate.rate[:] = 0.0   # a non-finite rate would spoil the next Euler step again
+        self.resets += 1
+        return True
+
+    def forget(self, keep) -> None:
+        """Drop the entries of laws no longer running (`keep`: those that are)."""
+        ids = {id(law) for law in keep}
+        for key in [k for k in self._good if k not in ids]:
+            del self._good[key]
