@@ -114,7 +114,7 @@ def rejected_and_unchanged(probe, changes: dict, reason: str, atomically: bool):
 
 def test_a_valid_atomic_set_takes_effect(controller, probe):
     diagnostics = probe.collect(DiagnosticArray, "/diagnostics", EVERY_MESSAGE)
-    kp = [300.0] * 7
+    kp = [300.0] * 4 + [3.0, 3.0, 0.3]  # the wrist's 1e-3 kg m^2 holds no 300 N m/rad at 1 kHz
     (result,) = set_parameters(probe, {"controller_type": "passivity", "passivity.kp": kp},
                                atomically=True)
     assert result.successful, result.reason

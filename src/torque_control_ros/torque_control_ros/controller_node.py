@@ -1,6 +1,9 @@
 """`controller`: model-based torque control, event driven by `/joint_states`.
 
-Per JointState (reordered by name; bad ones dropped and counted): sample the active trajectory
+Per JointState (reordered by name; malformed ones and, once a trajectory is active, implausible
+ones (`torque_control.state_guard`) dropped, counted and named on /diagnostics, ERROR while
+implausible states arrive; the command is always finite and within torque_limits, see
+`Controller`): sample the active trajectory
 at the state's stamp, run the law (`controller_type`) and the optional torque QP, publish
 - `~/commands` (std_msgs/Float64MultiArray, one torque [N m] per joint, `joints` order),
 - `~/reference` (sensor_msgs/JointState: position = q_d, velocity = v_d,
@@ -33,6 +36,7 @@ from std_msgs.msg import Float64MultiArray
 from torque_control.controller import DEFAULTS, Controller, positive_seconds
 from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
+from torque_control.state_guard import StateRejected, default_margin
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
 from torque_control_sim.scenarios import build_scenario, scenario_names
 from trajectory_msgs.msg import JointTrajectory
@@ -120,6 +124,21 @@ class ControllerNode(Node):
                                             "commanding", lower=1e-3, upper=60.0)),
             ("blend_time", DEFAULTS["blend_time"], describe(
                 "bumpless blend of a law or gain change [s]", lower=0.0, upper=10.0)),
+            ("state_guard.position_margin", default_margin(self.model).tolist(), describe(
+                "a state further than this outside the joint limits is dropped [rad], 1 or n"
+                " values (default: 10 % of each joint's range)", dynamic_typing=True)),
+            ("state_guard.velocity_factor", DEFAULTS["state_guard.velocity_factor"], describe(
+                "a state with |v| above this times the velocity limit is dropped",
+                lower=1e-3, upper=1e3)),
+            ("state_guard.max_stamp_jump", DEFAULTS["state_guard.max_stamp_jump"], describe(
+                "a state stamped more than this after the last one is dropped [s]",
+                lower=1e-6, upper=3600.0)),
+            ("torque_rate_limit", [DEFAULTS["torque_rate_limit"]], describe(
+                "max |d tau/dt| [N m/s] of the command, 1 or n values; 0: off",
+                dynamic_typing=True)),
+            ("control_period", DEFAULTS["control_period"], describe(
+                "period the gains must keep stable [s] (gains that would not are refused)",
+                lower=1e-6, upper=1.0)),
         ]
 
     def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
@@ -168,22 +187,16 @@ class ControllerNode(Node):
         except TorqueControlError as exc:
             self.status.count_drop(str(exc))
             return
-        self.last_state_wall = time.monotonic()
-        if self.state_lost:
-            self.state_lost = False
-            self.get_logger().info("joint states are back: commanding again")
         controller = self.controller
         if controller.trajectory is None:
+            self._state_arrived()
             return
-        try:
+        try:  # finite and within the limits (the core's last stage)
             tau = controller.compute(ns, q, v)
-        except np.linalg.LinAlgError as exc:  # e.g. a singular estimated mass matrix
-            tau = np.full(self.n, np.nan)
-            self.get_logger().error(f"{controller.settings.controller_type}: {exc}",
-                                    throttle_duration_sec=1.0)
-        if not np.all(np.isfinite(tau)):  # nothing sent: the plant's watchdog holds the arm
-            self.status.count_drop("the law gave a non-finite torque; nothing sent")
+        except StateRejected as exc:
+            self.status.count_drop(str(exc), implausible=True)
             return
+        self._state_arrived()
         self._command_msg.data = doubles(tau)
         self.command_pub.publish(self._command_msg)
         self.answered_ns = ns
@@ -201,6 +214,12 @@ class ControllerNode(Node):
             self.estimate_pub.publish(self._estimate_msg)
         self.status.count_step(time.perf_counter() - start, controller.saturated)
 
+    def _state_arrived(self) -> None:
+        self.last_state_wall = time.monotonic()
+        if self.state_lost:
+            self.state_lost = False
+            self.get_logger().info("joint states are back: commanding again")
+
     # --- timers -------------------------------------------------------------------------
     def check_state_timeout(self) -> None:
         if self.state_lost or self.last_state_wall is None:
@@ -211,21 +230,37 @@ class ControllerNode(Node):
                                    "stopped commanding")
 
     def publish_status(self) -> None:
-        drops = self.status.period_drops()
+        drops, implausible = self.status.period_drops(), self.status.period_implausible()
+        controller = self.controller
+        events = self.status.period_events(controller.events)
         if drops:
             self.get_logger().warn(f"dropped {drops} input message(s) in the last "
                                    f"{STATUS_PERIOD:g} s: {self.status.last_drop_reason}")
+        if events["estimate resets"] or events["law failures"]:
+            self.get_logger().error(f"{controller.last_event} ({events['estimate resets']} "
+                                    f"estimate reset(s), {events['law failures']} law "
+                                    f"failure(s) in the last {STATUS_PERIOD:g} s)")
         problems = []  # (level, what), all of them in the message
         if self.state_lost:
             problems.append((DiagnosticStatus.ERROR, f"no JointState for "
                              f"{self.state_timeout} s: not commanding"))
         elif self.last_state_wall is None:
             problems.append((DiagnosticStatus.WARN, "waiting for joint states"))
-        controller, qp = self.controller, self.controller.qp
+        qp = controller.qp
         if controller.trajectory is None:
             problems.append((DiagnosticStatus.WARN, "waiting for a trajectory"))
-        if drops:
-            problems.append((DiagnosticStatus.WARN, f"dropped {drops} message(s)"))
+        if implausible:
+            problems.append((DiagnosticStatus.ERROR, f"implausible states: dropped "
+                             f"{implausible} ({self.status.last_drop_reason})"))
+        if drops > implausible:
+            problems.append((DiagnosticStatus.WARN, f"dropped {drops - implausible} "
+                             "message(s)"))
+        if events["estimate resets"]:
+            problems.append((DiagnosticStatus.ERROR, f"{events['estimate resets']} estimate "
+                             "reset(s) to the last good one"))
+        if events["law failures"]:
+            problems.append((DiagnosticStatus.ERROR, f"{events['law failures']} step(s) "
+                             "without a finite law torque: g(q) commanded"))
         level = max((lvl for lvl, _ in problems), default=DiagnosticStatus.OK)
         message = "; ".join(what for _, what in problems) or "tracking"
         law_state = controller.law_state() if self.status.steps else {}
@@ -238,7 +273,7 @@ class ControllerNode(Node):
                   "solver fallbacks": qp.fallbacks if qp else 0,
                   "active torque limits": qp.active_limits if qp else 0}
         self.diagnostics_pub.publish(self.status.build(
-            self.get_clock().now().to_msg(), level, message, values))
+            self.get_clock().now().to_msg(), level, message, values, controller.events))
 
 
 def main(args=None) -> int:
