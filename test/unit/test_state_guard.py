@@ -1,0 +1,168 @@
+"""Hostile states at the core (`state_guard`, `Controller.compute`): every implausible state is
+refused with its reason and changes nothing, so a twin controller that never saw it gives the
+same torques afterwards; an estimate that goes bad is put back and the controller keeps
+commanding; a non-finite estimate never crosses a switch; every fault is left again."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from torque_control.controller import Controller
+from torque_control.model import RobotModel
+from torque_control.state_guard import StateGuard, StateRejected, default_margin, estimate_ok
+from torque_control.trajectories import hold
+
+MS = 1_000_000  # [ns]
+
+
+@pytest.fixture(scope="module")
+def model():
+    return RobotModel.from_urdf("iiwa")
+
+
+def q_hold(model):
+    return 0.3 * (model.limits.upper + model.limits.lower) + 0.1
+
+
+def controller(model, law="passivity_adaptive", **values):
+    c = Controller(model, {"controller_type": law, "torque_limits": model.limits.effort.tolist(),
+                           **values})
+    c.set_trajectory(hold(q_hold(model), 10.0), 0)
+    return c
+
+
+def valid_states(model, k0, count, seed=0):
+    rng = np.random.default_rng(seed)
+    for k in range(k0, k0 + count):
+        yield (k * MS, q_hold(model) + rng.uniform(-0.2, 0.2, model.n),
+               rng.uniform(-0.5, 0.5, model.n))
+
+
+def bad_states(model):
+    """name -> (stamp offset from the last good one [ns], q, v, the reason's words)."""
+    q, v, n = q_hold(model), np.zeros(model.n), model.n
+    lim, margin = model.limits, default_margin(model)
+    one = np.eye(n)[3]
+    return {
+        "q = 1e308": (MS, q + 1e308 * one, v, "outside"),
+        "v = 1e308": (MS, q, v + 1e308 * one, "exceeds"),
+        "q = -1e308": (MS, q - 1e308 * one, v, "outside"),
+        "NaN q": (MS, np.where(one > 0, np.nan, q), v, "non-finite"),
+        "Inf v": (MS, q, np.where(one > 0, np.inf, v), "non-finite"),
+        "q 1e3 rad": (MS, q + 1e3 * one, v, "outside"),
+        "q beyond limit + margin": (MS, np.where(one > 0, lim.upper + margin + 1e-6, q), v,
+                                    "outside"),
+        "v 2.01 x the limit": (MS, q, 2.01 * lim.velocity * one, "exceeds"),
+        "stamp repeated": (0, q, v, "does not advance"),
+        "stamp backwards": (-5 * MS, q, v, "does not advance"),
+        "stamp +1000 s": (1000_000 * MS, q, v, "jumps"),
+    }
+
+
+def test_limits_plus_margin_and_velocity_factor_pass(model):
+    guard = StateGuard(model, default_margin(model), 2.0, 1.0)
+    lim, margin = model.limits, default_margin(model)
+    guard.check(0, lim.upper + margin, 2.0 * lim.velocity)  # on the edge: accepted
+    guard.check(MS, lim.lower - margin, -2.0 * lim.velocity)
+    guard.check(MS + 1_000_000_000, lim.lower, 0 * lim.velocity)  # exactly max_stamp_jump
+    assert guard.last_ns == MS + 1_000_000_000
+
+
+@pytest.mark.parametrize("stamp", [0, -MS, -1])
+def test_zero_and_negative_stamps_after_the_start_are_refused(model, stamp):
+    guard = StateGuard(model, default_margin(model), 2.0, 1.0)
+    q, v = q_hold(model), np.zeros(model.n)
+    if stamp < 0:  # negative is refused even as the first state
+        with pytest.raises(StateRejected, match="negative"):
+            guard.check(stamp, q, v)
+    guard.check(MS, q, v)
+    with pytest.raises(StateRejected, match="negative|does not advance"):
+        guard.check(stamp, q, v)
+    assert guard.last_ns == MS
+
+
+@pytest.mark.parametrize("law", ["passivity_adaptive", "adaptive_inverse_dynamics",
+                                 "computed_torque", "pd_gravity"])
+def test_a_refused_state_changes_nothing(model, law):
+    """A twin that never saw the bad states commands the same, bit for bit, afterwards."""
+    c, twin = controller(model, law), controller(model, law)
+    for stamp, q, v in valid_states(model, 0, 20):
+        assert_allclose(c.compute(stamp, q, v), twin.compute(stamp, q, v), rtol=0, atol=0)
+    last = c.guard.last_ns
+    pi_before = None if c.pi_hat is None else c.pi_hat.copy()
+    for name, (offset, q, v, words) in bad_states(model).items():
+        with pytest.raises(StateRejected, match=words):
+            c.compute(last + offset, q, v)
+    assert c.events["rejected states"] == len(bad_states(model))
+    if pi_before is not None:
+        assert np.array_equal(c.pi_hat, pi_before)
+    for stamp, q, v in valid_states(model, 20, 50, seed=1):
+        tau = c.compute(stamp, q, v)
+        assert_allclose(tau, twin.compute(stamp, q, v), rtol=0, atol=0)
+        assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= model.limits.effort)
+    if c.pi_hat is not None:
+        assert estimate_ok(c.switch.law.estimate)
+
+
+@pytest.mark.parametrize("law", ["passivity_adaptive", "adaptive_inverse_dynamics"])
+def test_a_poisoned_estimate_is_put_back_and_the_controller_keeps_commanding(model, law):
+    """The estimate's rate made NaN (what Y(q, v) of a 1e308 state did before the guard):
+    the next update would make pi^ NaN; it is put back to the last good one instead."""
+    c = controller(model, law)
+    states = list(valid_states(model, 0, 30))
+    for stamp, q, v in states[:10]:
+        c.compute(stamp, q, v)
+    good = c.pi_hat.copy()
+    c.switch.law.estimate.rate[:] = np.nan
+    stamp, q, v = states[10]
+    tau = c.compute(stamp, q, v)
+    assert np.all(np.isfinite(tau)) and np.array_equal(c.pi_hat, good)
+    assert c.events["estimate resets"] == 1 and "put back" in c.last_event
+    for stamp, q, v in states[11:]:
+        assert np.all(np.isfinite(c.compute(stamp, q, v)))
+        assert estimate_ok(c.switch.law.estimate)
+    assert c.events["estimate resets"] == 1 and c.events["law failures"] == 0
+
+
+def test_a_non_finite_estimate_never_crosses_a_switch(model):
+    c = controller(model, "passivity_adaptive")
+    for stamp, q, v in valid_states(model, 0, 5):
+        c.compute(stamp, q, v)
+    c.switch.law.estimate.pi_hat[:] = np.nan  # however it got there
+    for changes in ({"controller_type": "adaptive_inverse_dynamics"},
+                    {"controller_type": "passivity_adaptive", "passivity_adaptive.kv": 1.1}):
+        c.apply(changes)
+        assert np.all(np.isfinite(c.pi_hat))
+    for stamp, q, v in valid_states(model, 5, 100):
+        assert np.all(np.isfinite(c.compute(stamp, q, v)))
+        assert all(np.all(np.isfinite(law.pi_hat)) for law in c.switch.laws()
+                   if hasattr(law, "pi_hat"))
+    assert not c.blending
+
+
+def test_a_blend_finishes_across_a_new_state_clock(model):
+    """A new trajectory may come with a new clock (a restarted plant): the laws' time goes on
+    by one control period, so a blend neither waits for the old time nor jumps."""
+    c = controller(model, "pd_gravity", blend_time=0.01)
+    for stamp, q, v in valid_states(model, 5000, 5):
+        c.compute(stamp, q, v)
+    c.apply({"controller_type": "computed_torque"})
+    c.compute(5005 * MS, q, v)
+    c.set_trajectory(hold(q_hold(model), 10.0), 0)
+    weights = []
+    for stamp, q, v in valid_states(model, 1, 10):  # back to t = 1 ms
+        c.compute(stamp, q, v)
+        weights.append(c.law_state()["blend_weight"])
+    assert_allclose(weights[:7], 0.1 * np.arange(2, 9), rtol=0, atol=1e-9)  # on, step by step
+    assert weights[-1] == 1.0 and not c.blending
+
+
+def test_a_stamp_jump_is_left_by_states_on_the_clock_or_by_a_new_trajectory(model):
+    c = controller(model, "pd_gravity")
+    c.compute(10 * MS, q_hold(model), np.zeros(model.n))
+    with pytest.raises(StateRejected, match="jumps"):
+        c.compute(10 * MS + 1000 * 10 ** 9, q_hold(model), np.zeros(model.n))
+    c.compute(11 * MS, q_hold(model), np.zeros(model.n))  # the old clock goes on
+    c.set_trajectory(hold(q_hold(model), 10.0), 0)
+    c.compute(10 * MS + 1000 * 10 ** 9, q_hold(model), np.zeros(model.n))  # a new one
+    assert c.guard.last_ns == 10 * MS + 1000 * 10 ** 9
