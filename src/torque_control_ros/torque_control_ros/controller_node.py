@@ -184,8 +184,8 @@ class ControllerNode(Node):
             return  # a re-sent state that was answered already
         try:
             q, v = self.reader.read(msg)
-        except TorqueControlError as exc:
-            self.status.count_drop(str(exc))
+        except TorqueControlError as exc:  # malformed, or non-finite (implausible)
+            self.status.count_drop(str(exc), implausible=isinstance(exc, StateRejected))
             return
         controller = self.controller
         if controller.trajectory is None:

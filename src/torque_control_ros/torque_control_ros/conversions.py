@@ -13,6 +13,7 @@ from builtin_interfaces.msg import Duration, Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from torque_control.errors import TorqueControlError
+from torque_control.state_guard import StateRejected
 from torque_control.trajectories import SampledTrajectory
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -57,7 +58,7 @@ class JointStateReader:
         q = np.frombuffer(msg.position, dtype=float)[self._index]
         v = np.frombuffer(msg.velocity, dtype=float)[self._index]
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            raise TorqueControlError("JointState has a non-finite position or velocity")
+            raise StateRejected("JointState has a non-finite position or velocity")
         return q, v
 
 

@@ -1,0 +1,213 @@
+"""The controller node as a hostile publisher and a clumsy user would try it, with the probe as
+the plant: absurd, out-of-limit and non-finite states and stamps that stall, go back or jump
+are dropped, named on /diagnostics (ERROR while they come, OK after), and change nothing: the
+valid states after them are answered exactly as a core controller that never saw them
+answers; gains the 1 kHz loop cannot hold and bools are refused with the reason; no command
+on the wire exceeds torque_limits or the torque-rate limit."""
+
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, stamp_ns
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from torque_control.controller import Controller
+from torque_control.model import RobotModel
+from torque_control.state_guard import StateRejected
+from torque_control.trajectories import hold
+from torque_control_ros.conversions import joint_state, read_trajectory, trajectory_msg
+from torque_control_sim.scenarios import build_scenario
+from trajectory_msgs.msg import JointTrajectory
+
+LAW = "passivity_adaptive"
+SCENARIO = build_scenario("nominal", RobotModel.from_urdf("iiwa"))
+MODEL = SCENARIO.nominal
+NAMES = list(MODEL.joint_names)
+Q_HOLD = 0.3 * (MODEL.limits.upper + MODEL.limits.lower) + 0.1
+RNG = np.random.default_rng(10)
+NS = 1_000_000_000
+
+
+class Plant:
+    """The probe in the plant's place; every state sent is kept (stamp, q, v) for the twin."""
+
+    def __init__(self, probe):
+        self.probe = probe
+        self.states = probe.node.create_publisher(JointState, "/joint_states", EVERY_MESSAGE)
+        self.trajectories = probe.node.create_publisher(
+            JointTrajectory, "/controller/joint_trajectory", LATCHED)
+        self.commands = probe.collect(Float64MultiArray, "/controller/commands", EVERY_MESSAGE)
+        self.references = probe.collect(JointState, "/controller/reference", EVERY_MESSAGE)
+        self.estimates = probe.collect(Float64MultiArray, "/controller/parameter_estimates",
+                                       EVERY_MESSAGE)
+        self.diagnostics = probe.collect(DiagnosticArray, "/diagnostics", EVERY_MESSAGE)
+        self.stamp = 0      # the plant's clock [ns]
+        self.sent = []      # (stamp, q, v) in order
+
+    def send(self, q, v, stamp=None) -> int:
+        """A state at the next 1 ms of the clock, or at `stamp` (the clock stays)."""
+        if stamp is None:
+            self.stamp += 1_000_000
+            stamp = self.stamp
+        msg = joint_state(NAMES, 0, q, v, np.zeros(len(NAMES)))
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, NS)
+        self.states.publish(msg)
+        self.sent.append((stamp, np.array(q, dtype=float), np.array(v, dtype=float)))
+        return stamp
+
+    def answered(self, stamp: int) -> bool:
+        return any(stamp_ns(ref) == stamp for ref in self.references)
+
+    def step(self, q=None, v=None, timeout: float = 10.0) -> int:
+        """A valid state, waited for until answered (lockstep)."""
+        q, v = (Q_HOLD + RNG.uniform(-0.2, 0.2, 7), RNG.uniform(-0.5, 0.5, 7)) if q is None \
+            else (q, v)
+        stamp = self.send(q, v)
+        self.probe.wait_for(lambda: self.answered(stamp), timeout, f"the answer to {stamp}")
+        return stamp
+
+    def statuses(self):
+        return [m.status[0] for m in self.diagnostics]
+
+
+def set_parameters(probe, values: dict):
+    request = SetParameters.Request(
+        parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+    return probe.call(SetParameters, "/controller/set_parameters", request).results
+
+
+@pytest.fixture(scope="module")
+def plant(node_processes, probe):
+    controller = node_processes.start("controller", params={
+        "controller_type": LAW, "state_timeout": 30.0})
+    fake = Plant(probe)
+    probe.wait_for(lambda: fake.states.get_subscription_count() > 0, STARTUP_TIMEOUT,
+                   "the controller's subscription")
+    msg = trajectory_msg(hold(Q_HOLD, 60.0), NAMES)
+    fake.trajectory = read_trajectory(msg, MODEL.joint_names, MODEL.limits)[0]
+    fake.trajectories.publish(msg)
+    sent = []  # re-sent, as the lockstep plant does, until the controller has the trajectory
+    probe.wait_for(lambda: sent.append(fake.send(Q_HOLD, np.zeros(7))) or any(
+        fake.answered(s) for s in sent[:-1]), STARTUP_TIMEOUT, "a first answer")
+    probe.wait_for(lambda: fake.answered(fake.stamp), 10.0, "the last start-up state")
+    fake.controller = controller
+    yield fake
+    assert node_processes.stop(controller) == 0, node_processes.log(controller)
+
+
+def hostile_states():
+    """name -> (q, v, stamp: None = the clock's next, or a function of the last stamp)."""
+    q, v, one = Q_HOLD, np.zeros(7), np.eye(7)[2]
+    lim = MODEL.limits
+    return {
+        "q = 1e308": (q + 1e308 * one, v, None),
+        "v = 1e308": (q, v + 1e308 * one, None),
+        "q NaN": (np.where(one > 0, np.nan, q), v, None),
+        "q 1e3 rad": (q + 1e3 * one, v, None),
+        "q 1e150 rad": (q + 1e150 * one, v, None),
+        "q 0.1 rad past limit + margin": (np.where(one > 0, lim.upper + 0.1 * (
+            lim.upper - lim.lower) + 0.1, q), v, None),
+        "v 10 x the limit": (q, 10.0 * lim.velocity * one, None),
+        "stamp zero": (q, v, lambda last: 0),
+        "stamp backwards": (q, v, lambda last: last - 5_000_000),
+        "stamp negative": (q, v, lambda last: -NS),
+        "stamp +1000 s": (q, v, lambda last: last + 1000 * NS),
+    }
+
+
+def test_hostile_states_are_dropped_reported_and_change_nothing(plant):
+    for _ in range(20):
+        plant.step()
+    t_bad = time.monotonic()
+    hostile, fresh = [], []  # fresh: on the clock's next stamp, never answered before
+    for q, v, stamp in hostile_states().values():
+        hostile.append(plant.send(q, v, None if stamp is None else stamp(plant.stamp)))
+        if stamp is None:
+            fresh.append(hostile[-1])
+        plant.step()  # each one between valid states
+    errors = lambda: [s for s in plant.statuses() if s.level == DiagnosticStatus.ERROR  # noqa
+                      and "implausible states" in s.message]
+    plant.probe.wait_for(errors, 5.0, "ERROR on /diagnostics")
+    t_error = time.monotonic() - t_bad
+    n_before_ok = len(plant.diagnostics)
+    after = [plant.step() for _ in range(50)]  # valid states again: every one answered
+    deadline = time.monotonic() + 10.0
+    while not any(s.level == DiagnosticStatus.OK for s in plant.statuses()[n_before_ok:]):
+        assert time.monotonic() < deadline, "no OK status after the hostile states"
+        after.append(plant.step())
+    t_ok = time.monotonic() - t_bad
+
+    fields = {kv.key: kv.value for kv in errors()[-1].values}
+    assert int(fields["implausible states (total)"]) == len(hostile)
+    assert not any(plant.answered(s) for s in fresh)
+    plant.probe.wait_for(lambda: len(plant.commands) == len(plant.references), 5.0,
+                         "every command")
+    # The twin: a core controller fed everything the node was sent, in order.
+    twin = Controller(MODEL, {"controller_type": LAW,
+                              "torque_limits": SCENARIO.torque_limits.tolist()})
+    twin.set_trajectory(plant.trajectory, None)
+    by_stamp = {stamp_ns(r): np.array(c.data) for r, c in zip(plant.references, plant.commands)}
+    first = min(by_stamp)
+    rejected, deviation = 0, 0.0
+    for stamp, q, v in plant.sent[[s for s, _, _ in plant.sent].index(first):]:
+        try:
+            tau = twin.compute(stamp, q, v)
+        except StateRejected:
+            rejected += 1
+            continue
+        deviation = max(deviation, float(np.max(np.abs(tau - by_stamp[stamp]))))
+    assert rejected == len(hostile) and deviation == 0.0
+    assert all(np.all(np.isfinite(c.data)) for c in plant.commands)
+    assert np.all(np.isfinite(plant.estimates[-1].data))
+    print(f"\nhostile states: {len(hostile)} dropped, {len(after)}/{len(after)} valid states "
+          f"after them answered, max |tau - twin| {deviation:g} N m, ERROR after "
+          f"{t_error:.2f} s, OK again after {t_ok:.2f} s")
+
+
+@pytest.mark.parametrize("changes, reason", [
+    ({"computed_torque.kp": 1e300}, "computed_torque.kp/kv: joint 1 would make the loop"),
+    ({"computed_torque.kp": 1e6}, "computed_torque.kp/kv: joint 1 would make the loop"),
+    ({f"{LAW}.kp": 1e6}, f"{LAW}.kp/kv: joint 1 would make the loop"),
+    ({f"{LAW}.kv": True}, f"{LAW}.kv: must be a number"),
+    ({f"{LAW}.kp": [True] * 7}, f"{LAW}.kp: must be a number"),
+    ({"torque_limits": [True] * 7}, "torque_limits: must be a number"),
+])
+def test_unstable_and_bool_gains_are_refused_with_the_reason(plant, changes, reason):
+    (result,) = set_parameters(plant.probe, changes)
+    assert not result.successful and reason in result.reason, result.reason
+    tau = by_answer(plant, plant.step())
+    assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= SCENARIO.torque_limits)
+
+
+def by_answer(plant, stamp):
+    k = next(i for i, r in enumerate(plant.references) if stamp_ns(r) == stamp)
+    plant.probe.wait_for(lambda: len(plant.commands) > k, 5.0, "the command")
+    return np.array(plant.commands[k].data)
+
+
+def test_no_command_on_the_wire_exceeds_the_torque_or_rate_limit(plant):
+    limit, rate = 5.0, 2000.0  # [N m], [N m/s]
+    results = set_parameters(plant.probe, {"torque_limits": [limit],
+                                           "torque_rate_limit": [rate]})
+    assert all(r.successful for r in results), results
+    k0 = len(plant.commands)
+    far = np.where(np.arange(7) % 2 == 0, MODEL.limits.upper, MODEL.limits.lower) * 0.9
+    for k in range(60):  # far from the hold: the law asks for far more than 5 N m
+        plant.step(far if k % 20 < 10 else Q_HOLD, np.zeros(7))
+    taus = np.array([c.data for c in plant.commands[k0:]])
+    stamps = np.array([stamp_ns(r) for r in plant.references[k0:]]) * 1e-9
+    assert np.max(np.abs(taus)) <= limit and np.max(np.abs(taus)) == limit
+    steps = np.abs(np.diff(taus, axis=0)) / np.diff(stamps)[:, None]
+    assert np.max(steps) <= rate * (1 + 1e-9)
+    results = set_parameters(plant.probe, {"torque_limits": SCENARIO.torque_limits.tolist(),
+                                           "torque_rate_limit": [0.0]})
+    assert all(r.successful for r in results), results  # restored: the full torque again
+    plant.step(far, np.zeros(7))
+    tau = by_answer(plant, plant.step(far, np.zeros(7)))
+    assert np.max(np.abs(tau)) > limit
+    print(f"\nwire: max |tau| {np.max(np.abs(taus)):g} N m (limit {limit:g}), max |dtau/dt| "
+          f"{np.max(steps):.6g} N m/s (limit {rate:g}) over {len(taus)} commands")
