@@ -63,6 +63,8 @@ class GainLimits:
             return
         T = self.period
         kp, kv = self.effective(law_class, gains, n)
+        where = ("acceleration level" if isinstance(gains, AccelerationPDGains) else
+                 "at the smallest inertia {:.4g}")
         broken = [("kv' T < 2", kv * T >= 2.0), ("kp' T < 2 kv'", kp * T >= 2.0 * kv),
                   ("kp' T^2 + 2 kv' T < 4", kp * T * T + 2.0 * kv * T >= 4.0)]
         for condition, bad in broken:
@@ -71,8 +73,8 @@ class GainLimits:
                 raise GainError(
                     f"{law}.kp/kv: joint {j + 1} would make the loop at T = {T:g} s unstable "
                     f"(kp {gains.vector('kp', n)[j]:.4g}, kv {gains.vector('kv', n)[j]:.4g}; "
-                    f"error dynamics kp' = {kp[j]:.4g} 1/s^2, kv' = {kv[j]:.4g} 1/s at the "
-                    f"smallest inertia {self.inertia_min[j]:.4g}; stable needs {condition})")
+                    f"error dynamics kp' = {kp[j]:.4g} 1/s^2, kv' = {kv[j]:.4g} 1/s, "
+                    f"{where.format(self.inertia_min[j])}; stable needs {condition})")
 
 
 def _uses_slotine_li(law_class) -> bool:
