@@ -118,3 +118,24 @@ def test_the_torque_rate_limit_bounds_every_step_but_not_the_first(model):
     assert c.events["rate limited"] == len(stamps)
     with pytest.raises(TorqueControlError, match="torque_rate_limit: must be >= 0"):
         c.apply({"torque_rate_limit": -1.0})
+
+
+def test_no_gain_set_the_scenarios_design_is_refused():
+    from torque_control.errors import GainError as DesignRefused
+    from torque_control.laws import law_class
+    from torque_control_sim.runs import prepare_run
+    from torque_control_sim.scenarios import build_scenario, scenario_names
+
+    checked = 0
+    for name in scenario_names():
+        scenario = build_scenario(name, RobotModel.from_urdf("iiwa"))
+        limits = GainLimits.from_model(scenario.nominal, T)
+        for law in law_names():
+            try:
+                run = prepare_run(law, scenario, 0.01)
+            except DesignRefused:  # e.g. alpha >= 1: the design itself refuses
+                continue
+            limits.check(law, law_class(law), run.law.gains, scenario.nominal.n)
+            run.close()
+            checked += 1
+    assert checked >= len(law_names()) * len(scenario_names()) - len(scenario_names())
