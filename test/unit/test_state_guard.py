@@ -166,3 +166,33 @@ def test_a_stamp_jump_is_left_by_states_on_the_clock_or_by_a_new_trajectory(mode
     c.set_trajectory(hold(q_hold(model), 10.0), 0)
     c.compute(10 * MS + 1000 * 10 ** 9, q_hold(model), np.zeros(model.n))  # a new one
     assert c.guard.last_ns == 10 * MS + 1000 * 10 ** 9
+
+
+class FailsOnce:
+    """A law that raises LinAlgError at one step (as a singular M^ solve would), else
+    delegates: the fault injected, the rest of the controller real."""
+
+    def __init__(self, law, at: float):
+        self.law, self.at, self.name = law, at, law.name
+
+    def compute(self, t, q, v, q_d, v_d, a_d):
+        if t == self.at:
+            raise np.linalg.LinAlgError("Singular matrix")
+        return self.law.compute(t, q, v, q_d, v_d, a_d)
+
+    def state(self):
+        return self.law.state()
+
+
+def test_a_failing_law_step_commands_gravity_and_the_law_comes_back(model):
+    c, twin = controller(model, "computed_torque"), controller(model, "computed_torque")
+    c.switch.law = FailsOnce(c.switch.law, 0.005)
+    for stamp, q, v in valid_states(model, 1, 10):
+        tau, expected = c.compute(stamp, q, v), twin.compute(stamp, q, v)
+        if stamp == 5 * MS:
+            assert_allclose(tau, np.clip(model.gravity(q), -model.limits.effort,
+                                         model.limits.effort), rtol=0, atol=0)
+            assert "g(q) commanded" in c.last_event
+        else:
+            assert_allclose(tau, expected, rtol=0, atol=0)
+    assert c.events["law failures"] == 1
