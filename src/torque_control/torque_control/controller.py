@@ -118,6 +118,11 @@ class ControllerSettings:
     torque_rate_limit: np.ndarray | None = None      # [N m/s] (n,), inf: off
     control_period: float = 1e-3                     # [s]
 
+    def __post_init__(self):
+        rate = self.torque_rate_limit
+        object.__setattr__(self, "rate_limited",
+                           rate is not None and bool(np.any(np.isfinite(rate))))
+
 
 def _nonnegative_joint_vector(key: str, value, n: int) -> np.ndarray:
     out = joint_vector(key, value, n)
@@ -305,7 +310,7 @@ class Controller:
     def _last_stage(self, t: float, tau: np.ndarray) -> np.ndarray:
         """Rate limit (if on) then the clip to the torque limits: what goes on the wire."""
         settings = self.settings
-        if self._last_tau is not None and np.any(np.isfinite(settings.torque_rate_limit)):
+        if self._last_tau is not None and settings.rate_limited:
             t_last, last = self._last_tau
             step = settings.torque_rate_limit * max(t - t_last, 0.0)
             limited = np.clip(tau, last - step, last + step)
@@ -313,7 +318,7 @@ class Controller:
                 self._event("rate limited", "torque rate limited to torque_rate_limit")
             tau = limited
         limits = settings.torque_limits
-        if np.any(np.abs(tau) > limits):
+        if (np.abs(tau) > limits).any():
             self._event("clipped", "torque clipped to torque_limits")
             tau = np.clip(tau, -limits, limits)
         self._last_tau = (t, tau.copy())

@@ -66,6 +66,11 @@ class StateGuard:
         if last is not None and stamp_ns - last > self.max_jump_ns:
             raise StateRejected(f"state stamp jumps {(stamp_ns - last) * 1e-9:.6g} s ahead "
                                 f"(max_stamp_jump {self.max_jump_ns * 1e-9:g} s)")
+        # One pass for the plausible case (NaN fails every comparison), the reason after.
+        if (self.lower <= q).all() and (q <= self.upper).all() and (
+                np.abs(v) <= self.v_max).all():
+            self.last_ns = stamp_ns
+            return
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise StateRejected("state has a non-finite position or velocity")
         outside = (q < self.lower) | (q > self.upper)
@@ -78,15 +83,19 @@ class StateGuard:
             j = int(np.argmax(fast))
             raise StateRejected(f"state velocity {self.joint_names[j]} = {v[j]:.6g} exceeds "
                                 f"{self.v_max[j]:.6g} (velocity_factor x the limit)")
-        self.last_ns = stamp_ns
 
 
-def estimate_ok(estimate) -> bool:
-    """pi^ finite and inside [lower, upper] up to rounding."""
-    pi = estimate.pi_hat
+def widened_box(estimate) -> tuple[np.ndarray, np.ndarray]:
+    """[lower, upper] of the estimate widened by the rounding of the projection."""
     slack = BOX_TOLERANCE * (1.0 + np.abs(estimate.lower) + np.abs(estimate.upper))
-    return bool(np.all(np.isfinite(pi)) and np.all(pi >= estimate.lower - slack)
-                and np.all(pi <= estimate.upper + slack))
+    return estimate.lower - slack, estimate.upper + slack
+
+
+def estimate_ok(estimate, box=None) -> bool:
+    """pi^ finite and inside [lower, upper] up to rounding (NaN fails the comparisons)."""
+    lo, hi = widened_box(estimate) if box is None else box
+    pi = estimate.pi_hat
+    return bool((lo <= pi).all() and (pi <= hi).all())
 
 
 class EstimateWatch:
@@ -94,6 +103,7 @@ class EstimateWatch:
 
     def __init__(self):
         self._good: dict[int, tuple[object, np.ndarray]] = {}
+        self._boxes: dict[int, tuple] = {}  # law id -> (lower, upper, widened box)
         self.resets = 0   # estimates put back, in total
 
     def check(self, law) -> bool:
@@ -103,7 +113,10 @@ class EstimateWatch:
         if estimate is None:
             return False
         key = id(law)
-        if estimate_ok(estimate):
+        box = self._boxes.get(key)
+        if box is None or box[0] is not estimate.lower or box[1] is not estimate.upper:
+            box = self._boxes[key] = (estimate.lower, estimate.upper, widened_box(estimate))
+        if estimate_ok(estimate, box[2]):
             entry = self._good.get(key)
             if entry is None or entry[0] is not law:
                 self._good[key] = (law, estimate.pi_hat.copy())
@@ -122,3 +135,4 @@ class EstimateWatch:
         ids = {id(law) for law in keep}
         for key in [k for k in self._good if k not in ids]:
             del self._good[key]
+            self._boxes.pop(key, None)
