@@ -99,12 +99,24 @@ def estimate_ok(estimate, box=None) -> bool:
 
 
 class EstimateWatch:
-    """The last good pi^ of each adaptive law it has seen (by identity)."""
+    """The last good pi^ of each running adaptive law (found by identity, so a deep copy of
+    the controller carries its own)."""
 
     def __init__(self):
-        self._good: dict[int, tuple[object, np.ndarray]] = {}
-        self._boxes: dict[int, tuple] = {}  # law id -> (lower, upper, widened box)
-        self.resets = 0   # estimates put back, in total
+        self._entries: list[list] = []  # [law, last good pi^, (lower, upper), widened box]
+        self.resets = 0                 # estimates put back, in total
+
+    def _entry(self, law, estimate) -> list:
+        for entry in self._entries:
+            if entry[0] is law:
+                break
+        else:
+            entry = [law, None, None, None]
+            self._entries.append(entry)
+        lower, upper = estimate.lower, estimate.upper
+        if entry[2] is None or entry[2][0] is not lower or entry[2][1] is not upper:
+            entry[2], entry[3] = (lower, upper), widened_box(estimate)  # gains changed
+        return entry
 
     def check(self, law) -> bool:
         """After an update of `law`: keep its pi^ if good, else put the last good one back
@@ -112,27 +124,18 @@ class EstimateWatch:
         estimate = getattr(law, "estimate", None)
         if estimate is None:
             return False
-        key = id(law)
-        box = self._boxes.get(key)
-        if box is None or box[0] is not estimate.lower or box[1] is not estimate.upper:
-            box = self._boxes[key] = (estimate.lower, estimate.upper, widened_box(estimate))
-        if estimate_ok(estimate, box[2]):
-            entry = self._good.get(key)
-            if entry is None or entry[0] is not law:
-                self._good[key] = (law, estimate.pi_hat.copy())
+        entry = self._entry(law, estimate)
+        if estimate_ok(estimate, entry[3]):
+            if entry[1] is None:
+                entry[1] = estimate.pi_hat.copy()
             else:
                 entry[1][:] = estimate.pi_hat
             return False
-        entry = self._good.get(key)
-        good = entry[1] if entry is not None and entry[0] is law else estimate.pi_0
-        law.pi_hat = good        # the law's own setter (projects; good is in the box)
+        law.pi_hat = estimate.pi_0 if entry[1] is None else entry[1]  # projected by the law
         estimate.rate[:] = 0.0   # a non-finite rate would spoil the next Euler step again
         self.resets += 1
         return True
 
     def forget(self, keep) -> None:
         """Drop the entries of laws no longer running (`keep`: those that are)."""
-        ids = {id(law) for law in keep}
-        for key in [k for k in self._good if k not in ids]:
-            del self._good[key]
-            self._boxes.pop(key, None)
+        self._entries = [e for e in self._entries if any(e[0] is law for law in keep)]
