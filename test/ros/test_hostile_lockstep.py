@@ -57,15 +57,22 @@ def test_hostile_states_in_a_lockstep_run_neither_poison_nor_stall_it(node_proce
     wait_sim(loop.sim_time() + 0.2, "0.2 s of pd_gravity")
     set_now(probe, {"controller_type": LAW})
     wait_sim(loop.sim_time() + 0.3, f"0.3 s of {LAW} again")
-    for proc in loop.processes():
-        assert node_processes.stop(proc) == 0, node_processes.log(proc)
-    loop.close()
+    assert node_processes.stop(loop.plant) == 0, node_processes.log(loop.plant)
 
-    plant_stamps = {stamp_ns(s) for s in loop.states} - hostile_stamps  # the probe hears both
-    answered = {stamp_ns(r) for r in loop.references}
-    after = sorted(s for s in plant_stamps if s > sent_at[0])
-    unanswered = [s for s in after[:-1] if s not in answered]  # the last may be in flight
-    assert not unanswered, f"{len(unanswered)} of {len(after)} plant states not answered"
+    def unanswered():  # the probe may lag behind the 1 kHz topics on a loaded machine
+        plant_stamps = {stamp_ns(s) for s in loop.states} - hostile_stamps  # it hears both
+        answered = {stamp_ns(r) for r in loop.references}
+        after = sorted(s for s in plant_stamps if s > sent_at[0])
+        return after, answered, [s for s in after[:-1] if s not in answered]
+
+    try:
+        probe.wait_for(lambda: not unanswered()[2], 60.0, "an answer to every plant state")
+    finally:
+        for proc in loop.processes()[1:]:
+            assert node_processes.stop(proc) == 0, node_processes.log(proc)
+        after, answered, missing = unanswered()
+        loop.close()
+    assert not missing, f"{len(missing)} of {len(after)} plant states not answered"
     assert not answered & hostile_stamps, "a hostile state was answered"
     assert all(np.all(np.isfinite(c.data)) for c in loop.commands)
     assert estimates and all(np.all(np.isfinite(e.data)) for e in estimates)
@@ -75,6 +82,6 @@ def test_hostile_states_in_a_lockstep_run_neither_poison_nor_stall_it(node_proce
     totals = [int(kv.value) for s in statuses for kv in s.values
               if kv.key == "implausible states (total)"]
     assert max(totals) == len(hostile)
-    print(f"\nlockstep: {len(after) - len(unanswered)}/{len(after)} plant states after the "
+    print(f"\nlockstep: {len(after) - len(missing)}/{len(after)} plant states after the "
           f"{len(hostile)} hostile ones answered; {len(estimates)} estimates, all finite; "
           f"max |tau| {max(np.max(np.abs(c.data)) for c in loop.commands):.4g} N m")
