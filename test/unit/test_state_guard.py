@@ -5,6 +5,8 @@ commanding; a non-finite estimate never crosses a switch; every fault is left ag
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from torque_control.controller import Controller
@@ -196,3 +198,23 @@ def test_a_failing_law_step_commands_gravity_and_the_law_comes_back(model):
         else:
             assert_allclose(tau, expected, rtol=0, atol=0)
     assert c.events["law failures"] == 1
+
+
+@given(st.data())
+def test_a_state_is_accepted_exactly_when_every_joint_is_within_its_box(data):
+    model = RobotModel.from_urdf("iiwa")
+    margin = default_margin(model)
+    guard = StateGuard(model, margin, 2.0, 1.0)
+    lo, hi = model.limits.lower - margin, model.limits.upper + margin
+    width = hi - lo
+    x = np.array(data.draw(st.lists(st.floats(-0.5, 1.5), min_size=model.n, max_size=model.n)))
+    y = np.array(data.draw(st.lists(st.floats(-1.5, 1.5), min_size=model.n, max_size=model.n)))
+    q, v = lo + x * width, y * 2.0 * model.limits.velocity
+    inside = bool(np.all((lo <= q) & (q <= hi))
+                  and np.all(np.abs(v) <= 2.0 * model.limits.velocity))
+    try:
+        guard.check(MS, q, v)
+        accepted = True
+    except StateRejected:
+        accepted = False
+    assert accepted == inside and (guard.last_ns == MS) == inside
