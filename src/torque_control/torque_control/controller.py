@@ -188,6 +188,7 @@ class Controller:
         self.estimates = EstimateWatch()
         self.events = dict.fromkeys(EVENTS, 0)  # totals, see the module docstring
         self.last_event = ""     # what the last event was, one line
+        self.event_reasons = dict.fromkeys(EVENTS, "")  # the last one of each kind
         self._last_tau = None    # (t, tau) of the last command, for the rate limit
         self._t_law = None       # the law's time of the last step [s]
         self._t_offset = 0.0     # law time - state time [s]: 0 until a new clock starts
@@ -326,7 +327,7 @@ class Controller:
 
     def _event(self, name: str, what: str) -> None:
         self.events[name] += 1
-        self.last_event = what
+        self.last_event = self.event_reasons[name] = what
 
     @property
     def error(self) -> np.ndarray:

@@ -236,10 +236,10 @@ class ControllerNode(Node):
         if drops:
             self.get_logger().warn(f"dropped {drops} input message(s) in the last "
                                    f"{STATUS_PERIOD:g} s: {self.status.last_drop_reason}")
-        if events["estimate resets"] or events["law failures"]:
-            self.get_logger().error(f"{controller.last_event} ({events['estimate resets']} "
-                                    f"estimate reset(s), {events['law failures']} law "
-                                    f"failure(s) in the last {STATUS_PERIOD:g} s)")
+        for kind in ("estimate resets", "law failures"):
+            if events[kind]:
+                self.get_logger().error(f"{controller.event_reasons[kind]} ({events[kind]} "
+                                        f"{kind} in the last {STATUS_PERIOD:g} s)")
         problems = []  # (level, what), all of them in the message
         if self.state_lost:
             problems.append((DiagnosticStatus.ERROR, f"no JointState for "
