@@ -11,7 +11,7 @@ import threading
 import pytest
 import yaml
 from hypothesis import settings
-from process_helpers import kill_all, stop, wait_for
+from process_helpers import claim_ros_domain, kill_all, stop, wait_for
 
 # Fixed seeds: property tests draw the same examples on every run (CI is reproducible);
 # HYPOTHESIS_PROFILE=explore draws new ones, for hunting bugs locally.
@@ -26,7 +26,7 @@ INSTALL_LIB = os.path.join(ROOT, "install", "torque_control_ros", "lib", "torque
 @pytest.fixture(scope="session")
 def ros_domain() -> str:
     """This session's ROS_DOMAIN_ID, set for the test process and every child."""
-    domain = str(1 + os.getpid() % 100)
+    domain = str(claim_ros_domain(1 + os.getpid() % 200))
     os.environ["ROS_DOMAIN_ID"] = domain
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return domain

@@ -3,11 +3,35 @@ test/conftest.py and test/replay/replay_processes.py; test/ is on sys.path via c
 
 from __future__ import annotations
 
+import fcntl
+import os
 import signal
 import subprocess
+import tempfile
 import time
 
 POLL = 0.02  # [s] between two looks at a predicate
+DOMAINS = range(1, 201)  # ROS_DOMAIN_IDs the test sessions of this machine share out
+_claimed = []  # lock files held for this process's lifetime
+
+
+def claim_ros_domain(preferred: int) -> int:
+    """A ROS_DOMAIN_ID no other test session on this machine holds: an exclusive lock on a
+    file per domain, held until this process ends (pid-derived ids collide now and then
+    when several suites run at once, and a shared domain mixes their messages)."""
+    start = DOMAINS.index(preferred) if preferred in DOMAINS else 0
+    for k in range(len(DOMAINS)):
+        domain = DOMAINS[(start + k) % len(DOMAINS)]
+        path = os.path.join(tempfile.gettempdir(), f"torque_control_ros_domain_{domain}.lock")
+        f = open(path, "a")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        _claimed.append(f)
+        return domain
+    raise RuntimeError(f"every ROS_DOMAIN_ID in {DOMAINS} is held by another test session")
 
 
 def wait_for(predicate, timeout: float, what: str):

@@ -8,7 +8,7 @@ import subprocess
 import sys
 
 import pytest
-from process_helpers import kill_all, stop
+from process_helpers import claim_ros_domain, kill_all, stop
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -16,9 +16,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 @pytest.fixture(scope="session")
 def ros_env():
     env = dict(os.environ)
-    # 101..200: apart from the 1..100 of the other suites (1 + pid % 100), which may run at
-    # the same time on this machine and would otherwise share a domain now and then.
-    env["ROS_DOMAIN_ID"] = str(101 + os.getpid() % 100)
+    env["ROS_DOMAIN_ID"] = str(claim_ros_domain(1 + os.getpid() % 200))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     return env
