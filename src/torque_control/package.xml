@@ -6,9 +6,15 @@
   <description>ROS-free core of torque_control: robot model, control laws, torque QP, trajectories, metrics.</description>
   <maintainer email="dev@torque-control.invalid">torque_control developers</maintainer>
   <license>Apache-2.0</license>
+  <buildtool_depend>python3-setuptools</buildtool_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>python3-osqp-pip</exec_depend>
+  <!-- pybullet_data: the iiwa and Panda URDFs that robots.py resolves -->
+  <exec_depend>python3-pybullet-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -6,7 +6,11 @@
   <description>ROS-free PyBullet plant, scenarios and closed-loop harness for torque_control.</description>
   <maintainer email="dev@torque-control.invalid">torque_control developers</maintainer>
   <license>Apache-2.0</license>
+  <buildtool_depend>python3-setuptools</buildtool_depend>
   <exec_depend>torque_control</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>python3-pybullet-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

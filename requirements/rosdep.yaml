@@ -1,0 +1,30 @@
+# rosdep definitions for the two Python packages that ros/rosdistro has no key for (neither a
+# system package nor a *-pip key in rosdep/python.yaml). Register once, then rosdep resolves them:
+#   echo "yaml file://$PWD/requirements/rosdep.yaml" \
+#     | sudo tee /etc/ros/rosdep/sources.list.d/50-torque-control.list && rosdep update
+python3-osqp-pip:
+  debian:
+    pip:
+      packages: [osqp]
+  fedora:
+    pip:
+      packages: [osqp]
+  osx:
+    pip:
+      packages: [osqp]
+  ubuntu:
+    pip:
+      packages: [osqp]
+python3-mcap-pip:
+  debian:
+    pip:
+      packages: [mcap]
+  fedora:
+    pip:
+      packages: [mcap]
+  osx:
+    pip:
+      packages: [mcap]
+  ubuntu:
+    pip:
+      packages: [mcap]
