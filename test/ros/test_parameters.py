@@ -77,6 +77,11 @@ def test_descriptors_come_from_the_gain_specs(controller, probe):
         spec = expected[d.name]
         assert spec.description in d.description
         assert d.read_only == spec.read_only and d.dynamic_typing
+        op = ">=" if spec.lower_inclusive else ">"
+        assert d.additional_constraints == f"{op} {spec.lower:g} and <= {spec.upper:g}"
+        if not spec.lower_inclusive:  # FloatingPointRange is inclusive: it would admit lower
+            assert not d.floating_point_range, d.name
+            continue
         (r,) = d.floating_point_range
         assert (r.from_value, r.step) == (spec.lower, 0.0)
         assert r.to_value == spec.upper or (math.isinf(spec.upper) and math.isinf(r.to_value))

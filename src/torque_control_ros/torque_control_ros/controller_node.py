@@ -119,7 +119,8 @@ class ControllerNode(Node):
             ("state_timeout", 0.25, describe("no JointState for this long [s] (wall) -> stop "
                                             "commanding", lower=1e-3, upper=60.0)),
             ("blend_time", DEFAULTS["blend_time"], describe(
-                "bumpless blend of a law or gain change [s]", lower=0.0, upper=10.0)),
+                "bumpless blend of a law or gain change [s]", lower=0.0, upper=10.0,
+                lower_inclusive=False)),
         ]
 
     def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:

@@ -10,26 +10,34 @@ from __future__ import annotations
 
 import math
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from torque_control.controller import joint_vector, number_or_numbers  # noqa: F401 (re-exported)
 from torque_control.gains import FieldSpec
 from torque_control.laws import gains_class, law_names
 from torque_control.model import RobotModel
 
+from .param_numbers import Bounds, declare_parameter
+
 
 def describe(description: str, read_only: bool = False, lower: float | None = None,
-             upper: float = math.inf, **kw) -> ParameterDescriptor:
-    """A descriptor; with `lower` a FloatingPointRange [lower, upper] (step 0: continuous)."""
-    ranges = [] if lower is None else [FloatingPointRange(from_value=float(lower),
-                                                          to_value=float(upper), step=0.0)]
+             upper: float = math.inf, lower_inclusive: bool = True,
+             **kw) -> ParameterDescriptor:
+    """A descriptor; with `lower` the rule `>= lower (> lower) and <= upper` in
+    additional_constraints, enforced on declaration and every set, and a FloatingPointRange
+    only where the rule is closed (see `param_numbers`)."""
+    if lower is None:
+        return ParameterDescriptor(description=description, read_only=read_only, **kw)
+    bounds = Bounds(float(lower), float(upper), lower_inclusive)
     return ParameterDescriptor(description=description, read_only=read_only,
-                               floating_point_range=ranges, **kw)
+                               floating_point_range=bounds.ranges(),
+                               additional_constraints=bounds.text(), **kw)
 
 
 def declare(node, specs) -> dict:
     """Declare (name, default, descriptor) triples; return name -> value. Every parameter
-    has a real default (an unset one would make the GetParameters service fail as a whole)."""
-    return {name: node.declare_parameter(name, default, descriptor).value
+    has a real default (an unset one would make the GetParameters service fail as a whole).
+    Integers are accepted for doubles (`param_numbers`)."""
+    return {name: declare_parameter(node, name, default, descriptor).value
             for name, default, descriptor in specs}
 
 
@@ -53,10 +61,10 @@ def declare_robot(node, with_description: bool = False) -> RobotModel:
 
 
 def gain_descriptor(spec: FieldSpec) -> ParameterDescriptor:
-    op = ">=" if spec.lower_inclusive else ">"
     shape = "scalar or one value per joint" if spec.per_joint else "scalar"
-    return describe(f"{spec.description}; {shape}; {op} {spec.lower:g}, <= {spec.upper:g}",
-                    spec.read_only, spec.lower, spec.upper, dynamic_typing=True)
+    rule = Bounds(spec.lower, spec.upper, spec.lower_inclusive).text()
+    return describe(f"{spec.description}; {shape}; {rule}", spec.read_only, spec.lower,
+                    spec.upper, spec.lower_inclusive, dynamic_typing=True)
 
 
 def gain_parameters() -> list[tuple[str, object, ParameterDescriptor]]:

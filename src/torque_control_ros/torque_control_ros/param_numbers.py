@@ -1,0 +1,137 @@
+"""Number parameters as a user types them, with bounds that say exactly what is enforced.
+
+An integer where a double is declared is that double: `ros2 param set /controller blend_time 1`,
+`-p duration:=10`, `blend_time: 1` in a params file, `[1, 2]` for a list of doubles. rclpy
+(Jazzy) refuses an INTEGER for a DOUBLE-declared parameter before any on-set callback runs,
+and applies parameter overrides at declaration without the pre-set callbacks. So:
+- live sets: one pre-set callback per node converts INTEGER (INTEGER_ARRAY) to DOUBLE
+  (DOUBLE_ARRAY) for the number parameters it declared;
+- declaration: a dynamically typed probe declaration reads the override as given, then the
+  parameter is declared for good with that value as doubles (ignore_override).
+
+Bounds: rclpy's FloatingPointRange is inclusive at both ends (and checks scalar doubles only),
+so a descriptor carries one only for a closed rule `>= lower and <= upper`; every rule is in
+`additional_constraints` ("> 0 and <= 10"), and one on-set callback per node enforces it on
+scalars and on every element of a list, with the same one-line reason as the core's gains.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import weakref
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.parameter import Parameter
+
+_RULE = re.compile(r"^(>=|>) (\S+) and <= (\S+)$")
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """lower < x (or lower <= x with lower_inclusive) and x <= upper."""
+
+    lower: float
+    upper: float = math.inf
+    lower_inclusive: bool = True
+
+    def text(self) -> str:
+        return f"{'>=' if self.lower_inclusive else '>'} {self.lower:g} and <= {self.upper:g}"
+
+    @classmethod
+    def parse(cls, text: str) -> "Bounds | None":
+        match = _RULE.match(text)
+        if not match:
+            return None
+        return cls(float(match[2]), float(match[3]), match[1] == ">=")
+
+    def ranges(self) -> list[FloatingPointRange]:
+        """A FloatingPointRange only where it is the rule (closed at both ends)."""
+        if not self.lower_inclusive:
+            return []
+        return [FloatingPointRange(from_value=float(self.lower), to_value=float(self.upper),
+                                   step=0.0)]
+
+    def violation(self, name: str, value) -> str | None:
+        """The reason `value` (number or list of numbers) breaks the rule, else None.
+        Non-numbers pass: their type is someone else's check."""
+        numbers = value if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else [value]
+        for x in numbers:
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                return None
+        for x in numbers:
+            low_ok = x >= self.lower if self.lower_inclusive else x > self.lower
+            if not (low_ok and x <= self.upper):
+                shown = list(value) if not isinstance(value, (int, float)) else value
+                return f"{name}: must be {self.text()}, got {shown}"
+        return None
+
+
+def is_number(default) -> bool:
+    """A double, or a non-empty list of doubles: the parameters whose integers are doubles."""
+    if isinstance(default, float):
+        return True
+    return (isinstance(default, (list, tuple)) and len(default) > 0
+            and all(isinstance(x, float) for x in default))
+
+
+def as_doubles(value):
+    """int -> float, list of ints and floats -> list of floats; anything else unchanged."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
+        items = list(value)
+        if items and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in items):
+            return [float(x) for x in items]
+    return value
+
+
+class _NodeNumbers:
+    """The number parameters of one node, their bounds, and its two callbacks."""
+
+    def __init__(self, node):
+        self.names: set[str] = set()
+        self.bounds: dict[str, Bounds] = {}
+        node.add_pre_set_parameters_callback(self.pre_set)
+        node.add_on_set_parameters_callback(self.on_set)
+
+    def pre_set(self, params: list[Parameter]) -> list[Parameter]:
+        return [Parameter(p.name, value=as_doubles(p.value)) if p.name in self.names
+                and p.type_ in (Parameter.Type.INTEGER, Parameter.Type.INTEGER_ARRAY) else p
+                for p in params]
+
+    def on_set(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name in self.bounds:
+                reason = self.bounds[p.name].violation(p.name, p.value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+
+_NODES: "weakref.WeakKeyDictionary[object, _NodeNumbers]" = weakref.WeakKeyDictionary()
+
+
+def numbers_of(node) -> _NodeNumbers:
+    """The node's registry (its callbacks added on first use: rclpy concatenates the outputs
+    of several pre-set callbacks, so there must be exactly one)."""
+    if node not in _NODES:
+        _NODES[node] = _NodeNumbers(node)
+    return _NODES[node]
+
+
+def declare_parameter(node, name: str, default, descriptor: ParameterDescriptor) -> Parameter:
+    """node.declare_parameter, with integers taken as doubles and the bounds of
+    `descriptor.additional_constraints` enforced (see the module docstring)."""
+    registry = numbers_of(node)
+    bounds = Bounds.parse(descriptor.additional_constraints)
+    if bounds is not None:
+        registry.bounds[name] = bounds
+    if not is_number(default):
+        return node.declare_parameter(name, default, descriptor)
+    registry.names.add(name)
+    given = node.declare_parameter(name, default,
+                                   ParameterDescriptor(dynamic_typing=True)).value
+    node.undeclare_parameter(name)
+    return node.declare_parameter(name, as_doubles(given), descriptor, ignore_override=True)
