@@ -1,4 +1,4 @@
-"""The seven laws against their equations (MATH.md), on the iiwa model, no simulator."""
+"""The seven laws against their equations (docs/math.md), on the iiwa model, no simulator."""
 
 import numpy as np
 import pytest

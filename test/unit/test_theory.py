@@ -231,6 +231,6 @@ def test_qp_runs_have_no_limit_violation_and_solvers_agree(saturation_runs):
 def test_mass_inverse_weighting_tracks_better_than_clipping(saturation_runs):
     runs, _ = saturation_runs
     assert runs["mass_inverse"].metrics.rms_error < runs["clipping"].metrics.rms_error
-    # Identity weighting is clipping (MATH.md 7): the same run.
+    # Identity weighting is clipping (docs/math.md section 7): the same run.
     assert runs["identity"].metrics.rms_error == pytest.approx(
         runs["clipping"].metrics.rms_error, rel=1e-12)

@@ -46,7 +46,7 @@ def uncertainty_models(nominal: RobotModel, payload_mass=(0.0, 0.0), payload_com
 
 @dataclass(frozen=True)
 class InverseDynamicsBounds:
-    """The constants of the robust inverse dynamics bound (MATH.md section 2)."""
+    """The constants of the robust inverse dynamics bound (docs/math.md section 2)."""
 
     alpha: float  # sup ||M^-1 M^ - I|| (spectral norm)
     M_M: float  # sup of the largest eigenvalue of M^-1 (i.e. sup ||M^-1||)

@@ -1,4 +1,4 @@
-"""Torque optimisation after any law (MATH.md section 7):
+"""Torque optimisation after any law (docs/math.md section 7):
 
     min 1/2 (tau - tau_0)^T Pi (tau - tau_0)   s.t.   tau_min <= tau <= tau_max  (N tau <= c).
 
