@@ -55,7 +55,8 @@ def test_a_running_loop_stops_cleanly_on(node_processes, probe, sig):
 
 
 BAD_CONFIG = {
-    "plant": ({"dt": 1}, "expecting type 'DOUBLE'"),
+    "plant": ({"dt": 1}, "Parameter dt out of range"),  # an int is its double
+    "plant (not a number)": ({"dt": "fast"}, "expecting type 'DOUBLE'"),
     "trajectory": ({"sinusoid.amplitude": [3.0]}, "violates the lower position limit"),
     "controller": ({"computed_torque.kp": [1.0, 2.0]},
                    "computed_torque.kp: expected a scalar or 7 values"),
@@ -65,7 +66,7 @@ BAD_CONFIG = {
 @pytest.mark.parametrize("name", list(BAD_CONFIG))
 def test_a_bad_configuration_exits_with_2_and_one_line(node_processes, name):
     params, reason = BAD_CONFIG[name]
-    proc = node_processes.start(name, params=params)
+    proc = node_processes.start(name.split()[0], params=params)
     assert proc.wait(timeout=60) == 2
     log = node_processes.log(proc)
     assert reason in log and "Traceback" not in log, log

@@ -126,12 +126,18 @@ def declare_parameter(node, name: str, default, descriptor: ParameterDescriptor)
     `descriptor.additional_constraints` enforced (see the module docstring)."""
     registry = numbers_of(node)
     bounds = Bounds.parse(descriptor.additional_constraints)
-    if bounds is not None:
+    if is_number(default):
+        registry.names.add(name)
+        given = node.declare_parameter(name, default,
+                                       ParameterDescriptor(dynamic_typing=True)).value
+        node.undeclare_parameter(name)
+        given = as_doubles(given)
+        # Not numbers ("fast") for a statically typed one: declare from the override again,
+        # for rclpy's own type error (declaring with the given value would take its type).
+        ignore_override = is_number(given) or descriptor.dynamic_typing
+        default = given if ignore_override else default
+    else:
+        ignore_override = False
+    if bounds is not None:  # checked on the value as declared (1.0, not the override's 1)
         registry.bounds[name] = bounds
-    if not is_number(default):
-        return node.declare_parameter(name, default, descriptor)
-    registry.names.add(name)
-    given = node.declare_parameter(name, default,
-                                   ParameterDescriptor(dynamic_typing=True)).value
-    node.undeclare_parameter(name)
-    return node.declare_parameter(name, as_doubles(given), descriptor, ignore_override=True)
+    return node.declare_parameter(name, default, descriptor, ignore_override=ignore_override)
