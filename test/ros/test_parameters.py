@@ -78,7 +78,7 @@ def test_descriptors_come_from_the_gain_specs(controller, probe):
         assert spec.description in d.description
         assert d.read_only == spec.read_only and d.dynamic_typing
         op = ">=" if spec.lower_inclusive else ">"
-        assert d.additional_constraints == f"{op} {spec.lower:g} and <= {spec.upper:g}"
+        assert d.additional_constraints == f"{op} {float(spec.lower)!r} and <= {float(spec.upper)!r}"
         if not spec.lower_inclusive:  # FloatingPointRange is inclusive: it would admit lower
             assert not d.floating_point_range, d.name
             continue

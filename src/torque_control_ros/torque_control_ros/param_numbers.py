@@ -37,7 +37,10 @@ class Bounds:
     lower_inclusive: bool = True
 
     def text(self) -> str:
-        return f"{'>=' if self.lower_inclusive else '>'} {self.lower:g} and <= {self.upper:g}"
+        """The rule, with the bounds in Python's shortest round-trip form (parse(text) is
+        exactly this rule)."""
+        op = ">=" if self.lower_inclusive else ">"
+        return f"{op} {float(self.lower)!r} and <= {float(self.upper)!r}"
 
     @classmethod
     def parse(cls, text: str) -> "Bounds | None":
