@@ -78,7 +78,8 @@ def test_descriptors_come_from_the_gain_specs(controller, probe):
         assert spec.description in d.description
         assert d.read_only == spec.read_only and d.dynamic_typing
         op = ">=" if spec.lower_inclusive else ">"
-        assert d.additional_constraints == f"{op} {float(spec.lower)!r} and <= {float(spec.upper)!r}"
+        rule = f"{op} {float(spec.lower)!r} and <= {float(spec.upper)!r}"
+        assert d.additional_constraints == rule
         if not spec.lower_inclusive:  # FloatingPointRange is inclusive: it would admit lower
             assert not d.floating_point_range, d.name
             continue

@@ -73,7 +73,8 @@ def test_every_requirement_is_a_declared_dependency(filename):
     for name in requirement_names(filename):
         assert name in mapping, f"{filename}: {name} has no row in requirements/dependencies.yaml"
         key = mapping[name]
-        assert key is None or key in everything, f"{filename}: {name} -> {key}: no package.xml declares it"
+        assert key is None or key in everything, (
+            f"{filename}: {name} -> {key}: no package.xml declares it")
 
 
 def test_every_ros_wheel_is_in_the_table():
@@ -92,7 +93,8 @@ def test_every_declared_key_maps_back_to_a_requirement_or_ros():
             if key in pkgs or key in from_wheels or key in t["system_ros_only"]:
                 continue
             assert key in from_pip, f"{pkg_name}: {key} is in no row of the table"
-            assert from_pip[key] in required, f"{pkg_name}: {key} -> {from_pip[key]} is in no requirements file"
+            assert from_pip[key] in required, (
+                f"{pkg_name}: {key} -> {from_pip[key]} is in no requirements file")
 
 
 def test_every_import_of_a_package_is_declared_by_it():

@@ -45,7 +45,8 @@ def test_non_numbers_are_left_to_the_type_checks():
 
 def test_integers_become_doubles_and_nothing_else_changes():
     assert as_doubles(1) == 1.0 and isinstance(as_doubles(1), float)
-    assert as_doubles([1, 2.5]) == [1.0, 2.5] and all(isinstance(x, float) for x in as_doubles([1, 2]))
+    assert as_doubles([1, 2.5]) == [1.0, 2.5]
+    assert all(isinstance(x, float) for x in as_doubles([1, 2]))
     for other in (True, "1", [True, 1], [], None, 2.5):
         assert as_doubles(other) == other
     assert is_number(1.0) and is_number([1.0, 2.0])

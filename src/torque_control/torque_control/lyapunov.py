@@ -1,4 +1,4 @@
-"""Lyapunov pieces shared by the laws (docs/math.md, Conventions): A, B, P and the boundary-layer term.
+"""Lyapunov pieces shared by the laws (docs/math.md, Conventions): A, B, P, boundary layer.
 
 zeta = [e; ed], A = [[0, I], [-Kp, -Kv]], B = [[0], [I]], A^T P + P A = -Q (Q = I).
 """
