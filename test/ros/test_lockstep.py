@@ -8,7 +8,8 @@ resets its plant (the trajectory's first point)."""
 import numpy as np
 import pytest
 from ros_testing import DT_NS, STARTUP_TIMEOUT, start_loop, stamp_ns
-from torque_control.laws import gains_class, make_law
+from torque_control.design import default_gains
+from torque_control.laws import make_law
 from torque_control.torque_qp import TorqueQP
 from torque_control_sim.harness import simulate
 from torque_control_sim.scenarios import build_scenario
@@ -32,8 +33,9 @@ CASES = {
 def harness_torques(case, trajectory, steps: int):
     scenario = build_scenario(case["scenario"], "iiwa")
     law_name = case["controller_type"]
-    law = make_law(law_name, scenario.nominal, gains_class(law_name)(**{
-        k: tuple(v) if isinstance(v, list) else v for k, v in case["gains"].items()}))
+    # The node's defaults: designed from the model for the scenario's stated uncertainty.
+    law = make_law(law_name, scenario.nominal, default_gains(
+        scenario.nominal, law_name, scenario.uncertainty).replace(**case["gains"]))
     qp = None
     if "qp" in case:
         qp = TorqueQP(scenario.nominal, *case["qp"], -scenario.torque_limits,

@@ -10,7 +10,9 @@ from rcl_interfaces.srv import (DescribeParameters, GetParameters, ListParameter
                                 SetParameters, SetParametersAtomically)
 from rclpy.parameter import Parameter, parameter_value_to_python
 from ros_testing import EVERY_MESSAGE, STARTUP_TIMEOUT
+from torque_control.design import default_values
 from torque_control.laws import gains_class, law_names
+from torque_control.model import RobotModel
 
 KP = [450.0, 450.0, 350.0, 350.0, 100.0, 100.0, 50.0]
 START = {"controller_type": "computed_torque", "computed_torque.kp": KP}
@@ -29,6 +31,8 @@ INVALID = {
     "read-only": ({"robot": "panda"}, "read-only"),
     "zero state timeout": ({"state_timeout": 0.0}, "state_timeout"),
     "unknown QP solver": ({"torque_qp.solver": "simplex"}, "torque_qp.solver: unknown"),
+    "unknown robust term": ({"passivity_robust.robust_term": "sliding"},
+                            "passivity_robust.robust_term: must be one of implicit"),
 }
 # Only an atomic set is all or nothing (set_parameters applies each parameter on its own).
 INVALID_TOGETHER = ({"controller_type": "passivity", "passivity.kp": [-5.0] * 7},
@@ -76,6 +80,10 @@ def test_descriptors_come_from_the_gain_specs(controller, probe):
     for d in described:
         spec = expected[d.name]
         assert spec.description in d.description
+        if spec.choices:  # a name: a string parameter, its choices in the description
+            assert all(c in d.description for c in spec.choices)
+            assert not d.dynamic_typing and not d.floating_point_range
+            continue
         assert d.read_only == spec.read_only and d.dynamic_typing
         (r,) = d.floating_point_range
         assert (r.from_value, r.step) == (spec.lower, 0.0)
@@ -83,6 +91,18 @@ def test_descriptors_come_from_the_gain_specs(controller, probe):
     (law,) = probe.call(DescribeParameters, "/controller/describe_parameters",
                         DescribeParameters.Request(names=["controller_type"])).descriptors
     assert all(name in law.description for name in law_names())
+
+
+def test_gain_defaults_are_designed_from_the_model(controller, probe):
+    """One value per joint, the model's design (`design.default_values`, nominal scenario)."""
+    designed = default_values(RobotModel.from_urdf("iiwa"))
+    names = ["passivity.kp", "pd_gravity.kv", "passivity_adaptive.gamma_mass",
+             "robust_inverse_dynamics.robust_term"]
+    values = get(probe, names)
+    for name in names:
+        want = designed[name]
+        assert (list(values[name]) if isinstance(want, list) else values[name]) == want
+    assert len(values["passivity.kp"]) == 7
 
 
 def test_the_params_file_is_applied(controller, probe):

@@ -10,8 +10,10 @@ import numpy as np
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.parameter import Parameter
 from ros_testing import STARTUP_TIMEOUT, start_loop, stamp_ns
+from torque_control.design import default_gains
 from torque_control.laws import make_law
 from torque_control.model import RobotModel
+from torque_control_sim.scenarios import build_scenario
 
 BLEND_TIME = 0.05  # [s], the controller's default
 DT = 1e-3
@@ -63,7 +65,12 @@ def test_switch_to_passivity_adaptive_and_new_gains_are_bumpless(node_processes,
     loop = start_loop(node_processes, probe, {"controller_type": "pd_gravity",
                                               "scenario": "payload"})
     model = RobotModel.from_urdf("iiwa")
-    kp = (1.5 * np.asarray(make_law("passivity_adaptive", model).gains.kp)).tolist()
+    uncertainty = build_scenario("payload", model).uncertainty  # the node's design
+
+    def designed(name, **changes):
+        return make_law(name, model, default_gains(model, name, uncertainty).replace(**changes))
+
+    kp = (1.5 * np.asarray(designed("passivity_adaptive").gains.kp)).tolist()
     set_at(probe, loop, SWITCH_AFTER, {"controller_type": "passivity_adaptive"})
     t_law = loop.sim_time()
     set_at(probe, loop, t_law + GAINS_AFTER, {"passivity_adaptive.kp": kp})
@@ -88,21 +95,20 @@ def test_switch_to_passivity_adaptive_and_new_gains_are_bumpless(node_processes,
 
     # The laws recomputed offline: pd_gravity, then passivity_adaptive from the switch,
     # then one with the new kp from the gain change (starting from the estimate of the first).
-    pd = make_law("pd_gravity", model)
+    pd = designed("pd_gravity")
     tau_pd = np.array([pd.compute(*xk) for xk in x])
     k_law = first_difference(tau, tau_pd, 1)
     assert t[k_law] >= SWITCH_AFTER
-    adaptive, stiffer = make_law("passivity_adaptive", model), None
+    adaptive, stiffer = designed("passivity_adaptive"), None
     tau_a, tau_b = np.full_like(tau, np.nan), np.full_like(tau, np.nan)
     for k in range(k_law, len(x)):
         tau_a[k] = adaptive.compute(*x[k])
     expected = np.where(np.isnan(tau_a), tau_pd, tau_a)
     k_gains = first_difference(tau, expected, k_law + int(round(BLEND_TIME / DT)) + 1)
-    adaptive = make_law("passivity_adaptive", model)  # again, to seed at the change
+    adaptive = designed("passivity_adaptive")  # again, to seed at the change
     for k in range(k_law, len(x)):
         if k == k_gains:
-            gains = adaptive.gains.replace(kp=tuple(kp))
-            stiffer = make_law("passivity_adaptive", model, gains)
+            stiffer = designed("passivity_adaptive", kp=tuple(kp))
             stiffer.pi_hat = adaptive.pi_hat
         tau_a[k] = adaptive.compute(*x[k])
         if stiffer is not None:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from torque_control import design
 from torque_control.laws import make_law
 from torque_control.laws._adaptive import _scaled_central_inertia, _INERTIA_INDEX
 from torque_control.model import RobotModel
@@ -62,28 +63,28 @@ def model():
     return RobotModel.from_urdf("iiwa")
 
 
-def test_an_inconsistent_first_moment_is_moved_back_towards_the_nominal(model):
-    law = make_law("adaptive_inverse_dynamics", model)
+def payload_gains(model, name):
+    """Designed gains with a box that holds a 3 kg payload within 0.1 m of the flange."""
+    return design.default_gains(model, name, design.Uncertainty(payload_mass=(0.0, 3.0)))
+
+
+def test_an_inconsistent_first_moment_gets_the_inertia_it_needs(model):
+    law = make_law("adaptive_inverse_dynamics", model,
+                   payload_gains(model, "adaptive_inverse_dynamics"))
     bad = model.pi.copy()
-    h_0, h_bad = model.pi[-9:-6], np.array([0.02, 0.04, 0.006])
+    h_bad = np.array([0.02, 0.04, 0.006])
     bad[-9:-6] = h_bad  # |m c|^2 / m = 6.7e-3 > I = 1.1e-3 kg m^2
     assert central_inertia_min_eigenvalues(bad)[-1] < 0.0
     law.pi_hat = bad
     pi_hat = law.pi_hat.copy()
-    assert_allclose(pi_hat[:-9], bad[:-9])  # the other bodies, the last body's mass
-    assert_allclose(pi_hat[-6:], bad[-6:])  # and inertia are untouched
-    s = np.linalg.norm(pi_hat[-9:-6] - h_0) / np.linalg.norm(h_bad - h_0)
-    assert_allclose(pi_hat[-9:-6], h_0 + s * (h_bad - h_0), rtol=1e-12)  # on the segment
-    assert 0.0 < s < 1.0
-    assert central_inertia_min_eigenvalues(pi_hat).min() >= 0.0
-    further = pi_hat.copy()
-    further[-9:-6] = h_0 + (s + 1.0 / 250.0) * (h_bad - h_0)  # the step is found to 1/289
-    assert central_inertia_min_eigenvalues(further)[-1] < 0.0
+    assert_allclose(pi_hat[:-6], bad[:-6])  # the other bodies, the last body's m and h
+    assert np.all(pi_hat[[-6, -4, -1]] >= bad[[-6, -4, -1]])  # its inertia is raised
+    assert central_inertia_min_eigenvalues(pi_hat)[-1] == pytest.approx(0.0, abs=1e-12)
     assert np.all(pi_hat >= law.estimate.lower) and np.all(pi_hat <= law.estimate.upper)
 
 
 def test_passivity_adaptive_estimate_is_only_box_projected(model):
-    law = make_law("passivity_adaptive", model)
+    law = make_law("passivity_adaptive", model, payload_gains(model, "passivity_adaptive"))
     bad = model.pi.copy()
     bad[-10 + 1:-10 + 4] = [0.02, 0.04, 0.006]
     law.pi_hat = bad

@@ -28,12 +28,31 @@ def test_alpha_below_one_for_inertia_and_light_payload_ranges(iiwa):
 
 
 @pytest.mark.parametrize("payload,scale", [((0.0, 3.0), (1.0, 1.0)), ((0.0, 50.0), (0.2, 5.0))])
-def test_alpha_at_least_one_is_refused(iiwa, payload, scale):
-    # 3 kg at 5 cm from the flange already gives ||M^-1 M^ - I|| ~ 6.5 on the iiwa (the
-    # spectral radius is < 1, the norm the bound needs is not): the design is refused.
-    with pytest.raises(GainError, match=r"^alpha: .* >= 1"):
-        RobustInverseDynamicsGains.from_uncertainty(iiwa, 10.0, payload, (0.0, 0.0, 0.05),
+def test_alpha_at_least_one_picks_M_hat_from_the_bounds_of_M_inverse(iiwa, payload, scale):
+    # 3 kg at 5 cm from the flange already gives ||M^-1 M^ - I|| ~ 7 on the iiwa with the
+    # nominal M^ (the spectral radius is < 1, the norm the bound needs is not): the design
+    # takes M^ = 2/(M_M + M_m) I instead, whose alpha = (M_M - M_m)/(M_M + M_m) < 1.
+    g = RobustInverseDynamicsGains.from_uncertainty(iiwa, 10.0, payload, (0.0, 0.0, 0.05),
                                                     scale, samples=100)
+    truths = bounds.uncertainty_models(iiwa, payload, (0.0, 0.0, 0.05), scale)
+    b = bounds.inverse_dynamics_bounds(iiwa, truths, samples=100)
+    assert b.alpha_nominal >= 1.0 and b.mass_model == g.mass_model == "scaled_identity"
+    assert g.alpha == b.alpha == pytest.approx((b.M_M - b.M_m) / (b.M_M + b.M_m))
+    assert g.alpha < 1.0
+    assert g.mass_scale == pytest.approx(2.0 / (b.M_M + b.M_m))
+    assert "alpha = " in b.describe() and "I = 2/(M_M + M_m) I" in b.describe()
+    qs, _ = bounds.sample_joint_space(iiwa, 100)  # the same samples
+    worst = max(np.linalg.norm(g.mass_scale * np.linalg.inv(t.mass_matrix(q)) - np.eye(7), 2)
+                for q in qs for t in truths)
+    assert worst <= g.alpha + 1e-12
+
+
+def test_no_M_hat_is_refused_with_the_reason(iiwa, monkeypatch):
+    """Only an M^-1 not bounded away from 0 (a singular M somewhere) defeats every M^."""
+    truth = iiwa.with_payload(3.0, (0.0, 0.0, 0.05))
+    monkeypatch.setattr(truth, "mass_matrix", lambda q: np.diag([1e300] + [1.0] * 6))
+    with pytest.raises(GainError, match=r"^alpha: no M\^ gives .* not bounded away from 0"):
+        bounds.inverse_dynamics_bounds(iiwa, [truth], samples=5)
 
 
 def test_scaled_identity_choice_of_the_text(iiwa):

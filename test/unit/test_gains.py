@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from torque_control import bounds
+from torque_control import bounds, design
 from torque_control.errors import GainError, TorqueControlError
-from torque_control.gains import IIWA_REFERENCE_INERTIA, Gains, pd_from_frequency
+from torque_control.gains import Gains, pd_from_frequency
 from torque_control.laws import gains_class, law_names, make_law
 from torque_control.laws.passivity_robust import PassivityRobustGains
 from torque_control.laws.robust_inverse_dynamics import RobustInverseDynamicsGains
@@ -25,7 +25,9 @@ def iiwa():
 
 def invalid_values(spec):
     """(value, why) pairs that violate the field's metadata."""
-    out = [(math.nan, "finite"), (math.inf, "finite")]
+    if spec.choices:
+        return [("sliding", "one of"), (1.0, "one of"), ("", "one of")]
+    out = [(math.nan, "finite"), (math.inf, "finite"), ("stiff", "number")]
     out.append((spec.lower - 1.0, ">=" if spec.lower_inclusive else ">"))
     if not spec.lower_inclusive:
         out.append((spec.lower, ">"))
@@ -83,20 +85,55 @@ def test_pd_from_frequency():
     assert issubclass(gains_class("computed_torque"), Gains)
 
 
-def test_torque_defaults_follow_the_iiwa_reference_inertia(iiwa):
-    assert_allclose(IIWA_REFERENCE_INERTIA, bounds.reference_inertia(iiwa), rtol=0.01)
-    kp, kv = pd_from_frequency(20.0, 1.0, IIWA_REFERENCE_INERTIA)
-    assert gains_class("passivity")().kp == kp and gains_class("pd_gravity")().kv == kv
+@pytest.mark.parametrize("law", ["pd_gravity", "passivity", "passivity_robust",
+                                 "passivity_adaptive"])
+def test_torque_defaults_follow_the_model_reference_inertia(iiwa, law):
+    kp, kv = pd_from_frequency(np.full(N, design.BANDWIDTH), design.DAMPING,
+                               bounds.reference_inertia(iiwa))
+    g = design.default_gains(iiwa, law)
+    assert_allclose(g.kp, kp) and assert_allclose(g.kv, kv)
+    assert len(g.kp) == N and make_law(law, iiwa).gains == g  # None means designed
 
 
-def test_robust_defaults_cover_the_computed_bound(iiwa):
+def test_acceleration_defaults_are_the_bandwidth_per_joint(iiwa):
+    g = design.default_gains(iiwa, "computed_torque")
+    assert_allclose(g.kp, np.full(N, design.BANDWIDTH ** 2))
+    assert_allclose(g.kv, np.full(N, 2.0 * design.DAMPING * design.BANDWIDTH))
+
+
+def test_robust_defaults_are_the_computed_bound(iiwa):
+    unc = design.Uncertainty(inertia_scale=(0.9, 1.1))
+    g = design.default_gains(iiwa, "robust_inverse_dynamics", unc)
+    _, v_d, a_d = design._samples(iiwa, None, 1e-3)
     computed = RobustInverseDynamicsGains.from_uncertainty(
-        iiwa, qdd_max=10.0, inertia_scale=(0.9, 1.1), velocity_limit=2.0)
-    default = RobustInverseDynamicsGains()
-    assert computed.rho <= default.rho < 1.1 * computed.rho
-    assert computed.alpha <= default.alpha < 1.05 * computed.alpha
-    computed = PassivityRobustGains.from_uncertainty(iiwa)
-    assert computed.rho <= PassivityRobustGains().rho < 1.1 * computed.rho
+        iiwa, float(np.max(np.linalg.norm(a_d, axis=1))), inertia_scale=(0.9, 1.1),
+        velocity_limit=design.VELOCITY_MARGIN * np.max(np.abs(v_d), axis=0))
+    assert (g.rho, g.alpha, g.mass_model) == (computed.rho, computed.alpha, "nominal")
+    assert 0.11 < g.alpha < 0.2 and g.robust_term == "implicit"
+    computed = PassivityRobustGains.from_uncertainty(iiwa, 0.1, 0.0, 0.05)
+    assert design.default_gains(iiwa, "passivity_robust", unc).rho == computed.rho > 0.0
+    assert design.default_gains(iiwa, "passivity_robust").rho == 0.0  # exact model
+
+
+@pytest.mark.parametrize("law", ["adaptive_inverse_dynamics", "passivity_adaptive"])
+def test_adaptation_gains_scale_with_each_body(iiwa, law):
+    """Gamma^-1 = gamma S^2: the ratio of two bodies' mass rates is their boxes' ratio."""
+    unc = design.Uncertainty(payload_mass=(0.0, 3.0))
+    g = design.default_gains(iiwa, law, unc)
+    lower, upper = bounds.parameter_box(iiwa.pi, g.parameter_range, g.payload_mass_max,
+                                        g.payload_radius)
+    half_mass = 0.5 * (upper - lower)[::10]
+    rate = 1.0 / np.asarray(g.gamma_mass)
+    assert_allclose(rate / rate[0], (half_mass / half_mass[0]) ** 2, rtol=1e-9)
+    assert g.payload_mass_max == 3.0 and g.parameter_range == design.MIN_PARAMETER_RANGE
+
+
+def test_default_values_are_parameter_values_of_the_model_length(iiwa):
+    values = design.default_values(iiwa)
+    assert len(values["passivity.kp"]) == N and isinstance(values["passivity.kp"], list)
+    assert values["robust_inverse_dynamics.robust_term"] == "implicit"
+    assert set(values) == {f"{law}.{s.name}" for law in law_names()
+                           for s in gains_class(law).field_specs()}
 
 
 def test_from_uncertainty_keeps_other_gains(iiwa):

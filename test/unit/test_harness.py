@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from torque_control.errors import GainError, TorqueControlError
+from torque_control import bounds
+from torque_control.errors import TorqueControlError
 from torque_control.laws import law_class
 from torque_control.metrics import tracking_metrics
 from torque_control.model import RobotModel
@@ -125,14 +126,15 @@ def test_scenarios_differ_from_the_nominal_model_as_stated():
 def test_gains_are_designed_for_the_scenario_and_robot():
     payload = build_scenario("payload")
     trajectory = standard_sinusoid(payload.nominal, 2.0).to_points(1e-3)
-    with pytest.raises(GainError, match="alpha"):  # a 3 kg payload: alpha >= 1
-        design_gains("robust_inverse_dynamics", payload, trajectory)
+    # A 3 kg payload: the nominal M^ gives alpha >= 1, so M^ = 2/(M_M + M_m) I is chosen.
+    robust = design_gains("robust_inverse_dynamics", payload, trajectory)
+    assert robust.mass_model == "scaled_identity" and 0.9 < robust.alpha < 1.0
     assert design_gains("passivity_robust", payload, trajectory).rho > 1.0
     assert design_gains("passivity_adaptive", payload, trajectory).payload_mass_max >= 3.0
     iiwa, panda = build_scenario("nominal"), build_scenario("nominal", "panda")
     kp_iiwa = np.asarray(design_gains("pd_gravity", iiwa, trajectory).kp)
     kp_panda = np.asarray(design_gains("pd_gravity", panda, trajectory).kp)
-    assert_allclose(kp_iiwa, law_class("pd_gravity").Gains().kp, rtol=0.05)
+    assert_allclose(kp_iiwa, 400.0 * bounds.reference_inertia(iiwa.nominal))
     assert kp_panda[6] > 100 * kp_iiwa[6]  # the Panda's wrist is far heavier
 
 

@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
+from torque_control import design
 from torque_control.laws import gains_class, law_names, make_law
 from torque_control.lyapunov import boundary_layer, lyapunov_matrix
 from torque_control.model import RobotModel
@@ -65,7 +66,12 @@ def test_robust_laws_with_rho_zero_are_their_nominal_laws(model, seed):
     pairs = [("robust_inverse_dynamics", "computed_torque", dict(rho=0.0, alpha=0.0)),
              ("passivity_robust", "passivity", dict(rho=0.0))]
     for robust, nominal, zero in pairs:
-        law = make_law(robust, model, gains_class(robust)(**zero))
+        for term in ("implicit", "boundary_layer"):
+            law = make_law(robust, model, make_law(robust, model).gains.replace(
+                robust_term=term, **zero))
+            assert_allclose(law.compute(0.0, *x), make_law(nominal, model).compute(0.0, *x),
+                            rtol=1e-10, atol=1e-9)
+        law = make_law(robust, model, make_law(robust, model).gains.replace(**zero))
         assert_allclose(law.compute(0.0, *x), make_law(nominal, model).compute(0.0, *x),
                         rtol=1e-10, atol=1e-9)
 
@@ -94,7 +100,8 @@ def test_boundary_layer_is_continuous_at_eps(seed, rho, eps):
 
 def test_robust_dy_follows_the_state_dependent_rho(model):
     q, v, q_d, v_d, a_d = sample(model, 3, scale=5.0)
-    gains = gains_class("robust_inverse_dynamics")(rho=100.0, alpha=0.5, eps=1e-6)
+    gains = gains_class("robust_inverse_dynamics")(rho=100.0, alpha=0.5, eps=1e-6,
+                                                   robust_term="boundary_layer")
     law = make_law("robust_inverse_dynamics", model, gains)
     tau = law.compute(0.0, q, v, q_d, v_d, a_d)
     e, ed = q_d - q, v_d - v
@@ -156,10 +163,12 @@ def test_estimates_stay_in_the_projection_box(model, seed):
 
 def test_adaptive_inverse_dynamics_falls_back_to_the_nominal_mass_matrix(model):
     q, v, q_d, v_d, a_d = sample(model, 8)
-    law = make_law("adaptive_inverse_dynamics", model)
+    law = make_law("adaptive_inverse_dynamics", model, design.default_gains(
+        model, "adaptive_inverse_dynamics", design.Uncertainty(payload_mass=(0.0, 5.0))))
     bad = model.pi.copy()
     bad[-10 + 5] = law.estimate.upper[-10 + 5]  # large Ixy of the last body: M^ indefinite
     bad[-10 + 4] = bad[-10 + 6] = law.estimate.lower[-10 + 4]
+    law.estimate.physically_consistent = False  # only the box: the guard is the safety net
     law.pi_hat = bad
     tau = law.compute(0.0, q, v, q_d, v_d, a_d)
     assert law.state()["mass_fallback"] == 1.0

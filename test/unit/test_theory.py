@@ -7,8 +7,8 @@ simulation is an xfail(strict=True) whose reason gives the measured figures.
 import numpy as np
 import pytest
 
-from torque_control.gains import IIWA_REFERENCE_INERTIA
-from torque_control.laws import gains_class, law_names, make_law
+from torque_control import design
+from torque_control.laws import law_names, make_law
 from torque_control.torque_qp import TorqueQP
 from torque_control.trajectories import Sinusoid, hold, standard_sinusoid
 from torque_control_sim.harness import simulate
@@ -16,15 +16,16 @@ from torque_control_sim.scenarios import build_scenario
 
 DURATION = 10.0
 PERIOD = 2.0  # repetitive task: every joint at 0.5 Hz, 5 periods
+LONG_PERIODS = 20  # the robust laws' flatness is checked over this many periods
 # Exact-model floor of a 1 kHz loop on PyBullet: its semi-implicit Euler makes v_k the
 # backward difference of q (v at t_k - dt/2), so the loop sees ed ~ dt/2 a_d and settles at
-# e ~ (Kv/Kp) dt/2 a_d = (2 zeta/w) dt/2 a_d: 4.4e-4 rad RMS at w = 20 rad/s. w = 100 rad/s
-# (Kv dt = 0.2, still far from the 1 kHz stability limit Kv dt = 2) brings it below 1e-4.
-# Passivity: e ~ dt/2 a_d / Lambda, so Lambda = 250 1/s, with Kv = 80 m_ref (Kv / M_ii up to
-# 530 1/s on joint 1) instead of the w-rule, which would put Kv / M_11 at 1300 1/s.
+# e ~ (Kv/Kp) dt/2 a_d = (2 zeta/w) dt/2 a_d: 4.4e-4 rad RMS at the default w = 20 rad/s.
+# w = 100 rad/s (Kv dt = 0.2, still far from the 1 kHz stability limit Kv dt = 2) brings it
+# below 1e-4. Passivity: e ~ dt/2 a_d / Lambda, Lambda = w / (2 zeta), so Lambda = 250 1/s
+# with Kv = 2 zeta w m_ref = 80 m_ref (w = 141 rad/s, zeta = 0.283; Kv / M_ii up to 530 1/s
+# on the iiwa's joint 1) instead of zeta = 1, which would put Kv / M_11 at 1300 1/s.
 W_EXACT = 100.0
-PASSIVITY_KV = 80.0 * np.array(IIWA_REFERENCE_INERTIA)
-PASSIVITY_LAMBDA = 250.0
+PASSIVITY_W, PASSIVITY_ZETA = np.sqrt(80.0 * 250.0), 0.5 * 80.0 / np.sqrt(80.0 * 250.0)
 
 
 def loop(law, plant, trajectory, duration, q_offset):
@@ -43,15 +44,6 @@ def loop(law, plant, trajectory, duration, q_offset):
                            if np.ndim(states[0][key]) == 0}
 
 
-def stated_uncertainty(scenario):
-    """The scenario's stated uncertainty as a parameter box: inertia scale range, payload
-    mass range, a payload radius of twice the stated centre-of-mass distance."""
-    u = scenario.uncertainty
-    return dict(parameter_range=max(abs(1.0 - s) for s in u.inertia_scale),
-                payload_mass_max=max(u.payload_mass),
-                payload_radius=2.0 * float(np.linalg.norm(u.payload_com)))
-
-
 def per_period_rms(result):
     e2 = np.sum((result.q_d - result.q) ** 2, axis=1)
     per = int(round(PERIOD / (result.t[1] - result.t[0])))
@@ -68,16 +60,26 @@ def nominal():
 def exact_runs(nominal):
     model = nominal.nominal
     trajectory = standard_sinusoid(model, DURATION)
-    laws = {"computed_torque": gains_class("computed_torque").from_frequency(W_EXACT),
-            "passivity": gains_class("passivity")(kp=tuple(PASSIVITY_LAMBDA * PASSIVITY_KV),
-                                                  kv=tuple(PASSIVITY_KV))}
-    return {name: simulate(make_law(name, model, g), nominal.make_plant(), trajectory)
+    laws = {"computed_torque": design.default_gains(model, "computed_torque",
+                                                    bandwidth=W_EXACT),
+            "passivity": design.default_gains(model, "passivity", bandwidth=PASSIVITY_W,
+                                              damping=PASSIVITY_ZETA)}
+    runs = {name: simulate(make_law(name, model, g), nominal.make_plant(), trajectory)
             for name, g in laws.items()}
+    runs.update({f"{name} (default gains)": simulate(make_law(name, model),
+                                                     nominal.make_plant(), trajectory)
+                 for name in laws})
+    return runs
 
 
 @pytest.mark.parametrize("name", ["computed_torque", "passivity"])
 def test_exact_model_tracks_below_1e_4_rad(exact_runs, name):
     assert exact_runs[name].metrics.rms_error < 1e-4
+
+
+@pytest.mark.parametrize("name", ["computed_torque", "passivity"])
+def test_exact_model_tracks_below_1e_3_rad_with_the_default_gains(exact_runs, name):
+    assert exact_runs[f"{name} (default gains)"].metrics.rms_error < 1e-3
 
 
 def test_pd_gravity_converges_on_a_set_point(nominal):
@@ -103,36 +105,40 @@ def lyapunov_runs(nominal):
 @pytest.mark.parametrize("name", [n for n in law_names() if n != "pd_gravity"])
 def test_lyapunov_function_decreases_on_the_exact_model(lyapunov_runs, name):
     """No step raises V by more than 1e-6 V_0 (the 1 kHz floor: once V is small, the dt/2
-    velocity bias of the plant shows) and V ends below V_0 / 2. The robust laws stay in their
-    boundary layer, where V still decreases with an exact model."""
+    velocity bias of the plant shows) and V ends below V_0 / 2. With the exact model the
+    designed rho is 0: the robust laws are their nominal laws."""
     _, _, states = lyapunov_runs[name]
     V = states["V"]
     assert np.max(np.diff(V)) <= 1e-6 * V[0]
     assert V[-1] < 0.5 * V[0]
-    assert np.all(states.get("in_boundary_layer", 1.0) == 1.0)
 
 
 # --- 2./3. payload, repetitive task ----------------------------------------------------
+def designed_runs(scenario, trajectory, names):
+    """Each law with its default gains designed for the scenario's stated uncertainty (rho,
+    alpha and M^ from the bounds, the adaptive boxes) and this motion."""
+    model = scenario.nominal
+    return {name: simulate(make_law(name, model, design.default_gains(
+                model, name, scenario.uncertainty, trajectory)),
+                scenario.make_plant(), trajectory) for name in names}
+
+
 @pytest.fixture(scope="module")
 def payload_runs():
-    """Adaptive boxes and the passivity robust rho = ||pi - pi_0|| (3.05) come from the stated
-    uncertainty. Robust inverse dynamics runs with its default rho (inertia +-10 %): the
-    text's bound refuses this payload (alpha = ||M^-1 M^ - I|| ~ 6.5 >= 1, see test_bounds)."""
+    """The robust laws' rho come from the stated uncertainty: passivity robust's
+    rho = ||pi - pi_0|| = 3.05; robust inverse dynamics' nominal M^ gives alpha ~ 7 >= 1, so
+    the design takes M^ = 2/(M_M + M_m) I (alpha < 1, see test_bounds)."""
     scenario = build_scenario("payload")
-    model = scenario.nominal
-    standard = standard_sinusoid(model)
+    standard = standard_sinusoid(scenario.nominal)
     trajectory = Sinusoid(standard.q0, standard.amplitude, 1.0 / PERIOD, 0.0, DURATION)
-    box = stated_uncertainty(scenario)
-    gains = {name: gains_class(name)() for name in ("computed_torque", "robust_inverse_dynamics")}
-    gains["passivity_robust"] = gains_class("passivity_robust").from_uncertainty(model, **box)
-    gains.update({name: gains_class(name)(**box) for name in
-                  ("adaptive_inverse_dynamics", "passivity_adaptive")})
-    return {name: simulate(make_law(name, model, g), scenario.make_plant(), trajectory)
-            for name, g in gains.items()}
+    return designed_runs(scenario, trajectory, (
+        "computed_torque", "robust_inverse_dynamics", "passivity_robust",
+        "adaptive_inverse_dynamics", "passivity_adaptive"))
 
 
 @pytest.mark.parametrize("name", ["robust_inverse_dynamics", "passivity_robust"])
-def test_robust_laws_stay_in_the_boundary_layer_below_a_third_of_E0(payload_runs, name):
+def test_robust_laws_stay_on_the_sliding_surface_below_a_third_of_E0(payload_runs, name):
+    """The implicit term (the default) keeps w+ = 0 (`in_boundary_layer`) on every step."""
     e0 = payload_runs["computed_torque"].metrics.rms_error
     run = payload_runs[name]
     assert np.all(run.signals["in_boundary_layer"] == 1.0)
@@ -143,22 +149,14 @@ def test_robust_laws_stay_in_the_boundary_layer_below_a_third_of_E0(payload_runs
 def payload_standard_runs():
     """The same claim on the standard motion (joints at 0.2 ... 0.5 Hz, faster wrist)."""
     scenario = build_scenario("payload")
-    model = scenario.nominal
-    gains = {"computed_torque": gains_class("computed_torque")(),
-             "robust_inverse_dynamics": gains_class("robust_inverse_dynamics")(),
-             "passivity_robust": gains_class("passivity_robust").from_uncertainty(
-                 model, **stated_uncertainty(scenario))}
-    return {name: simulate(make_law(name, model, g), scenario.make_plant(),
-                           standard_sinusoid(model, DURATION)) for name, g in gains.items()}
+    return designed_runs(scenario, standard_sinusoid(scenario.nominal, DURATION),
+                         ("computed_torque", "robust_inverse_dynamics", "passivity_robust"))
 
 
-@pytest.mark.parametrize("name", [
-    "robust_inverse_dynamics",
-    pytest.param("passivity_robust", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured on the standard motion: 0.421 rad RMS vs E0 = 0.768 (0.55 E0); the 1 kHz "
-        "loop needs rho/eps <= 3e-4 (lambda_max(M^-1 Y Y^T) ~ 7e5 from the 1e-3 kg m^2 "
-        "wrist), which leaves the robust term too weak")))])
+@pytest.mark.parametrize("name", ["robust_inverse_dynamics", "passivity_robust"])
 def test_robust_laws_below_a_third_of_E0_on_the_standard_motion(payload_standard_runs, name):
+    """With the boundary layer passivity robust missed this (0.421 rad vs E0 = 0.768: the
+    1 kHz loop caps rho/eps at 3e-4); the implicit term is not capped."""
     e0 = payload_standard_runs["computed_torque"].metrics.rms_error
     run = payload_standard_runs[name]
     assert np.all(run.signals["in_boundary_layer"] == 1.0)
@@ -177,15 +175,24 @@ def test_adaptive_error_decreases_period_after_period(payload_runs, name):
     assert len(rms) == 5 and np.all(np.diff(rms) < 0.0)
 
 
-@pytest.mark.parametrize("name", [
-    pytest.param("robust_inverse_dynamics", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured: per-period RMS 0.0455, 0.0480, 0.0533, 0.0607 rad (periods 2-5), and on "
-        "to 0.140 by period 10 of a 20 s run (x1.18 per period): the payload breaks the "
-        "design's premise alpha < 1 (alpha ~ 6.5) and the boundary-layer loop slowly "
-        "diverges"))),
-    "passivity_robust"])
-def test_robust_error_stays_flat_period_after_period(payload_runs, name):
-    rms = per_period_rms(payload_runs[name])[1:]  # the first period holds the transient
+@pytest.fixture(scope="module")
+def robust_long_runs():
+    """The robust laws over 20 periods of the repetitive task (40 s)."""
+    scenario = build_scenario("payload")
+    standard = standard_sinusoid(scenario.nominal)
+    trajectory = Sinusoid(standard.q0, standard.amplitude, 1.0 / PERIOD, 0.0,
+                          LONG_PERIODS * PERIOD)
+    return designed_runs(scenario, trajectory, ("robust_inverse_dynamics", "passivity_robust"))
+
+
+@pytest.mark.parametrize("name", ["robust_inverse_dynamics", "passivity_robust"])
+def test_robust_error_stays_flat_period_after_period(robust_long_runs, name):
+    """With the default rho (inertia +-10 %) and the nominal M^ (alpha ~ 7 under this payload)
+    robust inverse dynamics grew x1.18 per period (0.140 rad by period 10); designed for the
+    payload it stays flat over 20 periods."""
+    rms = per_period_rms(robust_long_runs[name])
+    assert len(rms) == LONG_PERIODS
+    rms = rms[1:]  # the first period holds the transient
     assert rms.max() < 1.1 * rms.min()
 
 

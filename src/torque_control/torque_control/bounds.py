@@ -44,25 +44,46 @@ def uncertainty_models(nominal: RobotModel, payload_mass=(0.0, 0.0), payload_com
     return models
 
 
+MASS_MODELS = ("nominal", "scaled_identity")
+
+
 @dataclass(frozen=True)
 class InverseDynamicsBounds:
-    """The constants of the robust inverse dynamics bound (MATH.md section 2)."""
+    """The constants of the robust inverse dynamics bound (MATH.md section 2) for the M^ the
+    design picked: `mass_model` "nominal" (M^ = M^(q) of the nominal model) or
+    "scaled_identity" (M^ = mass_scale I, mass_scale = 2/(M_M + M_m))."""
 
-    alpha: float  # sup ||M^-1 M^ - I|| (spectral norm)
+    alpha: float  # sup ||M^-1 M^ - I|| (spectral norm) for the chosen M^
     M_M: float  # sup of the largest eigenvalue of M^-1 (i.e. sup ||M^-1||)
     M_m: float  # inf of the smallest eigenvalue of M^-1
     Phi: float  # sup ||C~ v + g~||, tilde = nominal - truth
+    mass_model: str = "nominal"
+    mass_scale: float = 1.0  # [kg m^2] of M^ = mass_scale I (scaled_identity only)
+    alpha_nominal: float = 0.0  # sup ||M^-1 M^ - I|| with the nominal M^(q)
 
     def rho(self, Q_M: float) -> float:
         """Constant part of rho: (alpha Q_M + M_M Phi) / (1 - alpha)."""
         return (self.alpha * Q_M + self.M_M * self.Phi) / (1.0 - self.alpha)
 
+    def describe(self) -> str:
+        what = ("M^ = M^(q), the nominal model" if self.mass_model == "nominal" else
+                f"M^ = {self.mass_scale:.4g} I = 2/(M_M + M_m) I (the nominal M^ gives "
+                f"alpha = {self.alpha_nominal:.3g} >= 1)")
+        return f"{what}; alpha = {self.alpha:.4g}"
+
 
 def inverse_dynamics_bounds(nominal: RobotModel, truths: list[RobotModel], samples: int = 500,
                             seed: int = 0, velocity_limit=None) -> InverseDynamicsBounds:
-    """Sample alpha, M_M, M_m, Phi over the joint space and the truth models.
+    """Sample alpha, M_M, M_m, Phi over the joint space and the truth models, and pick M^.
 
-    Raises GainError when alpha >= 1: then no rho makes the robust design work.
+    The nominal M^(q) is kept when it gives alpha < 1. Otherwise M^ is chosen from the
+    bounds of M^-1 over the uncertainty (the reference text's remedy): M^ = 2/(M_M + M_m) I,
+    for which c M^-1 - I is symmetric with eigenvalues in [c M_m - 1, c M_M - 1], so
+    alpha = (M_M - M_m)/(M_M + M_m) < 1 for every positive definite M. (Per configuration or
+    per joint choices from the bounds, e.g. the harmonic mean of the corner models' M, were
+    measured and stay >= 1 on the iiwa, the 2- and 3-joint and the 6-joint arms with the
+    3 kg payload; only the scaled identity always works.) Raises GainError only when no M^
+    can give alpha < 1: M^-1 not bounded away from 0 over the samples.
     """
     qs, vs = sample_joint_space(nominal, samples, seed, velocity_limit)
     eye = np.eye(nominal.n)
@@ -77,10 +98,17 @@ def inverse_dynamics_bounds(nominal: RobotModel, truths: list[RobotModel], sampl
             alpha = max(alpha, np.linalg.norm(M_inv @ M_hat - eye, 2))
             M_M, M_m = max(M_M, eig[-1]), min(M_m, eig[0])
             Phi = max(Phi, np.linalg.norm(h_hat - truth.inverse_dynamics(q, v, 0.0 * v)))
-    if alpha >= 1.0:
-        raise GainError(f"alpha: the model uncertainty gives ||M^-1 M^ - I|| = {alpha:.3g} >= 1;"
-                        f" the robust inverse dynamics bound needs alpha < 1 (reduce the range)")
-    return InverseDynamicsBounds(float(alpha), float(M_M), float(M_m), float(Phi))
+    if alpha < 1.0:
+        return InverseDynamicsBounds(float(alpha), float(M_M), float(M_m), float(Phi),
+                                     alpha_nominal=float(alpha))
+    scaled = (M_M - M_m) / (M_M + M_m)
+    if not (M_m > 0.0 and scaled < 1.0 - 1e-12):
+        raise GainError(f"alpha: no M^ gives ||M^-1 M^ - I|| < 1: the nominal M^ gives "
+                        f"{alpha:.3g} and M^-1 is not bounded away from 0 (smallest "
+                        f"eigenvalue {M_m:.3g}); the robust inverse dynamics bound needs alpha"
+                        f" < 1 (reduce the range)")
+    return InverseDynamicsBounds(float(scaled), float(M_M), float(M_m), float(Phi),
+                                 "scaled_identity", float(2.0 / (M_M + M_m)), float(alpha))
 
 
 def parameter_box(pi_0: np.ndarray, relative_range: float, payload_mass_max: float,

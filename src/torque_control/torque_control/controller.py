@@ -4,7 +4,8 @@ replay both run, so that they cannot drift apart.
 Settings are parameter-style values `{"controller_type": ..., "<law>.<gain>": ...,
 "torque_qp.enabled"/"weighting"/"solver": ..., "torque_limits": [N m] (1 or n), "blend_time":
 [s]}`, validated as a whole (`controller_settings`); a missing one takes its default (every
-gain its spec's), except `torque_limits`; keys the core does not know are ignored.
+gain its design from the model, `design.default_values`), except `torque_limits`; keys the
+core does not know are ignored.
 
     c = Controller(model, values)
     c.set_trajectory(sampled, start_ns)  # 0 or None: it starts at the next state
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .blend import BumplessSwitch
+from .design import default_values
 from .errors import GainError, TorqueControlError
 from .gains import Gains
 from .laws import gains_class, law_names, make_law
@@ -65,10 +67,21 @@ def positive_seconds(key: str, x) -> float:
     return float(x)
 
 
+def gain_value(name: str, spec, value):
+    """A parameter value for a gain field: one of its names for a choice field, else
+    `number_or_numbers`."""
+    if not spec.choices:
+        return number_or_numbers(name, value)
+    if not isinstance(value, str) or value not in spec.choices:
+        raise GainError(f"{name}: must be one of {', '.join(spec.choices)}, got {value!r}")
+    return value
+
+
 def gains_from_values(law: str, values: dict, n: int) -> Gains:
-    """The law's validated gains from {"<law>.<field>": value} (missing: the default)."""
+    """The law's validated gains from {"<law>.<field>": value} (missing: the class default;
+    `Controller` fills in the model's designed defaults first)."""
     cls = gains_class(law)
-    fields = {spec.name: number_or_numbers(f"{law}.{spec.name}", values[f"{law}.{spec.name}"])
+    fields = {spec.name: gain_value(f"{law}.{spec.name}", spec, values[f"{law}.{spec.name}"])
               for spec in cls.field_specs() if f"{law}.{spec.name}" in values}
     try:
         return cls(**fields).validate(n)
@@ -115,9 +128,15 @@ def controller_settings(values: dict, n: int) -> ControllerSettings:
 class Controller:
     """See the module docstring."""
 
-    def __init__(self, model, values: dict):
+    def __init__(self, model, values: dict, defaults: dict | None = None):
+        """`defaults`: the gain values a missing one takes (default: designed from the
+        model, exact, `design.default_values`)."""
         self.model, self.n = model, model.n
-        self.values = dict(values)
+        gains = {k for k in values if k.split(".", 1)[0] in law_names()}
+        complete = len(gains) == sum(len(gains_class(law).field_specs()) for law in law_names())
+        if defaults is None and not complete:
+            defaults = default_values(model)
+        self.values = {**(defaults or {}), **values}
         self.settings = controller_settings(self.values, self.n)
         self.switch = BumplessSwitch(self._make_law(self.settings), self.settings.blend_time)
         self.qp = self._make_qp(self.settings)

@@ -3,7 +3,10 @@
 Every field is declared with `gain_field`; `Gains.validate(n)` checks the values against that
 metadata (and a subclass adds its own structural checks), and the ROS layer builds its
 parameter descriptors from `Gains.field_specs()`, so the two cannot drift apart.
-A field is a scalar or, where `per_joint`, a scalar or one value per joint.
+A field is a scalar or, where `per_joint`, a scalar or one value per joint; a `choices` field
+is one of a few names (e.g. `robust_term: boundary_layer | implicit`).
+The class defaults are neutral placeholders (unit inertia, no uncertainty): the defaults a law
+runs with are designed from the model at hand by `torque_control.design.default_gains`.
 """
 
 from __future__ import annotations
@@ -27,13 +30,21 @@ class FieldSpec:
     lower_inclusive: bool
     per_joint: bool
     read_only: bool
+    choices: tuple = ()  # non-empty: the value is one of these names (not a number)
 
 
 def gain_field(default, description: str, *, lower: float = 0.0, upper: float = math.inf,
-               lower_inclusive: bool = False, per_joint: bool = True, read_only: bool = False):
-    """A gain: `default` (float, or tuple for per-joint), valid range (lower, upper]."""
+               lower_inclusive: bool = False, per_joint: bool = True, read_only: bool = False,
+               choices: tuple = ()):
+    """A gain: `default` (float, or tuple for per-joint), valid range (lower, upper];
+    with `choices`, `default` is one of those names and the range does not apply."""
+    if choices:
+        if default not in choices:
+            raise ValueError(f"default {default!r} not in {choices}")
+        per_joint = False
     meta = dict(description=description, lower=lower, upper=upper,
-                lower_inclusive=lower_inclusive, per_joint=per_joint, read_only=read_only)
+                lower_inclusive=lower_inclusive, per_joint=per_joint, read_only=read_only,
+                choices=tuple(choices))
     if isinstance(default, (list, tuple)):
         return dataclasses.field(default=tuple(float(x) for x in default), metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -47,13 +58,21 @@ class Gains:
     def field_specs(cls) -> list[FieldSpec]:
         return [FieldSpec(f.name, f.default, f.metadata["description"], f.metadata["lower"],
                           f.metadata["upper"], f.metadata["lower_inclusive"],
-                          f.metadata["per_joint"], f.metadata["read_only"])
+                          f.metadata["per_joint"], f.metadata["read_only"],
+                          f.metadata.get("choices", ()))
                 for f in dataclasses.fields(cls)]
 
     def validate(self, n: int) -> "Gains":
         """Raise GainError naming the first wrong value and why; return self when valid."""
         for spec in self.field_specs():
             value = getattr(self, spec.name)
+            if spec.choices:
+                if value not in spec.choices:
+                    raise GainError(f"{spec.name}: must be one of {', '.join(spec.choices)}, "
+                                    f"got {value!r}")
+                continue
+            if isinstance(value, (str, bool)):
+                raise GainError(f"{spec.name}: must be a number, got {value!r}")
             values = np.atleast_1d(np.asarray(value, dtype=float))
             if values.ndim != 1 or (values.size not in (1, n) if spec.per_joint
                                     else values.size != 1):
@@ -110,14 +129,10 @@ def pd_from_frequency(w, zeta=1.0, inertia=1.0) -> tuple:
     return as_value(kp), as_value(kv)
 
 
-# bounds.reference_inertia(iiwa) [kg m^2], rounded; test_gains checks it against the model.
-IIWA_REFERENCE_INERTIA = (0.584, 2.0, 0.144, 0.526, 0.0124, 0.00876, 0.001)
-_IIWA_KP, _IIWA_KV = pd_from_frequency(20.0, 1.0, IIWA_REFERENCE_INERTIA)
-
-
 @dataclass(frozen=True)
 class AccelerationPDGains(Gains):
-    """Outer loop of the inverse dynamics laws: y = a_d + Kv ed + Kp e (w = 20 rad/s, zeta = 1)."""
+    """Outer loop of the inverse dynamics laws: y = a_d + Kv ed + Kp e (w = 20 rad/s, zeta = 1;
+    `design.default_gains` sets them per joint from its bandwidth and damping ratio)."""
 
     kp: float | tuple = gain_field(400.0, "Kp = w^2, position gain [1/s^2]")
     kv: float | tuple = gain_field(40.0, "Kv = 2 zeta w, velocity gain [1/s]")
@@ -125,8 +140,10 @@ class AccelerationPDGains(Gains):
 
 @dataclass(frozen=True)
 class TorquePDGains(Gains):
-    """Torque-level Kp, Kv: iiwa defaults are w = 20 rad/s, zeta = 1 times the reference inertia
-    of each joint (the same scalar on every joint would make joint 7, 1e-3 kg m^2, unstable)."""
+    """Torque-level Kp = m_ref w^2, Kv = 2 zeta w m_ref per joint, m_ref the joint's reference
+    inertia from M(q) over the joint range (`bounds.reference_inertia`; designed by
+    `design.default_gains`). The class default is a unit inertia [kg m^2 or kg]: one scalar on
+    every joint of a real arm is wrong (the iiwa's wrist has M_77 = 1e-3 kg m^2)."""
 
-    kp: float | tuple = gain_field(_IIWA_KP, "Kp, position gain [N m/rad]")
-    kv: float | tuple = gain_field(_IIWA_KV, "Kv, velocity gain [N m s/rad]")
+    kp: float | tuple = gain_field(400.0, "Kp, position gain [N m/rad or N/m]")
+    kv: float | tuple = gain_field(40.0, "Kv, velocity gain [N m s/rad or N s/m]")

@@ -31,6 +31,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from torque_control.controller import DEFAULTS, Controller, positive_seconds
+from torque_control.design import default_values
 from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
@@ -106,7 +107,7 @@ class ControllerNode(Node):
             ("controller_type", DEFAULTS["controller_type"],
              describe(f"control law: {', '.join(law_names())}",
                       additional_constraints=f"one of {law_names()}")),
-            *gain_parameters(),
+            *gain_parameters(default_values(self.model, self.scenario.uncertainty)),
             ("torque_qp.enabled", DEFAULTS["torque_qp.enabled"],
              describe("project the torque onto the limits (QP)")),
             ("torque_qp.weighting", DEFAULTS["torque_qp.weighting"],
@@ -234,6 +235,7 @@ class ControllerNode(Node):
                   "blending": controller.blending,
                   "boundary layer": "n/a" if inside is None else
                   ("inside" if inside else "outside"),
+                  **controller.switch.law.describe(),
                   "torque_qp": controller.settings.qp_enabled,
                   "solver fallbacks": qp.fallbacks if qp else 0,
                   "active torque limits": qp.active_limits if qp else 0}

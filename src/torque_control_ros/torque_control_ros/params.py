@@ -53,17 +53,24 @@ def declare_robot(node, with_description: bool = False) -> RobotModel:
 
 
 def gain_descriptor(spec: FieldSpec) -> ParameterDescriptor:
+    if spec.choices:
+        return describe(f"{spec.description}; one of {', '.join(spec.choices)}",
+                        spec.read_only, additional_constraints=f"one of {list(spec.choices)}")
     op = ">=" if spec.lower_inclusive else ">"
     shape = "scalar or one value per joint" if spec.per_joint else "scalar"
     return describe(f"{spec.description}; {shape}; {op} {spec.lower:g}, <= {spec.upper:g}",
                     spec.read_only, spec.lower, spec.upper, dynamic_typing=True)
 
 
-def gain_parameters() -> list[tuple[str, object, ParameterDescriptor]]:
-    """(name, default, descriptor) of every gain of every law in the registry."""
+def gain_parameters(defaults: dict) -> list[tuple[str, object, ParameterDescriptor]]:
+    """(name, default, descriptor) of every gain of every law in the registry; `defaults`
+    {"<law>.<gain>": value} are the model's designed ones (`design.default_values`), one value
+    per joint where the gain is per joint (a scalar set later still means every joint)."""
     out = []
     for law in law_names():
         for spec in gains_class(law).field_specs():
-            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-            out.append((f"{law}.{spec.name}", default, gain_descriptor(spec)))
+            name = f"{law}.{spec.name}"
+            default = defaults.get(name, spec.default)
+            default = list(default) if isinstance(default, tuple) else default
+            out.append((name, default, gain_descriptor(spec)))
     return out

@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 
 from torque_control import bounds
+from torque_control.design import Uncertainty
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
 from torque_control.trajectories import standard_sinusoid
@@ -43,16 +44,6 @@ SATURATION_DYNAMIC_FRACTION = 0.3
 SATURATED_JOINTS = 2
 
 
-@dataclass(frozen=True)
-class Uncertainty:
-    """What the controller may assume about the truth: payload mass in [lo, hi] kg at
-    `payload_com`, every link's mass and inertia scaled by a factor in [lo, hi]."""
-
-    payload_mass: tuple = (0.0, 0.0)
-    payload_com: tuple = PAYLOAD_COM
-    inertia_scale: tuple = (1.0, 1.0)
-
-
 @dataclass
 class Scenario:
     name: str
@@ -62,7 +53,7 @@ class Scenario:
     torque_limits: np.ndarray    # [N m], symmetric
     friction: Friction | None
     disturbance: TorquePulses | None
-    uncertainty: Uncertainty
+    uncertainty: Uncertainty     # what the controller is told (torque_control.design)
 
     def make_plant(self, dt: float = 1e-3, gui: bool = False) -> PyBulletPlant:
         return PyBulletPlant(self.truth, dt, self.torque_limits, self.friction,
@@ -81,7 +72,7 @@ def _nominal(model, seed):
 
 def _payload(model, seed):
     return dict(truth=model.with_payload(PAYLOAD_MASS, PAYLOAD_COM),
-                uncertainty=Uncertainty(payload_mass=(0.0, PAYLOAD_MASS)))
+                uncertainty=Uncertainty(payload_mass=(0.0, PAYLOAD_MASS), payload_com=PAYLOAD_COM))
 
 
 def _inertia_error(model, seed):

@@ -10,9 +10,16 @@ from .. import bounds
 from ..gains import Gains, gain_field
 
 
+def per_parameter(mass, first_moment, inertia) -> np.ndarray:
+    """(10 per body,) from per-body values of the three kinds (m; m c; inertia entries)."""
+    return np.concatenate([np.repeat([m, c, i], [1, 3, 6])
+                           for m, c, i in zip(mass, first_moment, inertia)])
+
+
 @dataclass(frozen=True)
 class AdaptationGains(Gains):
-    """Gamma = diag per body and kind of parameter (their units differ); rate = Gamma^-1."""
+    """Gamma = diag per body and kind of parameter (their units differ); rate = Gamma^-1.
+    `design.default_gains` sets Gamma^-1 = gamma S^2 per body (S the box's half widths)."""
 
     gamma_mass: float | tuple = gain_field(1.0, "Gamma entry of each body's mass; rate 1/Gamma")
     gamma_first_moment: float | tuple = gain_field(1.0, "Gamma entry of each body's m c")
@@ -20,12 +27,47 @@ class AdaptationGains(Gains):
     parameter_range: float = gain_field(0.1, "projection box: each body's parameters within"
                                         " [1 - f, 1 + f] times the nominal", upper=0.99,
                                         lower_inclusive=True, per_joint=False)
-    payload_mass_max: float = gain_field(5.0, "projection box: payload at the flange up to"
+    payload_mass_max: float = gain_field(0.0, "projection box: payload at the flange up to"
                                          " this mass [kg]", lower_inclusive=True,
                                          per_joint=False)
-    payload_radius: float = gain_field(0.2, "projection box: payload centre of mass within"
+    payload_radius: float = gain_field(0.0, "projection box: payload centre of mass within"
                                        " this distance of the last joint frame [m]",
                                        lower_inclusive=True, per_joint=False)
+    prediction_rate: float = gain_field(0.0, "beta of the prediction-error term [1/s] (0: "
+                                        "off)", lower_inclusive=True, per_joint=False,
+                                        upper=1000.0)
+    prediction_normalization: float = gain_field(
+        1.0, "nu of the prediction-error term, in units of tr(Y Gamma^-1 Y^T)",
+        per_joint=False)
+
+    @classmethod
+    def adaptation_rate(cls, model, scale: dict, samples, pd_fields: dict) -> float:
+        """gamma of Gamma^-1 = gamma S^2 (Slotine-Li update pi^_dot = Gamma^-1 Y^T r).
+
+        In normalized units theta = S^-1 pi the loop M r_dot + (C + Kv) r = -Y S theta~,
+        theta~_dot = gamma (Y S)^T r is a spring of stiffness gamma (Y S)(Y S)^T on the
+        integral of r: gamma puts the fastest mode of M^-1/2 K M^-1/2 at the adaptation
+        frequency (ADAPTATION_BANDWIDTH w), K the mean of (Y S)(Y S)^T along the motion."""
+        from .. import design
+
+        S = per_parameter(scale["gamma_mass"], scale["gamma_first_moment"],
+                          scale["gamma_inertia"])
+        K = _mean_excitation(model, S, samples)
+        m = bounds.reference_inertia(model)
+        lam = np.linalg.eigvalsh(K / np.sqrt(np.outer(m, m)))[-1]
+        w_a = design.ADAPTATION_BANDWIDTH * design.BANDWIDTH
+        return float(w_a ** 2 / lam)
+
+
+def _mean_excitation(model, S, samples, count: int = 50) -> np.ndarray:
+    """Mean of (Y S)(Y S)^T over `count` points of the motion, Y = Y(q_d, v_d, a_d)."""
+    q, v, a = samples
+    idx = np.linspace(0, len(q) - 1, count).astype(int)
+    K = np.zeros((model.n, model.n))
+    for k in idx:
+        YS = model.regressor(q[k], v[k], a[k]) * S
+        K += YS @ YS.T
+    return K / len(idx)
 
 
 class ParameterEstimate:
@@ -42,15 +84,13 @@ class ParameterEstimate:
 
         I_c = I - S(h) / m >= 0,   S(h) = |h|^2 1 - h h^T,   h = m c,
 
-    with I about the joint frame (the order of `RobotModel.parameters`). A body that violates
-    it has its first moment moved back along the segment towards the nominal h_0,
-    h <- h_0 + s (h - h_0), to the largest s in [0, 1] that satisfies it (within 1/289 of the
-    step, on the consistent side). For fixed m and I the consistent h form a convex set (per
-    direction x, |h x x|^2 <= m x^T I x), so from a consistent h_0 the segment leaves it
-    once, and it stays in the box. m and I are left as they are; if h_0 is itself
-    inconsistent with them (e.g. I seeded indefinite) the body is left to the law's M^
-    guard. Unlike clipping this is not the Gamma-metric projection, so it may raise
-    pi~^T Gamma pi~ when it acts (only when pi^ leaves the physical set).
+    by raising I where it is not: I <- I_c+ + S(h)/m, I_c+ with its negative eigenvalues set
+    to 0 (m and h kept), then the box clip again (the estimate always ends in the box).
+    (I about the joint frame, the order of `RobotModel.parameters`). An earlier version moved
+    h back towards the nominal h_0 instead: a 3 kg payload on the 6-joint arm's 0.4 kg last
+    body needs h_z = 0.17 kg m against I_xx ~ 1e-3 kg m^2, so h stayed near h_0 while I
+    grew and the wrist fell to its stop (2.6 rad). Neither is the Gamma-metric projection,
+    so this may raise pi~^T Gamma pi~ when it acts (only when pi^ leaves the physical set).
     """
 
     def __init__(self, pi_0: np.ndarray, physically_consistent: bool = False):
@@ -65,8 +105,7 @@ class ParameterEstimate:
         """Take Gamma and the box from the gains; the estimate is kept (projected)."""
         per_body = [gains.vector(name, n) for name in
                     ("gamma_mass", "gamma_first_moment", "gamma_inertia")]
-        self.gamma = np.concatenate([np.repeat([m, c, i], [1, 3, 6])
-                                     for m, c, i in zip(*per_body)])
+        self.gamma = per_parameter(*per_body)
         self.gamma_inv = 1.0 / self.gamma
         self.lower, self.upper = bounds.parameter_box(
             self.pi_0, gains.parameter_range, gains.payload_mass_max, gains.payload_radius)
@@ -94,6 +133,7 @@ class ParameterEstimate:
         np.clip(self.pi_hat, self.lower, self.upper, out=self.pi_hat)
         if self.physically_consistent:
             keep_physically_consistent(self.pi_hat.reshape(-1, 10), self._h_0)
+            np.clip(self.pi_hat, self.lower, self.upper, out=self.pi_hat)  # stays in the box
 
     def lyapunov_term(self, pi: np.ndarray) -> float:
         """pi~^T Gamma pi~ with pi~ = pi^ - pi."""
@@ -102,8 +142,7 @@ class ParameterEstimate:
 
 
 _INERTIA_INDEX = np.array([[4, 5, 7], [5, 6, 8], [7, 8, 9]])  # pinocchio's Ixx Ixy Iyy Ixz Iyz Izz
-_GRID = 16     # segment points per refinement round
-_ROUNDS = 2    # (_GRID + 1)^2 = 289 subintervals of the segment
+_ENTRY_ROWS, _ENTRY_COLS = np.array([0, 0, 1, 0, 1, 2]), np.array([0, 1, 1, 2, 2, 2])
 
 
 def _scaled_central_inertia(m, h, inertia) -> np.ndarray:
@@ -113,22 +152,53 @@ def _scaled_central_inertia(m, h, inertia) -> np.ndarray:
 
 
 def keep_physically_consistent(bodies: np.ndarray, h_0: np.ndarray) -> None:
-    """Move each inconsistent body's first moment towards h_0 (see `ParameterEstimate`);
-    `bodies` (n, 10) is modified in place."""
+    """Make each inconsistent body consistent by raising its inertia: I_c = I - S(h)/m gets
+    its negative eigenvalues set to 0, I <- I_c+ + S(h)/m (m and h are kept; see
+    `ParameterEstimate`). `bodies` (n, 10) is modified in place; h_0 is unused (kept for the
+    callers)."""
     m, h, inertia = bodies[:, 0], bodies[:, 1:4], bodies[:, _INERTIA_INDEX]
-    bad = np.linalg.eigvalsh(_scaled_central_inertia(m, h, inertia))[:, 0] < 0.0
+    central = _scaled_central_inertia(m, h, inertia)
+    bad = (np.linalg.eigvalsh(central)[:, 0] < 0.0) & (m > 0.0)
     for b in np.flatnonzero(bad):
-        step = h[b] - h_0[b]
-        if np.linalg.eigvalsh(_scaled_central_inertia(m[b], h_0[b], inertia[b]))[0] < 0.0:
-            continue  # no point of the segment is consistent: the M^ guard handles it
-        lo, hi = 0.0, 1.0  # consistent at lo, not at hi
-        for _ in range(_ROUNDS):
-            s = np.linspace(lo, hi, _GRID + 2)[1:-1]
-            ok = np.linalg.eigvalsh(_scaled_central_inertia(
-                np.full(_GRID, m[b]), h_0[b] + s[:, None] * step, inertia[b]))[:, 0] >= 0.0
-            k = int(np.count_nonzero(ok))  # consistent up to a point, then not (convexity)
-            lo, hi = (s[k - 1] if k > 0 else lo), (s[k] if k < _GRID else hi)
-        bodies[b, 1:4] = h_0[b] + lo * step
+        lam, U = np.linalg.eigh(central[b] / m[b])
+        fixed = (U * np.maximum(lam, 0.0)) @ U.T + (inertia[b] - central[b] / m[b])
+        bodies[b, 4:] = fixed[_ENTRY_ROWS, _ENTRY_COLS]
+
+
+class PredictionError:
+    """The normalized prediction-error gradient both adaptive laws add (composite update):
+
+        pi^_dot += -beta Gamma^-1 Y_p^T eps_p / (nu + tr(Y_p Gamma^-1 Y_p^T)),
+        eps_p = Y_p pi^ - tau_p,  Y_p = Y(q_-, v_-, (v - v_-)/dt),
+
+    (q_-, v_-) the previous state and tau_p the torque commanded there. PyBullet's
+    semi-implicit Euler makes (v - v_-)/dt exactly the acceleration tau_p caused, so eps_p =
+    Y_p pi~ (on hardware both sides would be filtered alike). The step is stable for
+    beta dt < 2 whatever the size of Y_p (the normalization), and V gains
+    -beta eps_p^T eps_p / (nu + ...) <= 0: the torque error drives pi^ directly, not only the
+    tracking error the feedback keeps small."""
+
+    def __init__(self, model):
+        self.model = model
+        self.reset()
+
+    def reset(self) -> None:
+        self._prev = None
+        self.norm = 0.0  # ||eps_p|| of the last step [N m]
+
+    def rate(self, q, v, dt, estimate: "ParameterEstimate", gains) -> np.ndarray | None:
+        """The term's contribution to pi^_dot (None on the first step or when off)."""
+        if self._prev is None or not dt > 0.0 or gains.prediction_rate == 0.0:
+            return None
+        q_p, v_p, tau_p = self._prev
+        Y = self.model.regressor(q_p, v_p, (v - v_p) / dt)
+        eps = Y @ estimate.pi_hat - tau_p
+        self.norm = float(np.linalg.norm(eps))
+        norm = gains.prediction_normalization + float(np.sum(Y * Y * estimate.gamma_inv))
+        return (-gains.prediction_rate / norm) * (estimate.gamma_inv * (Y.T @ eps))
+
+    def remember(self, q, v, tau) -> None:
+        self._prev = (q.copy(), v.copy(), np.array(tau, dtype=float))
 
 
 class EstimatedParameters:

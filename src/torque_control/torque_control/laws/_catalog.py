@@ -19,13 +19,22 @@ def markdown() -> str:
              "Generated from the law registry (`torque_control.laws`) by `make docs`; "
              "`test/unit/test_docs.py` fails when it is out of date. Symbols as in "
              "`MATH.md`. On the controller node every gain is the parameter "
-             "`<law>.<gain>` (a scalar or one value per joint where marked).", ""]
+             "`<law>.<gain>` (a scalar or one value per joint where marked).", "",
+             "The defaults a law runs with are designed from the model at hand by "
+             "`torque_control.design.default_gains(model, law, uncertainty)` (what `sim`, "
+             "`scenarios`, the fixtures and the controller node use): Kp, Kv from a bandwidth "
+             "and damping ratio (times each joint's reference inertia for the torque-level "
+             "laws), rho, alpha and M^ from the bounds of the stated uncertainty, the adaptive "
+             "box and Gamma per body. The `default` column is the class placeholder (unit "
+             "inertia, no uncertainty).", ""]
     for name, cls in LAWS.items():
         lines += [f"## `{name}`", "", "```", inspect.cleandoc(cls.__doc__ or ""), "```", "",
                   "| gain | default | range | per joint | meaning |", "|---|---|---|---|---|"]
         for s in cls.Gains.field_specs():
             low = "[" if s.lower_inclusive else "("
-            lines.append(f"| `{s.name}` | {_value(s.default)} | {low}{s.lower:g}, {s.upper:g}] "
+            valid = (" \\| ".join(s.choices) if s.choices
+                     else f"{low}{s.lower:g}, {s.upper:g}]")
+            lines.append(f"| `{s.name}` | {_value(s.default)} | {valid} "
                          f"| {'yes' if s.per_joint else 'no'} | {s.description} |")
         lines.append("")
     return "\n".join(lines)

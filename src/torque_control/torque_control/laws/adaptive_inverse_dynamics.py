@@ -1,4 +1,5 @@
-"""Adaptive inverse dynamics: computed torque on an estimated model, gradient update."""
+"""Adaptive inverse dynamics: computed torque on an estimated model, composite update (the
+tracking gradient plus a normalized prediction-error gradient)."""
 
 from __future__ import annotations
 
@@ -9,33 +10,69 @@ import numpy as np
 from ..gains import AccelerationPDGains, gain_field
 from ..lyapunov import lyapunov_matrix
 from . import register
-from ._adaptive import AdaptationGains, EstimatedParameters, ParameterEstimate
+from ._adaptive import (AdaptationGains, EstimatedParameters, ParameterEstimate,
+                        PredictionError)
 from .base import ControlLaw
 
 
 @dataclass(frozen=True)
 class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
-    # Phi = M^^-1 Y weighs the joints by M^-1 (condition ~4000 on the iiwa), so these rates
-    # are far slower than the passivity law's; tuned on the payload scenario: 3x faster mass
-    # rates drove M^ indefinite most of the time, 10x slower missed E0/10 in 10 s.
-    gamma_mass: float | tuple = gain_field(0.1, "Gamma entry of each body's mass; rate 1/Gamma")
-    gamma_first_moment: float | tuple = gain_field(100.0, "Gamma entry of each body's m c")
-    gamma_inertia: float | tuple = gain_field(1e6, "Gamma entry of each body's inertia entries")
+    # Gamma, the box, prediction_rate and prediction_normalization are designed per body
+    # (`design.default_gains`, `adaptation_rate`); the class values are placeholders.
     accel_cutoff: float = gain_field(100.0, "cutoff of the low-pass on the differentiated v"
                                      " (the measured a) [rad/s]", per_joint=False)
     max_condition: float = gain_field(1e6, "M^ is used only if positive definite with"
                                       " condition number below this (else the nominal M)",
                                       lower=1.0, per_joint=False)
 
+    @classmethod
+    def adaptation_rate(cls, model, scale: dict, samples, pd_fields: dict) -> float:
+        """gamma of Gamma^-1 = gamma S^2 for the tracking term Phi^T B^T P zeta: with
+        Phi = M^-1 Y the error zeta_dot = A zeta - B Phi S theta~ sees the spring
+        gamma P22 (Phi S)(Phi S)^T; gamma puts its fastest mode at the adaptation frequency.
+        The prediction-error term (normalized, rate beta) does the identification."""
+        from .. import design
+        from ._adaptive import _mean_excitation, per_parameter
+
+        S = per_parameter(scale["gamma_mass"], scale["gamma_first_moment"],
+                          scale["gamma_inertia"])
+        q, v, a = samples
+        idx = np.linspace(0, len(q) - 1, 50).astype(int)
+        K = np.zeros((model.n, model.n))
+        for k in idx:
+            PhiS = np.linalg.solve(model.mass_matrix(q[k]), model.regressor(q[k], v[k], a[k]) * S)
+            K += PhiS @ PhiS.T / len(idx)
+        kp = np.asarray(pd_fields["kp"], float)
+        kv = np.asarray(pd_fields["kv"], float)
+        p22 = np.diag(lyapunov_matrix(kp, kv)[model.n:, model.n:])
+        lam = np.linalg.eigvalsh(np.sqrt(np.outer(p22, p22)) * K)[-1]
+        w_a = design.ADAPTATION_BANDWIDTH * design.BANDWIDTH
+        return float(w_a ** 2 / lam)
+
 
 @register
 class AdaptiveInverseDynamics(EstimatedParameters, ControlLaw):
     """tau = M^(q) y + C^(q, v) v + g^(q), y = a_d + Kv ed + Kp e, hats from pi^ (MATH.md 3).
 
-    pi^_dot = Gamma^-1 Phi^T B^T P zeta, Phi = M^^-1 Y(q, v, a), with a the first-order
-    low-pass (cutoff accel_cutoff) of the differentiated v. Where M^ is not positive definite
-    or worse conditioned than max_condition (estimated from its Cholesky factor) the nominal
-    M replaces it, in tau and in Phi.
+    Composite update (tracking gradient + normalized prediction-error gradient):
+
+        pi^_dot = Gamma^-1 Phi^T B^T P zeta
+                  - beta Gamma^-1 Y_p^T eps_p / (nu + tr(Y_p Gamma^-1 Y_p^T)),
+
+    Phi = M^^-1 Y(q, v, a), a the first-order low-pass (cutoff accel_cutoff) of the
+    differentiated v; eps_p = Y_p pi^ - tau_p the prediction error of the previous step
+    (`PredictionError`: Y_p at the previous state and its measured acceleration, tau_p the
+    torque commanded there).
+    Why composite: the tracking gradient alone (MATH.md 3) is driven by zeta, which the
+    outer loop keeps small, and weighted by M^-1 (condition 1e3 - 1e4): its rates are either
+    too slow to converge in a run or unstable on the light joints (measured before: final-20 %
+    RMS 0.86 E0 on the Panda, 0.91 E0 on the 3-joint arm, against E0/10). The prediction error Y_p pi~ is the
+    torque error itself, independent of the outer-loop gains, and the normalization by
+    nu + tr(Y_p Gamma^-1 Y_p^T) keeps the explicit step stable for beta dt < 2 whatever the
+    excitation's size; Gamma^-1 = gamma S^2 (S the box's half widths) weighs the bodies.
+    V_dot gains -2 beta eps_p^T eps_p / (nu + ...) <= 0 (eps_p = Y_p pi~, up to the one-step
+    delay of Y_p). Where M^ is not positive definite or worse conditioned than max_condition
+    (estimated from its Cholesky factor) the nominal M replaces it, in tau and in Phi.
     pi^ is projected onto the box of `ParameterEstimate` and kept physically consistent
     (each body's I_c = I - S(m c) / m >= 0, see `ParameterEstimate`). The box alone is not
     enough: under unmodelled dynamics (the friction scenario) pi^ drifts, and a drift of the
@@ -55,6 +92,7 @@ class AdaptiveInverseDynamics(EstimatedParameters, ControlLaw):
         self.estimate_model = model.copy()  # holds pi^, updated in place
         self.estimate = ParameterEstimate(model.pi, physically_consistent=True)
         self.reference_pi = model.pi.copy()
+        self.prediction = PredictionError(model)
         super().__init__(model, gains)
 
     def _configure(self) -> None:
@@ -69,6 +107,7 @@ class AdaptiveInverseDynamics(EstimatedParameters, ControlLaw):
         self._zeta = np.zeros(2 * self.n)
         self._a = np.zeros(self.n)
         self._v_prev = None
+        self.prediction.reset()
         self._fallback, self._w_norm = False, 0.0
 
     def _measured_acceleration(self, v: np.ndarray, dt: float) -> np.ndarray:
@@ -101,7 +140,12 @@ class AdaptiveInverseDynamics(EstimatedParameters, ControlLaw):
         # Phi^T w = Y^T M^-1 w (M symmetric): one solve with a vector, not with Y.
         Phi_T_w = self.model.regressor(q, v, a).T @ np.linalg.solve(M, w)
         self.estimate.rate[:] = self.estimate.gamma_inv * Phi_T_w
-        return M @ (a_d + self.kv * ed + self.kp * e) + h
+        prediction = self.prediction.rate(q, v, dt, self.estimate, self.gains)
+        if prediction is not None:
+            self.estimate.rate += prediction
+        tau = M @ (a_d + self.kv * ed + self.kp * e) + h
+        self.prediction.remember(q, v, tau)
+        return tau
 
     def lyapunov(self) -> float:
         return float(self._zeta @ self.P @ self._zeta) + self.estimate.lyapunov_term(
@@ -109,4 +153,5 @@ class AdaptiveInverseDynamics(EstimatedParameters, ControlLaw):
 
     def state(self) -> dict:
         return {"V": self.lyapunov(), "pi_hat": self.estimate.pi_hat.copy(),
-                "BtPzeta_norm": self._w_norm, "mass_fallback": float(self._fallback)}
+                "BtPzeta_norm": self._w_norm, "prediction_error_norm": self.prediction.norm,
+                "mass_fallback": float(self._fallback)}

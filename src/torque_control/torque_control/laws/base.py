@@ -23,7 +23,11 @@ class ControlLaw:
     def __init__(self, model: RobotModel, gains: Gains | None = None):
         self.model = model
         self.n = model.n
-        self.gains = self._checked(gains if gains is not None else self.Gains())
+        if gains is None:  # designed from this model (exact, no stated uncertainty)
+            from ..design import default_gains
+
+            gains = default_gains(model, self.name)
+        self.gains = self._checked(gains)
         self._configure()
         self.reset()
 
@@ -53,3 +57,7 @@ class ControlLaw:
 
     def state(self) -> dict:
         return {"V": self.lyapunov()}
+
+    def describe(self) -> dict:
+        """Choices of the design worth reporting (e.g. which M^), as text for diagnostics."""
+        return {}

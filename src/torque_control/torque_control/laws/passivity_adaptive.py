@@ -6,25 +6,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..gains import TorquePDGains, gain_field
+from ..gains import TorquePDGains
 from . import register
-from ._adaptive import AdaptationGains, EstimatedParameters, ParameterEstimate
+from ._adaptive import (AdaptationGains, EstimatedParameters, ParameterEstimate,
+                        PredictionError)
 from ._slotine_li import SlotineLi
 from .base import ControlLaw
 
 
 @dataclass(frozen=True)
 class PassivityAdaptiveGains(AdaptationGains, TorquePDGains):
-    # With Gamma = 1 on the inertia entries the exact-model run from a 0.05 rad offset
-    # diverged (5 rad error after 0.8 s): the light distal bodies' inertias ran off.
-    gamma_inertia: float | tuple = gain_field(100.0, "Gamma entry of each body's inertia"
-                                              " entries")
+    # Gamma and the box are designed per body (`design.default_gains`): one Gamma = 1 on
+    # every entry let the iiwa's light distal inertias run off (5 rad error after 0.8 s).
+    pass
 
 
 @register
 class PassivityAdaptive(EstimatedParameters, ControlLaw):
-    """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed,  pi^_dot = Gamma^-1 Y^T r  (MATH.md 6).
+    """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed,  pi^_dot = Gamma^-1 Y^T r  (MATH.md 6),
 
+    plus, when prediction_rate beta > 0 (the designed default), the normalized
+    prediction-error gradient of `PredictionError` (composite adaptation, Slotine and Li
+    1989): -beta Gamma^-1 Y_p^T eps_p / (nu + tr(Y_p Gamma^-1 Y_p^T)). The tracking term alone
+    is driven by r, which the feedback keeps small: on the 6-joint arm a 3 kg payload on its
+    0.4 kg last body made the wrist fall faster than it adapted (final-20 % RMS 0.26 rad vs
+    E0/10 = 0.22); the torque error Y_p pi~ does not wait for r.
     pi^ is projected onto the box of `ParameterEstimate`. Closed loop
     M r_dot + C r + Kv r = -Y pi~;  V = 1/2 r^T M r + e^T Kp e + 1/2 pi~^T Gamma pi~
     with pi~ = pi^ - reference_pi (default the nominal pi) and M nominal.
@@ -36,6 +42,7 @@ class PassivityAdaptive(EstimatedParameters, ControlLaw):
     def __init__(self, model, gains=None):
         self.estimate = ParameterEstimate(model.pi)
         self.reference_pi = model.pi.copy()
+        self.prediction = PredictionError(model)
         super().__init__(model, gains)
 
     def _configure(self) -> None:
@@ -44,17 +51,24 @@ class PassivityAdaptive(EstimatedParameters, ControlLaw):
 
     def reset(self) -> None:
         self.estimate.reset()
+        self.prediction.reset()
 
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
-        self.estimate.advance(t)
+        dt = self.estimate.advance(t)
         v_r, a_r = self.ref.update(q, v, q_d, v_d, a_d)
         Y = self.model.slotine_li_regressor(q, v, v_r, a_r)
         self.estimate.rate[:] = self.estimate.gamma_inv * (Y.T @ self.ref.r)
-        return Y @ self.estimate.pi_hat + self.ref.feedback()
+        prediction = self.prediction.rate(q, v, dt, self.estimate, self.gains)
+        if prediction is not None:
+            self.estimate.rate += prediction
+        tau = Y @ self.estimate.pi_hat + self.ref.feedback()
+        self.prediction.remember(q, v, tau)
+        return tau
 
     def lyapunov(self) -> float:
         return self.ref.lyapunov(self.model) + 0.5 * self.estimate.lyapunov_term(
             self.reference_pi)
 
     def state(self) -> dict:
-        return {"V": self.lyapunov(), "pi_hat": self.estimate.pi_hat.copy()}
+        return {"V": self.lyapunov(), "pi_hat": self.estimate.pi_hat.copy(),
+                "prediction_error_norm": self.prediction.norm}

@@ -1,4 +1,5 @@
-"""Passivity-based robust control: nominal parameters plus a boundary-layer correction."""
+"""Passivity-based robust control: nominal parameters plus a robust correction (boundary layer
+or implicit)."""
 
 from __future__ import annotations
 
@@ -8,21 +9,28 @@ import numpy as np
 
 from .. import bounds
 from ..gains import TorquePDGains, gain_field
-from ..lyapunov import boundary_layer
+from ..lyapunov import boundary_layer, implicit_sign
 from . import register
 from ._slotine_li import SlotineLi
 from .base import ControlLaw
+from .robust_inverse_dynamics import ROBUST_TERMS
 
 
 @dataclass(frozen=True)
 class PassivityRobustGains(TorquePDGains):
-    # Default: from_uncertainty(iiwa) (inertia +-10 %, no payload), rounded up (test_gains checks).
-    rho: float = gain_field(0.8, "rho >= ||pi - pi_0||, bound on the parameter error",
+    # Designed by `design.default_gains` (`from_uncertainty` of the stated uncertainty).
+    rho: float = gain_field(0.0, "rho >= ||pi - pi_0||, bound on the parameter error",
                             lower_inclusive=True, per_joint=False)
+    robust_term: str = gain_field("implicit", "discretization of rho w/||w||: implicit "
+                                  "(backward Euler, no chattering) or boundary_layer (the "
+                                  "text's (rho/eps) w inside ||w|| <= eps)",
+                                  choices=ROBUST_TERMS)
     # Inside the layer (rho/eps) Y Y^T is a gain on r, and lambda_max(M^-1 Y Y^T) reaches 7e5
     # on the iiwa's standard motion: the 1 kHz loop diverged there at rho/eps = 5e-4 and
-    # 1e-3 and held at 3e-4 (rho = 3.05, the 3 kg payload's bound, with this eps).
+    # 1e-3 and held at 3e-4. This cap is what the implicit term removes.
     eps: float = gain_field(1e4, "boundary layer thickness on ||Y^T r||", per_joint=False)
+    period: float = gain_field(1e-3, "loop period dt of the implicit step [s]",
+                               per_joint=False, upper=1.0)
 
     @classmethod
     def from_uncertainty(cls, model, parameter_range: float = 0.1,
@@ -37,7 +45,14 @@ class PassivityRobustGains(TorquePDGains):
 class PassivityRobust(ControlLaw):
     """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed, pi^ = pi_0 + dpi  (MATH.md section 5).
 
-    w = Y^T r;  dpi = rho w/||w|| if ||w|| > eps else (rho/eps) w,  rho >= ||pi - pi_0||.
+    rho >= ||pi - pi_0||, w = Y^T r, and dpi a discretization of rho w/||w||:
+    - boundary_layer (the text): dpi = rho w/||w|| if ||w|| > eps else (rho/eps) w;
+    - implicit (backward Euler, Acary-Brogliato 2010; Adly-Brogliato-Le 2016 for Lagrangian
+      systems): dpi in rho Sgn(w+), w+ = Y^T r+ the next step's, r+ = r_pred - dt M^-1 Y dpi,
+      r_pred = r - dt M^-1 Kv r (M nominal): dpi = argmin_{||x|| <= rho} 1/2 x^T G x - w^T x,
+      G = dt Y^T M^-1 Y, w = Y^T r_pred (`lyapunov.implicit_sign`, with the SVD of
+      sqrt(dt) L^-1 Y, M = L L^T). On the sliding surface r+ = 0 (Y dpi = M r_pred / dt);
+      off it dpi = rho w+/||w+||. The gain inside is M / dt, not (rho/eps) Y Y^T: no cap.
     Uniformly ultimately bounded error; V = 1/2 r^T M r + e^T Kp e (M nominal).
     """
 
@@ -46,6 +61,7 @@ class PassivityRobust(ControlLaw):
 
     def _configure(self) -> None:
         self.ref = SlotineLi(self.gains.vector("kp", self.n), self.gains.vector("kv", self.n))
+        self._implicit = self.gains.robust_term == "implicit"
 
     def reset(self) -> None:
         self._dpi = np.zeros_like(self.model.pi)
@@ -54,13 +70,29 @@ class PassivityRobust(ControlLaw):
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
         v_r, a_r = self.ref.update(q, v, q_d, v_d, a_d)
         Y = self.model.slotine_li_regressor(q, v, v_r, a_r)
-        w = Y.T @ self.ref.r
+        r = self.ref.r
+        w = Y.T @ r
         self._w_norm = float(np.linalg.norm(w))
-        self._dpi, self._inside = boundary_layer(w, self.gains.rho, self.gains.eps)
+        if self._implicit:
+            self._dpi, self._inside = self._implicit_term(q, Y, r)
+        else:
+            self._dpi, self._inside = boundary_layer(w, self.gains.rho, self.gains.eps)
         return Y @ (self.model.pi + self._dpi) + self.ref.feedback()
+
+    def _implicit_term(self, q, Y, r):
+        dt = self.gains.period
+        L_inv = np.linalg.inv(np.linalg.cholesky(self.model.mass_matrix(q)))  # n x n
+        r_pred = r - dt * (L_inv.T @ (L_inv @ (self.ref.kv * r)))
+        F = np.sqrt(dt) * (L_inv @ Y)  # G = F^T F (scipy's triangular solve: 2 ms here)
+        _, s, Vt = np.linalg.svd(F, full_matrices=False)
+        keep = s > 1e-9 * s[0]
+        return implicit_sign(Y.T @ r_pred, s[keep] ** 2, Vt[keep].T, self.gains.rho)
 
     def lyapunov(self) -> float:
         return self.ref.lyapunov(self.model)
+
+    def describe(self) -> dict:
+        return {"robust term": self.gains.robust_term}
 
     def state(self) -> dict:
         return {"V": self.lyapunov(), "dpi_norm": float(np.linalg.norm(self._dpi)),

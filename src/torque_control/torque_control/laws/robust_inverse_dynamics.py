@@ -1,4 +1,4 @@
-"""Robust inverse dynamics: Lyapunov redesign of the outer loop with a boundary layer."""
+"""Robust inverse dynamics: Lyapunov redesign of the outer loop (boundary layer or implicit)."""
 
 from __future__ import annotations
 
@@ -9,23 +9,43 @@ import numpy as np
 from .. import bounds
 from ..errors import GainError
 from ..gains import AccelerationPDGains, gain_field
-from ..lyapunov import boundary_layer, lyapunov_matrix
+from ..lyapunov import boundary_layer, error_dynamics, implicit_sign, lyapunov_matrix
 from . import register
 from .base import ControlLaw
+
+ROBUST_TERMS = ("implicit", "boundary_layer")
+
+
+def robust_lyapunov_matrix(kp: np.ndarray, kv: np.ndarray) -> np.ndarray:
+    """P of A^T P + P A = -Q with Q = diag(Kp, I): the sliding surface w = B^T P zeta = 0 is
+    then ed + (Kv/2) e = 0 per joint. (With Q = I it is ed + 0.0998 e = 0 at Kp = 400,
+    Kv = 40: on the surface an error would take 10 s to decay.)"""
+    return lyapunov_matrix(kp, kv, np.diag(np.concatenate([kp, np.ones(len(kp))])))
 
 
 @dataclass(frozen=True)
 class RobustInverseDynamicsGains(AccelerationPDGains):
-    # Default: from_uncertainty(iiwa, qdd_max=10, inertia_scale=(0.9, 1.1), velocity_limit=2),
-    # rounded up (test_gains checks it).
-    rho: float = gain_field(9000.0, "constant part of rho, (alpha Q_M + M_M Phi) / (1 - alpha)"
+    # Designed by `design.default_gains` from the bounds of the stated uncertainty
+    # (`from_uncertainty`); the class defaults are the exact model's (no robust term).
+    rho: float = gain_field(0.0, "constant part of rho, (alpha Q_M + M_M Phi) / (1 - alpha)"
                             " [rad/s^2]", lower_inclusive=True, per_joint=False)
-    alpha: float = gain_field(0.112, "alpha >= ||M^-1 M^ - I|| (< 1): weight of the state"
+    alpha: float = gain_field(0.0, "alpha >= ||M^-1 M^ - I|| (< 1): weight of the state"
                               " dependent part of rho", lower_inclusive=True, per_joint=False)
-    # Inside the layer dy = (rho/eps) w adds (rho/eps) P22 ~ 1100 1/s of damping: the 1 kHz
-    # loop needs it below 2/dt, i.e. eps > rho P22 dt / 2 ~ 0.06.
+    robust_term: str = gain_field("implicit", "discretization of rho w/||w||: implicit "
+                                  "(backward Euler, no chattering) or boundary_layer (the "
+                                  "text's (rho/eps) w inside ||w|| <= eps)",
+                                  choices=ROBUST_TERMS)
+    # Boundary layer: inside it dy = (rho/eps) w adds (rho/eps) P22 of damping; the 1 kHz
+    # loop needs eps > (1 + alpha) rho ||P22|| dt / 2 (the design takes twice that).
     eps: float = gain_field(0.1, "boundary layer thickness on ||B^T P zeta|| [rad/s]",
                             per_joint=False)
+    mass_model: str = gain_field("nominal", "M^: nominal (the model's M(q)) or "
+                                 "scaled_identity (mass_scale I, chosen when the nominal M^ "
+                                 "gives alpha >= 1)", choices=bounds.MASS_MODELS)
+    mass_scale: float = gain_field(1.0, "c of M^ = c I (scaled_identity) [kg m^2]",
+                                   per_joint=False)
+    period: float = gain_field(1e-3, "loop period dt of the implicit step [s]",
+                               per_joint=False, upper=1.0)
 
     def _validate_structure(self, n: int) -> None:
         if not self.alpha < 1.0:
@@ -35,34 +55,52 @@ class RobustInverseDynamicsGains(AccelerationPDGains):
     def from_uncertainty(cls, model, qdd_max: float, payload_mass=(0.0, 0.0),
                          payload_com=(0.0, 0.0, 0.0), inertia_scale=(1.0, 1.0),
                          velocity_limit=None, samples: int = 500, seed: int = 0, **others):
-        """rho and alpha from sampled bounds of `model` against the stated uncertainty.
-
-        qdd_max = Q_M >= sup ||a_d||; velocity_limit: the |v| range sampled (default the
-        model's limits). Raises GainError when alpha >= 1.
-        """
+        """rho, alpha and M^ from sampled bounds of `model` against the stated uncertainty
+        (`bounds.inverse_dynamics_bounds`: the nominal M^ if it gives alpha < 1, else
+        2/(M_M + M_m) I). qdd_max = Q_M >= sup ||a_d||; velocity_limit: the |v| range
+        sampled (default the model's limits). Raises GainError when no M^ gives alpha < 1."""
         truths = bounds.uncertainty_models(model, payload_mass, payload_com, inertia_scale)
         b = bounds.inverse_dynamics_bounds(model, truths, samples, seed, velocity_limit)
-        return cls(rho=b.rho(qdd_max), alpha=b.alpha, **others)
+        return cls(rho=b.rho(qdd_max), alpha=b.alpha, mass_model=b.mass_model,
+                   mass_scale=b.mass_scale, **others)
 
 
 @register
 class RobustInverseDynamics(ControlLaw):
     """tau = M^ y + C^ v + g^,  y = a_d + Kv ed + Kp e + dy  (MATH.md section 2).
 
-    w = B^T P zeta;  dy = rho w/||w|| if ||w|| > eps else (rho/eps) w, with
-    rho = rho_0 + alpha/(1 - alpha) ||Kv ed + Kp e||  (rho_0 = (alpha Q_M + M_M Phi)/(1 - alpha)).
-    Outside the boundary layer V = zeta^T P zeta decreases; the error stays bounded inside.
+    M^ = M^(q) (mass_model nominal) or c I (scaled_identity: the choice from the bounds of
+    M^-1 when the nominal one gives alpha >= 1; C^, g^ stay nominal).
+    rho = rho_0 + alpha/(1 - alpha) ||Kv ed + Kp e||  (rho_0 = (alpha Q_M + M_M Phi)/(1 - alpha)),
+    w = B^T P zeta with A^T P + P A = -diag(Kp, I) (`robust_lyapunov_matrix`: the surface
+    w = 0 is ed + (Kv/2) e = 0), and dy a discretization of rho w/||w||:
+    - boundary_layer (the text): dy = rho w/||w|| if ||w|| > eps else (rho/eps) w;
+    - implicit (backward Euler, Acary-Brogliato 2010): dy in rho Sgn(w+), w+ = w_pred - G dy
+      the next step's w predicted with the nominal M (w_pred = B^T P (I + dt A) zeta for
+      M^ = M; see `_scaled_implicit` for c I), G = dt sym(P22 M^-1 M^):
+      dy = argmin_{||x|| <= rho} 1/2 x^T G x - w_pred^T x (`lyapunov.implicit_sign`). On the
+      sliding surface w+ = 0 (dy = G^-1 w_pred, within the ball); off it dy = rho w+/||w+||.
+      Not capped by the loop rate: the gain inside is G^-1, not rho/eps.
+    Outside the layer / off the surface V = zeta^T P zeta decreases; the error stays bounded.
     """
 
     name = "robust_inverse_dynamics"
     Gains = RobustInverseDynamicsGains
 
     def _configure(self) -> None:
-        self.kp = self.gains.vector("kp", self.n)
-        self.kv = self.gains.vector("kv", self.n)
-        self.P = lyapunov_matrix(self.kp, self.kv)
-        self._BtP = self.P[self.n:]  # B^T P: the lower block row
-        self._alpha_gain = self.gains.alpha / (1.0 - self.gains.alpha)
+        n, g = self.n, self.gains
+        self.kp = g.vector("kp", n)
+        self.kv = g.vector("kv", n)
+        self.P = robust_lyapunov_matrix(self.kp, self.kv)
+        self._BtP = self.P[n:]  # B^T P: the lower block row
+        A, _ = error_dynamics(self.kp, self.kv)
+        self._BtP_pred = self._BtP @ (np.eye(2 * n) + g.period * A)
+        self._P22 = self.P[n:, n:]
+        self._scaled = g.mass_model == "scaled_identity"
+        self._implicit = g.robust_term == "implicit"
+        G = g.period * self._P22  # nominal M^: M^-1 M^ = I
+        self._G_eig = np.linalg.eigh(0.5 * (G + G.T))
+        self._alpha_gain = g.alpha / (1.0 - g.alpha)
 
     def reset(self) -> None:
         self._zeta = np.zeros(2 * self.n)
@@ -74,13 +112,41 @@ class RobustInverseDynamics(ControlLaw):
         self._zeta[:self.n], self._zeta[self.n:] = e, ed
         feedback = self.kv * ed + self.kp * e
         w = self._BtP @ self._zeta
-        self._rho = self.gains.rho + self._alpha_gain * float(np.linalg.norm(feedback))
-        self._dy, self._inside = boundary_layer(w, self._rho, self.gains.eps)
         self._w_norm = float(np.linalg.norm(w))
-        return self.model.inverse_dynamics(q, v, a_d + feedback + self._dy)
+        self._rho = self.gains.rho + self._alpha_gain * float(np.linalg.norm(feedback))
+        if self._implicit and not self._scaled:
+            s2, V = self._G_eig
+            self._dy, self._inside = implicit_sign(self._BtP_pred @ self._zeta, s2, V,
+                                                   self._rho)
+        elif self._implicit:
+            self._dy, self._inside = self._scaled_implicit(q, ed, a_d + feedback, w)
+        else:
+            self._dy, self._inside = boundary_layer(w, self._rho, self.gains.eps)
+        y = a_d + feedback + self._dy
+        if self._scaled:
+            return self.gains.mass_scale * y + self.model.inverse_dynamics(q, v, 0.0 * v)
+        return self.model.inverse_dynamics(q, v, y)
+
+    def _scaled_implicit(self, q, ed, y_0, w):
+        """The implicit step with M^ = c I, predicted with the nominal M: the acceleration
+        M^-1 c y replaces y, so w_pred = w + dt (P21 ed + P22 (a_d - c M^-1 y_0)), y_0 =
+        a_d + Kv ed + Kp e, and G = dt c sym(P22 M^-1)."""
+        dt, c, n = self.gains.period, self.gains.mass_scale, self.n
+        M_inv = np.linalg.inv(self.model.mass_matrix(q))
+        a_d = y_0 - self.kv * ed - self.kp * (self._zeta[:n])
+        w_pred = w + dt * (self.P[n:, :n] @ ed + self._P22 @ (a_d - c * (M_inv @ y_0)))
+        S = self._P22 @ M_inv
+        s2, V = np.linalg.eigh((0.5 * dt * c) * (S + S.T))
+        s2 = np.maximum(s2, 1e-9 * s2[-1])  # sym(P22 M^-1) is PD for uniform P22
+        return implicit_sign(w_pred, s2, V, self._rho)
 
     def lyapunov(self) -> float:
         return float(self._zeta @ self.P @ self._zeta)
+
+    def describe(self) -> dict:
+        g = self.gains
+        mass = "M^(q) nominal" if not self._scaled else f"{g.mass_scale:.4g} I"
+        return {"M^": mass, "alpha": f"{g.alpha:.4g}", "robust term": g.robust_term}
 
     def state(self) -> dict:
         return {"V": self.lyapunov(), "dy_norm": float(np.linalg.norm(self._dy)),
