@@ -21,6 +21,7 @@ fixtures: setup
 
 docs: setup
 	@$(ENV) python -m torque_control.laws._catalog > docs/controllers.md
+	@$(ENV) python test/unit/claims.py > docs/claims.md.tmp && mv docs/claims.md.tmp docs/claims.md
 
 clean:
 	rm -rf build install log .venv .pytest_cache

@@ -27,7 +27,6 @@ controller:
     robot: iiwa
     scenario: payload             # what the controller is told: nominal model, limits
     controller_type: passivity_adaptive
-    passivity_adaptive.gamma_mass: 1.0
     torque_qp.enabled: false
     torque_qp.weighting: mass_inverse
     torque_qp.solver: dual

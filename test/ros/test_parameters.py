@@ -153,3 +153,29 @@ def test_a_valid_atomic_set_takes_effect(controller, probe):
     diagnostics.close()
     (restore,) = set_parameters(probe, START, atomically=True)
     assert restore.successful, restore.reason
+
+
+def test_diagnostics_name_the_robust_design(controller, probe):
+    """Which M^, which alpha and which robust term the active law runs with."""
+    diagnostics = probe.collect(DiagnosticArray, "/diagnostics", EVERY_MESSAGE)
+    (result,) = set_parameters(probe, {"controller_type": "robust_inverse_dynamics",
+                                       "robust_inverse_dynamics.robust_term": "boundary_layer"},
+                               atomically=True)
+    assert result.successful, result.reason
+
+    def robust_fields():
+        for msg in diagnostics:
+            for status in msg.status:
+                fields = {kv.key: kv.value for kv in status.values}
+                if fields.get("law") == "robust_inverse_dynamics":
+                    return fields
+        return None
+
+    probe.wait_for(lambda: robust_fields() is not None, 5.0, "the robust law's status")
+    fields = robust_fields()
+    diagnostics.close()
+    assert fields["M^"] == "M^(q) nominal" and float(fields["alpha"]) < 1e-9  # exact model
+    assert fields["robust term"] == "boundary_layer"
+    (restore,) = set_parameters(probe, {**START, "robust_inverse_dynamics.robust_term":
+                                        "implicit"}, atomically=True)
+    assert restore.successful, restore.reason

@@ -9,7 +9,9 @@ the controller node all run with. Nothing here knows a robot.
 - Robust inverse dynamics: rho, alpha, M^ from the sampled bounds of the stated uncertainty
   (`bounds.inverse_dynamics_bounds`), Q_M = max_t ||a_d||, velocities sampled up to
   1.5 max_t |v_d| per joint; the boundary layer (when chosen) eps >= (1 + alpha) rho ||P22|| dt.
-- Passivity robust: rho = ||pi - pi_0|| at the farthest corner of the parameter box.
+- Passivity robust: rho = ||pi - pi_0|| at the farthest corner of the parameter box; the
+  boundary layer (when chosen) eps = 5 rho dt max lambda_max(M^-1 Y Y^T) over the joint
+  space (`_max_regressor_gain`): a fifth of the per-step stability limit.
 - Adaptive laws: the projection box of the stated uncertainty (each body's parameters within
   [1 - f, 1 + f] of the nominal, the payload at the last body), and per body
   Gamma^-1 = gamma S^2 with S the box's half width of each kind of parameter (mass, m c,
@@ -35,6 +37,7 @@ VELOCITY_MARGIN = 1.5  # sampled |v| range for the bounds, times the trajectory'
 MIN_PARAMETER_RANGE = 0.1  # adaptive box: each body's parameters within +-10 % at least
 PAYLOAD_RADIUS_FACTOR = 2.0  # adaptive box: payload centre within 2 x the stated distance
 ADAPTATION_BANDWIDTH = 0.5  # adaptation frequency, times w (see `_adaptation_rate`)
+PASSIVITY_LAYER_MARGIN = 5.0  # eps of passivity robust's layer, times its stability limit
 PREDICTION_RATE = 100.0  # beta [1/s] of the adaptive laws' prediction-error term (beta dt < 2)
 PERIOD = 1e-3          # [s] the loop period the defaults are designed for
 
@@ -86,9 +89,10 @@ def default_gains(model, law: str, uncertainty: Uncertainty | None = None, traje
         p22 = np.linalg.norm(P[n:, n:], 2)
         return g.replace(eps=max(g.eps, (1.0 + g.alpha) * g.rho * p22 * dt))
     if issubclass(cls, PassivityRobustGains):
-        return cls.from_uncertainty(model, unc.relative_range, max(unc.payload_mass),
-                                    float(np.linalg.norm(unc.payload_com)), period=dt,
-                                    **fields)
+        g = cls.from_uncertainty(model, unc.relative_range, max(unc.payload_mass),
+                                 float(np.linalg.norm(unc.payload_com)), period=dt, **fields)
+        return g.replace(eps=max(g.eps_floor, PASSIVITY_LAYER_MARGIN * g.rho * dt
+                                 * _max_regressor_gain(model, trajectory, dt)))
     if issubclass(cls, AdaptationGains):
         fields.update(adaptation_gains(model, cls, unc, trajectory, dt, fields))
     return cls(**fields)
@@ -119,6 +123,23 @@ def adaptation_gains(model, cls, unc: Uncertainty, trajectory, dt, pd_fields) ->
     out["prediction_normalization"] = float(gamma * np.trace(K))
     out["prediction_rate"] = PREDICTION_RATE
     return out
+
+
+def _max_regressor_gain(model, trajectory, dt, samples: int = 300) -> float:
+    """max of lambda_max(M^-1 Y Y^T), Y = Y(q, v, v, a) [1/(kg m^2) (N m / unit of pi)^2],
+    over q in the joint limits, |v| up to 1.5 max_t |v_d| and |a| up to max_t |a_d| per joint
+    (not only along the motion: a run that strays meets the rest). Inside passivity
+    robust's boundary layer (rho/eps) Y Y^T is a gain on r, stable per step while
+    dt (rho/eps) lambda_max(M^-1 Y Y^T) < 2."""
+    _, v_d, a_d = _samples(model, trajectory, dt)
+    qs, vs = bounds.sample_joint_space(model, samples, 1,
+                                       VELOCITY_MARGIN * np.max(np.abs(v_d), axis=0))
+    accs = np.random.default_rng(2).uniform(-1.0, 1.0, qs.shape) * np.max(np.abs(a_d), axis=0)
+    worst = 0.0
+    for q, v, a in zip(qs, vs, accs):
+        F = np.linalg.solve(np.linalg.cholesky(model.mass_matrix(q)), model.regressor(q, v, a))
+        worst = max(worst, float(np.linalg.eigvalsh(F @ F.T)[-1]))
+    return worst
 
 
 def default_values(model, uncertainty: Uncertainty | None = None, trajectory=None,

@@ -4,6 +4,7 @@ or implicit)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -27,8 +28,10 @@ class PassivityRobustGains(TorquePDGains):
                                   choices=ROBUST_TERMS)
     # Inside the layer (rho/eps) Y Y^T is a gain on r, and lambda_max(M^-1 Y Y^T) reaches 7e5
     # on the iiwa's standard motion: the 1 kHz loop diverged there at rho/eps = 5e-4 and
-    # 1e-3 and held at 3e-4. This cap is what the implicit term removes.
-    eps: float = gain_field(1e4, "boundary layer thickness on ||Y^T r||", per_joint=False)
+    # 1e-3 and held at 3e-4. The design sets eps from the model (`design.default_gains`);
+    # this cap is what the implicit term removes.
+    eps: float = gain_field(1.0, "boundary layer thickness on ||Y^T r||", per_joint=False)
+    eps_floor: ClassVar[float] = 1e-6  # the designed eps when rho = 0 (no robust term)
     period: float = gain_field(1e-3, "loop period dt of the implicit step [s]",
                                per_joint=False, upper=1.0)
 
