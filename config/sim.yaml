@@ -25,8 +25,11 @@ trajectory:
 controller:
   ros__parameters:
     robot: iiwa
+    # What the controller is told about the truth (its default gains are designed from it):
+    # a payload of up to 3 kg, 5 cm beyond the flange.
+    uncertainty.payload_mass: [0.0, 3.0]      # [kg]
+    uncertainty.payload_com: [0.0, 0.0, 0.05]  # [m] in the last joint's frame
     controller_type: passivity_adaptive
-    passivity_adaptive.gamma_mass: 1.0
     torque_qp.enabled: false
     torque_qp.weighting: mass_inverse
     torque_qp.solver: dual

@@ -50,11 +50,15 @@ def start_loop(node_processes, probe, controller: dict, plant: dict | None = Non
                trajectory: dict | None = None) -> Loop:
     """Trajectory and controller nodes, then the lockstep plant started at the received
     trajectory's first point (as the harness resets its plant). A `scenario` in `controller`
-    is the plant's; the controller gets its torque limits (it knows no scenarios)."""
+    is the plant's; the controller gets its torque limits and stated uncertainty (it knows
+    no scenarios)."""
     controller = dict(controller)
     scenario = controller.pop("scenario", "nominal")
-    controller.setdefault("torque_limits", build_scenario(
-        scenario, controller.get("robot", "iiwa")).torque_limits.tolist())
+    built = build_scenario(scenario, controller.get("robot", "iiwa"))
+    controller.setdefault("torque_limits", built.torque_limits.tolist())
+    for field in ("payload_mass", "payload_com", "inertia_scale"):  # what it is told
+        controller.setdefault(f"uncertainty.{field}",
+                              [float(x) for x in getattr(built.uncertainty, field)])
     commands = probe.collect(Float64MultiArray, "/controller/commands", EVERY_MESSAGE)
     references = probe.collect(JointState, "/controller/reference", EVERY_MESSAGE)
     states = probe.collect(JointState, "/joint_states", EVERY_MESSAGE)

@@ -19,16 +19,7 @@ SKIP_DIRS = {"__pycache__", "fixtures"}  # fixtures: binary recordings and their
 # Files that still say "MATH.md" because another change owns them (the laws are rewritten on
 # another branch; docs/controllers.md is generated from them by `make docs`). Empty this list
 # once they cite "docs/math.md section N": the test below fails as soon as one is fixed.
-PENDING = {
-    "src/torque_control/torque_control/laws/_catalog.py",
-    "src/torque_control/torque_control/laws/adaptive_inverse_dynamics.py",
-    "src/torque_control/torque_control/laws/computed_torque.py",
-    "src/torque_control/torque_control/laws/passivity.py",
-    "src/torque_control/torque_control/laws/passivity_adaptive.py",
-    "src/torque_control/torque_control/laws/passivity_robust.py",
-    "src/torque_control/torque_control/laws/robust_inverse_dynamics.py",
-    "docs/controllers.md",
-}
+PENDING: set[str] = set()
 OUTSIDE = re.compile(r"MATH\.md|shared/reference|\.\./shared")
 SECTION_REF = re.compile(r"docs/math\.md,? (?:section )?(\d+)")
 LINK = re.compile(r"(?<!!)\[[^\]]*\]\(([^)\s]+)\)|!\[[^\]]*\]\(([^)\s]+)\)")

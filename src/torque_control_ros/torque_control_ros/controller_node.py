@@ -34,6 +34,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from torque_control.controller import DEFAULTS, Controller, positive_seconds
+from torque_control.design import default_values
 from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
 from torque_control.state_guard import StateRejected, default_margin
@@ -45,7 +46,7 @@ from . import node_runtime
 from .controller_status import ControllerStatus
 from .conversions import (JointStateReader, float64_field, float_array, joint_state,
                           read_trajectory, set_stamp)
-from .params import declare, declare_robot, describe, gain_parameters
+from .params import declare, declare_robot, declare_uncertainty, describe, gain_parameters
 
 STATUS_PERIOD = 1.0     # [s] wall
 WATCHDOG_PERIOD = 0.02  # [s] wall: how often the state timeout is checked
@@ -57,6 +58,7 @@ class ControllerNode(Node):
         self.executor_name = node_runtime.declare_executor(self)
         self.model = declare_robot(self, with_description=True)
         self.n = self.model.n
+        self.uncertainty = declare_uncertainty(self)
         self.values = declare(self, self._live_parameters())
         self.state_timeout = positive_seconds("state_timeout", self.values["state_timeout"])
         self.controller = Controller(self.model, self.values)
@@ -101,7 +103,7 @@ class ControllerNode(Node):
             ("controller_type", DEFAULTS["controller_type"],
              describe(f"control law: {', '.join(law_names())}",
                       additional_constraints=f"one of {law_names()}")),
-            *gain_parameters(),
+            *gain_parameters(default_values(self.model, self.uncertainty)),
             ("torque_qp.enabled", DEFAULTS["torque_qp.enabled"],
              describe("project the torque onto the limits (QP)")),
             ("torque_qp.weighting", DEFAULTS["torque_qp.weighting"],
@@ -262,6 +264,7 @@ class ControllerNode(Node):
                   "blending": controller.blending,
                   "boundary layer": "n/a" if inside is None else
                   ("inside" if inside else "outside"),
+                  **controller.switch.law.describe(),
                   "torque_qp": controller.settings.qp_enabled,
                   "solver fallbacks": qp.fallbacks if qp else 0,
                   "active torque limits": qp.active_limits if qp else 0}

@@ -80,10 +80,13 @@ def is_number(default) -> bool:
 
 
 def as_doubles(value):
-    """int -> float, list of ints and floats -> list of floats; anything else unchanged."""
+    """int -> float, list of ints and floats -> list of floats; anything else unchanged
+    (numpy scalars and arrays count as their Python values)."""
+    if hasattr(value, "tolist"):
+        value = value.tolist()
     if isinstance(value, int) and not isinstance(value, bool):
         return float(value)
-    if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
+    if isinstance(value, (list, tuple)):
         items = list(value)
         if items and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in items):
             return [float(x) for x in items]

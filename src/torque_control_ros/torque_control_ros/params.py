@@ -10,7 +10,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
+from torque_control.controller import number_or_numbers
+from torque_control.design import Uncertainty
+from torque_control.errors import TorqueControlError
 from torque_control.gains import FieldSpec
 from torque_control.laws import gains_class, law_names
 from torque_control.model import RobotModel
@@ -59,18 +63,47 @@ def declare_robot(node, with_description: bool = False) -> RobotModel:
     return model if tuple(joints) == model.joint_names else load(list(joints))
 
 
+def declare_uncertainty(node) -> Uncertainty:
+    """Declare what the controller is told about the truth (read-only `uncertainty.*`, the
+    fields of `design.Uncertainty`), from which its default gains are designed."""
+    ro = dict(read_only=True, dynamic_typing=True)
+    described = {
+        "payload_mass": "stated payload mass range [lo, hi] at the last body [kg]",
+        "payload_com": "the payload's centre of mass in the last joint's frame [m] (x, y, z)",
+        "inertia_scale": "every link's mass and inertia within [lo, hi] times the nominal",
+    }
+    default = Uncertainty()
+    values = {}
+    for field, text in described.items():
+        value = node.declare_parameter(f"uncertainty.{field}", list(getattr(default, field)),
+                                       describe(text, **ro)).value
+        values[field] = tuple(np.atleast_1d(number_or_numbers(f"uncertainty.{field}",
+                                                                          value)))
+    try:
+        return Uncertainty(**values).validate()
+    except TorqueControlError as exc:
+        raise TorqueControlError(f"uncertainty.{exc}") from None
+
+
 def gain_descriptor(spec: FieldSpec) -> ParameterDescriptor:
+    if spec.choices:
+        return describe(f"{spec.description}; one of {', '.join(spec.choices)}",
+                        spec.read_only, additional_constraints=f"one of {list(spec.choices)}")
     shape = "scalar or one value per joint" if spec.per_joint else "scalar"
     rule = Bounds(spec.lower, spec.upper, spec.lower_inclusive).text()
     return describe(f"{spec.description}; {shape}; {rule}", spec.read_only, spec.lower,
                     spec.upper, spec.lower_inclusive, dynamic_typing=True)
 
 
-def gain_parameters() -> list[tuple[str, object, ParameterDescriptor]]:
-    """(name, default, descriptor) of every gain of every law in the registry."""
+def gain_parameters(defaults: dict) -> list[tuple[str, object, ParameterDescriptor]]:
+    """(name, default, descriptor) of every gain of every law in the registry; `defaults`
+    {"<law>.<gain>": value} are the model's designed ones (`design.default_values`), one value
+    per joint where the gain is per joint (a scalar set later still means every joint)."""
     out = []
     for law in law_names():
         for spec in gains_class(law).field_specs():
-            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-            out.append((f"{law}.{spec.name}", default, gain_descriptor(spec)))
+            name = f"{law}.{spec.name}"
+            default = defaults.get(name, spec.default)
+            default = list(default) if isinstance(default, tuple) else default
+            out.append((name, default, gain_descriptor(spec)))
     return out

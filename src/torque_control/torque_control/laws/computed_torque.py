@@ -19,7 +19,7 @@ class ComputedTorqueGains(AccelerationPDGains):
 
 @register
 class ComputedTorque(ControlLaw):
-    """tau = M^(q) y + C^(q, v) v + g^(q),  y = a_d + Kv ed + Kp e  (MATH.md section 1).
+    """tau = M^(q) y + C^(q, v) v + g^(q),  y = a_d + Kv ed + Kp e  (docs/math.md section 1).
 
     With an exact model the error obeys edd + Kv ed + Kp e = 0; V = zeta^T P zeta with
     zeta = [e; ed] and A^T P + P A = -I decreases as -zeta^T zeta.
