@@ -2,7 +2,7 @@
 
 `make docs` runs this file (`python test/unit/claims.py > docs/claims.md`). Each run is what
 `torque-control sim --robot ARM --controller LAW --scenario S --duration 10` runs
-(`torque_control_sim.runs.prepare_run`: the default gains designed from the model, 1 kHz,
+(`torque_control_sim.experiment.prepare_run`: the default gains designed from the model, 1 kHz,
 the standard sinusoid); the arms are the iiwa, the Panda and the generated arms of
 `arms.py`. The file ends with a fingerprint of the inputs (the sources the runs depend on and
 the library versions); `test_claims.py` fails when it no longer matches (rerun `make docs`).
@@ -87,7 +87,7 @@ class Case:
 
 def run_case(case: Case) -> dict:
     """One `torque-control sim` run: metrics, chattering, time on the surface."""
-    from torque_control_sim.runs import prepare_run
+    from torque_control_sim.experiment import prepare_run
     from torque_control_sim.scenarios import build_scenario
 
     with tempfile.TemporaryDirectory() as tmp:
