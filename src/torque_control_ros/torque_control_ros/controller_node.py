@@ -7,7 +7,11 @@ at the state's stamp, run the law (`controller_type`) and the optional torque QP
   effort = a_d [rad/s^2], the desired acceleration; same stamp as the state),
 - `~/tracking_error` (Float64MultiArray: e = q_d - q then ed = v_d - v),
 - `~/parameter_estimates` (Float64MultiArray: pi^) while the law is adaptive,
+- `~/applied_parameters` (rcl_interfaces/ParameterEvent, latched): each parameter change,
+  stamped with the state whose command was the first computed with it (the replay's place),
 and at 1 Hz a `diagnostic_msgs/DiagnosticArray` on `/diagnostics`.
+With `wait_for_recorder` no state is answered before the recorder is matched on the
+per-step topics (the start handshake, see the plant).
 
 Trajectories come on `~/joint_trajectory` (a joint_trajectory_controller's input); the
 controller commands nothing until it has one, then follows it from its header stamp (0: from
@@ -25,7 +29,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -74,6 +78,12 @@ class ControllerNode(Node):
                                              f"~/{contract.PARAMETER_ESTIMATES}",
                                                   qos)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.applied_pub = self.create_publisher(ParameterEvent, f"~/{contract.APPLIED_PARAMETERS}",
+                                                 node_runtime.APPLIED_QOS)
+        self._applied = []  # Parameter messages applied, not yet stamped with a state
+        self._await_recorder = self.declare_parameter("wait_for_recorder", False, describe(
+            "answer no state before the recorder is matched on the per-step topics",
+            read_only=True)).value
         self.create_subscription(JointState, contract.STATE_TOPIC, self.on_joint_state,
                                  node_runtime.SUBSCRIBE_QOS)
         self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",
@@ -131,6 +141,7 @@ class ControllerNode(Node):
     def on_parameters_set(self, params: list[Parameter]) -> None:
         """Apply a validated set from the next step on (see `Controller.apply`)."""
         self.values, self.state_timeout = self._pending
+        self._applied += [p.to_parameter_msg() for p in params]
         if self.controller.apply(self.values):
             settings = self.controller.settings
             self.get_logger().info(f"blending into {settings.controller_type} over "
@@ -165,8 +176,15 @@ class ControllerNode(Node):
             self.state_lost = False
             self.get_logger().info("joint states are back: commanding again")
         controller = self.controller
-        if controller.trajectory is None:
+        if controller.trajectory is None or (self._await_recorder
+                                              and not self._recorder_matched()):
             return
+        if self._applied:  # the changes act from this state on: say so, with its stamp
+            event = ParameterEvent(node=self.get_fully_qualified_name(),
+                                   changed_parameters=self._applied)
+            set_stamp(event.stamp, ns)
+            self.applied_pub.publish(event)
+            self._applied = []
         try:
             tau = controller.compute(ns, q, v)
         except np.linalg.LinAlgError as exc:  # e.g. a singular estimated mass matrix
@@ -192,6 +210,13 @@ class ControllerNode(Node):
             self._estimate_msg.data = float64_field(pi_hat)
             self.estimate_pub.publish(self._estimate_msg)
         self.status.count_step(time.perf_counter() - start, controller.saturated)
+
+    def _recorder_matched(self) -> bool:
+        """The start handshake (once): the recorder is matched on every per-step topic."""
+        publishers = (self.command_pub, self.reference_pub, self.error_pub, self.estimate_pub)
+        if all(node_runtime.matched_with(self, p, contract.RECORDER) for p in publishers):
+            self._await_recorder = False
+        return not self._await_recorder
 
     # --- timers -------------------------------------------------------------------------
     def check_state_timeout(self) -> None:

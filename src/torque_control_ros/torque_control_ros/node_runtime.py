@@ -10,15 +10,22 @@ through a publish, and the process ends with 0 and no traceback. (rclpy's own ha
 shuts the context down at once, which makes a running callback's next publish fail.)
 A configuration error (`TorqueControlError`, or a parameter of the wrong type) is printed
 on one line and exits with 2.
+
+On the way out nothing published is lost: a node's `drain(executor)`, if it has one (the
+recorder), takes what is still in flight, and every reliable publisher waits (at most
+`FLUSH_TIMEOUT`) until its readers have acknowledged every sample before the node is
+destroyed (a process that exits at once takes its unsent samples with it).
 """
 
 from __future__ import annotations
 
 import signal
 import sys
+import time
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
@@ -33,6 +40,7 @@ EXECUTORS = {"events": EventsExecutor, "single_threaded": SingleThreadedExecutor
 # 530-555 and 422-515. The events executor is the faster one.
 DEFAULT_EXECUTOR = "events"
 STOP_POLL = 0.1  # [s] longest wait between two checks of the stop flag
+FLUSH_TIMEOUT = 2.0  # [s] all publishers together, for their readers' acknowledgements
 
 _QOS_POLICIES = {"reliability": QoSReliabilityPolicy, "durability": QoSDurabilityPolicy}
 
@@ -46,6 +54,17 @@ def qos_profile(plain: dict) -> QoSProfile:
 PUBLISH_QOS = qos_profile(contract.PUBLISH_QOS)
 SUBSCRIBE_QOS = qos_profile(contract.SUBSCRIBE_QOS)
 LATCHED_QOS = qos_profile(contract.LATCHED_QOS)
+APPLIED_QOS = qos_profile(contract.APPLIED_QOS)
+
+
+def matched_with(node, publisher, required: str) -> bool:
+    """The start handshake: the graph shows `required` (a node name) subscribed to the
+    publisher's topic, and the publisher is matched with every subscription the graph shows
+    there (DDS matching, not only discovery: what it publishes from now on reaches them)."""
+    subscriptions = node.get_subscriptions_info_by_topic(publisher.topic_name)
+    if required and not any(s.node_name == required for s in subscriptions):
+        return False
+    return publisher.get_subscription_count() >= max(len(subscriptions), 1)
 
 
 def declare_executor(node) -> str:
@@ -79,15 +98,33 @@ class StopFlag:
         return stop
 
 
-def run(node_factory, args=None, work=None) -> int:
+def flush(node, timeout: float = FLUSH_TIMEOUT) -> bool:
+    """Wait until every sample the node's reliable publishers sent is acknowledged by their
+    readers (a reader that goes away counts as done); False if `timeout` [s] ran out."""
+    deadline = time.monotonic() + timeout
+    done = True
+    for publisher in list(node.publishers):
+        left = max(0.0, deadline - time.monotonic())
+        try:
+            done &= publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+        except Exception:  # noqa: BLE001 - a publisher whose context is gone: nothing to wait
+            continue
+    return done
+
+
+STOPPED_BY_NODE = 3  # `run`'s code when the node ended itself with a `stop_on` exception
+
+
+def run(node_factory, args=None, work=None, stop_on: type[Exception] | None = None) -> int:
     """Create the node, spin it on its executor (`node.executor_name`) until a signal, or
     run `work(node, executor) -> exit code`; clean up and return the exit code (0 after a
-    signal, 130 when it cut `work` short; 2 on a configuration error). The node's `close()`,
+    signal, 130 when it cut `work` short; 2 on a configuration error; STOPPED_BY_NODE when a
+    callback raised `stop_on`, whose message is printed on one line). The node's `close()`,
     if it has one, runs before it is destroyed."""
     stop = StopFlag.install(interrupt=work is not None)
     rclpy.init(args=sys.argv if args is None else args,
                signal_handler_options=SignalHandlerOptions.NO)
-    node, code = None, 0
+    node, executor, code = None, None, 0
     try:
         node = node_factory()
         executor = EXECUTORS[node.executor_name]()
@@ -101,8 +138,16 @@ def run(node_factory, args=None, work=None) -> int:
     except (TorqueControlError, ParameterException) as exc:
         print(f"[ERROR] {exc}", file=sys.stderr)
         code = 2
+    except Exception as exc:
+        if stop_on is None or not isinstance(exc, stop_on):
+            raise
+        print(f"[ERROR] {exc}", file=sys.stderr, flush=True)
+        code = STOPPED_BY_NODE
     finally:
         if node is not None:
+            if code == 0 and executor is not None and hasattr(node, "drain"):
+                node.drain(executor)
+            flush(node)
             getattr(node, "close", lambda: None)()
             node.destroy_node()
         rclpy.try_shutdown()

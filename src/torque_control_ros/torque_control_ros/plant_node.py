@@ -9,9 +9,11 @@ Modes:
 - `realtime`: one step every `dt` of wall time with the latest command (zero-order hold).
 - `lockstep`: one step per command answering the latest state, as fast as the loop goes;
   the run is deterministic. It starts once `wait_for_subscribers` subscriptions of
-  /joint_states and a command publisher are matched; while no answer comes the latest state
-  is re-sent every 0.05 s (same stamp; the controller answers a stamp once), so a controller
-  that gets its trajectory late still gets a state.
+  /joint_states (every one the graph shows) and a command publisher are matched, and with
+  `wait_for_recorder` once the recorder is among them (the controller waits for it on its own
+  topics the same way): however the nodes are started, the recording holds the first step.
+  While no answer comes the latest state is re-sent every 0.05 s (same stamp; the controller
+  answers a stamp once), so a controller that gets its trajectory late still gets a state.
 Command watchdog (realtime): without a fresh command for `command_timeout` the plant holds
 the arm with gravity compensation plus damping, tau = g(q) - hold_damping M(q) v (nominal
 model: every joint's velocity decays at the same rate, light wrist joints included), and
@@ -96,6 +98,7 @@ class PlantNode(Node):
         # Lockstep: the first state goes out from the resend timer once enough subscribers
         # are matched; realtime steps from the start.
         self.waiting_for = p["wait_for_subscribers"] if self.lockstep else 0
+        self.recorder = contract.RECORDER if p["wait_for_recorder"] else ""
         if not self.lockstep:
             self.publish_state()
 
@@ -120,6 +123,9 @@ class PlantNode(Node):
                 "lockstep: the first state goes out once /joint_states has this many matched "
                 "subscriptions (the controller, and a recorder that should see every step)",
                 **ro)),
+            ("wait_for_recorder", False, describe(
+                "lockstep: the first state goes out once the recorder node is matched on "
+                "/joint_states as well", **ro)),
             ("initial_positions", model.neutral().tolist(), describe(
                 "q0 [rad], 1 or n values (default: the neutral posture)", dynamic_typing=True,
                 **ro)),
@@ -170,7 +176,8 @@ class PlantNode(Node):
     def resend_if_unanswered(self) -> None:
         if self.waiting_for:  # not started yet: the first answer must not be lost either
             if (self.state_pub.get_subscription_count() < self.waiting_for
-                    or self.command_sub.get_publisher_count() < 1):
+                    or self.command_sub.get_publisher_count() < 1
+                    or not node_runtime.matched_with(self, self.state_pub, self.recorder)):
                 return
             self.waiting_for = 0
             self.publish_state()

@@ -4,8 +4,15 @@ Topics of known type are subscribed at start (so nothing is lost while the graph
 discovered); others once a publisher shows their type. The channel is declared at the first
 message, with the QoS the publishers offer. The parameters of the described nodes are read
 through their parameter services as soon as they are up; later changes are on
-`/parameter_events`. SIGINT/SIGTERM finalize the file; after SIGKILL the written chunks stay
-readable (see `torque_control_runs.mcap_writer`).
+`/parameter_events`. SIGINT/SIGTERM first drain what is still in flight (until the streams
+are quiet for `DRAIN_QUIET`), then finalize the file; after SIGKILL the written chunks stay
+readable (see `torque_control_runs.mcap_writer`). Subscriptions are reliable with a history
+of `_DEPTH` samples, so a recorder that falls behind is caught up by DDS, not dropped.
+Each message keeps its publisher's sequence number and source time (MCAP `sequence`,
+`publish_time`): the offline replay pairs the controller's streams by them and locates any
+message that is missing. A full disk ends the recording with one line (exit code
+`EXIT_DISK_FULL`); what was written stays readable. Every known type's message definition
+is resolved at start: a missing one is one line naming the type and where it was looked for.
 
 Parameters: `output` (default runs/<UTC timestamp>.mcap), `topics` (`name` or
 `name:pkg/msg/Type`; default DEFAULT_TOPICS), `describe_nodes` (whose parameters describe
@@ -14,6 +21,7 @@ the run), `compression` (zstd or lz4).
 
 from __future__ import annotations
 
+import errno
 import importlib
 import os
 import sys
@@ -28,6 +36,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from torque_control_runs import contract, run_info
 from torque_control_runs.mcap_writer import McapRunWriter
+from torque_control_runs.msg_definitions import message_definition
 
 from . import node_runtime
 
@@ -35,7 +44,10 @@ from . import node_runtime
 # there is subscribed once a publisher shows its type.
 DEFAULT_TOPICS = contract.RECORDED_TOPICS
 DEFAULT_DESCRIBED_NODES = ["controller", "plant", "trajectory"]
-_DEPTH = 1000  # a burst of 1 s at 1 kHz waits in the reader's history instead of being lost
+_DEPTH = 10000  # 10 s at 1 kHz wait in the reader's history instead of being lost
+DRAIN_QUIET = 0.3  # [s] after a stop: no message for this long and the streams are done
+DRAIN_LIMIT = 5.0  # [s] longest drain after a stop
+EXIT_DISK_FULL = 3
 _BATCH_WAIT = 0.005  # [s] after a first message, then take what came meanwhile in one go
 _DRAIN_ROUNDS = 200  # most rounds of taking one message per topic in one callback
 
@@ -70,12 +82,15 @@ class Recorder(Node):
                                                      DEFAULT_DESCRIBED_NODES).value)
         compression = self.declare_parameter("compression", "zstd").value
         self.wanted = _topic_types(topics)
+        for msg_type in set(filter(None, self.wanted.values())):
+            message_definition(msg_type)  # a missing one: one line now, not at its message
         os.makedirs(os.path.dirname(os.path.abspath(output)), exist_ok=True)
         self.writer = McapRunWriter(output, compression=compression)
         self.writer.add_metadata(run_info.VERSIONS, run_info.versions())
         self.writer.add_metadata(run_info.RUN, {"recorded_by": "recorder node"})
         self.output = output
         self.received = 0
+        self.disk_full = None  # the line saying where the recording ended, once it did
         self._subscriptions_by_topic = {}
         self._raw_subscriptions = []  # (topic, type, subscription), drained together
         self._clock = self.get_clock()
@@ -92,9 +107,9 @@ class Recorder(Node):
 
     # --- topics ----------------------------------------------------------------------
     def _subscribe(self, topic: str, msg_type: str, qos: QoSProfile) -> None:
-        def on_message(data: bytes, topic=topic, msg_type=msg_type) -> None:
+        def on_message(data: bytes, info: dict) -> None:
             self._now = self._clock_ns()
-            self._write(topic, msg_type, data)
+            self._write(topic, msg_type, data, info)
             time.sleep(_BATCH_WAIT)  # let the next messages come in, then take them in one go
             self._drain()
 
@@ -103,11 +118,30 @@ class Recorder(Node):
         self._subscriptions_by_topic[topic] = subscription
         self._raw_subscriptions.append((topic, msg_type, subscription))
 
-    def _write(self, topic: str, msg_type: str, data: bytes) -> None:
-        if topic not in self.writer.topics:
-            self._declare(topic, msg_type)
-        self.writer.write_cdr(topic, data, self._now())
+    def _write(self, topic: str, msg_type: str, data: bytes, info: dict) -> None:
+        if self.disk_full:
+            return
+        try:
+            if topic not in self.writer.topics:
+                self._declare(topic, msg_type)
+            self.writer.write_cdr(topic, data, self._now(), info.get("source_timestamp"),
+                                  info.get("publication_sequence_number"))
+        except OSError as exc:
+            if exc.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+                raise
+            self._end_on_full_disk(exc)
+            return
         self.received += 1
+
+    def _end_on_full_disk(self, exc: OSError) -> None:
+        """Stop recording: the finished chunks stay in the file (readable, replayable up to
+        the cut); the node stops and says so in one line."""
+        self.disk_full = (f"recorder: {exc.strerror} after {self.received} messages: the "
+                          f"recording {self.output} ends there")
+        for _, _, subscription in self._raw_subscriptions:
+            self.destroy_subscription(subscription)
+        self._raw_subscriptions.clear()
+        raise DiskFull(self.disk_full)
 
     def _clock_ns(self):
         """The log time source: the node's clock; when it is the system clock (no sim time)
@@ -131,7 +165,7 @@ class Recorder(Node):
                 except InvalidHandle:
                     continue
                 if taken is not None:
-                    self._write(topic, msg_type, taken[0])
+                    self._write(topic, msg_type, taken[0], taken[1])
                     took = True
             if not took:
                 return
@@ -185,11 +219,18 @@ class Recorder(Node):
     def _got_values(self, remote: str, names: list[str], future) -> None:
         values = {n: parameter_value_to_python(v) for n, v in zip(names, future.result().values)}
         stamp = self.get_clock().now().nanoseconds
-        self.writer.add_metadata(run_info.PARAMETERS + remote.lstrip("/"),
-                                 run_info.parameters_record(values, stamp))
-        robot = values.get("robot_description") or values.get("robot")
-        if isinstance(robot, str) and robot:
-            self._write_robot(robot)
+        if self.disk_full:
+            return
+        try:
+            self.writer.add_metadata(run_info.PARAMETERS + remote.lstrip("/"),
+                                     run_info.parameters_record(values, stamp))
+            robot = values.get("robot_description") or values.get("robot")
+            if isinstance(robot, str) and robot:
+                self._write_robot(robot)
+        except OSError as exc:
+            if exc.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+                raise
+            self._end_on_full_disk(exc)
         for client in self._param_clients.pop(remote):
             self.destroy_client(client)
         self.get_logger().info(f"parameters of {remote}: {len(values)} recorded")
@@ -206,10 +247,32 @@ class Recorder(Node):
                 urdf = f.read()
         self.writer.add_metadata(run_info.ROBOT_DESCRIPTION, run_info.robot_record(source, urdf))
 
+    def drain(self, executor) -> None:
+        """After a stop: take what is still in flight until the streams are quiet (the
+        publishers wait for this recorder's acknowledgements before they exit)."""
+        deadline = time.monotonic() + DRAIN_LIMIT
+        seen, quiet_since = self.received, time.monotonic()
+        while not self.disk_full and time.monotonic() < deadline:
+            try:
+                executor.spin_once(timeout_sec=0.05)
+            except DiskFull:
+                break
+            if self.received != seen:
+                seen, quiet_since = self.received, time.monotonic()
+            elif time.monotonic() - quiet_since >= DRAIN_QUIET:
+                break
+
     def close(self) -> None:
-        self.writer.close()
         # The context may be shut down already (signal): no rosout, plain stderr.
+        if self.disk_full:
+            self.writer.abandon()
+            return
+        self.writer.close()
         print(f"recorder: wrote {self.received} messages to {self.output}", file=sys.stderr)
+
+
+class DiskFull(Exception):
+    """The disk is full: the recording ends (`Recorder._end_on_full_disk`)."""
 
 
 def _topic_types(entries) -> dict:
@@ -234,4 +297,5 @@ def _adapted_qos(publishers) -> QoSProfile:
 
 
 def main(args=None) -> int:
-    return node_runtime.run(Recorder, args)
+    code = node_runtime.run(Recorder, args, stop_on=DiskFull)
+    return EXIT_DISK_FULL if code == node_runtime.STOPPED_BY_NODE else code

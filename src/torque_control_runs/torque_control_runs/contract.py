@@ -16,6 +16,10 @@ import os
 CONTROLLER = "controller"  # the controller node's name; its topics are ~/<name>
 COMMANDS, REFERENCE, TRACKING_ERROR = "commands", "reference", "tracking_error"
 PARAMETER_ESTIMATES, JOINT_TRAJECTORY = "parameter_estimates", "joint_trajectory"
+# The controller's record of each parameter change it applied: a ParameterEvent stamped with
+# the state whose command was the first computed with it (the replay places changes by it).
+APPLIED_PARAMETERS = "applied_parameters"
+RECORDER = "recorder"  # the recorder node's name (the start handshake waits for it)
 
 
 def controller_topic(name: str, controller: str = CONTROLLER) -> str:
@@ -32,10 +36,12 @@ REFERENCE_TOPIC = controller_topic(REFERENCE)
 ERROR_TOPIC = controller_topic(TRACKING_ERROR)
 ESTIMATES_TOPIC = controller_topic(PARAMETER_ESTIMATES)
 TRAJECTORY_TOPIC = controller_topic(JOINT_TRAJECTORY)
+APPLIED_TOPIC = controller_topic(APPLIED_PARAMETERS)
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT_ARRAY = "std_msgs/msg/Float64MultiArray"
 JOINT_TRAJECTORY_TYPE = "trajectory_msgs/msg/JointTrajectory"
+PARAMETER_EVENT = "rcl_interfaces/msg/ParameterEvent"
 
 # What a run records, in this order (the recorder's default `topics`): name -> type.
 RECORDED_TOPICS = {
@@ -46,10 +52,14 @@ RECORDED_TOPICS = {
     ESTIMATES_TOPIC: FLOAT_ARRAY,
     TRAJECTORY_TOPIC: JOINT_TRAJECTORY_TYPE,
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
-    EVENTS_TOPIC: "rcl_interfaces/msg/ParameterEvent",
+    EVENTS_TOPIC: PARAMETER_EVENT,
+    APPLIED_TOPIC: PARAMETER_EVENT,
 }
 # Latched (transient local, like the trajectory node's): a late subscriber still gets it.
-LATCHED_TOPICS = frozenset({TRAJECTORY_TOPIC})
+LATCHED_TOPICS = frozenset({TRAJECTORY_TOPIC, APPLIED_TOPIC})
+# The controller's topics published once per answered state: the recorder must be matched
+# on them before the first state is answered (`wait_for_recorder`).
+PER_STEP_TOPICS = (COMMAND_TOPIC, REFERENCE_TOPIC, ERROR_TOPIC, ESTIMATES_TOPIC)
 
 # --- QoS ------------------------------------------------------------------------------
 # State and command streams: reliable, so that lockstep never loses a step. Writers keep a
@@ -59,6 +69,8 @@ PUBLISH_QOS = {"reliability": "reliable", "depth": 1000}
 SUBSCRIBE_QOS = {"reliability": "reliable", "depth": 10}
 # A trajectory is latched like a joint_trajectory_controller client does: late joiners get it.
 LATCHED_QOS = {"reliability": "reliable", "depth": 1, "durability": "transient_local"}
+# The applied parameter changes: every one of a run kept for a late recorder.
+APPLIED_QOS = {"reliability": "reliable", "depth": 1000, "durability": "transient_local"}
 
 DURATION_INFINITE = {"sec": 9223372036, "nsec": 854775807}
 # What rclpy's default publisher offers (reliable, volatile, keep last 10), as rosbag2 writes

@@ -30,6 +30,8 @@ class RecordedMessage:
     log_time_ns: int
     data: bytes
     _decoder: Any
+    sequence: int = 0          # the publisher's sequence number (recorder) or the count
+    publish_time_ns: int = 0   # the publisher's source time (recorder) or the log time
 
     def decode(self):
         return self._decoder(self.data)
@@ -69,11 +71,13 @@ class McapRun:
                 self.types[record.topic] = schemas[record.schema_id].name
                 self.qos[record.topic] = record.metadata.get("offered_qos_profiles", "")
             elif isinstance(record, Message):
-                on_message(record.channel_id, record.log_time, record.data)
+                on_message(record.channel_id, record.log_time, record.data, record.sequence,
+                           record.publish_time)
             elif isinstance(record, Metadata):
                 self.metadata[record.name] = dict(record.metadata)
 
-        def on_message(channel_id: int, log_time: int, data: bytes) -> None:
+        def on_message(channel_id: int, log_time: int, data: bytes, sequence: int = 0,
+                       publish_time: int = 0) -> None:
             known = by_channel.get(channel_id)
             if known is None:
                 channel = channels[channel_id]
@@ -82,7 +86,8 @@ class McapRun:
                                                           generic, fast)
                 known = by_channel[channel_id] = (channel.topic, self.types[channel.topic],
                                                   decoders[channel.schema_id])
-            append(RecordedMessage(known[0], known[1], log_time, data, known[2]))
+            append(RecordedMessage(known[0], known[1], log_time, data, known[2], sequence,
+                                   publish_time))
 
         with open(self.path, "rb") as f:
             # Chunks come whole and are taken apart here (struct on the decompressed bytes:
@@ -128,8 +133,8 @@ def _read_chunk(chunk: Chunk, on_record, on_message) -> None:
         if stop > end:
             raise EndOfFile()
         if opcode == Opcode.MESSAGE:
-            channel_id, _, log_time, _ = unpack_message(data, pos)
-            on_message(channel_id, log_time, data[pos + 22:stop])
+            channel_id, sequence, log_time, publish_time = unpack_message(data, pos)
+            on_message(channel_id, log_time, data[pos + 22:stop], sequence, publish_time)
         elif opcode == Opcode.SCHEMA:
             on_record(Schema.read(ReadDataStream(BytesIO(data[pos:stop]))))
         elif opcode == Opcode.CHANNEL:

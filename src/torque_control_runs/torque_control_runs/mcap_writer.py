@@ -97,12 +97,14 @@ class McapRunWriter:
         self.topics[topic] = _Topic(topic, msg_type, qos, type_hash, channel_id)
 
     def write_cdr(self, topic: str, data: bytes, log_time_ns: int,
-                  publish_time_ns: int | None = None) -> None:
-        """Write a serialized (CDR) message unchanged."""
+                  publish_time_ns: int | None = None, sequence: int | None = None) -> None:
+        """Write a serialized (CDR) message unchanged; `sequence`: its publisher's sequence
+        number (default: the count of this topic's messages so far, from 0)."""
         info = self.topics[topic]
         self._writer.add_message(info.channel_id, log_time_ns, data,
                                  log_time_ns if publish_time_ns is None else publish_time_ns,
-                                 sequence=info.count)
+                                 sequence=info.count if sequence is None else
+                                 sequence & 0xFFFFFFFF)
         info.count += 1
         if self._start_ns is None:
             self._start_ns = log_time_ns
@@ -128,6 +130,15 @@ class McapRunWriter:
                                               "ROS_DISTRO": ROS_DISTRO})
         self._writer.finish()
         self._file.close()
+
+    def abandon(self) -> None:
+        """Close the file as it is, without summary (the disk is full): the finished chunks
+        stay readable, the reader reports the file as truncated."""
+        self._closed = True
+        try:
+            self._file.close()
+        except OSError:
+            pass
 
     def _bag_metadata(self) -> str:
         """The BagMetadata YAML rosbag2 stores in the file (what `ros2 bag info` shows)."""

@@ -1,19 +1,49 @@
 """ROS 2 message definitions (ROS-free): the `ros2msg` text rosbag2 stores as an MCAP schema,
-read from the installed `.msg` files (AMENT_PREFIX_PATH, then /opt/ros/jazzy)."""
+read from the installed `.msg` files wherever rclpy finds the types: `share/` of every
+AMENT_PREFIX_PATH entry, of the interpreter's prefix (the PyPI ROS wheels install there, a
+venv without AMENT_PREFIX_PATH), the prefix above the message package's Python module (a
+system install found through PYTHONPATH), and /opt/ros/jazzy. A type found nowhere raises
+`MissingDefinition`, one line naming the type and the places looked in."""
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
+import sys
+
+from torque_control.errors import TorqueControlError
 
 _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
                "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
 _DELIMITER = "=" * 80 + "\n"
 
 
-def _share_dirs() -> list[str]:
+class MissingDefinition(TorqueControlError):
+    """No .msg file of a type in any of the places rclpy finds types in."""
+
+
+def _module_shares(package: str) -> list[str]:
+    """share/ of each prefix above the package's Python module (.../lib/pythonX/site-packages
+    /<package>): where its .msg files are installed next to it. The module is not imported."""
+    try:
+        spec = importlib.util.find_spec(package)
+    except (ImportError, ValueError):  # refused (a ROS-free process) or not a package
+        return []
+    if spec is None or not spec.submodule_search_locations:
+        return []
+    here, out = os.path.abspath(list(spec.submodule_search_locations)[0]), []
+    while os.path.dirname(here) != here:
+        here = os.path.dirname(here)
+        out.append(os.path.join(here, "share"))
+    return out
+
+
+def _share_dirs(package: str) -> list[str]:
     prefixes = os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
-    return [os.path.join(p, "share") for p in prefixes if p] + ["/opt/ros/jazzy/share"]
+    dirs = [os.path.join(p, "share") for p in prefixes if p]
+    dirs += [os.path.join(sys.prefix, "share"), *_module_shares(package), "/opt/ros/jazzy/share"]
+    return list(dict.fromkeys(os.path.normpath(d) for d in dirs))
 
 
 def normalize_type(type_name: str, package: str) -> str:
@@ -26,13 +56,15 @@ def normalize_type(type_name: str, package: str) -> str:
 
 def _msg_file(msg_type: str) -> str:
     package, _, name = msg_type.split("/")
-    for share in _share_dirs():
+    shares = _share_dirs(package)
+    for share in shares:
         path = os.path.join(share, package, "msg", name + ".msg")
         if os.path.isfile(path):
             with open(path, encoding="utf-8") as f:
                 return f.read()
-    raise FileNotFoundError(f"no definition of {msg_type} under AMENT_PREFIX_PATH "
-                            f"(share/{package}/msg/{name}.msg)")
+    raise MissingDefinition(f"no message definition of {msg_type} ({package}/msg/{name}.msg) "
+                            f"in {', '.join(shares)} (AMENT_PREFIX_PATH, the interpreter's "
+                            "prefix, the package's install prefix)")
 
 
 def _dependencies(msg_type: str) -> list[str]:
@@ -71,5 +103,5 @@ def message_definition(msg_type: str) -> str:
 def message_definition_or_none(msg_type: str) -> str | None:
     try:
         return message_definition(msg_type)
-    except FileNotFoundError:
+    except MissingDefinition:
         return None
