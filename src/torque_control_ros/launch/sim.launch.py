@@ -2,8 +2,11 @@
 
 The same nodes and the same params file as `torque-control bringup` (config/sim.yaml,
 installed into the package's share directory): the recorder (record:=false to skip; it
-writes runs/<UTC timestamp>.mcap), the controller, the trajectory and the plant. Ctrl-C
-stops them all. Arguments: config:=<params file>, record:=true|false.
+writes runs/<UTC timestamp>.mcap), the controller, the trajectory and the plant, all at
+once as bringup starts them: with the recorder, plant and controller wait for it
+(`wait_for_recorder`), so the recording holds the run from its first step whatever the start
+order. Ctrl-C stops them all (the recorder drains what is in flight). Arguments:
+config:=<params file>, record:=true|false.
 """
 
 import os
@@ -16,17 +19,21 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 PACKAGE = "torque_control_ros"
-NODES = ("controller", "trajectory", "plant")  # the order bringup starts them in
+NODES = ("controller", "trajectory", "plant")
+HANDSHAKE = ("controller", "plant")  # they wait for the recorder when it is started
 
 
 def generate_launch_description():
     config = LaunchConfiguration("config")
+    record = LaunchConfiguration("record")
     default_config = os.path.join(get_package_share_directory(PACKAGE), "config", "sim.yaml")
     recorder = Node(package=PACKAGE, executable="recorder", name="recorder",
                     parameters=[config], output="screen",
-                    condition=IfCondition(LaunchConfiguration("record")))
-    nodes = [Node(package=PACKAGE, executable=name, name=name, parameters=[config],
-                  output="screen") for name in NODES]
+                    condition=IfCondition(record))
+    nodes = [Node(package=PACKAGE, executable=name, name=name, output="screen",
+                  parameters=[config] + ([{"wait_for_recorder": record}]
+                                         if name in HANDSHAKE else []))
+             for name in NODES]
     return LaunchDescription([
         DeclareLaunchArgument("config", default_value=default_config,
                               description="ROS 2 params file of the nodes"),

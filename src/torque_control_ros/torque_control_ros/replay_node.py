@@ -126,7 +126,7 @@ class ReplayNode(Node):
 
     def play(self, executor) -> np.ndarray:
         """Every recorded step in lockstep; returns the live torques (K, n)."""
-        steps = self.recording.steps
+        steps = self.steps = offline_replay.playable_steps(self.recording)
         self.set_parameters(executor, self.recording.parameters)
         for k, step in enumerate(steps):
             for kind, payload, data in step.events:
@@ -224,13 +224,15 @@ def main(args=None) -> int:
             print(exc, file=sys.stderr)
             return 3
         rec = node.recording
-        recorded = np.array([s.tau for s in rec.steps])
-        deviation = np.max(np.abs(tau - recorded), axis=0)
+        compared = [k for k, s in enumerate(node.steps) if s.tau is not None]
+        recorded = np.array([node.steps[k].tau for k in compared]).reshape(-1, rec.model.n)
+        tau = tau[compared].reshape(-1, rec.model.n)
+        deviation = np.max(np.abs(tau - recorded), axis=0, initial=0.0)
         print("max |live - recorded| torque per joint [N m]")
         print(offline_replay.table(rec.model.joint_names, {"max deviation": deviation}))
-        ok, line = offline_replay.verdict(rec.model.joint_names,
-                                          np.array([s.stamp_ns for s in rec.steps]) * 1e-9,
-                                          tau, recorded, node.tolerance)
+        ok, line = offline_replay.verdict(
+            rec.model.joint_names, np.array([node.steps[k].stamp_ns for k in compared]) * 1e-9,
+            tau, recorded, node.tolerance)
         print(line, flush=True)
         return 0 if ok else 1
 

@@ -40,27 +40,48 @@ class RecordedMessage:
 class McapRun:
     """The content of a recorded run: metadata records and messages in file order.
 
-    `truncated` is True when the file ends before its footer (a killed writer); what was
-    written up to the last whole record is still read.
+    `truncated` is True when the file ends before its footer (a killed writer, a full disk);
+    what was written up to the last whole record is still read. With `stream`, the messages
+    are not held: `iter_messages()` reads them one chunk at a time (memory flat in the
+    file's length), and the metadata comes from a first pass that decompresses nothing.
     """
 
-    def __init__(self, path: str):
+    def __init__(self, path: str, stream: bool = False):
         self.path = path
         self.metadata: dict[str, dict[str, str]] = {}
-        self.messages: list[RecordedMessage] = []
         self.types: dict[str, str] = {}
         self.qos: dict[str, str] = {}
         self.truncated = False
-        self._read()
+        if stream:
+            self.messages = None
+            self._scan_metadata()
+        else:
+            self.messages: list[RecordedMessage] = list(self.iter_messages())
 
-    def _read(self) -> None:
+    def _records(self, f):
+        """Top-level records; a cut at the end sets `truncated` and ends the iteration."""
+        records = StreamReader(f, validate_crcs=True, emit_chunks=True).records
+        try:
+            yield from records
+        except (McapError, EOFError, struct.error, ValueError) as exc:
+            if not _is_truncation(exc):
+                raise
+            self.truncated = True
+
+    def _scan_metadata(self) -> None:
+        with open(self.path, "rb") as f:
+            for record in self._records(f):
+                if isinstance(record, Metadata):
+                    self.metadata[record.name] = dict(record.metadata)
+
+    def iter_messages(self):
+        """Every message in file order, read as the file is (one chunk in memory)."""
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         decoders: dict[int, Any] = {}
         generic, fast = DecoderFactory(), FastDecoders()  # this file's own, no global cache
         # Per channel: (topic, type, decoder), set when its first message is read.
         by_channel: dict[int, tuple] = {}
-        append = self.messages.append
 
         def on_record(record) -> None:
             if isinstance(record, Schema):
@@ -70,14 +91,11 @@ class McapRun:
                 by_channel.pop(record.id, None)
                 self.types[record.topic] = schemas[record.schema_id].name
                 self.qos[record.topic] = record.metadata.get("offered_qos_profiles", "")
-            elif isinstance(record, Message):
-                on_message(record.channel_id, record.log_time, record.data, record.sequence,
-                           record.publish_time)
             elif isinstance(record, Metadata):
                 self.metadata[record.name] = dict(record.metadata)
 
-        def on_message(channel_id: int, log_time: int, data: bytes, sequence: int = 0,
-                       publish_time: int = 0) -> None:
+        def message(channel_id: int, log_time: int, data: bytes, sequence: int,
+                    publish_time: int) -> RecordedMessage:
             known = by_channel.get(channel_id)
             if known is None:
                 channel = channels[channel_id]
@@ -86,40 +104,49 @@ class McapRun:
                                                           generic, fast)
                 known = by_channel[channel_id] = (channel.topic, self.types[channel.topic],
                                                   decoders[channel.schema_id])
-            append(RecordedMessage(known[0], known[1], log_time, data, known[2], sequence,
-                                   publish_time))
+            return RecordedMessage(known[0], known[1], log_time, data, known[2], sequence,
+                                   publish_time)
 
         with open(self.path, "rb") as f:
             # Chunks come whole and are taken apart here (struct on the decompressed bytes:
             # the mcap reader's per-field stream reads were most of a replay's load time).
-            records = StreamReader(f, validate_crcs=True, emit_chunks=True).records
-            try:
-                for record in records:
-                    if isinstance(record, Chunk):
-                        _read_chunk(record, on_record, on_message)
-                    else:
-                        on_record(record)
-            except (McapError, EOFError, struct.error, ValueError) as exc:
-                if not _is_truncation(exc):
-                    raise
-                self.truncated = True
+            for record in self._records(f):
+                if isinstance(record, Chunk):
+                    try:
+                        for item in _read_chunk(record, on_record):
+                            yield message(*item)
+                    except (McapError, EOFError, struct.error, ValueError) as exc:
+                        if not _is_truncation(exc):
+                            raise
+                        self.truncated = True
+                        return
+                elif isinstance(record, Message):
+                    yield message(record.channel_id, record.log_time, record.data,
+                                  record.sequence, record.publish_time)
+                else:
+                    on_record(record)
 
     def topic(self, name: str) -> list[RecordedMessage]:
-        return [m for m in self.messages if m.topic == name]
+        return [m for m in self._messages() if m.topic == name]
 
     def counts(self) -> dict[str, int]:
-        out: dict[str, int] = {t: 0 for t in self.types}
-        for m in self.messages:
-            out[m.topic] += 1
-        return out
+        out: dict[str, int] = {}
+        for m in self._messages():
+            out[m.topic] = out.get(m.topic, 0) + 1
+        return {**{t: 0 for t in self.types}, **out}
+
+    def _messages(self):
+        return self.messages if self.messages is not None else self.iter_messages()
 
 
 def _is_truncation(exc: Exception) -> bool:
     return isinstance(exc, (EndOfFile, EOFError, struct.error)) or "truncat" in str(exc)
 
 
-def _read_chunk(chunk: Chunk, on_record, on_message) -> None:
-    """The records of a chunk in order, like mcap's `breakup_chunk` (same CRC check)."""
+def _read_chunk(chunk: Chunk, on_record):
+    """The records of a chunk in order, like mcap's `breakup_chunk` (same CRC check):
+    messages yielded as (channel, log time, data, sequence, publish time), the others given
+    to `on_record`."""
     stream, length = get_chunk_data_stream(chunk, validate_crc=True)
     data = stream.read(length)
     end, pos = len(data), 0
@@ -134,7 +161,7 @@ def _read_chunk(chunk: Chunk, on_record, on_message) -> None:
             raise EndOfFile()
         if opcode == Opcode.MESSAGE:
             channel_id, sequence, log_time, publish_time = unpack_message(data, pos)
-            on_message(channel_id, log_time, data[pos + 22:stop], sequence, publish_time)
+            yield channel_id, log_time, data[pos + 22:stop], sequence, publish_time
         elif opcode == Opcode.SCHEMA:
             on_record(Schema.read(ReadDataStream(BytesIO(data[pos:stop]))))
         elif opcode == Opcode.CHANNEL:

@@ -4,10 +4,15 @@ configuration; each torque is compared with the recorded command.
 
 The controller is the one `controller_node` runs (`torque_control.controller.Controller`),
 built from the recorded parameters: model and default torque limits from the recorded robot
-description; a trajectory starts at its header stamp (0: at the next
-state). Command i answers the state whose stamp the i-th `~/reference` carries. A trajectory
-applies from the first command recorded after it, a parameter change as placed by `replay`
-(see CHANGE_EARLY).
+description; a trajectory starts at its header stamp (0: at the next state). The steps come
+from `step_stream` (commands paired with their states by the publishers' sequence numbers,
+losses located), read as the file is: memory stays flat in the recording's length. A
+trajectory applies from the first command recorded after it; a parameter change at the
+state the controller stamped it with on `~/applied_parameters`, or, in recordings without
+that topic, as placed by `replay` from /parameter_events (see CHANGE_EARLY). After a gap (a
+step without any recorded state) the replay restarts the adaptive estimate from the one
+recorded at the next step; a segment that cannot be restarted exactly is reported, not
+counted in the verdict.
 """
 
 from __future__ import annotations
@@ -27,58 +32,77 @@ from torque_control.robots import ROBOTS
 from torque_control.trajectories import SampledTrajectory, from_points
 
 from . import run_info
-from .contract import (COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, EVENTS_TOPIC, REFERENCE_TOPIC,
-                       STATE_TOPIC, TRAJECTORY_TOPIC, stamp_ns)
+from .contract import CONTROLLER, stamp_ns
 from .mcap_reader import McapRun
+from .step_stream import Step, StepStream, StreamStats  # noqa: F401 (Step: the API)
 
 DEFAULT_TOLERANCE = 1e-9  # [N m]
-
-# rcl_interfaces/ParameterValue type -> field holding the value
-_VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value",
-                 5: "byte_array_value", 6: "bool_array_value", 7: "integer_array_value",
-                 8: "double_array_value", 9: "string_array_value"}
+# A controller with this parameter (the start handshake) stamps its applied changes.
+_STAMPS_CHANGES = "wait_for_recorder"
 
 
 # --- what a replay needs, read from the file -------------------------------------------
-@dataclass
-class Step:
-    stamp_ns: int
-    q: np.ndarray
-    v: np.ndarray
-    tau: np.ndarray                 # recorded command [N m]
-    reference: tuple                # recorded (q_d, v_d, a_d)
-    state_data: bytes | None        # the recorded JointState (CDR); None: reconstructed
-    # before this step: ("trajectory", msg, CDR) / ("parameters", {name: value}, None)
-    events: list = field(default_factory=list)
-
-
 @dataclass
 class Recording:
     path: str
     parameters: dict                # the controller's parameters at the start
     model: RobotModel
-    steps: list[Step]
-    truncated: bool
-    reconstructed: int = 0          # states rebuilt from the tracking error (lost ones)
-    unpaired: int = 0               # commands minus references: lost by the recorder
+    snapshot_ns: int
+    truncated: bool = False
+    exact_changes: bool = False     # parameter changes stamped by the controller
+    stats: StreamStats | None = None  # after a pass over the steps
+    _steps: list | None = field(default=None, repr=False)
+
+    def iter_steps(self):
+        """The steps, read from the file as they come (each pass reads it again)."""
+        run = McapRun(self.path, stream=True)
+        stream = StepStream(self.model.joint_names, self.snapshot_ns, self.exact_changes)
+        try:
+            for m in run.iter_messages():
+                yield from stream.feed(m)
+            yield from stream.finish()
+        except TorqueControlError as exc:
+            raise TorqueControlError(f"{self.path}: {exc}") from None
+        self.truncated, self.stats = run.truncated, stream.stats
+
+    @property
+    def steps(self) -> list[Step]:
+        """All steps in memory (plots, tests); a replay streams them instead."""
+        if self._steps is None:
+            self._steps = list(self.iter_steps())
+        return self._steps
+
+    def _stats(self) -> StreamStats:
+        if self.stats is None:
+            self.steps
+        return self.stats
+
+    @property
+    def reconstructed(self) -> int:
+        return self._stats().reconstructed
+
+    @property
+    def unpaired(self) -> int:
+        return self._stats().unpaired
 
     def gaps(self) -> tuple[int, float | None]:
-        """(steps missing between the recorded ones, time of the first gap [s]): steps the
-        recorder lost (a lockstep run answers every state, one period apart)."""
-        stamps = np.array([s.stamp_ns for s in self.steps])
-        if stamps.size < 3:
-            return 0, None
-        periods = np.diff(stamps)
-        missing = np.round(periods / np.median(periods)).astype(int) - 1
-        if not np.any(missing > 0):
-            return 0, None
-        return int(np.sum(missing[missing > 0])), float(stamps[np.argmax(missing > 0)] * 1e-9)
+        """(steps without any recorded state, time of the first one [s])."""
+        stats = self._stats()
+        holes = [loss.t for loss in stats.losses if loss.what.startswith("state lost")]
+        return stats.holes, (holes[0] if holes else None)
 
 
-def _value(parameter_value):
-    name = _VALUE_FIELDS.get(parameter_value.type)
-    value = getattr(parameter_value, name) if name else None
-    return list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
+def playable_steps(recording: Recording) -> list[Step]:
+    """The steps with a state (a live replay sends each), a gap's events carried onward."""
+    out, carried = [], []
+    for step in recording.steps:
+        if step.q is None:
+            carried += step.events
+            continue
+        if carried:
+            step.events[:0], carried = carried, []
+        out.append(step)
+    return out
 
 
 def _model(parameters: dict, run: McapRun) -> RobotModel:
@@ -95,81 +119,17 @@ def _model(parameters: dict, run: McapRun) -> RobotModel:
 
 
 def load(path: str, strict: bool = True) -> Recording:
-    """Read a run; raise TorqueControlError when it lacks what a replay needs. Not `strict`
-    (for plots): commands and references are paired in order even if some were lost."""
-    run = McapRun(path)
+    """The run's description (metadata only: the steps are read when iterated); raise
+    TorqueControlError when it lacks what a replay needs. `strict` is kept for callers:
+    lost messages are located and reported either way, never mispaired."""
+    run = McapRun(path, stream=True)
     record = run.metadata.get(run_info.PARAMETERS + CONTROLLER)
     if record is None:
         raise TorqueControlError(f"{path}: no controller parameters recorded (metadata "
                                  f"{run_info.PARAMETERS}controller)")
     parameters, snapshot_ns = run_info.read_parameters(record)
-    model = _model(parameters, run)
-    index = {name: i for i, name in enumerate(model.joint_names)}
-    states, commands, references, errors, pending = {}, [], [], [], []
-    for m in run.messages:
-        if m.topic == STATE_TOPIC:
-            msg = m.decode()
-            order = [msg.name.index(j) for j in model.joint_names] if set(index) <= set(
-                msg.name) else None
-            if order is not None and len(msg.position) == len(msg.velocity) == len(msg.name):
-                states[stamp_ns(msg.header.stamp)] = (np.asarray(msg.position)[order],
-                                                      np.asarray(msg.velocity)[order], m.data)
-        elif m.topic == COMMAND_TOPIC:
-            commands.append((np.asarray(m.decode().data, dtype=float), pending))
-            pending = []
-        elif m.topic == REFERENCE_TOPIC:
-            msg = m.decode()
-            references.append((stamp_ns(msg.header.stamp), np.asarray(msg.position),
-                               np.asarray(msg.velocity), np.asarray(msg.effort)))
-        elif m.topic == ERROR_TOPIC:
-            errors.append(np.asarray(m.decode().data, dtype=float))
-        elif m.topic == TRAJECTORY_TOPIC:
-            pending.append(("trajectory", m.decode(), m.data))
-        elif m.topic == EVENTS_TOPIC and m.log_time_ns > snapshot_ns:
-            msg = m.decode()
-            if msg.node == "/" + CONTROLLER:
-                changes = {p.name: _value(p.value)
-                           for p in list(msg.new_parameters) + list(msg.changed_parameters)}
-                pending.append(("parameters", changes, None))
-    if not references:
-        raise TorqueControlError(f"{path}: no {REFERENCE_TOPIC} recorded; cannot tell which "
-                                 "state each command answers")
-    if len(commands) != len(references) and strict:
-        raise TorqueControlError(
-            f"{path}: {len(commands)} commands but {len(references)} references recorded: "
-            "the recorder lost messages, so commands cannot be paired with their states")
-    steps, reconstructed = [], 0
-    for k, ((tau, events), (ns, q_d, v_d, a_d)) in enumerate(zip(commands, references)):
-        if ns in states:
-            q, v, data = states[ns]
-        elif len(errors) == len(references):
-            # A state the recorder lost: the controller's e = q_d - q and ed = v_d - v give
-            # it back (exactly while q is within a factor 2 of q_d, Sterbenz).
-            q, v, data = q_d - errors[k][:model.n], v_d - errors[k][model.n:], None
-            reconstructed += 1
-        elif strict:
-            raise TorqueControlError(f"{path}: command {k} answers the state stamped {ns} ns,"
-                                     " which is not recorded")
-        else:
-            continue
-        steps.append(Step(ns, q, v, tau, (q_d, v_d, a_d), data, events))
-    _first_trajectory_first(steps, pending)
-    return Recording(path, parameters, model, steps, run.truncated, reconstructed,
-                     abs(len(commands) - len(references)))
-
-
-def _first_trajectory_first(steps: list[Step], trailing: list) -> None:
-    """The controller commands only once it has a trajectory: if the recorder received the
-    (latched) first one after some commands, even after the last, it reached the controller
-    before them."""
-    for k, events in [(k, step.events) for k, step in enumerate(steps)] + [(len(steps),
-                                                                            trailing)]:
-        for event in events:
-            if event[0] == "trajectory":
-                if k > 0 and steps:
-                    events.remove(event)
-                    steps[0].events.insert(0, event)
-                return
+    return Recording(path, parameters, _model(parameters, run), snapshot_ns, run.truncated,
+                     _STAMPS_CHANGES in parameters)
 
 
 # --- the controller, rebuilt ------------------------------------------------------------
@@ -213,20 +173,96 @@ def _compute(controller: Controller, step: Step) -> tuple[np.ndarray, tuple]:
 
 # --- the replay -------------------------------------------------------------------------
 @dataclass
+class Segment:
+    """Steps replayed from one start (the file's, or the step after a gap)."""
+    start_t: float
+    end_t: float
+    steps: int = 0
+    exact: bool = True
+    why: str = ""             # how it was restarted, or why it cannot be exact
+    deviation: float = 0.0    # max |replayed - recorded| over it [N m]
+
+
 class ReplayResult:
-    t: np.ndarray              # (K,) [s]
-    tau: np.ndarray            # (K, n) replayed
-    tau_recorded: np.ndarray   # (K, n)
-    reference_deviation: np.ndarray  # (n,) max |q_d replayed - q_d recorded| [rad]
-    signals: dict              # law.state() per step: name -> (K, ...) array
-    joint_names: tuple
+    """The replay's figures, accumulated step by step (flat memory); with `keep` also the
+    per-step series (t, tau, tau_recorded, signals) for plots."""
+
+    def __init__(self, joint_names, keep: bool, tolerance: float | None):
+        n = len(joint_names)
+        self.joint_names = tuple(joint_names)
+        self.keep, self.tolerance = keep, tolerance
+        self.exact_deviation = np.zeros(n)   # max over the exactly replayed segments
+        self.reference_deviation = np.zeros(n)
+        self.compared = self.over = self.uncompared = 0
+        self.first_over_t = None
+        self.worst = (0.0, 0.0, 0, 0.0, 0.0)  # |diff|, t, joint, replayed, recorded
+        self.segments: list[Segment] = []
+        self._t, self._tau, self._recorded, self._signals = [], [], [], {}
+
+    def add(self, step: Step, tau: np.ndarray, desired: tuple, law_state: dict) -> None:
+        t = step.stamp_ns * 1e-9
+        segment = self.segments[-1]
+        segment.steps += 1
+        segment.end_t = t
+        if step.reference is not None:
+            self.reference_deviation = np.maximum(self.reference_deviation,
+                                                  np.abs(desired[0] - step.reference[0]))
+        if step.tau is None:
+            self.uncompared += 1
+            return
+        diff = np.abs(tau - step.tau)
+        worst = float(np.max(diff))
+        segment.deviation = max(segment.deviation, worst)
+        if segment.exact:
+            self.compared += 1
+            self.exact_deviation = np.maximum(self.exact_deviation, diff)
+            if self.tolerance is not None and worst > self.tolerance:
+                self.over += 1
+                if self.first_over_t is None:
+                    self.first_over_t = t
+            if worst > self.worst[0]:
+                j = int(np.argmax(diff))
+                self.worst = (worst, t, j, float(tau[j]), float(step.tau[j]))
+        if self.keep:
+            self._t.append(t)
+            self._tau.append(tau)
+            self._recorded.append(step.tau)
+            for name, value in law_state.items():
+                self._signals.setdefault(name, []).append(np.asarray(value, dtype=float))
 
     @property
     def deviation(self) -> np.ndarray:
-        """max_k |tau - tau_recorded| per joint [N m]."""
-        if len(self.t) == 0:
-            return np.zeros(len(self.joint_names))
-        return np.max(np.abs(self.tau - self.tau_recorded), axis=0)
+        """max_k |tau - tau_recorded| per joint [N m], over the exactly replayed steps."""
+        return self.exact_deviation
+
+    @property
+    def t(self) -> np.ndarray:
+        return np.array(self._t)
+
+    @property
+    def tau(self) -> np.ndarray:
+        return np.array(self._tau).reshape(len(self._t), len(self.joint_names))
+
+    @property
+    def tau_recorded(self) -> np.ndarray:
+        return np.array(self._recorded).reshape(len(self._t), len(self.joint_names))
+
+    @property
+    def signals(self) -> dict:
+        """Signals present at every kept step as arrays (a law switch changes the set)."""
+        k = len(self._t)
+        return {name: np.array(v) for name, v in self._signals.items() if len(v) == k}
+
+    def verdict(self, tolerance: float) -> tuple[bool, str]:
+        """(within tolerance, one readable line saying so or where and by how much not)."""
+        worst, t, j, replayed, recorded = self.worst
+        if worst <= tolerance:
+            return True, (f"replay: OK: max deviation {worst:.3e} N m <= tolerance "
+                          f"{tolerance:g} N m")
+        return False, (f"replay: MISMATCH: {self.joint_names[j]} deviates by {worst:.3e} N m "
+                       f"> tolerance {tolerance:g} N m; {self.over} of {self.compared} steps "
+                       f"off, the first at t = {self.first_over_t:.3f} s; worst at "
+                       f"t = {t:.3f} s: replayed {replayed:.9g}, recorded {recorded:.9g}")
 
 
 def parse_overrides(items: list[str], law: str) -> dict:
@@ -267,52 +303,85 @@ def _acts_on_torque(values: dict) -> bool:
 
 def replay(recording: Recording, overrides: dict | None = None,
            progress: Callable[[int, int], None] | None = None,
-           tolerance: float = DEFAULT_TOLERANCE) -> ReplayResult:
+           tolerance: float = DEFAULT_TOLERANCE, keep: bool = True) -> ReplayResult:
     """Replay every recorded step; `overrides` (parameter values) are a what-if: they replace
     the recorded start values, recorded changes of the same parameters are ignored, the
-    others applied where the plain replay places them."""
+    others applied where the plain replay places them. `keep`: hold the per-step series
+    (plots); without it memory is flat in the recording's length."""
     overrides = dict(overrides or {})
     parameters = dict(recording.parameters, **overrides)
     if parameters.get("controller_type") not in law_names():
         raise TorqueControlError(f"unknown controller {parameters.get('controller_type')!r}; "
                                  f"valid names: {', '.join(law_names())}")
-    changes = [_Change(k, payload) for k, step in enumerate(recording.steps)
+    if recording.exact_changes:  # placed by the controller: one streaming pass
+        return _run(recording, recording.iter_steps(), parameters, [], None, progress,
+                    tolerance, keep, overrides)[0]
+    steps = recording.steps
+    changes = [_Change(k, payload) for k, step in enumerate(steps)
                for kind, payload, _ in step.events if kind == "parameters"]
     if not overrides:
-        return _run(recording, parameters, changes, tolerance, progress)[0]
-    located = _run(recording, recording.parameters, changes, tolerance, None)[1]
+        return _run(recording, steps, parameters, changes, tolerance, progress, tolerance,
+                    keep)[0]
+    located = _run(recording, steps, recording.parameters, changes, tolerance, None,
+                   tolerance, False)[1]
     changes = [_Change(k, {p: v for p, v in c.values.items() if p not in overrides})
                for k, c in zip(located, changes)]
-    return _run(recording, parameters, changes, None, progress)[0]
+    return _run(recording, steps, parameters, changes, None, progress, tolerance, keep)[0]
 
 
-def _run(recording: Recording, parameters: dict, changes: list[_Change],
-         placement_tolerance: float | None, progress) -> tuple[ReplayResult, list[int]]:
+def _restart(controller: Controller, step: Step) -> tuple[bool, str]:
+    """After a gap: continue the law from what the file says at `step`; (exact, how/why)."""
+    if controller.blending:
+        return False, "a law switch was blending across the gap"
+    if controller.settings.qp_enabled:
+        return False, "the torque QP's warm start is not recorded"
+    estimate = getattr(controller.switch.law, "estimate", None)
+    if estimate is None:
+        return True, "the law keeps no state: exact after the gap"
+    if step.estimate is None:
+        return False, "no recorded estimate at the restart"
+    estimate.restart(step.estimate, step.stamp_ns * 1e-9)
+    return True, "restarted from the recorded estimate"
+
+
+def _run(recording: Recording, steps, parameters: dict, changes: list[_Change],
+         placement_tolerance: float | None, progress, tolerance: float | None, keep: bool,
+         ignored: dict | None = None) -> tuple[ReplayResult, list[int]]:
     """The replay loop; with `placement_tolerance` [N m] changes acting on the torque are placed
     as described above, without it at their step. Returns the result and where each change
     was applied."""
     controller = build_controller(recording.model, parameters)
-    steps = recording.steps
-    n = recording.model.n
-    tau = np.empty((len(steps), n))
-    signals: dict[str, list] = {}
-    deviation = np.zeros(n)
+    result = ReplayResult(recording.model.joint_names, keep, tolerance)
     pending, located = list(changes), []
-    every = max(1, len(steps) // 10)
+    total = len(steps) if isinstance(steps, list) else 0
+    every = max(1, total // 10) if total else 10000
+    gap = False
     for k, step in enumerate(steps):
         for kind, payload, _ in step.events:
             if kind == "trajectory":
                 _set_trajectory(controller, payload)
+            elif kind == "applied":
+                controller.apply({p: v for p, v in payload.items() if p not in (ignored or {})})
         if controller.trajectory is None:
             raise TorqueControlError(f"{recording.path}: command {k} was recorded before "
                                      "any valid trajectory")
+        if step.q is None:  # a gap: nothing to compute; the next step restarts
+            gap = True
+            continue
+        t = step.stamp_ns * 1e-9
+        if not result.segments:
+            result.segments.append(Segment(t, t, why="from the start"))
+        elif gap:
+            exact, why = _restart(controller, step)
+            result.segments.append(Segment(t, t, exact=exact, why=why))
+            gap = False
         computed = None
         while pending:
             change = pending[0]
             searching = placement_tolerance is not None and _acts_on_torque(change.values)
             if k < change.step - (CHANGE_EARLY if searching else 0):
                 break
-            if searching and k < change.step + CHANGE_LATE:
+            if searching and k < change.step + CHANGE_LATE and step.tau is not None:
                 trial = copy.deepcopy(controller)
                 computed = _compute(trial, step)
                 if np.max(np.abs(computed[0] - step.tau)) <= placement_tolerance:
@@ -322,16 +391,11 @@ def _run(recording: Recording, parameters: dict, changes: list[_Change],
             controller.apply(change.values)
             located.append(k)
             pending.pop(0)
-        tau[k], desired = computed or _compute(controller, step)
-        deviation = np.maximum(deviation, np.abs(desired[0] - step.reference[0]))
-        for name, value in controller.law_state().items():
-            signals.setdefault(name, []).append(np.asarray(value, dtype=float))
+        tau, desired = computed or _compute(controller, step)
+        result.add(step, tau, desired, controller.law_state() if keep else {})
         if progress is not None and (k + 1) % every == 0:
-            progress(k + 1, len(steps))
+            progress(k + 1, total)
     located += [c.step for c in pending]  # recorded after the last command
-    result = ReplayResult(np.array([s.stamp_ns * 1e-9 for s in steps]), tau,
-                          np.array([s.tau for s in steps]).reshape(len(steps), n), deviation,
-                          _stack(signals, len(steps)), recording.model.joint_names)
     return result, located
 
 
@@ -358,8 +422,3 @@ def verdict(joint_names, t, tau, tau_recorded, tolerance: float) -> tuple[bool, 
                    f"steps off, the first at t = {t[np.argmax(over)]:.3f} s; worst at "
                    f"t = {t[k]:.3f} s: replayed {tau[k][j]:.9g}, recorded "
                    f"{tau_recorded[k][j]:.9g}")
-
-
-def _stack(signals: dict, k: int) -> dict:
-    """Signals present at every step as arrays (a law switch changes the set)."""
-    return {name: np.array(values) for name, values in signals.items() if len(values) == k}

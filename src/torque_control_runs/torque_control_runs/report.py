@@ -48,7 +48,8 @@ class RunData:
 def read(path: str) -> RunData:
     recording = offline_replay.load(path, strict=False)
     run = McapRun(path)
-    steps = recording.steps
+    steps = [s for s in recording.steps if s.q is not None and s.tau is not None
+             and s.reference is not None]  # lost parts: located by the replay, not plotted
     if not steps:
         raise TorqueControlError(f"{path}: no command recorded")
     state_log, compute, diagnostics = {}, [], {}
@@ -291,7 +292,7 @@ def write_report(path: str, out_dir: str) -> str:
     os.makedirs(out_dir, exist_ok=True)
     data = read(path)
     try:
-        result = None if data.recording.unpaired else offline_replay.replay(data.recording)
+        result = offline_replay.replay(data.recording)
     except TorqueControlError:
         result = None
     plots = [plot_tracking(data, out_dir), plot_error(data, out_dir),

@@ -53,7 +53,8 @@ def ros_parameters_file(parameters: dict, node: str) -> str:
     empty arrays left out: they stay at the node's defaults)."""
     tree: dict = {}
     for name, value in sorted(parameters.items()):
-        if value is None or value == [] or name == "use_sim_time":
+        # wait_for_recorder: the start handshake of a recorded run, not of a replay
+        if value is None or value == [] or name in ("use_sim_time", "wait_for_recorder"):
             continue
         *path, leaf = name.split(".")
         branch = tree

@@ -90,6 +90,13 @@ class ParameterEstimate:
         self.pi_hat[:] = pi_hat
         self._project()
 
+    def restart(self, pi_hat: np.ndarray, t: float) -> None:
+        """Continue from an estimate known at time t (a replay after a gap in the recording):
+        the next `advance(t)` keeps it, as the estimate's own update would have left it."""
+        self.pi_hat[:] = pi_hat
+        self.rate[:] = 0.0
+        self._t_prev = t
+
     def _project(self) -> None:
         np.clip(self.pi_hat, self.lower, self.upper, out=self.pi_hat)
         if self.physically_consistent:

@@ -1,12 +1,17 @@
 """`torque-control bringup`: the simulated run as separate node processes, without `ros2 launch`.
 
 Starts the recorder (unless `--no-record`; into runs/<UTC timestamp>.mcap), the controller,
-the trajectory and the plant, each with `--ros-args --params-file CONFIG` (a standard ROS 2
-params file: `node_name: ros__parameters: ...`; every node reads its own section). Prints a
-progress line about once per second (sim time from /clock, tracking error from
-/controller/tracking_error). At `--duration` seconds of sim time, on Ctrl-C or SIGTERM, or
-when a node dies, it stops the nodes (SIGINT, then SIGTERM, then SIGKILL after a timeout):
-the plant first, the recorder last. Exit code 0 only if every node ran to the end and exited with 0.
+the trajectory and the plant at once, each with `--ros-args --params-file CONFIG` (a standard
+ROS 2 params file: `node_name: ros__parameters: ...`; every node reads its own section). The
+order does not matter: the start handshake is the nodes' own (with a recorder, plant and
+controller get `wait_for_recorder:=true`: the first step waits until the recorder is matched),
+as under `ros2 launch torque_control_ros sim.launch.py`. Prints a progress line about once
+per second (sim time from /clock, tracking error from /controller/tracking_error). At
+`--duration` seconds of sim time, on Ctrl-C or SIGTERM, or when a node dies, it stops the
+nodes all at once (SIGINT, then SIGTERM, then SIGKILL after a timeout), as launch does: the
+recorder drains what is in flight, the others wait for its acknowledgements. A recorder that
+ends on a full disk ends the recording only: the run goes on, and bringup reports it at the
+end (exit code 1). Exit code 0 only if every node ran to the end and exited with 0.
 The children run in their own process groups with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
 """
 
@@ -25,17 +30,11 @@ from torque_control_runs import contract
 
 from ..node_runtime import StopFlag
 
-NODES = ("controller", "trajectory", "plant")  # start order
-RECORDER = "recorder"
+NODES = ("controller", "trajectory", "plant")
+RECORDER = contract.RECORDER
+EXIT_DISK_FULL = 3      # the recorder's exit code when the disk is full (recorder_node)
 STOP_TIMEOUT = 10.0     # [s] per signal before the next, harder one
-RECORDER_DRAIN = 1.0    # [s] for the recorder to take the samples still in flight (the
-# writers keep 1 s of them; the controller may warn meanwhile that states stopped)
 STALL_TIMEOUT = 60.0    # [s] wall without sim time advancing: the run is stuck
-STARTUP_TIMEOUT = 30.0  # [s] wall for the recorder, or the controller, to appear
-COMMANDS = contract.COMMAND_TOPIC
-# [s] after the graph shows them: the other participants' discovery of each other, so that
-# the recorder has the controller's topics matched before the first step
-DISCOVERY_SETTLE = 0.5
 PROGRESS_PERIOD = 1.0   # [s] wall
 
 
@@ -64,32 +63,31 @@ def run(args) -> int:
     children: dict[str, subprocess.Popen] = {}
     try:
         recorder = os.path.join(lib, RECORDER)
-        if not args.no_record and os.path.exists(recorder):
+        record = not args.no_record and os.path.exists(recorder)
+        if record:
             output = args.output or contract.default_recording_path()
             children[RECORDER] = _start(recorder, config, "-p", f"output:={output}")
             print(f"bringup: recording into {output}", flush=True)
-            # The others start once it is up, so that it records the run from its start.
-            probe.spin_until(lambda: RECORDER in probe.node_names() or stop.raised
-                             or children[RECORDER].poll() is not None, STARTUP_TIMEOUT)
+        handshake = ("-p", "wait_for_recorder:=true") if record else ()
         for name in NODES:
-            if name == "plant":  # last: the loop starts once the others see each other
-                probe.spin_until(lambda: stop.raised or probe.sees(
-                    COMMANDS, RECORDER in children), STARTUP_TIMEOUT)
-                probe.spin_until(lambda: stop.raised, DISCOVERY_SETTLE)
-            extra = ("-p", "wait_for_subscribers:=2") if name == "plant" and \
-                RECORDER in children else ()  # the controller and the recorder
-            children[name] = _start(os.path.join(lib, name), config, *extra)
+            children[name] = _start(os.path.join(lib, name), config,
+                                    *(handshake if name in ("plant", "controller") else ()))
         print("bringup: started " + ", ".join(f"{n} (pid {p.pid})"
                                               for n, p in children.items()), flush=True)
         died = _watch(probe, children, args.duration, stop)
     finally:
         codes = _stop_all(children)
         probe.close()
+    recording_cut = codes.get(RECORDER) == EXIT_DISK_FULL
     for name, code in codes.items():
-        if code != 0:
+        if code != 0 and not (name == RECORDER and recording_cut):
             print(f"bringup: {name} exited with {code}", flush=True)
     if died:
         print(f"bringup: {died} died during the run", flush=True)
+    if recording_cut:
+        print(f"bringup: the recording ended early: the disk was full (the file is readable "
+              f"up to the cut: {output})", flush=True)
+        return 1
     return 1 if died or any(codes.values()) else 0
 
 
@@ -140,24 +138,8 @@ class _Probe:
     def _on_error(self, msg) -> None:
         self.error = np.asarray(msg.data)
 
-    def node_names(self) -> list[str]:
-        return self.node.get_node_names()
-
-    def sees(self, topic: str, recorded: bool) -> bool:
-        """The controller publishes `topic` (and the recorder subscribes to it)."""
-        if not any(p.node_name == "controller"
-                   for p in self.node.get_publishers_info_by_topic(topic)):
-            return False
-        return not recorded or any(s.node_name == RECORDER
-                                   for s in self.node.get_subscriptions_info_by_topic(topic))
-
     def spin_once(self) -> None:
         self.executor.spin_once(timeout_sec=0.05)
-
-    def spin_until(self, done, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while not done() and time.monotonic() < deadline:
-            self.spin_once()
 
     def close(self) -> None:
         import rclpy
@@ -174,8 +156,12 @@ def _watch(probe: _Probe, children: dict, duration: float | None, stop) -> str |
     while not stop.raised:
         probe.spin_once()
         for name, proc in children.items():
-            if proc.poll() is not None:
+            code = proc.poll()
+            if code is not None and not (name == RECORDER and code == EXIT_DISK_FULL):
                 return name
+            if code is not None and name == RECORDER and not getattr(proc, "reported", False):
+                proc.reported = True
+                print("bringup: the recorder stopped: disk full; the run goes on", flush=True)
         if time.monotonic() >= next_print:
             next_print += PROGRESS_PERIOD
             print(_progress(probe), flush=True)
@@ -199,25 +185,17 @@ def _progress(probe: _Probe) -> str:
 
 
 def _stop_all(children: dict) -> dict:
-    """SIGINT the plant (the loop stops), then, after the recorder has drained the last
-    samples, the other nodes, then the recorder; escalate to SIGTERM and SIGKILL after
-    STOP_TIMEOUT each; return name -> exit code."""
-    groups = [[n for n in children if n == "plant"],
-              [n for n in children if n not in ("plant", RECORDER)],
-              [n for n in children if n == RECORDER]]
-    codes = {}
-    for group in groups:
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            running = [n for n in group if children[n].poll() is None]
-            for name in running:
-                children[name].send_signal(sig)
-            deadline = time.monotonic() + STOP_TIMEOUT
-            for name in running:
-                try:
-                    children[name].wait(timeout=max(0.0, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    print(f"bringup: {name} ignored {signal.Signals(sig).name}", flush=True)
-        codes.update({n: children[n].wait() for n in group})
-        if group is groups[0] and RECORDER in children and children[RECORDER].poll() is None:
-            time.sleep(RECORDER_DRAIN)  # while the loop's last samples are still held
-    return codes
+    """SIGINT every node at once (as launch does on Ctrl-C; the recorder drains, the others
+    flush to it); escalate to SIGTERM and SIGKILL after STOP_TIMEOUT each; return name ->
+    exit code."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        running = [n for n in children if children[n].poll() is None]
+        for name in running:
+            children[name].send_signal(sig)
+        deadline = time.monotonic() + STOP_TIMEOUT
+        for name in running:
+            try:
+                children[name].wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                print(f"bringup: {name} ignored {signal.Signals(sig).name}", flush=True)
+    return {n: children[n].wait() for n in children}

@@ -30,10 +30,44 @@ def add_arguments(parser) -> None:
 
 def _progress(start: float):
     def report(done: int, total: int) -> None:
-        if total >= 5000:
-            print(f"replay: {done}/{total} steps ({time.monotonic() - start:.1f} s)",
+        if total >= 5000 or not total:
+            of = f"/{total}" if total else ""
+            print(f"replay: {done}{of} steps ({time.monotonic() - start:.1f} s)",
                   file=sys.stderr, flush=True)
     return report
+
+
+MAX_LOSS_LINES = 10
+
+
+def _describe_losses(recording) -> None:
+    """Where the recording is incomplete: counts on stdout, each loss located on stderr."""
+    stats = recording.stats
+    notes = []
+    if stats.reconstructed:
+        notes.append(f"{stats.reconstructed} states lost by the recorder, rebuilt from the "
+                     "tracking error")
+    if stats.inferred:
+        notes.append(f"{stats.inferred} references lost, their states found by stamp")
+    if stats.trailing:
+        notes.append(f"{stats.trailing} trailing unpaired command(s) at the stop (the last "
+                     "state answered, its companions not recorded)")
+    print(f"replay: {stats.steps} steps" + "".join(f"; {n}" for n in notes))
+    for loss in stats.losses[:MAX_LOSS_LINES]:
+        print(f"replay: lost: {loss.line()}", file=sys.stderr)
+    if len(stats.losses) > MAX_LOSS_LINES:
+        print(f"replay: lost: ... and {len(stats.losses) - MAX_LOSS_LINES} more",
+              file=sys.stderr)
+
+
+def _describe_segments(result) -> None:
+    if len(result.segments) < 2 and all(s.exact for s in result.segments):
+        return
+    for seg in result.segments:
+        kind = "exact" if seg.exact else "NOT EXACT"
+        print(f"replay: segment t = {seg.start_t:.3f} .. {seg.end_t:.3f} s ({seg.steps} steps):"
+              f" {kind}, {seg.why}; max deviation {seg.deviation:.3e} N m",
+              file=sys.stdout if seg.exact else sys.stderr)
 
 
 def run(args) -> int:
@@ -44,29 +78,25 @@ def run(args) -> int:
         overrides["controller_type"] = args.controller
     what_if = bool(overrides)
     note = " (file truncated: replaying what was written)" if recording.truncated else ""
-    if recording.reconstructed:
-        note += (f" ({recording.reconstructed} states lost by the recorder, rebuilt from the "
-                 "tracking error)")
-    print(f"replay: {args.run}: {len(recording.steps)} steps of "
-          f"{recording.parameters['controller_type']}{note}")
+    print(f"replay: {args.run}: {recording.parameters['controller_type']}{note}")
+    result = offline_replay.replay(recording, overrides, _progress(time.monotonic()),
+                                   args.tolerance, keep=what_if)
+    _describe_losses(recording)
     missing, first = recording.gaps()
     if missing:
-        print(f"replay: warning: {missing} steps missing from the recording (the recorder lost "
-              f"them), the first after t = {first:.3f} s: a stateful law's replay departs "
-              "from the recording there", file=sys.stderr)
-    result = offline_replay.replay(recording, overrides, _progress(time.monotonic()),
-                                   args.tolerance)
-    diff = result.tau - result.tau_recorded
+        print(f"replay: warning: {missing} steps without any recorded state, the first at "
+              f"t = {first:.3f} s: replayed segment by segment", file=sys.stderr)
     if what_if:
+        diff = result.tau - result.tau_recorded
         changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
         print(f"what-if {changes}: torque difference to the recorded command [N m]")
         rms = np.sqrt(np.mean(diff ** 2, axis=0)) if len(diff) else result.deviation
         print(offline_replay.table(result.joint_names,
                                    {"max abs [N m]": result.deviation, "rms [N m]": rms}))
         return 0
+    _describe_segments(result)
     print("max |replayed - recorded| torque per joint [N m]")
     print(offline_replay.table(result.joint_names, {"max deviation": result.deviation}))
-    ok, line = offline_replay.verdict(result.joint_names, result.t, result.tau,
-                                      result.tau_recorded, args.tolerance)
+    ok, line = result.verdict(args.tolerance)
     print(line, file=sys.stdout if ok else sys.stderr)
     return 0 if ok else EXIT_MISMATCH

@@ -1,0 +1,285 @@
+"""A recorded run's control steps, read as the file is (ROS-free): each command paired with
+the state it answered, located losses instead of mispairing.
+
+The controller publishes, per answered state, `~/commands`, `~/reference` (stamped with the
+state), `~/tracking_error` and, while adaptive, `~/parameter_estimates`. Each publisher
+numbers its samples (the recorder keeps that number as the MCAP `sequence`, the source time
+as `publish_time`), so the k-th command answers the state whose stamp the k-th reference
+carries: commands and references pair by sequence number, whatever the order the recorder
+received them in, and a missing number is a lost message with its topic, step and time.
+A step whose state is lost is rebuilt from the tracking error (e = q_d - q, ed = v_d - v:
+exact while q is within a factor 2 of q_d, Sterbenz); one whose reference is lost takes the
+one state recorded between its neighbours' stamps. A step with no state at all is a hole
+(`Step.q is None`): the replay restarts after it from the recorded estimate. A command whose
+reference the recorder did not get at the end of the file (the stop) is a trailing unpaired
+command: reported, and replayed when its state is recorded.
+
+Memory is bounded: a step is given out once its parts are in (or `LAG` steps later with
+what arrived), so a replay of any length holds a few thousand messages.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from torque_control.errors import TorqueControlError
+
+from .contract import (APPLIED_TOPIC, COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, ESTIMATES_TOPIC,
+                       EVENTS_TOPIC, REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC, stamp_ns)
+
+LAG = 5000  # [steps] a step's late parts are waited for this long (the recorder's backlog)
+
+# rcl_interfaces/ParameterValue type -> field holding the value
+_VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value",
+                 5: "byte_array_value", 6: "bool_array_value", 7: "integer_array_value",
+                 8: "double_array_value", 9: "string_array_value"}
+
+
+def parameter_value(parameter_value):
+    name = _VALUE_FIELDS.get(parameter_value.type)
+    value = getattr(parameter_value, name) if name else None
+    return list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
+
+
+def _changes(msg) -> dict:
+    return {p.name: parameter_value(p.value)
+            for p in list(msg.new_parameters) + list(msg.changed_parameters)}
+
+
+@dataclass
+class Step:
+    stamp_ns: int
+    q: np.ndarray | None            # None: a hole (the state is lost, not recoverable)
+    v: np.ndarray | None
+    tau: np.ndarray | None          # recorded command [N m]; None: lost
+    reference: tuple | None         # recorded (q_d, v_d, a_d); None: lost
+    state_data: bytes | None        # the recorded JointState (CDR); None: rebuilt or lost
+    # before this step: ("trajectory", msg, CDR), ("parameters", {name: value}, None) from
+    # /parameter_events (placed by the replay), ("applied", {name: value}, None) from the
+    # controller's ~/applied_parameters (exactly here)
+    events: list = field(default_factory=list)
+    estimate: np.ndarray | None = None  # recorded pi^ after this step
+    sequence: int = 0
+
+
+@dataclass
+class Loss:
+    topic: str
+    sequence: int        # the publisher's number of the lost message (= the step)
+    t: float | None      # [s] stamp of the step it belonged to, where known
+    what: str
+
+    def line(self) -> str:
+        at = f"t = {self.t:.3f} s" if self.t is not None else "t unknown"
+        return f"{self.topic} #{self.sequence} ({at}): {self.what}"
+
+
+@dataclass
+class StreamStats:
+    steps: int = 0
+    reconstructed: int = 0       # states rebuilt from the tracking error
+    inferred: int = 0            # steps whose reference was lost, state found by stamp
+    holes: int = 0               # steps without any state
+    trailing: int = 0            # commands at the end whose reference was not recorded
+    losses: list = field(default_factory=list)
+    references: int = 0
+
+    @property
+    def unpaired(self) -> int:
+        """Commands or references recorded without their companion."""
+        return sum(1 for loss in self.losses if loss.topic in (COMMAND_TOPIC,
+                                                               REFERENCE_TOPIC))
+
+
+class StepStream:
+    """Feed messages in file order (`feed`), then `finish`; both yield ready Steps."""
+
+    def __init__(self, joint_names, snapshot_ns: int, exact_changes: bool, lag: int = LAG):
+        self.joint_names = tuple(joint_names)
+        self.n = len(self.joint_names)
+        self.snapshot_ns = snapshot_ns
+        self.exact_changes = exact_changes
+        self.lag = lag
+        self.stats = StreamStats()
+        self.states: dict[int, tuple] = {}
+        self._state_order: deque = deque()
+        self.commands: dict[int, tuple] = {}   # seq -> (tau, publish ns, events)
+        self.references: dict[int, tuple] = {}  # seq -> (stamp, q_d, v_d, a_d)
+        self.errors: dict[int, np.ndarray] = {}
+        self.estimates: deque = deque()         # (publish ns, pi^)
+        self.pending: list = []                 # events until the next command
+        self.head: list = []                    # the first trajectory: before step 0
+        self.applied: deque = deque()           # (stamp, changes)
+        self.next: int | None = None
+        self.trajectory_seen = False
+        self.last_reference = -1
+        self.high = -1
+        self.last_stamp = -1
+        self.period = 0
+        self.emitted = 0
+        self.previous_hole = False
+
+    # --- input ------------------------------------------------------------------------
+    def feed(self, m):
+        topic = m.topic
+        if topic == STATE_TOPIC:
+            self._state(m)
+            return self._ready()
+        if topic == COMMAND_TOPIC:
+            tau = np.asarray(m.decode().data, dtype=float)
+            self.commands[m.sequence] = (tau, m.publish_time_ns, self.pending)
+            self.pending = []
+            self._seen(m.sequence)
+        elif topic == REFERENCE_TOPIC:
+            msg = m.decode()
+            self.references[m.sequence] = (stamp_ns(msg.header.stamp), np.asarray(msg.position),
+                                           np.asarray(msg.velocity), np.asarray(msg.effort))
+            self.stats.references += 1
+            self.last_reference = max(self.last_reference, m.sequence)
+            self._seen(m.sequence)
+        elif topic == ERROR_TOPIC:
+            self.errors[m.sequence] = np.asarray(m.decode().data, dtype=float)
+        elif topic == ESTIMATES_TOPIC:
+            self.estimates.append((m.publish_time_ns, np.asarray(m.decode().data, float)))
+        elif topic == TRAJECTORY_TOPIC:
+            event = ("trajectory", m.decode(), m.data)
+            if not self.trajectory_seen and not self.emitted:
+                self.head.append(event)  # the first one reached the controller first
+            else:
+                self.pending.append(event)
+            self.trajectory_seen = True
+        elif topic == APPLIED_TOPIC and self.exact_changes:
+            msg = m.decode()
+            self.applied.append((stamp_ns(msg.stamp), _changes(msg)))
+        elif topic == EVENTS_TOPIC and not self.exact_changes and m.log_time_ns > \
+                self.snapshot_ns:
+            msg = m.decode()
+            if msg.node == "/" + CONTROLLER:
+                self.pending.append(("parameters", _changes(msg), None))
+        return self._ready()
+
+    def finish(self):
+        if not self.stats.references:
+            raise TorqueControlError(f"no {REFERENCE_TOPIC} recorded; cannot tell which "
+                                     "state each command answers")
+        out = []
+        while self.next is not None and self.next <= self.high:
+            trailing = self.next > self.last_reference and self.next in self.commands
+            step = self._emit(self.next, trailing)
+            if step is not None:
+                out.append(step)
+            self.next += 1
+        if out:  # the first trajectory recorded after the last command reached it first
+            out[0].events[:0] = self.head
+        return out
+
+    def _state(self, m) -> None:
+        msg = m.decode()
+        names = list(msg.name)
+        if not set(self.joint_names) <= set(names) or not (
+                len(msg.position) == len(msg.velocity) == len(names)):
+            return
+        order = [names.index(j) for j in self.joint_names]
+        stamp = stamp_ns(msg.header.stamp)
+        if stamp <= self.last_stamp:
+            return  # a re-sent state answered already
+        if stamp not in self.states:
+            self._state_order.append(stamp)
+        self.states[stamp] = (np.asarray(msg.position)[order], np.asarray(msg.velocity)[order],
+                              m.data)
+
+    def _seen(self, seq: int) -> None:
+        self.high = max(self.high, seq)
+        if self.next is None:
+            self.next = seq
+
+    # --- output -----------------------------------------------------------------------
+    def _complete(self, seq: int) -> bool:
+        ref = self.references.get(seq)
+        return (seq in self.commands and ref is not None and ref[0] in self.states
+                and not self.previous_hole)
+
+    def _ready(self) -> list:
+        out = []
+        if not self.trajectory_seen:  # the controller commands only once it has one
+            return out
+        while self.next is not None and (self._complete(self.next)
+                                         or self.next <= self.high - self.lag):
+            step = self._emit(self.next, False)
+            if step is not None:
+                out.append(step)
+            self.next += 1
+        return out
+
+    def _stamp_between(self, seq: int) -> int | None:
+        """The one recorded state after the last step and before the next reference."""
+        following = self.references.get(seq + 1)
+        upper = following[0] if following else None
+        inside = [s for s in self._state_order if s > self.last_stamp and
+                  (upper is None or s < upper) and s in self.states]
+        if upper is None and self.period:
+            inside = [s for s in inside if s <= self.last_stamp + self.period]
+        return inside[0] if len(inside) == 1 else None
+
+    def _emit(self, seq: int, trailing: bool) -> Step | None:
+        command = self.commands.pop(seq, None)
+        reference = self.references.pop(seq, None)
+        error = self.errors.pop(seq, None)
+        if command is None and reference is None and error is None:
+            return None  # not a step of this controller (numbering starts elsewhere)
+        stamp = reference[0] if reference else self._stamp_between(seq)
+        t = stamp * 1e-9 if stamp is not None else None
+        stats = self.stats
+        if trailing:
+            stats.trailing += 1
+        elif command is None:
+            stats.losses.append(Loss(COMMAND_TOPIC, seq, t, "command lost: the step is "
+                                     "replayed, not compared"))
+        if reference is None and not trailing:
+            stats.losses.append(Loss(REFERENCE_TOPIC, seq, t, "reference lost"))
+        q = v = data = None
+        if stamp is not None and stamp in self.states:
+            q, v, data = self.states[stamp]
+            if reference is None:
+                stats.inferred += 1
+        elif reference is not None and error is not None:
+            q, v = reference[1] - error[:self.n], reference[2] - error[self.n:]
+            stats.reconstructed += 1
+        if trailing and q is None:
+            stats.losses.append(Loss(COMMAND_TOPIC, seq, t, "trailing command: its state "
+                                     "and reference were not recorded (the stop)"))
+            return None
+        if q is None:
+            stats.holes += 1
+            stats.losses.append(Loss(STATE_TOPIC, seq, t, "state lost (and its tracking "
+                                     "error): a gap"))
+        if stamp is None:
+            stamp = self.last_stamp + self.period
+        elif self.last_stamp >= 0:
+            self.period = self.period or stamp - self.last_stamp
+        self.last_stamp = max(self.last_stamp, stamp)
+        self._forget_states()
+        events = self.head + (command[2] if command else [])
+        self.head = []
+        while self.applied and self.applied[0][0] <= stamp:
+            events.append(("applied", self.applied.popleft()[1], None))
+        estimate = None
+        if command is not None:
+            while self.estimates and self.estimates[0][0] < command[1]:
+                self.estimates.popleft()
+            following = self.commands.get(seq + 1)
+            if self.estimates and (following is None or self.estimates[0][0] < following[1]):
+                estimate = self.estimates[0][1]
+        self.previous_hole = q is None
+        self.emitted += 1
+        stats.steps += 1
+        return Step(stamp, q, v, None if command is None else command[0],
+                    None if reference is None else reference[1:], data, events, estimate, seq)
+
+    def _forget_states(self) -> None:
+        order, states = self._state_order, self.states
+        while order and order[0] <= self.last_stamp:
+            states.pop(order.popleft(), None)
