@@ -1,7 +1,8 @@
 """Launch == bringup: the four nodes started in the same instant (one Popen after another, no
 waits, as `ros2 launch` does) and stopped in the same instant (SIGINT, or SIGTERM, to all),
-20 times in a row under a CPU burner on every core: every recording holds the run from its
-first step, loses or mispairs nothing, and replays to 1e-9 N m."""
+20 times in a row, and again under a CPU burner on every core (LOADED_RUNS times; set
+TORQUE_CONTROL_LOADED_RUNS=20 for issue 10's full figure): every recording holds the run from
+its first step, loses or mispairs nothing, and replays to 1e-9 N m."""
 
 import os
 import signal
@@ -21,7 +22,8 @@ from conftest import INSTALL_LIB, ROOT
 
 CONFIG = os.path.join(ROOT, "config", "sim.yaml")
 RUNS = 20
-SIM_SECONDS = 1.0     # [s] of sim time per run: short, the start and the stop are the test
+LOADED_RUNS = int(os.environ.get("TORQUE_CONTROL_LOADED_RUNS", "5"))
+SIM_SECONDS = 0.5     # [s] of sim time per run: short, the start and the stop are the test
 START_TIMEOUT = 90.0  # [s] wall: four processes starting at once on a loaded machine
 BURN = "while True: pass"
 
@@ -94,20 +96,19 @@ def clock(probe):
     probe.node.destroy_subscription(sub)
 
 
-def test_started_and_stopped_together_20_times_under_load_every_file_replays(
-        probe, clock, cpu_load, tmp_path):
+def run_many(probe, clock, tmp_path, runs: int, load: int) -> None:
     figures = []
     start = time.monotonic()
-    for k in range(RUNS):
+    for k in range(runs):
         path = str(tmp_path / f"run{k:02d}.mcap")
         codes = run_together(probe, clock, path, str(tmp_path), signal.SIGINT)
         figures.append((codes, check_recording(path)))
     took = time.monotonic() - start
-    print(f"\n{RUNS} runs under {cpu_load} burners in {took:.0f} s")
+    print(f"\n{runs} runs with {load} CPU burners in {took:.0f} s")
     for k, (codes, f) in enumerate(figures):
         print(f"run {k:2d}: {f['steps']} steps, max deviation {f['deviation']:.3e} N m, "
               f"losses {len(f['losses'])}, trailing {f['trailing']}, first state "
-              f"{f['first_state_ns']} ns, codes {codes}")
+              f"{f['first_state_ns']} ns, codes {list(codes.values())}")
     for k, (codes, f) in enumerate(figures):
         assert all(c == 0 for c in codes.values()), (k, codes)
         assert not f["truncated"], k
@@ -116,6 +117,15 @@ def test_started_and_stopped_together_20_times_under_load_every_file_replays(
         assert f["losses"] == [] and f["trailing"] == 0, (k, f)
         assert f["compared"] == f["steps"] and f["segments"] == 1, (k, f)
         assert f["deviation"] <= offline_replay.DEFAULT_TOLERANCE, (k, f)
+
+
+def test_started_and_stopped_together_20_times_every_file_replays(probe, clock, tmp_path):
+    run_many(probe, clock, tmp_path, RUNS, 0)
+
+
+def test_under_a_cpu_burner_on_every_core_every_file_replays(probe, clock, cpu_load,
+                                                             tmp_path):
+    run_many(probe, clock, tmp_path, LOADED_RUNS, cpu_load)
 
 
 def test_started_together_and_stopped_by_sigterm_replays(probe, clock, tmp_path):

@@ -60,6 +60,9 @@ class ControllerNode(Node):
         self.values = declare(self, self._live_parameters())
         self.state_timeout = positive_seconds("state_timeout", self.values["state_timeout"])
         self.controller = Controller(self.model, self.values)
+        self._await_recorder = self.declare_parameter("wait_for_recorder", False, describe(
+            "answer no state before the recorder is matched on the per-step topics",
+            read_only=True)).value
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
 
@@ -81,9 +84,6 @@ class ControllerNode(Node):
         self.applied_pub = self.create_publisher(ParameterEvent, f"~/{contract.APPLIED_PARAMETERS}",
                                                  node_runtime.APPLIED_QOS)
         self._applied = []  # Parameter messages applied, not yet stamped with a state
-        self._await_recorder = self.declare_parameter("wait_for_recorder", False, describe(
-            "answer no state before the recorder is matched on the per-step topics",
-            read_only=True)).value
         self.create_subscription(JointState, contract.STATE_TOPIC, self.on_joint_state,
                                  node_runtime.SUBSCRIBE_QOS)
         self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",

@@ -40,7 +40,9 @@ EXECUTORS = {"events": EventsExecutor, "single_threaded": SingleThreadedExecutor
 # 530-555 and 422-515. The events executor is the faster one.
 DEFAULT_EXECUTOR = "events"
 STOP_POLL = 0.1  # [s] longest wait between two checks of the stop flag
-FLUSH_TIMEOUT = 2.0  # [s] all publishers together, for their readers' acknowledgements
+# [s] all publishers together, for their readers' acknowledgements: longer than Fast DDS's
+# 3 s heartbeat period, after which a reader that missed a sample asks for it again
+FLUSH_TIMEOUT = 5.0
 
 _QOS_POLICIES = {"reliability": QoSReliabilityPolicy, "durability": QoSDurabilityPolicy}
 

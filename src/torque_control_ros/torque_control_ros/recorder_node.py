@@ -45,8 +45,11 @@ from . import node_runtime
 DEFAULT_TOPICS = contract.RECORDED_TOPICS
 DEFAULT_DESCRIBED_NODES = ["controller", "plant", "trajectory"]
 _DEPTH = 10000  # 10 s at 1 kHz wait in the reader's history instead of being lost
-DRAIN_QUIET = 0.3  # [s] after a stop: no message for this long and the streams are done
-DRAIN_LIMIT = 5.0  # [s] longest drain after a stop
+# After a stop: the streams are done once no message came for DRAIN_QUIET and their
+# publishers are gone (they wait for this recorder's acknowledgements before they exit, up
+# to node_runtime.FLUSH_TIMEOUT: a sample the recorder missed is sent again meanwhile).
+DRAIN_QUIET = 0.3  # [s]
+DRAIN_LIMIT = 6.0  # [s] longest drain after a stop (publishers that keep running)
 EXIT_DISK_FULL = 3
 _BATCH_WAIT = 0.005  # [s] after a first message, then take what came meanwhile in one go
 _DRAIN_ROUNDS = 200  # most rounds of taking one message per topic in one callback
@@ -259,8 +262,17 @@ class Recorder(Node):
                 break
             if self.received != seen:
                 seen, quiet_since = self.received, time.monotonic()
-            elif time.monotonic() - quiet_since >= DRAIN_QUIET:
+            elif (time.monotonic() - quiet_since >= DRAIN_QUIET
+                  and not self._publishers_left()):
                 break
+
+    def _publishers_left(self) -> bool:
+        """A recorded stream's publisher is still there (/parameter_events: every node has
+        one, this one too)."""
+        for topic, _, subscription in self._raw_subscriptions:
+            if topic != contract.EVENTS_TOPIC and subscription.get_publisher_count():
+                return True
+        return False
 
     def close(self) -> None:
         # The context may be shut down already (signal): no rosout, plain stderr.
