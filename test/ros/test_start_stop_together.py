@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from torque_control.errors import TorqueControlError
 from torque_control_runs import offline_replay
 from torque_control_runs.contract import STATE_TOPIC
 from torque_control_runs.mcap_reader import McapRun
@@ -44,7 +45,7 @@ def _commands(output: str) -> list[list[str]]:
                 *extra]
     return [node("recorder", "-p", f"output:={output}"),
             node("controller", "-p", "wait_for_recorder:=true"),
-            node("trajectory"),
+            node("trajectory", "-p", "wait_for_recorder:=true"),
             node("plant", "-p", "wait_for_recorder:=true")]
 
 
@@ -74,7 +75,11 @@ def run_together(probe, clock, output: str, log_dir: str, stop_signal) -> dict:
 def check_recording(path: str) -> dict:
     """Replay the file (streamed) and say what it holds."""
     recording = offline_replay.load(path)
-    result = offline_replay.replay(recording, keep=False)
+    try:
+        result = offline_replay.replay(recording, keep=False)
+    except TorqueControlError as exc:  # say what the file holds, with the nodes' logs
+        logs = "".join(open(f"{path}.{i}.log").read() for i in range(4))
+        raise AssertionError(f"{exc}\ncounts {McapRun(path).counts()}\n{logs}") from None
     stats = recording.stats
     steps = stats.steps
     states = McapRun(path).topic(STATE_TOPIC)

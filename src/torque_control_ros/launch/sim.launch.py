@@ -3,7 +3,7 @@
 The same nodes and the same params file as `torque-control bringup` (config/sim.yaml,
 installed into the package's share directory): the recorder (record:=false to skip; it
 writes runs/<UTC timestamp>.mcap), the controller, the trajectory and the plant, all at
-once as bringup starts them: with the recorder, plant and controller wait for it
+once as bringup starts them: with the recorder, the three wait for it
 (`wait_for_recorder`), so the recording holds the run from its first step whatever the start
 order. Ctrl-C stops them all (the recorder drains what is in flight). Arguments:
 config:=<params file>, record:=true|false.
@@ -20,7 +20,7 @@ from launch_ros.actions import Node
 
 PACKAGE = "torque_control_ros"
 NODES = ("controller", "trajectory", "plant")
-HANDSHAKE = ("controller", "plant")  # they wait for the recorder when it is started
+HANDSHAKE = NODES  # they wait for the recorder when it is started
 
 
 def generate_launch_description():

@@ -9,7 +9,9 @@ local so that a controller started later still receives it. Motions (`motion`):
   at each, quintic in between (default: stay at the neutral posture);
 - `hold`: stay at `hold.positions` for `duration`.
 The motion is checked against the joint limits, then sampled every `sample_dt` with its
-analytic q, v, a (`to_points`).
+analytic q, v, a (`to_points`). With `wait_for_recorder` it is sent once the recorder is
+matched on the topic (the start handshake: a live sample, not a late joiner's history, which
+a busy recorder was seen to miss).
 """
 
 from __future__ import annotations
@@ -60,10 +62,22 @@ class TrajectoryNode(Node):
         self.trajectory = motion.to_points(p["sample_dt"])
         self.publisher = self.create_publisher(JointTrajectory, p["topic"],
                                                node_runtime.LATCHED_QOS)
-        self.publisher.publish(trajectory_msg(self.trajectory, model.joint_names))
-        self.get_logger().info(
-            f"{p['motion']} over {self.trajectory.duration:g} s "
-            f"({self.trajectory.times.size} points) sent on {p['topic']}")
+        self.message = trajectory_msg(self.trajectory, model.joint_names)
+        self.sent = f"{p['motion']} over {self.trajectory.duration:g} s " \
+            f"({self.trajectory.times.size} points) sent on {p['topic']}"
+        if p["wait_for_recorder"]:
+            self.handshake = self.create_timer(0.05, self.send_once_recorded)
+        else:
+            self.send()
+
+    def send(self) -> None:
+        self.publisher.publish(self.message)
+        self.get_logger().info(self.sent)
+
+    def send_once_recorded(self) -> None:
+        if node_runtime.matched_with(self, self.publisher, contract.RECORDER):
+            self.destroy_timer(self.handshake)
+            self.send()
 
     def _declare(self, model: RobotModel) -> dict:
         ro = dict(read_only=True)
@@ -75,6 +89,8 @@ class TrajectoryNode(Node):
                                         lower=1e-3, upper=1e6, **ro)),
             ("sample_dt", 0.01, describe("spacing of the trajectory points [s]",
                                          lower=1e-4, upper=10.0, **ro)),
+            ("wait_for_recorder", False, describe("send once the recorder is matched",
+                                                  **ro)),
         ])
         standard = standard_sinusoid(model, p["duration"])
         neutral = model.neutral().tolist()

@@ -4,7 +4,8 @@ Starts the recorder (unless `--no-record`; into runs/<UTC timestamp>.mcap), the 
 the trajectory and the plant at once, each with `--ros-args --params-file CONFIG` (a standard
 ROS 2 params file: `node_name: ros__parameters: ...`; every node reads its own section). The
 order does not matter: the start handshake is the nodes' own (with a recorder, plant and
-controller get `wait_for_recorder:=true`: the first step waits until the recorder is matched),
+controller and trajectory get `wait_for_recorder:=true`: the first step waits until the
+recorder is matched),
 as under `ros2 launch torque_control_ros sim.launch.py`. Prints a progress line about once
 per second (sim time from /clock, tracking error from /controller/tracking_error). At
 `--duration` seconds of sim time, on Ctrl-C or SIGTERM, or when a node dies, it stops the
@@ -70,8 +71,7 @@ def run(args) -> int:
             print(f"bringup: recording into {output}", flush=True)
         handshake = ("-p", "wait_for_recorder:=true") if record else ()
         for name in NODES:
-            children[name] = _start(os.path.join(lib, name), config,
-                                    *(handshake if name in ("plant", "controller") else ()))
+            children[name] = _start(os.path.join(lib, name), config, *handshake)
         print("bringup: started " + ", ".join(f"{n} (pid {p.pid})"
                                               for n, p in children.items()), flush=True)
         died = _watch(probe, children, args.duration, stop)
