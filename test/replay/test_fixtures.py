@@ -56,8 +56,8 @@ def _copy_with_parameters(src: str, dst: str, changes: dict, keep=lambda k, m: T
         for topic, msg_type in run.types.items():
             w.add_topic(topic, msg_type)
         for k, m in enumerate(run.messages):
-            if keep(k, m):
-                w.write_cdr(m.topic, m.data, m.log_time_ns)
+            if keep(k, m):  # the publisher's numbering kept: a dropped one is a lost one
+                w.write_cdr(m.topic, m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
 
 
 def test_replay_command_passes_on_a_fixture():
@@ -91,12 +91,75 @@ def test_states_lost_by_the_recorder_are_rebuilt_from_the_tracking_error(tmp_pat
     assert out.returncode == 0 and "rebuilt from the tracking error" in out.stdout
 
 
-def test_lost_commands_are_reported_not_mispaired(tmp_path):
+def test_lost_commands_are_located_and_the_rest_still_replays(tmp_path):
     lossy = str(tmp_path / "lost_command.mcap")
-    _copy_with_parameters(fixture("pd_gravity"), lossy, {},
+    _copy_with_parameters(fixture("passivity_adaptive"), lossy, {},
                           lambda k, m: not (m.topic == "/controller/commands" and k % 97 == 0))
+    recording = offline_replay.load(lossy)
+    result = offline_replay.replay(recording)
+    lost = [loss for loss in recording.stats.losses if loss.topic == "/controller/commands"]
+    assert len(lost) == 1500 - McapRun(lossy).counts()["/controller/commands"] > 10
+    # each step is still computed from its state (the estimate stays exact), only not compared
+    assert result.uncompared == len(lost) and len(result.segments) == 1
+    assert np.max(result.deviation) <= offline_replay.DEFAULT_TOLERANCE
     out = torque_control("replay", lossy)
-    assert out.returncode == 2 and "the recorder lost messages" in out.stderr
+    assert out.returncode == 0, out.stderr
+    assert f"lost: /controller/commands #{lost[0].sequence} (t = " in out.stderr
+
+
+def _drop(topics, first: int, last: int):
+    """keep(): drop the messages of `topics` whose sequence is in [first, last]."""
+    return lambda k, m: not (m.topic in topics and first <= m.sequence <= last)
+
+
+GAP = ("/joint_states", "/controller/tracking_error")
+
+
+def test_a_gap_is_located_and_the_rest_replays_from_the_recorded_estimate(tmp_path):
+    """Steps without any state: the adaptive law restarts from the recorded estimate."""
+    lossy = str(tmp_path / "gap.mcap")
+    _copy_with_parameters(fixture("passivity_adaptive"), lossy, {}, _drop(GAP, 300, 309))
+    recording = offline_replay.load(lossy)
+    result = offline_replay.replay(recording)
+    assert recording.stats.holes == 10
+    holes = [loss for loss in recording.stats.losses if loss.topic == "/joint_states"]
+    assert [h.sequence for h in holes] == list(range(300, 310))
+    assert abs(holes[0].t - 0.300) < 1e-9  # the step's stamp, from its reference
+    assert [(s.exact, s.why) for s in result.segments] == [
+        (True, "from the start"), (True, "restarted from the recorded estimate")]
+    assert np.max(result.deviation) <= offline_replay.DEFAULT_TOLERANCE
+    out = torque_control("replay", lossy)
+    assert out.returncode == 0, out.stderr
+    assert "10 steps without any recorded state, the first at t = 0.300 s" in out.stderr
+
+
+def test_a_gap_that_cannot_be_restarted_exactly_is_reported(tmp_path):
+    lossy = str(tmp_path / "gap_no_estimate.mcap")
+    gap, no_estimate = _drop(GAP, 300, 310), _drop(("/controller/parameter_estimates",), 300,
+                                                   311)  # nor at the step after the gap
+    _copy_with_parameters(fixture("passivity_adaptive"), lossy, {},
+                          lambda k, m: gap(k, m) and no_estimate(k, m))
+    result = offline_replay.replay(offline_replay.load(lossy))
+    second = result.segments[1]
+    assert not second.exact and second.why == "no recorded estimate at the restart"
+    assert second.deviation > 0  # the estimate missed 11 updates
+    assert np.max(result.deviation) <= offline_replay.DEFAULT_TOLERANCE  # the exact part
+    out = torque_control("replay", lossy)
+    assert "NOT EXACT, no recorded estimate at the restart" in out.stderr, out.stderr
+
+
+def test_a_trailing_unpaired_command_is_reported_not_refused(tmp_path):
+    """The stop: the last state answered, its reference not recorded."""
+    cut = str(tmp_path / "trailing.mcap")
+    _copy_with_parameters(fixture("pd_gravity"), cut, {},
+                          _drop(("/controller/reference", "/controller/tracking_error"),
+                                1499, 1499))
+    recording = offline_replay.load(cut)
+    result = offline_replay.replay(recording)
+    assert recording.stats.trailing == 1 and recording.stats.losses == []
+    assert result.compared == 1500  # its state is recorded: replayed and compared
+    out = torque_control("replay", cut)
+    assert out.returncode == 0 and "1 trailing unpaired command(s)" in out.stdout, out.stderr
 
 
 def test_a_trajectory_recorded_late_still_replays(tmp_path):
@@ -113,7 +176,7 @@ def test_a_trajectory_recorded_late_still_replays(tmp_path):
         for topic, msg_type in run.types.items():
             w.add_topic(topic, msg_type)
         for m in McapRun(late).messages + run.topic("/controller/joint_trajectory"):
-            w.write_cdr(m.topic, m.data, m.log_time_ns)
+            w.write_cdr(m.topic, m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
     result = offline_replay.replay(offline_replay.load(late + ".2"))
     assert np.max(result.deviation) <= offline_replay.DEFAULT_TOLERANCE
 

@@ -1,6 +1,7 @@
 """Replay at the ROS level, over real DDS:
-- a live bringup (lockstep plant, controller, trajectory, recorder) with a gain changed in
-  the middle replays offline to 1e-9 from nothing but its file;
+- a live bringup (lockstep plant, controller, trajectory, recorder, started at once) with a
+  gain changed in the middle replays offline to 1e-9 from nothing but its file, the change
+  placed where the controller stamped it; without its first steps it still replays;
 - the `replay` executable drives a live controller through a golden fixture and finds the
   recorded torques (the replay regression test a CI runs)."""
 
@@ -10,9 +11,10 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
-from process_helpers import wait_for
 from torque_control_runs import offline_replay, run_info
 from torque_control_runs.mcap_reader import McapRun
+
+from test_fixtures import _copy_with_parameters
 
 FIXTURES = os.path.join(os.path.dirname(__file__), "..", "fixtures")
 CHANGE_AT, TOTAL = 300, 900  # references before the gain change, and in all
@@ -21,21 +23,14 @@ CHANGE_AT, TOTAL = 300, 900  # references before the gain change, and in all
 def test_live_run_with_a_gain_change_replays_offline(processes, tmp_path):
     path = str(tmp_path / "live.mcap")
     common = ["-p", "robot:=iiwa", "-p", "scenario:=inertia_error"]
-    recorder = processes.start("recorder", "--ros-args", "-p", f"output:={path}")
-    wait_for(lambda: "recording" in processes.log("recorder"), 30, "the recorder")
-    # Started in the order that loses nothing (as bringup does): the loop begins with the
-    # plant's first state, so the plant comes last, once the recorder has found the
-    # controller and the trajectory node (their topics are discovered with their parameter
-    # services), and it waits for both the controller and the recorder on /joint_states.
+    # All at once, in any order: the start handshake is the nodes' (wait_for_recorder).
+    handshake = ["-p", "wait_for_recorder:=true"]
+    plant = processes.start("plant", "--ros-args", *common, "-p", "mode:=lockstep", *handshake)
     controller = processes.start("controller", "--ros-args", *common,
-                                 "-p", "controller_type:=computed_torque")
+                                 "-p", "controller_type:=computed_torque", *handshake)
     trajectory = processes.start("trajectory", "--ros-args", "-p", "robot:=iiwa",
-                                 "-p", "duration:=2.0", "-p", "sample_dt:=0.001")
-    for node in ("controller", "trajectory"):
-        wait_for(lambda: f"parameters of /{node}" in processes.log("recorder"), 60,
-                 f"the recorder to describe the {node} node")
-    plant = processes.start("plant", "--ros-args", *common, "-p", "mode:=lockstep",
-                            "-p", "wait_for_subscribers:=2")
+                                 "-p", "duration:=2.0", "-p", "sample_dt:=0.001", *handshake)
+    recorder = processes.start("recorder", "--ros-args", "-p", f"output:={path}")
     changer = processes.start("change_gain.py", "computed_torque.kp", "[300.0]",
                               str(CHANGE_AT), str(TOTAL))
     out, _ = changer.communicate(timeout=180)
@@ -58,9 +53,27 @@ def test_live_run_with_a_gain_change_replays_offline(processes, tmp_path):
     result = offline_replay.replay(recording)
     assert np.max(result.deviation) <= offline_replay.DEFAULT_TOLERANCE, (
         f"live run replays with {np.max(result.deviation):.3e} N m")
+    assert stamps[0] == 0  # from the first step
+    # The controller stamped the change with the state it first acted on: placed there.
+    applied = [m.decode() for m in run.topic("/controller/applied_parameters")]
+    assert [p.name for e in applied for p in e.changed_parameters] == ["computed_torque.kp"]
+    at = [k for k, s in enumerate(recording.steps) if any(e[0] == "applied" for e in s.events)]
+    assert [recording.steps[k].stamp_ns for k in at] == [applied[0].stamp.nanosec +
+                                                         applied[0].stamp.sec * 10**9]
     # Without the recorded change the replay does not match: the change was replayed.
     frozen = offline_replay.replay(recording, {"computed_torque.kp": 400.0})
     assert np.max(frozen.deviation) > 1e-3
+    # A recording that misses the run's first steps (a recorder started late) still replays:
+    # the trajectory's start is found from the recorded reference.
+    late = str(tmp_path / "late.mcap")
+    per_step = ("/joint_states", "/controller/commands", "/controller/reference",
+                "/controller/tracking_error")
+    _copy_with_parameters(path, late, {},
+                          lambda k, m: not (m.topic in per_step and m.sequence <= 200))
+    late_result = offline_replay.replay(offline_replay.load(late))
+    assert [s.why for s in late_result.segments] == [
+        "the first 200 steps are not recorded; the law keeps no state: exact after the gap"]
+    assert np.max(late_result.deviation) <= offline_replay.DEFAULT_TOLERANCE
 
 
 @pytest.mark.parametrize("law", ["passivity_adaptive", "robust_inverse_dynamics"])

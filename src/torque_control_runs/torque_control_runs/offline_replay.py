@@ -50,6 +50,7 @@ class Recording:
     snapshot_ns: int
     truncated: bool = False
     exact_changes: bool = False     # parameter changes stamped by the controller
+    period_ns: int = 1_000_000      # the plant's step (its recorded `dt`)
     stats: StreamStats | None = None  # after a pass over the steps
     _steps: list | None = field(default=None, repr=False)
 
@@ -128,8 +129,11 @@ def load(path: str, strict: bool = True) -> Recording:
         raise TorqueControlError(f"{path}: no controller parameters recorded (metadata "
                                  f"{run_info.PARAMETERS}controller)")
     parameters, snapshot_ns = run_info.read_parameters(record)
+    plant = run.metadata.get(run_info.PARAMETERS + "plant")
+    dt = run_info.read_parameters(plant)[0].get("dt") if plant else None
     return Recording(path, parameters, _model(parameters, run), snapshot_ns, run.truncated,
-                     _STAMPS_CHANGES in parameters)
+                     _STAMPS_CHANGES in parameters,
+                     int(round(dt * 1e9)) if isinstance(dt, float) and dt > 0 else 1_000_000)
 
 
 # --- the controller, rebuilt ------------------------------------------------------------
@@ -344,6 +348,29 @@ def _restart(controller: Controller, step: Step) -> tuple[bool, str]:
     return True, "restarted from the recorded estimate"
 
 
+FIRST_SEQUENCE = 1  # a publisher's first sample (the recorder keeps DDS's numbering)
+_START_SEARCH = 100000  # [steps] how far back a missed start is looked for
+
+
+def _missed_start(controller: Controller, step: Step, period_ns: int) -> tuple[bool, str]:
+    """The recording begins after the run's first steps (the recorder came late): find the
+    trajectory's start on the state clock (a trajectory that starts at the next state) from
+    the recorded reference, then restart as after a gap."""
+    missed = step.sequence - FIRST_SEQUENCE
+    if controller.start_ns is None and step.reference is not None:
+        for k in [missed] + [j for j in range(_START_SEARCH) if j != missed]:
+            start = step.stamp_ns - k * period_ns
+            if np.max(np.abs(controller.trajectory.sample((step.stamp_ns - start) * 1e-9)[0]
+                             - step.reference[0])) <= 1e-12:
+                controller.start_ns = start
+                break
+        else:
+            return False, f"the first {missed} steps are not recorded; the trajectory's start " \
+                "is not found"
+    exact, why = _restart(controller, step)
+    return exact, f"the first {missed} steps are not recorded; {why}"
+
+
 def _run(recording: Recording, steps, parameters: dict, changes: list[_Change],
          placement_tolerance: float | None, progress, tolerance: float | None, keep: bool,
          ignored: dict | None = None) -> tuple[ReplayResult, list[int]]:
@@ -369,7 +396,10 @@ def _run(recording: Recording, steps, parameters: dict, changes: list[_Change],
             gap = True
             continue
         t = step.stamp_ns * 1e-9
-        if not result.segments:
+        if not result.segments and step.sequence > FIRST_SEQUENCE and recording.exact_changes:
+            exact, why = _missed_start(controller, step, recording.period_ns)
+            result.segments.append(Segment(t, t, exact=exact, why=why))
+        elif not result.segments:
             result.segments.append(Segment(t, t, why="from the start"))
         elif gap:
             exact, why = _restart(controller, step)
