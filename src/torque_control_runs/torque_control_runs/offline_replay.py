@@ -32,13 +32,17 @@ from torque_control.robots import ROBOTS
 from torque_control.trajectories import SampledTrajectory, from_points
 
 from . import run_info
+from .decimate import Decimated
 from .contract import CONTROLLER, stamp_ns
 from .mcap_reader import McapRun
 from .step_stream import Step, StepStream, StreamStats  # noqa: F401 (Step: the API)
 
 DEFAULT_TOLERANCE = 1e-9  # [N m]
-# A controller with this parameter (the start handshake) stamps its applied changes.
+# A controller with this parameter (the start handshake) stamps its applied changes, and
+# the recorder beside it keeps the publishers' sequence numbers. A simulated recording
+# (`sim --record`) has no parameter changes at all: it streams as well.
 _STAMPS_CHANGES = "wait_for_recorder"
+_SIMULATED = "torque-control sim --record"
 
 
 # --- what a replay needs, read from the file -------------------------------------------
@@ -131,8 +135,9 @@ def load(path: str, strict: bool = True) -> Recording:
     parameters, snapshot_ns = run_info.read_parameters(record)
     plant = run.metadata.get(run_info.PARAMETERS + "plant")
     dt = run_info.read_parameters(plant)[0].get("dt") if plant else None
+    simulated = run.metadata.get(run_info.RUN, {}).get("recorded_by") == _SIMULATED
     return Recording(path, parameters, _model(parameters, run), snapshot_ns, run.truncated,
-                     _STAMPS_CHANGES in parameters,
+                     _STAMPS_CHANGES in parameters or simulated,
                      int(round(dt * 1e9)) if isinstance(dt, float) and dt > 0 else 1_000_000)
 
 
@@ -189,7 +194,8 @@ class Segment:
 
 class ReplayResult:
     """The replay's figures, accumulated step by step (flat memory); with `keep` also the
-    per-step series (t, tau, tau_recorded, signals) for plots."""
+    series (t, tau, tau_recorded, signals) for plots, `decimate.Decimated` (every step of a
+    run of up to PLOT_POINTS steps, evenly thinned beyond)."""
 
     def __init__(self, joint_names, keep: bool, tolerance: float | None):
         n = len(joint_names)
@@ -201,7 +207,8 @@ class ReplayResult:
         self.first_over_t = None
         self.worst = (0.0, 0.0, 0, 0.0, 0.0)  # |diff|, t, joint, replayed, recorded
         self.segments: list[Segment] = []
-        self._t, self._tau, self._recorded, self._signals = [], [], [], {}
+        self.sum_squares = np.zeros(n)       # of tau - tau_recorded over the exact steps
+        self._series = Decimated()           # (t, tau, tau_recorded, law state)
 
     def add(self, step: Step, tau: np.ndarray, desired: tuple, law_state: dict) -> None:
         t = step.stamp_ns * 1e-9
@@ -220,6 +227,7 @@ class ReplayResult:
         if segment.exact:
             self.compared += 1
             self.exact_deviation = np.maximum(self.exact_deviation, diff)
+            self.sum_squares += diff ** 2
             if self.tolerance is not None and worst > self.tolerance:
                 self.over += 1
                 if self.first_over_t is None:
@@ -228,11 +236,7 @@ class ReplayResult:
                 j = int(np.argmax(diff))
                 self.worst = (worst, t, j, float(tau[j]), float(step.tau[j]))
         if self.keep:
-            self._t.append(t)
-            self._tau.append(tau)
-            self._recorded.append(step.tau)
-            for name, value in law_state.items():
-                self._signals.setdefault(name, []).append(np.asarray(value, dtype=float))
+            self._series.append((t, tau, step.tau, law_state))
 
     @property
     def deviation(self) -> np.ndarray:
@@ -240,22 +244,29 @@ class ReplayResult:
         return self.exact_deviation
 
     @property
+    def rms(self) -> np.ndarray:
+        """RMS of tau - tau_recorded per joint over the exactly replayed steps [N m]."""
+        return np.sqrt(self.sum_squares / max(self.compared, 1))
+
+    @property
     def t(self) -> np.ndarray:
-        return np.array(self._t)
+        return self._series.column(0)
 
     @property
     def tau(self) -> np.ndarray:
-        return np.array(self._tau).reshape(len(self._t), len(self.joint_names))
+        return self._series.column(1, len(self.joint_names))
 
     @property
     def tau_recorded(self) -> np.ndarray:
-        return np.array(self._recorded).reshape(len(self._t), len(self.joint_names))
+        return self._series.column(2, len(self.joint_names))
 
     @property
     def signals(self) -> dict:
         """Signals present at every kept step as arrays (a law switch changes the set)."""
-        k = len(self._t)
-        return {name: np.array(v) for name, v in self._signals.items() if len(v) == k}
+        rows = [row[3] for row in self._series.rows]
+        names = set.intersection(*(set(r) for r in rows)) if rows else set()
+        return {name: np.array([np.asarray(r[name], dtype=float) for r in rows])
+                for name in sorted(names)}
 
     def verdict(self, tolerance: float) -> tuple[bool, str]:
         """(within tolerance, one readable line saying so or where and by how much not)."""
@@ -396,7 +407,8 @@ def _run(recording: Recording, steps, parameters: dict, changes: list[_Change],
             gap = True
             continue
         t = step.stamp_ns * 1e-9
-        if not result.segments and step.sequence > FIRST_SEQUENCE and recording.exact_changes:
+        if not result.segments and step.sequence > FIRST_SEQUENCE and \
+                _STAMPS_CHANGES in recording.parameters:  # DDS numbering: 1 is the first
             exact, why = _missed_start(controller, step, recording.period_ns)
             result.segments.append(Segment(t, t, exact=exact, why=why))
         elif not result.segments:

@@ -20,7 +20,8 @@ import numpy as np  # noqa: E402
 from torque_control.errors import TorqueControlError  # noqa: E402
 
 from . import offline_replay, run_info  # noqa: E402
-from .contract import DIAGNOSTICS_TOPIC, ESTIMATES_TOPIC, STATE_TOPIC, stamp_ns  # noqa: E402
+from .contract import DIAGNOSTICS_TOPIC, STATE_TOPIC, stamp_ns  # noqa: E402
+from .decimate import Decimated  # noqa: E402
 from .mcap_reader import McapRun  # noqa: E402
 
 _SATURATION_TOL = 1e-6  # [N m]
@@ -31,31 +32,97 @@ _SIGNAL_LABELS = {"V": "V (Lyapunov)", "BtPzeta_norm": "||B^T P zeta||", "rho": 
 
 @dataclass
 class RunData:
+    """What the plots and the summary need, read as the file streams: exact figures over
+    every step, plot series `decimate`d (flat memory in the run's length)."""
     recording: offline_replay.Recording
     run: McapRun
-    t: np.ndarray          # (K,) stamps of the answered states [s]
+    t: np.ndarray          # (K,) stamps of the answered states [s] (plot series)
     q: np.ndarray
     q_d: np.ndarray
     tau: np.ndarray        # commanded
+    pi_hat: np.ndarray     # (K, p) recorded estimates at those steps (empty: not adaptive)
     limits: np.ndarray     # (n,) symmetric torque limits [N m]
-    stamps_ns: np.ndarray        # every recorded state stamp, sorted
-    state_log_ns: np.ndarray     # and its receipt (log) time
+    stamps_ns: np.ndarray        # recorded state stamps (plot series)
+    state_log_ns: np.ndarray     # and their receipt (log) time
+    period_counts: np.ndarray    # histogram of the intervals between states as received
     compute_ms: np.ndarray       # (P, 3): log time [s], mean, max compute time per status
     diagnostics: dict      # last status: key -> value
     missed_states: int     # gaps in the state stamps (more than 1.5 nominal periods)
+    counts: dict           # messages per topic
+    figures: dict          # exact, over every step: see `_Figures`
+
+
+PERIOD_BINS_MS = np.logspace(-3, 4, 141)  # intervals between received states [ms]
+
+
+class _Figures:
+    """Exact tracking figures, accumulated step by step."""
+
+    def __init__(self, n: int, limits: np.ndarray):
+        self.limits = limits
+        self.steps = 0
+        self.sum_e2 = np.zeros(n)
+        self.max_e = np.zeros(n)
+        self.max_tau = np.zeros(n)
+        self.saturated = np.zeros(n, dtype=int)
+        self.any_saturated = 0
+        self.sum_norm2 = 0.0
+        self.max_norm = 0.0
+        self.first_t = self.last_t = None
+
+    def add(self, t: float, e: np.ndarray, tau: np.ndarray) -> None:
+        self.steps += 1
+        self.first_t = t if self.first_t is None else self.first_t
+        self.last_t = t
+        self.sum_e2 += e ** 2
+        self.max_e = np.maximum(self.max_e, np.abs(e))
+        self.max_tau = np.maximum(self.max_tau, np.abs(tau))
+        sat = np.abs(tau) >= self.limits - _SATURATION_TOL
+        self.saturated += sat
+        self.any_saturated += bool(np.any(sat))
+        norm2 = float(e @ e)
+        self.sum_norm2 += norm2
+        self.max_norm = max(self.max_norm, norm2 ** 0.5)
+
+    def summary(self) -> dict:
+        k = max(self.steps, 1)
+        return {"steps": self.steps, "rms_e": np.sqrt(self.sum_e2 / k), "max_e": self.max_e,
+                "max_tau": self.max_tau, "saturated": self.saturated,
+                "any_saturated": self.any_saturated, "rms_norm": (self.sum_norm2 / k) ** 0.5,
+                "max_norm": self.max_norm, "first_t": self.first_t or 0.0,
+                "last_t": self.last_t or 0.0}
 
 
 def read(path: str) -> RunData:
     recording = offline_replay.load(path, strict=False)
-    run = McapRun(path)
-    steps = [s for s in recording.steps if s.q is not None and s.tau is not None
-             and s.reference is not None]  # lost parts: located by the replay, not plotted
-    if not steps:
+    run = McapRun(path, stream=True)
+    n = recording.model.n
+    limits = offline_replay.torque_limits(recording.parameters, recording.model)
+    figures, series = _Figures(n, limits), Decimated()
+    for s in recording.iter_steps():  # lost parts: located by the replay, not plotted
+        if s.q is None or s.tau is None or s.reference is None:
+            continue
+        t = s.stamp_ns * 1e-9
+        figures.add(t, s.reference[0] - s.q, s.tau)
+        series.append((t, s.q, s.reference[0], s.tau, s.estimate))
+    if not figures.steps:
         raise TorqueControlError(f"{path}: no command recorded")
-    state_log, compute, diagnostics = {}, [], {}
-    for m in run.messages:
+    compute, diagnostics, counts = [], {}, {}
+    states, periods = Decimated(), np.zeros(PERIOD_BINS_MS.size - 1, dtype=int)
+    previous = None  # (stamp, log time) of the last state
+    missed, nominal = 0, recording.period_ns
+    for m in run.iter_messages():
+        counts[m.topic] = counts.get(m.topic, 0) + 1
         if m.topic == STATE_TOPIC:
-            state_log.setdefault(stamp_ns(m.decode().header.stamp), m.log_time_ns)
+            stamp = stamp_ns(m.decode().header.stamp)
+            if previous is not None and stamp <= previous[0]:
+                continue  # a re-sent state
+            if previous is not None:
+                missed += max(int(round((stamp - previous[0]) / nominal)) - 1, 0)
+                gap_ms = (m.log_time_ns - previous[1]) * 1e-6
+                periods += np.histogram([gap_ms], PERIOD_BINS_MS)[0]
+            previous = (stamp, m.log_time_ns)
+            states.append((stamp, m.log_time_ns))
         elif m.topic == DIAGNOSTICS_TOPIC:
             for status in m.decode().status:
                 values = {kv.key: kv.value for kv in status.values}
@@ -63,16 +130,15 @@ def read(path: str) -> RunData:
                 if "loop time max [ms]" in values:
                     compute.append((m.log_time_ns * 1e-9, float(values["loop time mean [ms]"]),
                                     float(values["loop time max [ms]"])))
-    stamps = np.array(sorted(state_log))
-    periods = np.diff(stamps)
-    nominal = np.median(periods) if periods.size else 0
-    return RunData(recording, run, np.array([s.stamp_ns for s in steps]) * 1e-9,
-                   np.array([s.q for s in steps]), np.array([s.reference[0] for s in steps]),
-                   np.array([s.tau for s in steps]), offline_replay.torque_limits(
-                       recording.parameters, recording.model),
-                   stamps, np.array([state_log[s] for s in stamps]),
-                   np.array(compute).reshape(-1, 3), diagnostics,
-                   int(np.sum(np.round(periods / nominal) - 1)) if periods.size else 0)
+    estimates = [row[4] for row in series.rows]
+    adaptive = all(e is not None for e in estimates) and estimates
+    return RunData(recording, run, series.column(0), series.column(1, n),
+                   series.column(2, n), series.column(3, n),
+                   np.array(estimates) if adaptive else np.zeros((0, 0)), limits,
+                   np.array([r[0] for r in states.rows], dtype=np.int64),
+                   np.array([r[1] for r in states.rows], dtype=np.int64), periods,
+                   np.array(compute).reshape(-1, 3), diagnostics, missed,
+                   {**{t: 0 for t in run.types}, **counts}, figures.summary())
 
 
 # --- plots ------------------------------------------------------------------------------
@@ -147,11 +213,10 @@ def plot_torques(data: RunData, out_dir: str) -> str:
 
 
 def plot_estimates(data: RunData, out_dir: str) -> str | None:
-    messages = data.run.topic(ESTIMATES_TOPIC)
-    if not messages:
+    pi_hat = data.pi_hat
+    if not pi_hat.size:
         return None
-    pi_hat = np.array([m.decode().data for m in messages])
-    t = data.t[:len(pi_hat)]
+    t = data.t
     pi_0 = data.recording.model.pi
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
     fig.suptitle(f"Parameter estimates pi^ ({pi_hat.shape[1]} values)")
@@ -168,15 +233,16 @@ def plot_estimates(data: RunData, out_dir: str) -> str | None:
     return _save(fig, out_dir, "parameter_estimates.png")
 
 
-def plot_law_signals(data: RunData, signals: dict, out_dir: str) -> str | None:
+def plot_law_signals(data: RunData, result, out_dir: str) -> str | None:
     """Scalar signals of the law's state() (boundary layer, V, ...) from the replay."""
+    signals = result.signals if result is not None else {}
     scalars = {k: v for k, v in signals.items() if v.ndim == 1}
     if not scalars:
         return None
     fig, axes = plt.subplots(len(scalars), 1, figsize=(10, 1.8 * len(scalars) + 1),
                              sharex=True, squeeze=False)
     fig.suptitle("Internal signals of the law (offline replay)")
-    t = data.t[:len(next(iter(scalars.values())))]
+    t = result.t
     for ax, (name, values) in zip(axes[:, 0], scalars.items()):
         if name == "in_boundary_layer":
             ax.fill_between(t, values, step="post", alpha=0.4)
@@ -203,9 +269,11 @@ def plot_timing(data: RunData, out_dir: str) -> str:
         ax1.plot([0, max(wall[-1], 1e-9)], [0, max(wall[-1], 1e-9)], "--", color="grey",
                  label="real time")
         ax1.legend(loc="upper left", fontsize="small")
-        periods = np.diff(data.state_log_ns) * 1e-6
-        if periods.size:
-            ax3.hist(periods, bins=80, color="tab:purple", log=True)
+        if data.period_counts.any():
+            edges = PERIOD_BINS_MS
+            ax3.stairs(data.period_counts, edges, fill=True, color="tab:purple")
+            ax3.set_xscale("log")
+            ax3.set_yscale("log")
     ax1.set_xlabel("time of receipt by the recorder [s]  (log time; sim time for sim --record)")
     ax1.set_ylabel("sim time [s]")
     if len(data.compute_ms):
@@ -226,46 +294,41 @@ def plot_timing(data: RunData, out_dir: str) -> str:
 
 
 # --- summary ----------------------------------------------------------------------------
-def _saturated(data: RunData) -> np.ndarray:
-    return np.abs(data.tau) >= data.limits - _SATURATION_TOL
-
-
 def summary(data: RunData, result, plots: list[str]) -> str:
     model = data.recording.model
     p = data.recording.parameters
-    e = data.q_d - data.q
-    dt = float(np.median(np.diff(data.t))) if len(data.t) > 1 else 0.0
-    sat = _saturated(data)
+    f = data.figures
+    dt = (f["last_t"] - f["first_t"]) / max(f["steps"] - 1, 1)
     described = data.run.metadata.get(run_info.RUN, {})
     versions = data.run.metadata.get(run_info.VERSIONS, {})
     lines = [f"# Run report: {os.path.basename(data.recording.path)}", "",
              f"- recorded by: {described.get('recorded_by', 'unknown')}",
              f"- controller: {p.get('controller_type')} on {p.get('robot')} "
              f"({model.n} joints), scenario {p.get('scenario', 'nominal')}",
-             f"- duration: {data.t[-1] - data.t[0]:.3f} s, {len(data.t)} control steps, "
+             f"- duration: {f['last_t'] - f['first_t']:.3f} s, {f['steps']} control steps, "
              f"period {1e3 * dt:.3f} ms",
              "- versions: " + ", ".join(f"{k} {v}" for k, v in sorted(versions.items())),
              "", "## Tracking", "",
              "| joint | RMS error [rad] | max error [rad] | max abs torque [N m] | limit [N m] "
              "| time in saturation [s] |", "|---|---|---|---|---|---|"]
     for i, name in enumerate(model.joint_names):
-        lines.append(f"| {name} | {np.sqrt(np.mean(e[:, i] ** 2)):.3e} | "
-                     f"{np.max(np.abs(e[:, i])):.3e} | {np.max(np.abs(data.tau[:, i])):.2f} | "
-                     f"{data.limits[i]:.1f} | {np.count_nonzero(sat[:, i]) * dt:.3f} |")
-    norm = np.linalg.norm(e, axis=1)
+        lines.append(f"| {name} | {f['rms_e'][i]:.3e} | {f['max_e'][i]:.3e} | "
+                     f"{f['max_tau'][i]:.2f} | {data.limits[i]:.1f} | "
+                     f"{f['saturated'][i] * dt:.3f} |")
     d = data.diagnostics
     fallbacks = {k: v for k, v in d.items() if "fallback" in k}
-    counts = data.run.counts()
-    lines += ["", f"Over all joints: RMS ||e|| = {np.sqrt(np.mean(norm ** 2)):.3e} rad, "
-              f"max ||e|| = {np.max(norm):.3e} rad; time with any joint in saturation "
-              f"{np.count_nonzero(np.any(sat, axis=1)) * dt:.3f} s.", "",
+    stats = data.recording.stats
+    lines += ["", f"Over all joints: RMS ||e|| = {f['rms_norm']:.3e} rad, "
+              f"max ||e|| = {f['max_norm']:.3e} rad; time with any joint in saturation "
+              f"{f['any_saturated'] * dt:.3f} s.", "",
               "## Messages and solver", "",
               f"- states missing from the file (gaps in the /joint_states stamps): "
               f"{data.missed_states}",
-              f"- control steps missing between recorded ones: {data.recording.gaps()[0]}",
-              f"- lost by the recorder: {data.recording.unpaired} commands vs references"
-              f" unpaired, {data.recording.reconstructed} states rebuilt from the tracking "
-              "error",
+              f"- control steps without any recorded state: {data.recording.gaps()[0]}",
+              f"- lost by the recorder: {len(stats.losses)} messages located"
+              + "".join(f"; {loss.line()}" for loss in stats.losses[:3])
+              + f"; {stats.reconstructed} states rebuilt from the tracking error; "
+              f"{stats.trailing} trailing unpaired commands",
               f"- dropped / bad messages (controller diagnostics): "
               f"{d.get('dropped messages (total)', 'not reported')}"
               + (f" (last reason: {d['last drop reason']})" if d.get("last drop reason") else ""),
@@ -275,13 +338,17 @@ def summary(data: RunData, result, plots: list[str]) -> str:
               f"- controller loop time: mean {d.get('loop time mean [ms]', 'n/a')} ms, "
               f"max {d.get('loop time max [ms]', 'n/a')} ms (last diagnostics period)",
               "- file: " + ("TRUNCATED (writer killed); " if data.run.truncated else "")
-              + ", ".join(f"{t} {c}" for t, c in sorted(counts.items())), ""]
+              + ", ".join(f"{t} {c}" for t, c in sorted(data.counts.items())), ""]
     if result is not None:
         worst = float(np.max(result.deviation, initial=0.0))
         verdict = "OK" if worst <= offline_replay.DEFAULT_TOLERANCE else "MISMATCH"
+        inexact = [s for s in result.segments if not s.exact]
         lines += ["## Replay check", "",
                   f"Offline replay of the recorded states: max |replayed - recorded| torque "
-                  f"{worst:.3e} N m ({verdict} at {offline_replay.DEFAULT_TOLERANCE:g} N m).", ""]
+                  f"{worst:.3e} N m ({verdict} at {offline_replay.DEFAULT_TOLERANCE:g} N m)"
+                  + (f"; {len(inexact)} segment(s) not replayable exactly: "
+                     + "; ".join(f"t = {s.start_t:.3f} s: {s.why}" for s in inexact)
+                     if inexact else "") + ".", ""]
     lines += ["## Plots", ""] + [f"![{os.path.basename(x)}]({os.path.basename(x)})"
                                  for x in plots] + [""]
     return "\n".join(lines)
@@ -297,7 +364,7 @@ def write_report(path: str, out_dir: str) -> str:
         result = None
     plots = [plot_tracking(data, out_dir), plot_error(data, out_dir),
              plot_torques(data, out_dir), plot_estimates(data, out_dir),
-             plot_law_signals(data, result.signals if result else {}, out_dir),
+             plot_law_signals(data, result, out_dir),
              plot_timing(data, out_dir)]
     plots = [x for x in plots if x]
     summary_path = os.path.join(out_dir, "summary.md")

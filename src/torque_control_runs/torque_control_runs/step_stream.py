@@ -20,6 +20,7 @@ what arrived), so a replay of any length holds a few thousand messages.
 
 from __future__ import annotations
 
+import struct
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -27,9 +28,11 @@ import numpy as np
 
 from torque_control.errors import TorqueControlError
 
+from .cdr_decode import joint_trajectory_arrays
 from .contract import (APPLIED_TOPIC, COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, ESTIMATES_TOPIC,
                        EVENTS_TOPIC, REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC, stamp_ns)
 
+_PER_STEP = (COMMAND_TOPIC, REFERENCE_TOPIC, ERROR_TOPIC)
 LAG = 5000  # [steps] a step's late parts are waited for this long (the recorder's backlog)
 
 # rcl_interfaces/ParameterValue type -> field holding the value
@@ -42,6 +45,14 @@ def parameter_value(parameter_value):
     name = _VALUE_FIELDS.get(parameter_value.type)
     value = getattr(parameter_value, name) if name else None
     return list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
+
+
+def _trajectory(m):
+    """The trajectory with its points as arrays (long ones stay small), else decoded."""
+    try:
+        return joint_trajectory_arrays(m.data)
+    except (ValueError, IndexError, struct.error, UnicodeDecodeError):
+        return m.decode()
 
 
 def _changes(msg) -> dict:
@@ -128,6 +139,8 @@ class StepStream:
         if topic == STATE_TOPIC:
             self._state(m)
             return self._ready()
+        if topic in _PER_STEP and self.next is not None and m.sequence < self.next:
+            return []  # the step was given out already (its parts came more than LAG late)
         if topic == COMMAND_TOPIC:
             tau = np.asarray(m.decode().data, dtype=float)
             self.commands[m.sequence] = (tau, m.publish_time_ns, self.pending)
@@ -145,7 +158,7 @@ class StepStream:
         elif topic == ESTIMATES_TOPIC:
             self.estimates.append((m.publish_time_ns, np.asarray(m.decode().data, float)))
         elif topic == TRAJECTORY_TOPIC:
-            event = ("trajectory", m.decode(), m.data)
+            event = ("trajectory", _trajectory(m), m.data)
             if not self.trajectory_seen and not self.emitted:
                 self.head.append(event)  # the first one reached the controller first
             else:

@@ -10,7 +10,6 @@ from __future__ import annotations
 import sys
 import time
 
-import numpy as np
 
 from torque_control_runs import offline_replay
 
@@ -80,19 +79,17 @@ def run(args) -> int:
     note = " (file truncated: replaying what was written)" if recording.truncated else ""
     print(f"replay: {args.run}: {recording.parameters['controller_type']}{note}")
     result = offline_replay.replay(recording, overrides, _progress(time.monotonic()),
-                                   args.tolerance, keep=what_if)
+                                   args.tolerance, keep=False)
     _describe_losses(recording)
     missing, first = recording.gaps()
     if missing:
         print(f"replay: warning: {missing} steps without any recorded state, the first at "
               f"t = {first:.3f} s: replayed segment by segment", file=sys.stderr)
     if what_if:
-        diff = result.tau - result.tau_recorded
         changes = ", ".join(f"{k}={v}" for k, v in overrides.items())
         print(f"what-if {changes}: torque difference to the recorded command [N m]")
-        rms = np.sqrt(np.mean(diff ** 2, axis=0)) if len(diff) else result.deviation
         print(offline_replay.table(result.joint_names,
-                                   {"max abs [N m]": result.deviation, "rms [N m]": rms}))
+                                   {"max abs [N m]": result.deviation, "rms [N m]": result.rms}))
         return 0
     _describe_segments(result)
     print("max |replayed - recorded| torque per joint [N m]")
