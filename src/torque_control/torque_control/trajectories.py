@@ -163,7 +163,8 @@ def from_points(point_joints, times, positions, velocities, accelerations, joint
         if sizes != {width}:
             raise TorqueControlError(f"trajectory {field}: every point needs {width} values "
                                      f"(one per joint name), got sizes {sorted(sizes)}")
-        columns[field] = np.array([list(row) for row in rows])[:, index]
+        table = rows if isinstance(rows, np.ndarray) else np.array([list(row) for row in rows])
+        columns[field] = table[:, index]
     trajectory = SampledTrajectory(times, columns["positions"], columns.get("velocities"),
                                    columns.get("accelerations"))
     _check_points_within(trajectory, joint_names, limits)

@@ -144,6 +144,13 @@ class _TrajectoryPoints:
     def __len__(self) -> int:
         return len(self._sec)
 
+    def arrays(self) -> tuple:
+        """(times [s], positions, velocities, accelerations): (N,) and (N, n) arrays."""
+        f = self._fields
+        # the controller node's time of a point: stamp_ns(time_from_start) * 1e-9, exactly
+        return ((self._sec * 1_000_000_000 + self._nanosec) * 1e-9, f["positions"],
+                f["velocities"], f["accelerations"])
+
     def __iter__(self):
         f = self._fields
         for k in range(len(self._sec)):

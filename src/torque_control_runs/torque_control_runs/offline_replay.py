@@ -146,12 +146,14 @@ def _trajectory(msg, model: RobotModel) -> tuple[SampledTrajectory, int] | None:
     """The trajectory as the controller node reads it (`trajectories.from_points`); None
     where the node rejects it."""
     points = msg.points
+    if hasattr(points, "arrays"):  # held as arrays (`cdr_decode.joint_trajectory_arrays`)
+        fields = points.arrays()
+    else:
+        fields = ([stamp_ns(p.time_from_start) * 1e-9 for p in points],
+                  [p.positions for p in points], [p.velocities for p in points],
+                  [p.accelerations for p in points])
     try:
-        trajectory = from_points(msg.joint_names, [stamp_ns(p.time_from_start) * 1e-9
-                                                   for p in points],
-                                 [p.positions for p in points], [p.velocities for p in points],
-                                 [p.accelerations for p in points], model.joint_names,
-                                 model.limits)
+        trajectory = from_points(msg.joint_names, *fields, model.joint_names, model.limits)
     except TorqueControlError:
         return None
     return trajectory, stamp_ns(msg.header.stamp)
