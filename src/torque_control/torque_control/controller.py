@@ -244,7 +244,15 @@ class Controller:
         """Follow `trajectory` (a SampledTrajectory) from `start_ns` on the state clock
         (0 or None: from the next state)."""
         self.trajectory, self.start_ns = trajectory, (start_ns or None)
-        self.guard.restart_clock()  # a new trajectory may come with a new state clock
+        self.restart_clock()  # a new trajectory may come with a new state clock
+
+    def restart_clock(self) -> None:
+        """The next state may start a new state clock (after a new trajectory, or a pause
+        in stepping: the node deactivated and activated again): the guard forgets the last
+        stamp, and the laws' time goes on by one control period if the stamp jumps (their
+        integrators take dt from it). Trajectory, laws, estimates and the rate limit's last
+        command stay."""
+        self.guard.restart_clock()
         self._new_clock = True
 
     def compute(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -5,7 +5,8 @@ ones (`torque_control.state_guard`) dropped, counted and named on /diagnostics, 
 implausible states arrive; the command is always finite and within torque_limits, see
 `Controller`): sample the active trajectory
 at the state's stamp, run the law (`controller_type`) and the optional torque QP, publish
-- `~/commands` (std_msgs/Float64MultiArray, one torque [N m] per joint, `joints` order),
+- `~/commands` (`command_topic`; std_msgs/Float64MultiArray, one torque [N m] per joint,
+  `command_joints` order, default the model's),
 - `~/reference` (sensor_msgs/JointState: position = q_d, velocity = v_d,
   effort = a_d [rad/s^2], the desired acceleration; same stamp as the state),
 - `~/tracking_error` (Float64MultiArray: e = q_d - q then ed = v_d - v),
@@ -20,16 +21,37 @@ fresh state for `state_timeout` (wall clock) it reports the loss and commands no
 Parameters change through the standard services, validated as a whole by the core. The
 per-step logic (trajectory, law behind the bumpless switch, torque QP) is
 `torque_control.controller.Controller`, which the offline replay runs as well.
+
+A managed (lifecycle) node, as ros2_control manages its controllers; `autostart` (default
+true) configures and activates it at start (what bringup and launch rely on; a failing
+configure then ends the process with the one-line reason, exit 2):
+- configure: load the robot (`robot` or `robot_description`, `joints`), declare what derives
+  from it (`joints`, `command_joints`, `torque_limits`, `state_guard.position_margin`: the
+  params file's value, else the robot's), validate every parameter as a whole (the core's
+  `Controller`), subscribe `state_topic` and `~/joint_trajectory`, create the outputs. A
+  failure returns FAILURE, logs the reason on one line and stays unconfigured.
+- activate: command from the next state on (`Controller.restart_clock`: a pause may come
+  with a jump of the state stamps).
+- deactivate: stop commanding (states are not answered; what the robot does then is the
+  commanded controller's hold policy); /diagnostics says inactive.
+- cleanup, shutdown: unsubscribe, release the outputs and the model.
+`robot`, `robot_description`, `joints`, `command_joints`, `state_topic`, `command_topic` are
+read at configure: they change only while unconfigured. ros2_control: `state_topic` is
+joint_state_broadcaster's /joint_states (extra joints in any order are fine), the command a
+JointGroupEffortController's `/<name>/commands` (`command_topic`) in its joint order
+(`command_joints`).
 """
 
 from __future__ import annotations
 
 import time
+import traceback
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
+from rclpy.exceptions import NameValidationException, ParameterException
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -43,25 +65,84 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
 from .controller_status import ControllerStatus
-from .conversions import (JointStateReader, float64_field, float_array, joint_state,
-                          read_trajectory, set_stamp)
-from .params import declare, declare_robot, describe, gain_parameters
+from .conversions import (JointStateReader, command_order, float64_field, float_array,
+                          joint_state, read_trajectory, set_stamp)
+from .params import (CONFIGURE_TIME, RobotDefaults, declare, declare_robot_source, describe,
+                     gain_parameters, load_robot)
 
 STATUS_PERIOD = 1.0     # [s] wall
 WATCHDOG_PERIOD = 0.02  # [s] wall: how often the state timeout is checked
+# Read at configure, so they change only while unconfigured.
+CONFIGURE_PARAMETERS = ("robot", "robot_description", "joints", "command_joints", "state_topic",
+                        "command_topic")
+CONFIGURE_ERRORS = (TorqueControlError, ParameterException, NameValidationException)
+SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
 
-class ControllerNode(Node):
+class ControllerNode(LifecycleNode):
     def __init__(self):
         super().__init__("controller")
         self.executor_name = node_runtime.declare_executor(self)
-        self.model = declare_robot(self, with_description=True)
-        self.n = self.model.n
-        self.values = declare(self, self._live_parameters())
-        self.state_timeout = positive_seconds("state_timeout", self.values["state_timeout"])
-        self.controller = Controller(self.model, self.values)
+        autostart = self.declare_parameter("autostart", True, describe(
+            "configure and activate at start (false: wait for the lifecycle services)",
+            read_only=True)).value
+        declare_robot_source(self)
+        declare(self, self._topic_parameters())
+        declare(self, self._live_parameters())
+        self.robot_defaults = RobotDefaults(self)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
+
+        self.model = self.controller = None   # while unconfigured
+        self.active = False
+        self.configure_error = None  # why the last configure failed
+        self.status = ControllerStatus(self.get_parameter("robot").value)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._publishers_made, self._subscriptions_made = [], []  # by configure
+        self.create_timer(STATUS_PERIOD, self.publish_status)
+        self.create_timer(WATCHDOG_PERIOD, self.check_state_timeout)
+        if autostart:
+            self._autostarting = True  # the reason is the process's one error line
+            configured = self.trigger_configure() == SUCCESS
+            self._autostarting = False
+            if not configured:  # exit 2 with the reason, as before the lifecycle
+                raise TorqueControlError(str(self.configure_error))
+            self.trigger_activate()
+
+    # --- lifecycle ----------------------------------------------------------------------
+    _autostarting = False
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self._configure()
+        except CONFIGURE_ERRORS as exc:
+            self._release()
+            self.configure_error = exc
+            if not self._autostarting:
+                self.get_logger().error(f"configure failed: {exc}")
+            return FAILURE
+        except Exception:  # a bug: rclpy would turn it into ERROR without a word
+            self.get_logger().error(f"configure failed:\n{traceback.format_exc()}")
+            raise
+        self.configure_error = None
+        self.get_logger().info(f"{self.controller.settings.controller_type} on "
+                               f"{self.status.hardware_id} ({self.n} joints); waiting for a "
+                               "trajectory")
+        return SUCCESS
+
+    def _configure(self) -> None:
+        self.model = load_robot(self, self.robot_defaults)
+        self.n = self.model.n
+        self.values = {name: self.get_parameter(name).value
+                       for name, _, _ in self._live_parameters()}
+        for name, default, descriptor in self._robot_parameters():
+            self.values[name] = self.robot_defaults.value(name, default, descriptor)
+        self.command_order = command_order(self.model.joint_names, self.robot_defaults.value(
+            "command_joints", list(self.model.joint_names), describe(
+                "the commanded controller's joint order (e.g. a ros2_control "
+                "JointGroupEffortController's joints; default: `joints`)" + CONFIGURE_TIME)))
+        self.state_timeout = positive_seconds("state_timeout", self.values["state_timeout"])
+        self.controller = Controller(self.model, self.values)
 
         self.reader = JointStateReader(self.model.joint_names)
         self.status = ControllerStatus(self.get_parameter("robot").value)
@@ -69,33 +150,84 @@ class ControllerNode(Node):
         self.last_state_wall = None  # monotonic time of the last good state
         self.state_lost = False
 
-        qos = node_runtime.PUBLISH_QOS
-        self.command_pub = self.create_publisher(Float64MultiArray, f"~/{contract.COMMANDS}", qos)
-        self.reference_pub = self.create_publisher(JointState, f"~/{contract.REFERENCE}", qos)
-        self.error_pub = self.create_publisher(Float64MultiArray, f"~/{contract.TRACKING_ERROR}",
-                                          qos)
-        self.estimate_pub = self.create_publisher(Float64MultiArray,
-                                             f"~/{contract.PARAMETER_ESTIMATES}",
-                                                  qos)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, contract.STATE_TOPIC, self.on_joint_state,
-                                 node_runtime.SUBSCRIBE_QOS)
-        self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",
-                                 self.on_trajectory,
-                                 node_runtime.LATCHED_QOS)
-        self.create_timer(STATUS_PERIOD, self.publish_status)
-        self.create_timer(WATCHDOG_PERIOD, self.check_state_timeout)
+        qos, made = node_runtime.PUBLISH_QOS, self._publishers_made
+        topic = self.get_parameter
+        for name, msg_type, attribute in (
+                (topic("command_topic").value, Float64MultiArray, "command_pub"),
+                (f"~/{contract.REFERENCE}", JointState, "reference_pub"),
+                (f"~/{contract.TRACKING_ERROR}", Float64MultiArray, "error_pub"),
+                (f"~/{contract.PARAMETER_ESTIMATES}", Float64MultiArray, "estimate_pub")):
+            made.append(self.create_lifecycle_publisher(msg_type, name, qos))
+            setattr(self, attribute, made[-1])
+        self._subscriptions_made += [
+            self.create_subscription(JointState, topic("state_topic").value,
+                                     self.on_joint_state, node_runtime.SUBSCRIBE_QOS),
+            self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",
+                                     self.on_trajectory, node_runtime.LATCHED_QOS)]
         # One message per topic, refilled every step (see `conversions.float64_field`).
         zeros = np.zeros(self.n)
         self._command_msg = Float64MultiArray()
         self._reference_msg = joint_state(self.model.joint_names, 0, zeros, zeros, zeros)
         self._error_msg = float_array(np.zeros(2 * self.n), (("e|ed", 2), ("joint", self.n)))
         self._estimate_msg = Float64MultiArray()
-        self.get_logger().info(f"{self.controller.settings.controller_type} on "
-                               f"{self.status.hardware_id} ({self.n} joints); waiting for a "
-                               "trajectory")
+
+    def _release(self) -> None:
+        """Undo configure (or what a failed one created)."""
+        self.active = False
+        for publisher in self._publishers_made:
+            self.destroy_lifecycle_publisher(publisher)
+        for subscription in self._subscriptions_made:
+            self.destroy_subscription(subscription)
+        self._publishers_made, self._subscriptions_made = [], []
+        self.model = self.controller = None
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.controller.restart_clock()
+        self.last_state_wall, self.state_lost = None, False
+        self.active = True
+        self.get_logger().info("active: commanding from the next joint state")
+        return super().on_activate(state)  # enables the lifecycle publishers
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = False
+        self.get_logger().info("inactive: stopped commanding")
+        result = super().on_deactivate(state)
+        self.publish_status()  # say so at once
+        return result
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._release()
+        self.get_logger().info("unconfigured: robot released")
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._release()
+        return super().on_shutdown(state)
 
     # --- parameters ---------------------------------------------------------------------
+    @staticmethod
+    def _topic_parameters():
+        return [
+            ("state_topic", contract.STATE_TOPIC, describe(
+                "sensor_msgs/JointState input (e.g. ros2_control's joint_state_broadcaster)"
+                + CONFIGURE_TIME)),
+            ("command_topic", f"~/{contract.COMMANDS}", describe(
+                "std_msgs/Float64MultiArray torque output (e.g. a ros2_control "
+                "JointGroupEffortController's /<name>/commands)" + CONFIGURE_TIME)),
+        ]
+
+    def _robot_parameters(self):
+        """The live parameters whose defaults come from the loaded robot."""
+        return [
+            ("torque_limits", self.model.limits.effort.tolist(), describe(
+                "symmetric torque limits [N m], 1 or n values (default: the robot "
+                "description's effort limits)",
+                dynamic_typing=True)),
+            ("state_guard.position_margin", default_margin(self.model).tolist(), describe(
+                "a state further than this outside the joint limits is dropped [rad], 1 or n"
+                " values (default: 10 % of each joint's range)", dynamic_typing=True)),
+        ]
+
     def _live_parameters(self):
         return [
             ("controller_type", DEFAULTS["controller_type"],
@@ -108,18 +240,11 @@ class ControllerNode(Node):
              describe(f"QP metric Pi: {', '.join(WEIGHTINGS)}")),
             ("torque_qp.solver", DEFAULTS["torque_qp.solver"],
              describe(f"QP solver: {', '.join(SOLVERS)}")),
-            ("torque_limits", self.model.limits.effort.tolist(), describe(
-                "symmetric torque limits [N m], 1 or n values (default: the robot "
-                "description's effort limits)",
-                dynamic_typing=True)),
             ("state_timeout", 0.25, describe("no JointState for this long [s] (wall) -> stop "
                                             "commanding", lower=1e-3, upper=60.0)),
             ("blend_time", DEFAULTS["blend_time"], describe(
                 "bumpless blend of a law or gain change [s]", lower=0.0, upper=10.0,
                 lower_inclusive=False)),
-            ("state_guard.position_margin", default_margin(self.model).tolist(), describe(
-                "a state further than this outside the joint limits is dropped [rad], 1 or n"
-                " values (default: 10 % of each joint's range)", dynamic_typing=True)),
             ("state_guard.velocity_factor", DEFAULTS["state_guard.velocity_factor"], describe(
                 "a state with |v| above this times the velocity limit is dropped",
                 lower=1e-3, upper=1e3)),
@@ -135,7 +260,14 @@ class ControllerNode(Node):
         ]
 
     def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate the whole candidate set; the old values stay unless it is valid."""
+        """Validate the whole candidate set; the old values stay unless it is valid.
+        Unconfigured, anything goes: the next configure validates."""
+        if self.controller is None:
+            return SetParametersResult(successful=True)
+        for p in params:
+            if p.name in CONFIGURE_PARAMETERS:
+                return SetParametersResult(successful=False, reason=(
+                    f"{p.name}: read-only while configured (cleanup, set, configure)"))
         candidate = dict(self.values)
         for p in params:
             if p.name in candidate:
@@ -150,6 +282,8 @@ class ControllerNode(Node):
 
     def on_parameters_set(self, params: list[Parameter]) -> None:
         """Apply a validated set from the next step on (see `Controller.apply`)."""
+        if self.controller is None:
+            return
         self.values, self.state_timeout = self._pending
         if self.controller.apply(self.values):
             settings = self.controller.settings
@@ -171,6 +305,8 @@ class ControllerNode(Node):
                                f"{trajectory.duration:g} s")
 
     def on_joint_state(self, msg: JointState) -> None:
+        if not self.active:
+            return  # inactive: not commanding
         start = time.perf_counter()
         ns = contract.stamp_ns(msg.header.stamp)
         if ns == self.answered_ns:
@@ -190,7 +326,7 @@ class ControllerNode(Node):
             self.status.count_drop(str(exc), implausible=True)
             return
         self._state_arrived()
-        self._command_msg.data = float64_field(tau)
+        self._command_msg.data = float64_field(tau[self.command_order])  # its joint order
         self.command_pub.publish(self._command_msg)
         self.answered_ns = ns
         reference = self._reference_msg
@@ -215,7 +351,7 @@ class ControllerNode(Node):
 
     # --- timers -------------------------------------------------------------------------
     def check_state_timeout(self) -> None:
-        if self.state_lost or self.last_state_wall is None:
+        if not self.active or self.state_lost or self.last_state_wall is None:
             return
         if time.monotonic() - self.last_state_wall > self.state_timeout:
             self.state_lost = True
@@ -223,6 +359,9 @@ class ControllerNode(Node):
                                    "stopped commanding")
 
     def publish_status(self) -> None:
+        if self.controller is None:
+            self._publish_unconfigured()
+            return
         drops, implausible = self.status.period_drops(), self.status.period_implausible()
         controller = self.controller
         events = self.status.period_events(controller.events)
@@ -234,7 +373,9 @@ class ControllerNode(Node):
                 self.get_logger().error(f"{controller.event_reasons[kind]} ({events[kind]} "
                                         f"{kind} in the last {STATUS_PERIOD:g} s)")
         problems = []  # (level, what), all of them in the message
-        if self.state_lost:
+        if not self.active:
+            problems.append((DiagnosticStatus.WARN, "inactive: not commanding"))
+        elif self.state_lost:
             problems.append((DiagnosticStatus.ERROR, f"no JointState for "
                              f"{self.state_timeout} s: not commanding"))
         elif self.last_state_wall is None:
@@ -258,7 +399,8 @@ class ControllerNode(Node):
         message = "; ".join(what for _, what in problems) or "tracking"
         law_state = controller.law_state() if self.status.steps else {}
         inside = law_state.get("in_boundary_layer")
-        values = {"law": controller.settings.controller_type,
+        values = {"lifecycle": "active" if self.active else "inactive",
+                  "law": controller.settings.controller_type,
                   "blending": controller.blending,
                   "boundary layer": "n/a" if inside is None else
                   ("inside" if inside else "outside"),
@@ -267,6 +409,15 @@ class ControllerNode(Node):
                   "active torque limits": qp.active_limits if qp else 0}
         self.diagnostics_pub.publish(self.status.build(
             self.get_clock().now().to_msg(), level, message, values, controller.events))
+
+
+    def _publish_unconfigured(self) -> None:
+        error = self.configure_error
+        level, message = ((DiagnosticStatus.ERROR, f"unconfigured: configure failed: {error}")
+                          if error else (DiagnosticStatus.WARN, "unconfigured"))
+        self.status.hardware_id = self.get_parameter("robot").value
+        self.diagnostics_pub.publish(self.status.build(
+            self.get_clock().now().to_msg(), level, message, {"lifecycle": "unconfigured"}))
 
 
 def main(args=None) -> int:

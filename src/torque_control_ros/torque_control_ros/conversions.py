@@ -54,6 +54,17 @@ class JointStateReader:
         return q, v
 
 
+def command_order(joint_names, command_joints) -> np.ndarray:
+    """For each of `command_joints` (the commanded controller's joint order, e.g. a
+    ros2_control JointGroupEffortController's `joints`) its index in `joint_names`, so that
+    `tau[order]` is the command in that order; each controlled joint exactly once."""
+    joint_names, command_joints = list(joint_names), list(command_joints)
+    if sorted(command_joints) != sorted(joint_names):
+        raise TorqueControlError(f"command_joints: must name each controlled joint once, got "
+                                 f"{command_joints}; controlled: {joint_names}")
+    return np.array([joint_names.index(j) for j in command_joints], dtype=int)
+
+
 def float64_field(values) -> array.array:
     """A float64[] field's value that its setter takes without checking every element
     (setting numpy arrays costs ~39 us per JointState, array('d') ~6 us)."""

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.parameter import Parameter
+from torque_control.errors import TorqueControlError
 from torque_control.gains import FieldSpec
 from torque_control.laws import gains_class, law_names
 from torque_control.model import RobotModel
@@ -44,19 +46,68 @@ def declare_robot(node, with_description: bool = False) -> RobotModel:
     """Declare `robot` (and `robot_description`), then `joints` with the robot's own joints
     as default; return the model of those joints."""
     ro = dict(read_only=True)
-    robot = node.declare_parameter("robot", "iiwa", describe(
-        "robot name (torque_control.robots: iiwa, panda) or URDF path", **ro)).value
+    robot = node.declare_parameter("robot", "iiwa", describe(ROBOT_HELP, **ro)).value
     xml = node.declare_parameter("robot_description", "", describe(
-        "URDF XML; overrides `robot` when set", **ro)).value if with_description else ""
-
-    def load(joints=None):
-        return (RobotModel(xml, "robot_description", joints) if xml
-                else RobotModel.from_urdf(robot, joints))
-
-    model = load()
+        DESCRIPTION_HELP, **ro)).value if with_description else ""
+    model = _load(robot, xml)
     joints = node.declare_parameter("joints", list(model.joint_names), describe(
-        "controlled joints (default: the robot's own)", **ro)).value
-    return model if tuple(joints) == model.joint_names else load(list(joints))
+        JOINTS_HELP, **ro)).value
+    return model if tuple(joints) == model.joint_names else _load(robot, xml, list(joints))
+
+
+ROBOT_HELP = "robot name (torque_control.robots: iiwa, panda) or URDF path"
+DESCRIPTION_HELP = "URDF XML; overrides `robot` when set"
+JOINTS_HELP = "controlled joints (default: the robot's own)"
+CONFIGURE_TIME = "; read at configure: changes only while unconfigured"
+
+
+def _load(robot: str, xml: str, joints=None) -> RobotModel:
+    return (RobotModel(xml, "robot_description", joints) if xml
+            else RobotModel.from_urdf(robot, joints))
+
+
+def declare_robot_source(node) -> None:
+    """`robot` and `robot_description` of a managed node: read by each configure
+    (`load_robot`), so they change while it is unconfigured."""
+    node.declare_parameter("robot", "iiwa", describe(ROBOT_HELP + CONFIGURE_TIME))
+    node.declare_parameter("robot_description", "",
+                           describe(DESCRIPTION_HELP + CONFIGURE_TIME))
+
+
+class RobotDefaults:
+    """Parameters whose defaults come from the loaded robot (`joints`, torque limits, ...)
+    in a managed node: the first configure declares them (the params file's or -p value,
+    else the robot's default); they stay declared after a cleanup, and one still at the
+    default it was given takes the next robot's default at the next configure."""
+
+    def __init__(self, node):
+        self.node = node
+        self.given: dict[str, list] = {}  # name -> the default it was last given
+
+    def value(self, name: str, default: list, descriptor: ParameterDescriptor):
+        node = self.node
+        if not node.has_parameter(name):
+            value = declare_parameter(node, name, default, descriptor).value
+        else:
+            value = node.get_parameter(name).value
+            if list(value) == self.given.get(name) and list(value) != default:
+                (result,) = node.set_parameters([Parameter(name, value=default)])
+                if not result.successful:
+                    raise TorqueControlError(f"{name}: {result.reason}")
+                value = default
+        self.given[name] = list(default)
+        return value
+
+
+def load_robot(node, defaults: RobotDefaults) -> RobotModel:
+    """The model of `robot` (or `robot_description`) and its `joints` (default: the
+    robot's own), as configure loads it."""
+    robot = node.get_parameter("robot").value
+    xml = node.get_parameter("robot_description").value
+    model = _load(robot, xml)
+    joints = defaults.value("joints", list(model.joint_names),
+                            describe(JOINTS_HELP + CONFIGURE_TIME))
+    return model if tuple(joints) == model.joint_names else _load(robot, xml, list(joints))
 
 
 def gain_descriptor(spec: FieldSpec) -> ParameterDescriptor:
