@@ -121,3 +121,23 @@ def test_it_reproduces_the_harness(law, scenario, qp):
     if qp is not None:
         assert c.qp.steps == len(result.t)  # every torque went through the QP
     copy.deepcopy(c)  # the replay tries a change on a copy
+
+
+def test_restart_clock_after_a_pause_goes_on_as_if_there_was_none(model):
+    """A pause in stepping (the node deactivated) with a 5 s stamp jump: refused as a jump
+    unless the clock restarts; after `restart_clock` the adaptive law's time goes on by one
+    control period, so the torque is the one of a controller that saw no pause (hold: the
+    reference does not depend on time)."""
+    q_d, q, v = off_target(model)
+    paused, steady = (Controller(model, settings(model, controller_type="passivity_adaptive"))
+                      for _ in range(2))
+    for c in (paused, steady):
+        c.set_trajectory(hold(q_d, 60.0), 0)
+        for k in range(1, 11):
+            c.compute(k * MS, q + 1e-3 * k, v)
+    with pytest.raises(TorqueControlError, match="jumps"):
+        paused.compute(5_011 * MS, q, v)
+    paused.restart_clock()
+    assert_allclose(paused.compute(5_011 * MS, q, v), steady.compute(11 * MS, q, v),
+                    rtol=0, atol=1e-9)
+    assert_allclose(paused.pi_hat, steady.pi_hat, rtol=0, atol=1e-12)
