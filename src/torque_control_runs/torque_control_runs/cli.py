@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from torque_control.errors import TorqueControlError
@@ -23,9 +24,24 @@ COMMANDS = {  # name: (module, help)
 }
 
 
+TRACEBACK_ENV = "TORQUE_CONTROL_TRACEBACK"  # set to 1: an unexpected error shows its traceback
+
+
+class _Parser(argparse.ArgumentParser):
+    """A usage error is one line on stderr (not the usage text first) and exit 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _one_line(exc: BaseException) -> str:
+    lines = [x for x in str(exc).splitlines() if x.strip()]
+    return lines[0].strip() if lines else type(exc).__name__
+
+
 def main(argv=None, commands: dict | None = None) -> int:
     commands = COMMANDS if commands is None else commands
-    parser = argparse.ArgumentParser(prog="torque-control", description=__doc__.split("\n")[0])
+    parser = _Parser(prog="torque-control", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     argv = sys.argv[1:] if argv is None else argv
     chosen = next((a for a in argv if not a.startswith("-")), None)
@@ -39,10 +55,21 @@ def main(argv=None, commands: dict | None = None) -> int:
     try:
         return int(modules[args.command].run(args) or 0)
     except TorqueControlError as exc:
-        print(f"torque-control {args.command}: error: {exc}", file=sys.stderr)
+        print(f"torque-control {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
+    except OSError as exc:  # a file the checks could not foresee (disk full, I/O error)
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"torque-control {args.command}: error: {exc.strerror or _one_line(exc)}{where}",
+              file=sys.stderr)
+        return 2
+    except Exception as exc:  # the CLI never ends in a traceback
+        if os.environ.get(TRACEBACK_ENV) == "1":
+            raise
+        print(f"torque-control {args.command}: error: unexpected {type(exc).__name__}: "
+              f"{_one_line(exc)} ({TRACEBACK_ENV}=1 shows the traceback)", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

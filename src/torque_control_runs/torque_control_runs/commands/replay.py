@@ -12,16 +12,20 @@ import time
 
 import numpy as np
 
+from torque_control.laws import law_names
+
 from torque_control_runs import offline_replay
+from torque_control_runs.cli_args import MAX_TOLERANCE, choice, load_checked, number
 
 EXIT_MISMATCH = 1
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("run", metavar="RUN.mcap", help="a recorded run (bringup or sim --record)")
-    parser.add_argument("--tolerance", type=float, default=offline_replay.DEFAULT_TOLERANCE,
+    parser.add_argument("--tolerance", type=number(0.0, MAX_TOLERANCE, unit="N m"),
+                        default=offline_replay.DEFAULT_TOLERANCE,
                         help="max |replayed - recorded| torque [N m] (default %(default)g)")
-    parser.add_argument("--controller", metavar="NAME",
+    parser.add_argument("--controller", metavar="NAME", type=choice("controller", law_names()),
                         help="what-if: replay through this law instead of the recorded one")
     parser.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
                         help="what-if: a parameter (e.g. computed_torque.kp=100, or kp=100 for "
@@ -37,7 +41,7 @@ def _progress(start: float):
 
 
 def run(args) -> int:
-    recording = offline_replay.load(args.run)
+    recording = load_checked(args.run, offline_replay.load)
     law = args.controller or recording.parameters["controller_type"]
     overrides = offline_replay.parse_overrides(args.set, law)
     if args.controller:

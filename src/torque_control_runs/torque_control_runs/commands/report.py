@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+from torque_control_runs.cli_args import load_checked, mcap_file, output_dir
+
 
 def add_arguments(parser) -> None:
     parser.add_argument("run", metavar="RUN.mcap", help="a recorded run (bringup or sim --record)")
@@ -15,7 +17,9 @@ def run(args) -> int:
     from torque_control_runs.report import write_report  # matplotlib only when the command runs
 
     out = args.out or os.path.splitext(args.run)[0] + "_report"
-    summary = write_report(args.run, out)
+    mcap_file(args.run)
+    output_dir(out, "--out")
+    summary = load_checked(args.run, write_report, out)
     print(open(summary, encoding="utf-8").read().split("\n## Plots")[0])
     print(f"report: {summary} (plots in {out})")
     return 0

@@ -16,17 +16,20 @@ from torque_control.laws import law_names
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import SCENARIOS, build_scenario
 
+from torque_control_runs.cli_args import MAX_SEED, MAX_SIM_DURATION, integer, number, output_dir
+
 QP_CASE = ("saturation", "mass_inverse")  # the QP's point: under saturation
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--out", default="reports", metavar="DIR",
                         help="directory of scenarios.md and scenarios.png (default: %(default)s)")
-    parser.add_argument("--duration", type=float, default=5.0, metavar="S",
+    parser.add_argument("--duration", type=number(0.0, MAX_SIM_DURATION, False, "s"),
+                        default=5.0, metavar="S",
                         help="simulated time per run [s] (default: %(default)s)")
     parser.add_argument("--robot", default="iiwa", metavar="ROBOT",
                         help="iiwa, panda or a URDF path (default: %(default)s)")
-    parser.add_argument("--seed", type=int, default=0,
+    parser.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
                         help="seed of the scenarios' random parts (default: %(default)s)")
 
 
@@ -38,6 +41,7 @@ def cases() -> list[tuple[str, str, str | None]]:
 
 
 def run(args) -> int:
+    output_dir(args.out, "--out")
     laws, columns = law_names(), cases()
     scenarios = {name: build_scenario(name, args.robot, args.seed)
                  for name in dict.fromkeys(s for _, s, _ in columns)}

@@ -8,26 +8,34 @@ import json
 import numpy as np
 
 from torque_control.laws import law_class, law_names
+from torque_control.torque_qp import SOLVERS, WEIGHTINGS
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import build_scenario, scenario_names
+
+from torque_control_runs.cli_args import (MAX_SEED, MAX_SIM_DURATION, choice, integer, number,
+                                          output_file)
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--controller", required=True, metavar="NAME",
+                        type=choice("controller", law_names()),
                         help=f"control law: {', '.join(law_names())}")
     parser.add_argument("--scenario", default="nominal", metavar="NAME",
+                        type=choice("scenario", scenario_names()),
                         help=f"plant truth vs model: {', '.join(scenario_names())} "
                              "(default: %(default)s)")
     parser.add_argument("--robot", default="iiwa", metavar="ROBOT",
                         help="iiwa, panda or a URDF path (default: %(default)s)")
-    parser.add_argument("--duration", type=float, default=10.0, metavar="S",
+    parser.add_argument("--duration", type=number(0.0, MAX_SIM_DURATION, False, "s"),
+                        default=10.0, metavar="S",
                         help="simulated time [s] (default: %(default)s)")
-    parser.add_argument("--torque-qp", metavar="WEIGHTING",
-                        help="optimise the torque within the limits after the law: identity or"
-                             " mass_inverse (default: none, the actuators clip)")
+    parser.add_argument("--torque-qp", metavar="WEIGHTING", type=choice("weighting", WEIGHTINGS),
+                        help="optimise the torque within the limits after the law: "
+                             f"{', '.join(WEIGHTINGS)} (default: none, the actuators clip)")
     parser.add_argument("--qp-solver", default="dual", metavar="SOLVER",
+                        type=choice("QP solver", SOLVERS),
                         help="torque QP solver: primal (OSQP) or dual (default: %(default)s)")
-    parser.add_argument("--seed", type=int, default=0,
+    parser.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
                         help="seed of the scenario's random parts (default: %(default)s)")
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON")
     parser.add_argument("--record", metavar="RUN.mcap",
@@ -37,6 +45,8 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     law_class(args.controller)  # an unknown name fails before the models are built
+    if args.record:  # before the run, not after it
+        output_file(args.record, "--record")
     scenario = build_scenario(args.scenario, args.robot, args.seed)
     sim_run = prepare_run(args.controller, scenario, args.duration, args.torque_qp,
                           args.qp_solver)
