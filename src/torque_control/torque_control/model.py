@@ -63,7 +63,10 @@ class RobotModel:
         """
         path, default_joints = resolve_robot(path)
         if not os.path.isfile(path):
-            raise ModelError(f"URDF file not found: {path}")
+            from .robots import ROBOTS
+
+            raise ModelError(f"URDF file not found: {path} (or a robot name: "
+                             f"{', '.join(ROBOTS)})")
         with open(path, encoding="utf-8") as f:
             xml = f.read()
         return cls(xml, path, joints if joints is not None else default_joints, limits)
@@ -170,13 +173,32 @@ def _build(urdf_xml: str, path: str) -> pin.Model:
 
 def _controlled_joints(full: pin.Model, joints, path: str) -> tuple[str, ...]:
     names = list(full.names[1:])
+    # Continuous joints are pinocchio's unit-circle joints (nq = 2: cos, sin; nv = 1); the
+    # laws, limits and samplers work with one angle per joint, so they are refused by name
+    # (locked, with `joints` leaving them out, they are fine).
+    continuous = [n for n in names if full.joints[full.getJointId(n)].nq == 2
+                  and full.joints[full.getJointId(n)].nv == 1]
     if joints is None:
-        return tuple(n for n in names
-                     if full.joints[full.getJointId(n)].shortname().startswith(_ACTUATED_NQ1)
-                     and full.joints[full.getJointId(n)].nq == 1)
+        if continuous:
+            raise ModelError(f"{path}: continuous joint(s) {continuous} are not supported "
+                             "(give them position limits as revolute joints, or leave them "
+                             "out of `joints`)")
+        chosen = tuple(n for n in names
+                       if full.joints[full.getJointId(n)].shortname().startswith(_ACTUATED_NQ1)
+                       and full.joints[full.getJointId(n)].nq == 1)
+        if not chosen:
+            raise ModelError(f"{path}: no revolute or prismatic joint to control "
+                             f"(joints: {names or 'none'})")
+        return chosen
     unknown = [j for j in joints if j not in names]
     if unknown:
         raise ModelError(f"unknown joint(s) {unknown} in {path}; joints are {names}")
+    refused = [j for j in joints if j in continuous]
+    if refused:
+        raise ModelError(f"{path}: continuous joint(s) {refused} are not supported (give them "
+                         "position limits as revolute joints, or leave them out of `joints`)")
+    if not joints:
+        raise ModelError(f"{path}: no joint to control (`joints` is empty)")
     return tuple(n for n in names if n in set(joints))  # pinocchio (tree) order
 
 

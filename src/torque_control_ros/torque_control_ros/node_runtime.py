@@ -19,6 +19,7 @@ import sys
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
@@ -26,6 +27,8 @@ from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from torque_control.errors import TorqueControlError
 from torque_control_runs import contract
+
+from . import param_check
 
 EXECUTORS = {"events": EventsExecutor, "single_threaded": SingleThreadedExecutor}
 # Lockstep loop of the three nodes on the iiwa (2 shared cores, load 4-7), sim steps per wall
@@ -85,11 +88,17 @@ def run(node_factory, args=None, work=None) -> int:
     signal, 130 when it cut `work` short; 2 on a configuration error). The node's `close()`,
     if it has one, runs before it is destroyed."""
     stop = StopFlag.install(interrupt=work is not None)
-    rclpy.init(args=sys.argv if args is None else args,
-               signal_handler_options=SignalHandlerOptions.NO)
+    argv = sys.argv if args is None else args
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:  # e.g. a params file rcl cannot parse
+        print(f"[ERROR] {str(exc).splitlines()[0] if str(exc) else 'rcl init failed'}",
+              file=sys.stderr)
+        return 2
     node, code = None, 0
     try:
         node = node_factory()
+        param_check.check_overrides(node, argv)  # a typo in its params file: exit 2
         executor = EXECUTORS[node.executor_name]()
         executor.add_node(node)
         if work is not None:

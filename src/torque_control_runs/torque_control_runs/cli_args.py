@@ -15,6 +15,8 @@ import struct
 
 from torque_control.errors import TorqueControlError
 
+from .params_file import did_you_mean
+
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 MAX_SIM_DURATION = 24 * 3600.0  # [s] of sim time: a day at 1 kHz is already 86 M steps
 MAX_SEED = 2**32 - 1            # numpy's legacy seeding range, the narrowest in use
@@ -68,14 +70,6 @@ def choice(kind: str, valid):
         return text
     parse.__name__ = kind
     return parse
-
-
-def did_you_mean(name: str, valid) -> str:
-    """' (did you mean 'x'?)' for the closest valid name (difflib), or ''."""
-    import difflib
-
-    close = difflib.get_close_matches(name, list(valid), n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def input_file(path: str, what: str = "a file") -> str:

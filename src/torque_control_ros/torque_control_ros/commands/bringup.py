@@ -15,13 +15,17 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
+import threading
 import time
 
 import numpy as np
-import yaml
 from torque_control.errors import TorqueControlError
 
-from torque_control_runs import contract
+from torque_control_runs import contract, params_file
+from torque_control_runs.cli_args import number, output_file
+
+from ..param_check import ALLOW_UNKNOWN
 
 from ..node_runtime import StopFlag
 
@@ -42,19 +46,23 @@ PROGRESS_PERIOD = 1.0   # [s] wall
 def add_arguments(parser) -> None:
     parser.add_argument("--config", default="config/sim.yaml", metavar="YAML",
                         help="ROS 2 params file of the nodes (default: %(default)s)")
-    parser.add_argument("--duration", type=float, metavar="S",
+    parser.add_argument("--duration", type=number(0.0, 7 * 24 * 3600.0, False, "s"), metavar="S",
                         help="stop after this much sim time [s] (default: run until Ctrl-C)")
     parser.add_argument("--no-record", action="store_true",
                         help="do not start the recorder")
     parser.add_argument("--output", metavar="RUN.mcap",
                         help="recording file (default: runs/<UTC timestamp>.mcap)")
+    parser.add_argument("--allow-unknown", action="store_true",
+                        help="warn about unknown node or parameter names in the config "
+                             "instead of refusing it")
 
 
 def run(args) -> int:
     config = os.path.abspath(args.config)
-    _check_config(config)
-    if args.duration is not None and not args.duration > 0.0:
-        raise TorqueControlError(f"--duration must be > 0 s, got {args.duration}")
+    _check_config(config, args.allow_unknown)
+    if args.output and not args.no_record:
+        output_file(args.output, "--output")
+    allow = ("-p", f"{ALLOW_UNKNOWN}:=true") if args.allow_unknown else ()
     from ament_index_python.packages import get_package_prefix
 
     lib = os.path.join(get_package_prefix("torque_control_ros"), "lib", "torque_control_ros")
@@ -62,29 +70,42 @@ def run(args) -> int:
     stop = StopFlag.install()
     probe = _Probe()
     children: dict[str, subprocess.Popen] = {}
+    at_start = False
     try:
         recorder = os.path.join(lib, RECORDER)
         if not args.no_record and os.path.exists(recorder):
             output = args.output or contract.default_recording_path()
-            children[RECORDER] = _start(recorder, config, "-p", f"output:={output}")
+            children[RECORDER] = _start(recorder, config, "-p", f"output:={output}", *allow)
             print(f"bringup: recording into {output}", flush=True)
             # The others start once it is up, so that it records the run from its start.
             probe.spin_until(lambda: RECORDER in probe.node_names() or stop.raised
-                             or children[RECORDER].poll() is not None, STARTUP_TIMEOUT)
+                             or _exited(children), STARTUP_TIMEOUT)
         for name in NODES:
+            if _exited(children):
+                break
             if name == "plant":  # last: the loop starts once the others see each other
-                probe.spin_until(lambda: stop.raised or probe.sees(
+                probe.spin_until(lambda: stop.raised or _exited(children) or probe.sees(
                     COMMANDS, RECORDER in children), STARTUP_TIMEOUT)
-                probe.spin_until(lambda: stop.raised, DISCOVERY_SETTLE)
+                probe.spin_until(lambda: stop.raised or _exited(children), DISCOVERY_SETTLE)
+                if _exited(children):
+                    break
             extra = ("-p", "wait_for_subscribers:=2") if name == "plant" and \
                 RECORDER in children else ()  # the controller and the recorder
-            children[name] = _start(os.path.join(lib, name), config, *extra)
+            children[name] = _start(os.path.join(lib, name), config, *extra, *allow)
         print("bringup: started " + ", ".join(f"{n} (pid {p.pid})"
                                               for n, p in children.items()), flush=True)
-        died = _watch(probe, children, args.duration, stop)
+        failed = _exited(children)
+        died = failed or _watch(probe, children, args.duration, stop)
+        at_start = died is not None and died != "the loop" and probe.clock_seen is False
     finally:
         codes = _stop_all(children)
         probe.close()
+    if at_start:  # the node's own reason (its last stderr line), at once
+        proc = children[died]
+        proc.forwarder.join(timeout=2.0)  # its last lines
+        print(f"torque-control bringup: error: {died} exited at start with {codes[died]}: "
+              f"{proc.last_line or 'no message'}", file=sys.stderr, flush=True)
+        return 2
     for name, code in codes.items():
         if code != 0:
             print(f"bringup: {name} exited with {code}", flush=True)
@@ -93,24 +114,40 @@ def run(args) -> int:
     return 1 if died or any(codes.values()) else 0
 
 
-def _check_config(path: str) -> None:
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f)
-    except OSError as exc:
-        raise TorqueControlError(f"cannot read config {path}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise TorqueControlError(f"config {path} is not YAML: {str(exc).splitlines()[0]}") \
-            from None
-    if not isinstance(data, dict) or not all(
-            isinstance(v, dict) and "ros__parameters" in v for v in data.values()):
-        raise TorqueControlError(f"config {path}: expected a ROS 2 params file "
-                                 "(node_name: ros__parameters: ...)")
+def _check_config(path: str, allow_unknown: bool) -> None:
+    """A params file whose sections name the nodes bringup starts (or wildcards); the
+    parameter names each node checks itself at start (`param_check`)."""
+    sections = params_file.read(path)
+    problems = params_file.unknown_nodes(path, sections, (*NODES, RECORDER))
+    if problems and not allow_unknown:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise TorqueControlError(f"{problems[0]}{more}; --allow-unknown ignores it")
+    for line in problems:
+        print(f"bringup: warning: {line} (ignored: --allow-unknown)", file=sys.stderr,
+              flush=True)
 
 
 def _start(executable: str, config: str, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([executable, "--ros-args", "--params-file", config, *extra],
-                            env=dict(os.environ), start_new_session=True)
+    """The node with its stderr passed through; `last_line`: its last non-empty line."""
+    proc = subprocess.Popen([executable, "--ros-args", "--params-file", config, *extra],
+                            env=dict(os.environ), start_new_session=True,
+                            stderr=subprocess.PIPE, text=True, errors="replace")
+    proc.last_line = None
+
+    def forward() -> None:
+        for line in proc.stderr:
+            sys.stderr.write(line)
+            sys.stderr.flush()
+            if line.strip():
+                proc.last_line = line.strip()
+    proc.forwarder = threading.Thread(target=forward, daemon=True)
+    proc.forwarder.start()
+    return proc
+
+
+def _exited(children: dict) -> str | None:
+    """The first node (in start order) that has exited, or None."""
+    return next((n for n, p in children.items() if p.poll() is not None), None)
 
 
 class _Probe:
@@ -127,6 +164,7 @@ class _Probe:
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("bringup")
         self.t, self.error, self.since = 0.0, None, time.monotonic()
+        self.clock_seen = False  # before the first /clock a node that exits failed at start
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.node.create_subscription(Clock, contract.CLOCK_TOPIC, self._on_clock, qos)
         self.node.create_subscription(Float64MultiArray, contract.ERROR_TOPIC,
@@ -136,6 +174,7 @@ class _Probe:
 
     def _on_clock(self, msg) -> None:
         self.t, self.since = contract.stamp_ns(msg.clock) * 1e-9, time.monotonic()
+        self.clock_seen = True
 
     def _on_error(self, msg) -> None:
         self.error = np.asarray(msg.data)
