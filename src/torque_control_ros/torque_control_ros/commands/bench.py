@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import os
 
+from torque_control_runs.cli_args import integer, number
+
 SECTIONS = ("compute", "closed_loop", "realtime", "recorder", "replay")
 
 
@@ -14,9 +16,10 @@ def add_arguments(parser) -> None:
                         help="markdown report (default: %(default)s)")
     parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS),
                         help="run only these sections")
-    parser.add_argument("--steps", type=int, default=10_000,
+    parser.add_argument("--steps", type=integer(1, 10_000_000), default=10_000,
                         help="control steps timed per law and QP variant (default: %(default)s)")
-    parser.add_argument("--realtime-seconds", type=float, default=30.0,
+    parser.add_argument("--realtime-seconds", type=number(0.0, 3600.0, False, "s"),
+                        default=30.0,
                         help="length of the real-time run (default: %(default)s)")
 
 
