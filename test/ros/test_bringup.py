@@ -74,6 +74,6 @@ def test_a_node_that_dies_makes_it_fail(ros_domain, tmp_path):
     broken.write_text(yaml.safe_dump(config))
     proc = bringup("--config", str(broken), "--no-record")
     out, _ = proc.communicate(timeout=120)
-    assert proc.returncode != 0, out
-    assert "plant died during the run" in out and "plant exited with 2" in out, out
+    assert proc.returncode == 2, out
+    assert "plant exited at start with 2" in out, out  # at once, with its reason
     assert "mode: unknown 'warp'" in out, out

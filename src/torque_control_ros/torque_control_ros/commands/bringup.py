@@ -36,6 +36,9 @@ RECORDER_DRAIN = 1.0    # [s] for the recorder to take the samples still in flig
 # writers keep 1 s of them; the controller may warn meanwhile that states stopped)
 STALL_TIMEOUT = 60.0    # [s] wall without sim time advancing: the run is stuck
 STARTUP_TIMEOUT = 30.0  # [s] wall for the recorder, or the controller, to appear
+# [s] wall: a node that exits this soon after its start (or before sim time runs) failed at
+# start (its configuration); bringup stops at once, with the node's last stderr line, exit 2
+START_WINDOW = 20.0
 COMMANDS = contract.COMMAND_TOPIC
 # [s] after the graph shows them: the other participants' discovery of each other, so that
 # the recorder has the controller's topics matched before the first step
@@ -94,9 +97,9 @@ def run(args) -> int:
             children[name] = _start(os.path.join(lib, name), config, *extra, *allow)
         print("bringup: started " + ", ".join(f"{n} (pid {p.pid})"
                                               for n, p in children.items()), flush=True)
-        failed = _exited(children)
-        died = failed or _watch(probe, children, args.duration, stop)
-        at_start = died is not None and died != "the loop" and probe.clock_seen is False
+        died = _exited(children) or _watch(probe, children, args.duration, stop)
+        at_start = died in children and (not probe.clock_seen or time.monotonic()
+                                          - children[died].started_at < START_WINDOW)
     finally:
         codes = _stop_all(children)
         probe.close()
@@ -132,7 +135,7 @@ def _start(executable: str, config: str, *extra: str) -> subprocess.Popen:
     proc = subprocess.Popen([executable, "--ros-args", "--params-file", config, *extra],
                             env=dict(os.environ), start_new_session=True,
                             stderr=subprocess.PIPE, text=True, errors="replace")
-    proc.last_line = None
+    proc.last_line, proc.started_at = None, time.monotonic()
 
     def forward() -> None:
         for line in proc.stderr:
