@@ -67,8 +67,11 @@ class RobotModel:
 
             raise ModelError(f"URDF file not found: {path} (or a robot name: "
                              f"{', '.join(ROBOTS)})")
-        with open(path, encoding="utf-8") as f:
-            xml = f.read()
+        try:
+            with open(path, encoding="utf-8") as f:
+                xml = f.read()
+        except UnicodeDecodeError:
+            raise ModelError(f"cannot load URDF {path}: not a text file (not UTF-8)") from None
         return cls(xml, path, joints if joints is not None else default_joints, limits)
 
     def _derived(self, root) -> "RobotModel":

@@ -19,6 +19,7 @@ from .params_file import did_you_mean
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 MAX_SIM_DURATION = 24 * 3600.0  # [s] of sim time: a day at 1 kHz is already 86 M steps
+MIN_SIM_DURATION = 1e-3         # [s]: one step of the 1 kHz plant
 MAX_SEED = 2**32 - 1            # numpy's legacy seeding range, the narrowest in use
 MAX_TOLERANCE = 1e6             # [N m]: above any actuator's torque, so no check at all
 

@@ -11,11 +11,15 @@ import sys
 import time
 
 import numpy as np
+import yaml
 
-from torque_control.laws import law_names
+from torque_control.controller import DEFAULTS
+from torque_control.errors import TorqueControlError
+from torque_control.laws import gains_class, law_names
 
 from torque_control_runs import offline_replay
 from torque_control_runs.cli_args import MAX_TOLERANCE, choice, load_checked, number
+from torque_control_runs.params_file import did_you_mean
 
 EXIT_MISMATCH = 1
 
@@ -43,7 +47,12 @@ def _progress(start: float):
 def run(args) -> int:
     recording = load_checked(args.run, offline_replay.load)
     law = args.controller or recording.parameters["controller_type"]
-    overrides = offline_replay.parse_overrides(args.set, law)
+    try:
+        overrides = _numbers(offline_replay.parse_overrides(args.set, law))
+    except yaml.YAMLError as exc:
+        raise TorqueControlError(f"--set: a value is not YAML: {str(exc).splitlines()[0]}") \
+            from None
+    _check_names(overrides)
     if args.controller:
         overrides["controller_type"] = args.controller
     what_if = bool(overrides)
@@ -74,3 +83,28 @@ def run(args) -> int:
                                       result.tau_recorded, args.tolerance)
     print(line, file=sys.stdout if ok else sys.stderr)
     return 0 if ok else EXIT_MISMATCH
+
+
+def _numbers(overrides: dict) -> dict:
+    """YAML reads 1e300 and nan as strings; a number is what a user means by them."""
+    def number(value):
+        if isinstance(value, str):
+            try:
+                return float(value)
+            except ValueError:
+                return value
+        return [number(x) for x in value] if isinstance(value, list) else value
+    return {k: v if k == "controller_type" or k.startswith("torque_qp.") else number(v)
+            for k, v in overrides.items()}
+
+
+def _check_names(overrides: dict) -> None:
+    """A `--set` name the controller does not know would be ignored: refuse it, with the
+    closest known one."""
+    known = {*DEFAULTS, "torque_limits", "state_guard.position_margin",
+             *(f"{law}.{spec.name}" for law in law_names()
+               for spec in gains_class(law).field_specs())}
+    for name in overrides:
+        if name not in known:
+            raise TorqueControlError(f"--set {name}: unknown parameter{did_you_mean(name, known)}"
+                                     "; e.g. blend_time, torque_limits, <law>.<gain>")

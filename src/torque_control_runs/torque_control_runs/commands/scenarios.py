@@ -16,7 +16,8 @@ from torque_control.laws import law_names
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import SCENARIOS, build_scenario
 
-from torque_control_runs.cli_args import MAX_SEED, MAX_SIM_DURATION, integer, number, output_dir
+from torque_control_runs.cli_args import (MAX_SEED, MAX_SIM_DURATION, MIN_SIM_DURATION, integer,
+                                          number, output_dir)
 
 QP_CASE = ("saturation", "mass_inverse")  # the QP's point: under saturation
 
@@ -24,7 +25,7 @@ QP_CASE = ("saturation", "mass_inverse")  # the QP's point: under saturation
 def add_arguments(parser) -> None:
     parser.add_argument("--out", default="reports", metavar="DIR",
                         help="directory of scenarios.md and scenarios.png (default: %(default)s)")
-    parser.add_argument("--duration", type=number(0.0, MAX_SIM_DURATION, False, "s"),
+    parser.add_argument("--duration", type=number(MIN_SIM_DURATION, MAX_SIM_DURATION, unit="s"),
                         default=5.0, metavar="S",
                         help="simulated time per run [s] (default: %(default)s)")
     parser.add_argument("--robot", default="iiwa", metavar="ROBOT",

@@ -12,8 +12,8 @@ from torque_control.torque_qp import SOLVERS, WEIGHTINGS
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
-from torque_control_runs.cli_args import (MAX_SEED, MAX_SIM_DURATION, choice, integer, number,
-                                          output_file)
+from torque_control_runs.cli_args import (MAX_SEED, MAX_SIM_DURATION, MIN_SIM_DURATION, choice,
+                                          integer, number, output_file)
 
 
 def add_arguments(parser) -> None:
@@ -26,7 +26,7 @@ def add_arguments(parser) -> None:
                              "(default: %(default)s)")
     parser.add_argument("--robot", default="iiwa", metavar="ROBOT",
                         help="iiwa, panda or a URDF path (default: %(default)s)")
-    parser.add_argument("--duration", type=number(0.0, MAX_SIM_DURATION, False, "s"),
+    parser.add_argument("--duration", type=number(MIN_SIM_DURATION, MAX_SIM_DURATION, unit="s"),
                         default=10.0, metavar="S",
                         help="simulated time [s] (default: %(default)s)")
     parser.add_argument("--torque-qp", metavar="WEIGHTING", type=choice("weighting", WEIGHTINGS),
