@@ -157,3 +157,22 @@ def test_a_node_given_such_a_list_says_so_in_one_line(node_processes):
     log = node_processes.log(proc)
     assert "Traceback" not in log
     assert "[ERROR] failed to initialize rcl: Couldn't parse params file" in log, log
+
+
+@pytest.mark.parametrize("make, expected", [
+    (lambda d: str(d / "missing.mcap"), "no such file (expected an MCAP file)"),
+    (lambda d: str(d), "is a directory, expected an MCAP file"),
+    (lambda d: (d / "notes.txt").write_text("x") and str(d / "notes.txt"),
+     "not an MCAP file (no MCAP magic at its start)"),
+])
+def test_the_replay_node_refuses_a_bad_file_in_one_line(ros_domain, tmp_path, make, expected):
+    path = make(tmp_path)
+    for args in ([path], ["--controller-params", path]):
+        result = subprocess.run([os.path.join(ROOT, "install", "torque_control_ros", "lib",
+                                              "torque_control_ros", "replay"), *args],
+                                capture_output=True, text=True, timeout=60,
+                                env=os.environ.copy())
+        assert result.returncode == 2, result.stderr
+        assert "Traceback" not in result.stderr
+        assert [x for x in result.stderr.splitlines() if x.startswith("[ERROR]")] == [
+            f"[ERROR] {path}: {expected}"], result.stderr

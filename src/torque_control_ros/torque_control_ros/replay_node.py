@@ -34,9 +34,11 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from torque_control.errors import TorqueControlError
 from trajectory_msgs.msg import JointTrajectory
 
 from torque_control_runs import contract, offline_replay, run_info
+from torque_control_runs.cli_args import load_checked
 from torque_control_runs.mcap_writer import McapRunWriter
 
 from . import node_runtime
@@ -57,7 +59,7 @@ class ReplayNode(Node):
         self.output = self.declare_parameter("output", "").value
         controller = self.declare_parameter("controller", contract.CONTROLLER).value
         self.controller = "/" + controller.strip("/")
-        self.recording = offline_replay.load(path)
+        self.recording = load_checked(path, offline_replay.load)  # one line if unreadable
         self.clock_pub = self.create_publisher(Clock, contract.CLOCK_TOPIC, _STREAM)
         self.state_pub = self.create_publisher(JointState, contract.STATE_TOPIC, _STREAM)
         self.trajectory_pub = self.create_publisher(
@@ -204,8 +206,12 @@ def _decode_command(data: bytes) -> np.ndarray:
 def main(args=None) -> int:
     argv = remove_ros_args(sys.argv if args is None else args)[1:]
     if len(argv) == 2 and argv[0] == "--controller-params":
-        print(run_info.ros_parameters_file(offline_replay.load(argv[1]).parameters,
-                                           "controller"), end="")
+        try:
+            recording = load_checked(argv[1], offline_replay.load)
+        except TorqueControlError as exc:
+            print(f"[ERROR] {exc}", file=sys.stderr)
+            return 2
+        print(run_info.ros_parameters_file(recording.parameters, "controller"), end="")
         return 0
     if len(argv) != 1:
         print("usage: replay RUN.mcap [--ros-args -p tolerance:=1e-9 -p output:=live.mcap "
