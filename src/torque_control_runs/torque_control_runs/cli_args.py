@@ -18,6 +18,7 @@ from torque_control.errors import TorqueControlError
 from .params_file import did_you_mean
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
+_CODECS = ("zstandard", "lz4")  # a damaged chunk's decompressor errors (not imported here)
 MAX_SIM_DURATION = 24 * 3600.0  # [s] of sim time: a day at 1 kHz is already 86 M steps
 MIN_SIM_DURATION = 1e-3         # [s]: one step of the 1 kHz plant
 MAX_SEED = 2**32 - 1            # numpy's legacy seeding range, the narrowest in use
@@ -128,32 +129,29 @@ def output_dir(path: str, option: str) -> str:
 
 def load_checked(path: str, load, *args):
     """`load(path, *args)` of a file checked first (a readable MCAP file); what the reader
-    cannot parse (a corrupted chunk or record) is one line naming the file."""
+    cannot parse (a damaged chunk: CRC, decompression, records that decode into nonsense)
+    is one line naming the file."""
     from mcap.exceptions import McapError
 
     mcap_file(path)
     try:
         return load(path, *args)
-    except (McapError, EOFError, struct.error, UnicodeDecodeError, *_codec_errors()) as exc:
-        raise TorqueControlError(f"{path}: not a readable MCAP run ({type(exc).__name__}: "
-                                 f"{_first_line(exc)})") from None
     except TorqueControlError:
         raise
-    except (ValueError, KeyError, IndexError, TypeError, AttributeError) as exc:
-        # a record that decodes into nonsense (e.g. zstd or CDR bytes damaged in place)
-        raise TorqueControlError(f"{path}: corrupted MCAP run ({type(exc).__name__}: "
-                                 f"{_first_line(exc)})") from None
+    except (McapError, EOFError, struct.error, UnicodeDecodeError, ValueError, KeyError,
+            IndexError) as exc:
+        raise _corrupted(path, exc) from None
+    except Exception as exc:
+        if not type(exc).__module__.startswith(_CODECS):
+            raise
+        raise _corrupted(path, exc) from None
+
+
+def _corrupted(path: str, exc: Exception) -> TorqueControlError:
+    return TorqueControlError(f"{path}: corrupted MCAP run ({type(exc).__name__}: "
+                              f"{_first_line(exc)})")
 
 
 def _first_line(exc: BaseException) -> str:
     lines = [x for x in str(exc).splitlines() if x.strip()]
     return lines[0].strip() if lines else "no detail"
-
-
-def _codec_errors() -> tuple:
-    """The chunk decompressors' errors (a damaged zstd frame; lz4 raises RuntimeError)."""
-    try:
-        import zstandard
-    except ImportError:
-        return (RuntimeError,)
-    return (zstandard.ZstdError, RuntimeError)
