@@ -113,7 +113,7 @@ CASES = {
     "report --out into a missing directory": (
         ["report", "{good}", "--out", "{dir}/no/such/dir"], "does not exist"),
     "report --out into /proc": (["report", "{good}", "--out", "/proc/torque_report"],
-                                "/proc/torque_report"),
+                                "--out /proc/torque_report: cannot create the directory"),
     "sim --seed -5": ([*SIM, "--seed", "-5"], "argument --seed: expected an integer in [0,"),
     "sim --seed 2**40": ([*SIM, "--seed", str(2**40)], "argument --seed"),
     "sim --seed 1.5": ([*SIM, "--seed", "1.5"], "argument --seed"),

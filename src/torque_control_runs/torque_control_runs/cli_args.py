@@ -116,14 +116,19 @@ def output_file(path: str, option: str) -> str:
 
 
 def output_dir(path: str, option: str) -> str:
-    """A directory to write into (created if missing): not an existing file; its parent
-    must exist (a typo in a path does not silently create a tree)."""
+    """A directory to write into (created here if missing): not an existing file; its
+    parent must exist (a typo in a path does not silently create a tree)."""
     if os.path.exists(path) and not os.path.isdir(path):
         raise TorqueControlError(f"{option} {path}: exists and is not a directory")
     if os.path.isdir(path):
         _writable_dir(path, option, path)
     else:
         _writable_dir(os.path.dirname(os.path.abspath(path)), option, path)
+        try:  # what the command would do first: fail here, in its words
+            os.mkdir(path)
+        except OSError as exc:
+            raise TorqueControlError(f"{option} {path}: cannot create the directory: "
+                                     f"{exc.strerror}") from None
     return path
 
 
