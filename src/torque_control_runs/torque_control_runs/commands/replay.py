@@ -10,17 +10,25 @@ from __future__ import annotations
 import sys
 import time
 
+import yaml
+
+from torque_control.controller import DEFAULTS
+from torque_control.errors import TorqueControlError
+from torque_control.laws import gains_class, law_names
 
 from torque_control_runs import offline_replay
+from torque_control_runs.cli_args import MAX_TOLERANCE, choice, load_checked, number, reading
+from torque_control_runs.params_file import did_you_mean
 
 EXIT_MISMATCH = 1
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("run", metavar="RUN.mcap", help="a recorded run (bringup or sim --record)")
-    parser.add_argument("--tolerance", type=float, default=offline_replay.DEFAULT_TOLERANCE,
+    parser.add_argument("--tolerance", type=number(0.0, MAX_TOLERANCE, unit="N m"),
+                        default=offline_replay.DEFAULT_TOLERANCE,
                         help="max |replayed - recorded| torque [N m] (default %(default)g)")
-    parser.add_argument("--controller", metavar="NAME",
+    parser.add_argument("--controller", metavar="NAME", type=choice("controller", law_names()),
                         help="what-if: replay through this law instead of the recorded one")
     parser.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
                         help="what-if: a parameter (e.g. computed_torque.kp=100, or kp=100 for "
@@ -70,9 +78,19 @@ def _describe_segments(result) -> None:
 
 
 def run(args) -> int:
-    recording = offline_replay.load(args.run)
+    with reading(args.run):  # the file streams through the replay: a damaged chunk is one line
+        return _replay(args)
+
+
+def _replay(args) -> int:
+    recording = load_checked(args.run, offline_replay.load)
     law = args.controller or recording.parameters["controller_type"]
-    overrides = offline_replay.parse_overrides(args.set, law)
+    try:
+        overrides = _numbers(offline_replay.parse_overrides(args.set, law))
+    except yaml.YAMLError as exc:
+        raise TorqueControlError(f"--set: a value is not YAML: {str(exc).splitlines()[0]}") \
+            from None
+    _check_names(overrides)
     if args.controller:
         overrides["controller_type"] = args.controller
     what_if = bool(overrides)
@@ -97,3 +115,28 @@ def run(args) -> int:
     ok, line = result.verdict(args.tolerance)
     print(line, file=sys.stdout if ok else sys.stderr)
     return 0 if ok else EXIT_MISMATCH
+
+
+def _numbers(overrides: dict) -> dict:
+    """YAML reads 1e300 and nan as strings; a number is what a user means by them."""
+    def number(value):
+        if isinstance(value, str):
+            try:
+                return float(value)
+            except ValueError:
+                return value
+        return [number(x) for x in value] if isinstance(value, list) else value
+    return {k: v if k == "controller_type" or k.startswith("torque_qp.") else number(v)
+            for k, v in overrides.items()}
+
+
+def _check_names(overrides: dict) -> None:
+    """A `--set` name the controller does not know would be ignored: refuse it, with the
+    closest known one."""
+    known = {*DEFAULTS, "torque_limits", "state_guard.position_margin",
+             *(f"{law}.{spec.name}" for law in law_names()
+               for spec in gains_class(law).field_specs())}
+    for name in overrides:
+        if name not in known:
+            raise TorqueControlError(f"--set {name}: unknown parameter{did_you_mean(name, known)}"
+                                     "; e.g. blend_time, torque_limits, <law>.<gain>")
