@@ -32,10 +32,16 @@ REFERENCE_TOPIC = controller_topic(REFERENCE)
 ERROR_TOPIC = controller_topic(TRACKING_ERROR)
 ESTIMATES_TOPIC = controller_topic(PARAMETER_ESTIMATES)
 TRAJECTORY_TOPIC = controller_topic(JOINT_TRAJECTORY)
+# What robot_state_publisher publishes: the URDF (latched) and the link transforms
+# (`robot_frames`); Foxglove's 3D panel draws the arm from them.
+ROBOT_DESCRIPTION_TOPIC = "/robot_description"
+TF_TOPIC, TF_STATIC_TOPIC = "/tf", "/tf_static"
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT_ARRAY = "std_msgs/msg/Float64MultiArray"
 JOINT_TRAJECTORY_TYPE = "trajectory_msgs/msg/JointTrajectory"
+STRING = "std_msgs/msg/String"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 
 # What a run records, in this order (the recorder's default `topics`): name -> type.
 RECORDED_TOPICS = {
@@ -47,9 +53,12 @@ RECORDED_TOPICS = {
     TRAJECTORY_TOPIC: JOINT_TRAJECTORY_TYPE,
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
     EVENTS_TOPIC: "rcl_interfaces/msg/ParameterEvent",
+    ROBOT_DESCRIPTION_TOPIC: STRING,
+    TF_STATIC_TOPIC: TF_MESSAGE,
+    TF_TOPIC: TF_MESSAGE,
 }
 # Latched (transient local, like the trajectory node's): a late subscriber still gets it.
-LATCHED_TOPICS = frozenset({TRAJECTORY_TOPIC})
+LATCHED_TOPICS = frozenset({TRAJECTORY_TOPIC, ROBOT_DESCRIPTION_TOPIC, TF_STATIC_TOPIC})
 
 # --- QoS ------------------------------------------------------------------------------
 # State and command streams: reliable, so that lockstep never loses a step. Writers keep a
@@ -70,6 +79,9 @@ OFFERED_QOS = {"history": "keep_last", "depth": 10, "reliability": "reliable",
                "avoid_ros_namespace_conventions": False}
 
 # --- time -----------------------------------------------------------------------------
+# Log time convention (docs/recordings.md): a recording's log times are the run's ROS time,
+# the time base of its header stamps: sim time (the plant's /clock, the /joint_states stamps,
+# from 0 on the 1970 epoch) for a simulated run, the system clock for a real arm.
 NS = 1_000_000_000  # nanoseconds per second
 
 

@@ -1,5 +1,7 @@
 """ROS 2 message definitions (ROS-free): the `ros2msg` text rosbag2 stores as an MCAP schema,
-read from the installed `.msg` files (AMENT_PREFIX_PATH, then /opt/ros/jazzy)."""
+read from the installed `.msg` files (AMENT_PREFIX_PATH, then /opt/ros/jazzy); the few types
+a run writes that may not be installed (`CARRIED`: tf2_msgs is no PyPI wheel) come from the
+text carried here, the Jazzy .msg file as is."""
 
 from __future__ import annotations
 
@@ -9,6 +11,8 @@ import re
 _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
                "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
 _DELIMITER = "=" * 80 + "\n"
+# pkg/msg/Type -> its .msg file (ros2/geometry2, jazzy), used where it is not installed
+CARRIED = {"tf2_msgs/msg/TFMessage": "geometry_msgs/TransformStamped[] transforms\n"}
 
 
 def _share_dirs() -> list[str]:
@@ -31,6 +35,8 @@ def _msg_file(msg_type: str) -> str:
         if os.path.isfile(path):
             with open(path, encoding="utf-8") as f:
                 return f.read()
+    if msg_type in CARRIED:
+        return CARRIED[msg_type]
     raise FileNotFoundError(f"no definition of {msg_type} under AMENT_PREFIX_PATH "
                             f"(share/{package}/msg/{name}.msg)")
 

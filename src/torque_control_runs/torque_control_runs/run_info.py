@@ -3,7 +3,9 @@
 Records (name: keys):
 - `torque_control.versions`: package and library versions of the recording process.
 - `torque_control.parameters:<node>`: the node's full parameter set at the start of the run,
-  one key per parameter, each value in YAML; `_stamp_ns` is when it was read.
+  one key per parameter, each value as plain text that YAML reads back (`100.0`,
+  `computed_torque`, `[1.0, 2.0]`, `true`; a string YAML would read as something else is
+  quoted: `'1.0'`); `_stamp_ns` is when it was read (the run's log time base).
 - `torque_control.robot_description`: `source` (robot name or URDF path) and `urdf` (text).
 - `torque_control.run`: free keys (`scenario`, `command_topic`, `recorded_by`, ...).
 Changes after the start travel on `/parameter_events`, recorded like any topic.
@@ -36,10 +38,16 @@ def versions() -> dict[str, str]:
 
 
 def parameters_record(parameters: dict, stamp_ns: int) -> dict[str, str]:
-    record = {name: yaml.safe_dump(_plain(value), default_flow_style=True).strip()
-              for name, value in sorted(parameters.items())}
+    record = {name: plain_text(value) for name, value in sorted(parameters.items())}
     record["_stamp_ns"] = str(stamp_ns)
     return record
+
+
+def plain_text(value) -> str:
+    """A parameter value as one line of YAML flow text, without the document end marker
+    (`...`) PyYAML writes after a plain scalar, and never wrapped."""
+    text = yaml.safe_dump(_plain(value), default_flow_style=True, width=float("inf")).strip()
+    return text[:-len("\n...")].rstrip() if text.endswith("\n...") else text
 
 
 def read_parameters(record: dict[str, str]) -> tuple[dict, int]:

@@ -1,5 +1,7 @@
 """A ROS-free simulation (`harness.simulate`) written as the ROS nodes' recording would be:
-same topics, same schemas, same run description (see `run_info`), log time = sim time.
+same topics, same schemas, same run description (see `run_info`), the same Float64MultiArray
+layouts (`array_layouts`), /robot_description, /tf_static and /tf as the recorder writes them
+(`robot_frames`); log time = sim time (`contract`'s time convention).
 
 So `torque-control replay` and `report` read a `sim --record` file and a `bringup` file alike.
 """
@@ -10,10 +12,11 @@ import numpy as np
 
 from torque_control.laws import law_names, make_law
 
-from . import run_info
+from . import array_layouts, robot_frames, run_info
 from .contract import (COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, ESTIMATES_TOPIC, LATCHED_TOPICS,
-                       OFFERED_QOS, RECORDED_TOPICS, REFERENCE_TOPIC, STATE_TOPIC,
-                       TRAJECTORY_TOPIC, seconds_to_ns, stamp_from_seconds)
+                       OFFERED_QOS, RECORDED_TOPICS, REFERENCE_TOPIC, ROBOT_DESCRIPTION_TOPIC,
+                       STATE_TOPIC, TF_STATIC_TOPIC, TF_TOPIC, TRAJECTORY_TOPIC, seconds_to_ns,
+                       stamp_from_seconds)
 from .mcap_writer import McapRunWriter
 
 _STREAM = [dict(OFFERED_QOS)]
@@ -21,7 +24,8 @@ _LATCHED = [dict(OFFERED_QOS, depth=1, durability="transient_local")]
 # topic: (type, offered QoS) of the streams a simulation has, as the nodes publish them
 TOPICS = {topic: (RECORDED_TOPICS[topic], _LATCHED if topic in LATCHED_TOPICS else _STREAM)
           for topic in (STATE_TOPIC, COMMAND_TOPIC, REFERENCE_TOPIC, ERROR_TOPIC,
-                        ESTIMATES_TOPIC, TRAJECTORY_TOPIC)}
+                        ESTIMATES_TOPIC, TRAJECTORY_TOPIC, ROBOT_DESCRIPTION_TOPIC,
+                        TF_STATIC_TOPIC, TF_TOPIC)}
 
 
 def controller_parameters(law, robot: str, scenario: str, seed: int, torque_limits,
@@ -45,8 +49,8 @@ def _header(t: float) -> dict:
     return {"stamp": stamp_from_seconds(t), "frame_id": ""}
 
 
-def _array(values) -> dict:
-    return {"layout": {"dim": [], "data_offset": 0}, "data": np.asarray(values, float).tolist()}
+def _array(values, layout: dict) -> dict:
+    return {"layout": layout, "data": np.asarray(values, float).tolist()}
 
 
 def _trajectory(trajectory, joint_names) -> dict:
@@ -75,7 +79,16 @@ def record_simulation(path: str, result, law, trajectory, *, robot: str, scenari
         for topic, (msg_type, qos) in TOPICS.items():
             if topic != ESTIMATES_TOPIC or estimates is not None:
                 w.add_topic(topic, msg_type, qos)
+        frames = robot_frames.RobotFrames(law.model)
+        w.write(ROBOT_DESCRIPTION_TOPIC,
+                robot_frames.string_message(robot_frames.description_urdf(law.model)), 0)
+        w.write(TF_STATIC_TOPIC, frames.static_message(0), 0)
         w.write(TRAJECTORY_TOPIC, _trajectory(trajectory, names), 0)
+        command_layout = array_layouts.layout(array_layouts.command_blocks(names))
+        error_layout = array_layouts.layout(array_layouts.error_blocks(names))
+        estimate_layout = None if estimates is None else array_layouts.layout(
+            array_layouts.estimate_blocks(names, np.shape(estimates)[1]))
+        decimator = robot_frames.TfDecimator()
         previous_effort = np.zeros(len(names))
         for k, t in enumerate(result.t):
             ns = seconds_to_ns(t)
@@ -83,13 +96,16 @@ def record_simulation(path: str, result, law, trajectory, *, robot: str, scenari
                                   "position": result.q[k].tolist(),
                                   "velocity": result.v[k].tolist(),
                                   "effort": previous_effort.tolist()}, ns)
-            w.write(COMMAND_TOPIC, _array(result.tau_cmd[k]), ns)
+            if decimator.due(ns):
+                w.write(TF_TOPIC, frames.moving_message(ns, result.q[k]), ns)
+            w.write(COMMAND_TOPIC, _array(result.tau_cmd[k], command_layout), ns)
             w.write(REFERENCE_TOPIC, {"header": _header(t), "name": names,
                                       "position": result.q_d[k].tolist(),
                                       "velocity": result.v_d[k].tolist(),
                                       "effort": result.a_d[k].tolist()}, ns)
             w.write(ERROR_TOPIC, _array(np.concatenate([result.q_d[k] - result.q[k],
-                                                        result.v_d[k] - result.v[k]])), ns)
+                                                        result.v_d[k] - result.v[k]]),
+                                        error_layout), ns)
             if estimates is not None:
-                w.write(ESTIMATES_TOPIC, _array(estimates[k]), ns)
+                w.write(ESTIMATES_TOPIC, _array(estimates[k], estimate_layout), ns)
             previous_effort = result.tau_applied[k]

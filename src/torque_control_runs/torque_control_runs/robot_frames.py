@@ -1,0 +1,90 @@
+"""/robot_description, /tf_static and /tf of a run, as plain messages (ROS-free).
+
+What robot_state_publisher would publish for the arm: the URDF text once (std_msgs/String,
+latched), every fixed or locked joint's parent -> child transform once (/tf_static, latched),
+and each controlled joint's transform at q (/tf), from `torque_control.kinematics
+.LinkTransforms`. /tf is decimated in the time of the stamps: a state is turned into /tf when
+its stamp is at least `TF_PERIOD_NS` after the last one that was (50 Hz: enough for a 3D view,
+0.1 % of a 1 kHz recording's messages). The same rule for the sim recording, the recorder and
+the plant node, so a lockstep run has /tf at the same stamps in every kind of recording.
+"""
+
+from __future__ import annotations
+
+import os
+
+from torque_control import urdf_edit
+from torque_control.kinematics import LinkTransforms
+
+from .contract import split_ns
+
+TF_PERIOD_NS = 20_000_000  # [ns] 50 Hz of stamp time
+
+
+def description_urdf(model) -> str:
+    """The URDF text of `model` with every mesh as an absolute file:// URI (relative and
+    package:// paths resolved against the URDF file's directory), so Foxglove on this machine
+    finds the meshes; a model built from XML text keeps its paths."""
+    if not os.path.isfile(model.urdf_path):
+        return model.urdf_xml
+    root = urdf_edit.parse(model.urdf_xml)
+    urdf_edit.absolute_mesh_paths(root, os.path.dirname(os.path.abspath(model.urdf_path)))
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if os.path.isabs(name):
+            mesh.set("filename", "file://" + name)
+    return urdf_edit.to_string(root)
+
+
+def string_message(text: str) -> dict:
+    return {"data": text}
+
+
+def _stamp(stamp_ns: int) -> dict:
+    sec, nanosec = split_ns(stamp_ns)
+    return {"sec": sec, "nanosec": nanosec}
+
+
+def _transform(stamp: dict, parent: str, child: str, translation, rotation) -> dict:
+    x, y, z = (float(c) for c in translation)
+    qx, qy, qz, qw = (float(c) for c in rotation)
+    return {"header": {"stamp": stamp, "frame_id": parent}, "child_frame_id": child,
+            "transform": {"translation": {"x": x, "y": y, "z": z},
+                          "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}}}
+
+
+class RobotFrames:
+    """tf2_msgs/TFMessage dicts of `model`: `static_message(stamp)` once, `moving_message(
+    stamp, q)` per /tf (q in the model's joint order)."""
+
+    def __init__(self, model):
+        self.links = LinkTransforms(model)
+        self.joint_names = self.links.joints
+
+    def static_message(self, stamp_ns: int) -> dict:
+        stamp = _stamp(stamp_ns)
+        return {"transforms": [_transform(stamp, t.parent, t.child, t.translation, t.rotation)
+                               for t in self.links.static]}
+
+    def moving_message(self, stamp_ns: int, q) -> dict:
+        translations, rotations = self.links.moving(q)
+        stamp = _stamp(stamp_ns)
+        links = self.links
+        return {"transforms": [_transform(stamp, parent, child, translations[i], rotations[i])
+                               for i, (parent, child) in enumerate(zip(links.parents,
+                                                                       links.children))]}
+
+
+class TfDecimator:
+    """`due(stamp_ns)`: this state becomes /tf (the first one, then one at least
+    `period_ns` of stamp time after the last one that did; a re-sent stamp never)."""
+
+    def __init__(self, period_ns: int = TF_PERIOD_NS):
+        self.period_ns = period_ns
+        self._next_ns: int | None = None
+
+    def due(self, stamp_ns: int) -> bool:
+        if self._next_ns is not None and stamp_ns < self._next_ns:
+            return False
+        self._next_ns = stamp_ns + self.period_ns
+        return True
