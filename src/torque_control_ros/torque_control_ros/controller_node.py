@@ -38,7 +38,7 @@ from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
 from torque_control.state_guard import StateRejected, default_margin
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
-from torque_control_runs import contract
+from torque_control_runs import array_layouts, contract
 from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
@@ -87,10 +87,13 @@ class ControllerNode(Node):
         self.create_timer(WATCHDOG_PERIOD, self.check_state_timeout)
         # One message per topic, refilled every step (see `conversions.float64_field`).
         zeros = np.zeros(self.n)
-        self._command_msg = Float64MultiArray()
-        self._reference_msg = joint_state(self.model.joint_names, 0, zeros, zeros, zeros)
-        self._error_msg = float_array(np.zeros(2 * self.n), (("e|ed", 2), ("joint", self.n)))
-        self._estimate_msg = Float64MultiArray()
+        # Layouts name the entries (`array_layouts`), as the sim recording's do.
+        names = self.model.joint_names
+        self._command_msg = float_array(zeros, array_layouts.command_blocks(names))
+        self._reference_msg = joint_state(names, 0, zeros, zeros, zeros)
+        self._error_msg = float_array(np.zeros(2 * self.n), array_layouts.error_blocks(names))
+        self._estimate_msg = float_array(self.model.pi, array_layouts.estimate_blocks(
+            names, self.model.pi.size))
         self.get_logger().info(f"{self.controller.settings.controller_type} on "
                                f"{self.status.hardware_id} ({self.n} joints); waiting for a "
                                "trajectory")

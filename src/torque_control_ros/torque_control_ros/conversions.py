@@ -16,6 +16,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from torque_control.errors import TorqueControlError
 from torque_control.state_guard import StateRejected
 from torque_control.trajectories import SampledTrajectory, from_points, joint_index
+from torque_control_runs.array_layouts import dims
 from torque_control_runs.contract import seconds_to_ns, split_ns, stamp_ns
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -75,13 +76,11 @@ def joint_state(names, stamp_ns: int, position, velocity, effort) -> JointState:
 
 
 def float_array(values, labels=()) -> Float64MultiArray:
-    """Float64MultiArray; `labels` (name, size) describe the blocks of a flat vector."""
+    """Float64MultiArray; `labels` (label, size) per dimension (`array_layouts`)."""
     data = np.asarray(values, dtype=float).ravel()
     msg = Float64MultiArray(data=data)
-    stride = data.size
-    for label, size in labels:
+    for label, size, stride in dims(labels):
         msg.layout.dim.append(MultiArrayDimension(label=label, size=size, stride=stride))
-        stride = size
     return msg
 
 

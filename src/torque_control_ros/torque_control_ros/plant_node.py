@@ -3,7 +3,8 @@
 Subscribes `command_topic` (std_msgs/Float64MultiArray, one torque per joint in `joints`
 order, as ros2_controllers' forward effort controller takes); publishes `/joint_states`
 (position, velocity and the applied, clipped effort of the last step; stamped with sim time)
-and `/clock`.
+and `/clock`, and as the robot's robot_state_publisher would `/robot_description` and, where
+tf2_msgs is installed, `/tf_static` and `/tf` (`robot_state`).
 
 Modes:
 - `realtime`: one step every `dt` of wall time with the latest command (zero-order hold).
@@ -37,6 +38,7 @@ from torque_control_sim.scenarios import build_scenario, scenario_names
 from . import node_runtime
 from .conversions import float64_field, joint_state, read_command, set_stamp
 from .params import declare, declare_robot, describe
+from .robot_state import RobotStatePublisher
 
 MODES = ("realtime", "lockstep")
 LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
@@ -77,6 +79,7 @@ class PlantNode(Node):
                                                node_runtime.PUBLISH_QOS)
         self.clock_pub = self.create_publisher(Clock, contract.CLOCK_TOPIC,
                                                node_runtime.PUBLISH_QOS)
+        self.robot_state = RobotStatePublisher(self, model)
         self.command_sub = self.create_subscription(
             Float64MultiArray, p["command_topic"], self.on_command, node_runtime.SUBSCRIBE_QOS)
         self.command = None            # latest valid command, and when it came (monotonic)
@@ -193,6 +196,7 @@ class PlantNode(Node):
         msg.velocity = float64_field(v)
         msg.effort = float64_field(self.plant.applied_torque)
         self.state_pub.publish(msg)
+        self.robot_state.publish(ns, q)
         self.last_publish = time.monotonic()
 
     def destroy_node(self):

@@ -9,7 +9,11 @@ readable (see `torque_control_runs.mcap_writer`).
 
 Parameters: `output` (default runs/<UTC timestamp>.mcap), `topics` (`name` or
 `name:pkg/msg/Type`; default DEFAULT_TOPICS), `describe_nodes` (whose parameters describe
-the run), `compression` (zstd or lz4).
+the run), `compression` (zstd or lz4), `log_time`: `stamps` (default; the run's time as its
+stamps tell it, sim time in a simulated run, see `torque_control_runs.stamp_clock` and
+docs/recordings.md) or `system` (the system clock at receipt, rosbag2's default).
+A topic whose type is not installed is not recorded; /tf among them (no tf2_msgs) is derived
+from /robot_description and /joint_states instead (`torque_control_runs.derived_tf`, 50 Hz).
 """
 
 from __future__ import annotations
@@ -26,8 +30,11 @@ from rclpy.parameter import parameter_value_to_python
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from torque_control.errors import TorqueControlError
 from torque_control_runs import contract, run_info
+from torque_control_runs.derived_tf import DerivedTf
 from torque_control_runs.mcap_writer import McapRunWriter
+from torque_control_runs.stamp_clock import StampClock
 
 from . import node_runtime
 
@@ -43,6 +50,14 @@ _DRAIN_ROUNDS = 200  # most rounds of taking one message per topic in one callba
 def _message_class(msg_type: str):
     package, kind, name = msg_type.split("/")
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def _installed(msg_type: str) -> bool:
+    try:
+        _message_class(msg_type)
+    except (ImportError, AttributeError, ValueError):
+        return False
+    return True
 
 
 def _qos_dict(qos: QoSProfile) -> dict:
@@ -69,7 +84,13 @@ class Recorder(Node):
         self.described = list(self.declare_parameter("describe_nodes",
                                                      DEFAULT_DESCRIBED_NODES).value)
         compression = self.declare_parameter("compression", "zstd").value
+        log_time = self.declare_parameter("log_time", "stamps").value
+        if log_time not in ("stamps", "system"):
+            raise TorqueControlError(f"log_time: unknown {log_time!r}; use stamps or system")
         self.wanted = _topic_types(topics)
+        missing = {t for t, msg_type in self.wanted.items() if msg_type and not
+                   _installed(msg_type)}
+        self.wanted = {t: m for t, m in self.wanted.items() if t not in missing}
         os.makedirs(os.path.dirname(os.path.abspath(output)), exist_ok=True)
         self.writer = McapRunWriter(output, compression=compression)
         self.writer.add_metadata(run_info.VERSIONS, run_info.versions())
@@ -79,9 +100,21 @@ class Recorder(Node):
         self._subscriptions_by_topic = {}
         self._raw_subscriptions = []  # (topic, type, subscription), drained together
         self._clock = self.get_clock()
-        self._now = self._clock_ns()
         self._param_clients = {}  # node -> (list, get) clients while being described
         self._asked = set()
+        self._hooks = {}  # topic -> f(data) run on each message taken, before it is written
+        self._stamps = StampClock() if log_time == "stamps" else None
+        if self._stamps is not None and contract.STATE_TOPIC in self.wanted:
+            self._hooks[contract.STATE_TOPIC] = self._stamps.take  # a state at its own stamp
+        elif self._stamps is not None:  # no states recorded: /clock tells the time
+            self._subscribe(contract.CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", QoSProfile(
+                depth=_DEPTH), record=False)
+        self._now = self._clock_ns()
+        if contract.TF_TOPIC in missing and contract.STATE_TOPIC in self.wanted:
+            derived = DerivedTf(self.writer)
+            self._chain(contract.ROBOT_DESCRIPTION_TOPIC,
+                        lambda data: derived.on_description(data, self._now()))
+            self._chain(contract.STATE_TOPIC, lambda data: derived.on_state(data, self._now()))
         for topic, msg_type in self.wanted.items():
             if msg_type:
                 self._subscribe(topic, msg_type, QoSProfile(
@@ -91,8 +124,15 @@ class Recorder(Node):
         self.get_logger().info(f"recording {len(self.wanted)} topics into {output}")
 
     # --- topics ----------------------------------------------------------------------
-    def _subscribe(self, topic: str, msg_type: str, qos: QoSProfile) -> None:
-        def on_message(data: bytes, topic=topic, msg_type=msg_type) -> None:
+    def _chain(self, topic: str, hook) -> None:
+        first = self._hooks.get(topic)
+        self._hooks[topic] = hook if first is None else (
+            lambda data: (first(data), hook(data)))
+
+    def _subscribe(self, topic: str, msg_type: str, qos: QoSProfile, record: bool = True
+                   ) -> None:
+        def on_message(data: bytes, topic=topic if record else None,
+                       msg_type=msg_type) -> None:
             self._now = self._clock_ns()
             self._write(topic, msg_type, data)
             time.sleep(_BATCH_WAIT)  # let the next messages come in, then take them in one go
@@ -100,18 +140,28 @@ class Recorder(Node):
 
         subscription = self.create_subscription(
             _message_class(msg_type), topic, on_message, qos, raw=True)
-        self._subscriptions_by_topic[topic] = subscription
-        self._raw_subscriptions.append((topic, msg_type, subscription))
+        if record:
+            self._subscriptions_by_topic[topic] = subscription
+        self._raw_subscriptions.append((topic if record else None, msg_type, subscription))
 
-    def _write(self, topic: str, msg_type: str, data: bytes) -> None:
+    def _write(self, topic: str | None, msg_type: str, data: bytes) -> None:
+        if topic is None:  # /clock: only the time of what follows
+            self._stamps.take(data)
+            return
+        hook = self._hooks.get(topic)
+        if hook is not None:  # the stamp clock first, then the derived /tf
+            hook(data)
         if topic not in self.writer.topics:
             self._declare(topic, msg_type)
         self.writer.write_cdr(topic, data, self._now())
         self.received += 1
 
     def _clock_ns(self):
-        """The log time source: the node's clock; when it is the system clock (no sim time)
-        time.time_ns, the same time without building an rclpy Time per message."""
+        """The log time source: the stamps' time (`log_time` stamps); else the node's clock,
+        when it is the system clock (no sim time) time.time_ns, the same time without building
+        an rclpy Time per message."""
+        if self._stamps is not None:
+            return self._stamps.now
         clock = self._clock
         if clock.clock_type == ClockType.ROS_TIME and not clock.ros_time_is_active:
             return time.time_ns
@@ -184,9 +234,10 @@ class Recorder(Node):
 
     def _got_values(self, remote: str, names: list[str], future) -> None:
         values = {n: parameter_value_to_python(v) for n, v in zip(names, future.result().values)}
-        stamp = self.get_clock().now().nanoseconds
+        events = self.writer.topics.get(contract.EVENTS_TOPIC)
         self.writer.add_metadata(run_info.PARAMETERS + remote.lstrip("/"),
-                                 run_info.parameters_record(values, stamp))
+                                 run_info.parameters_record(values, self._now(),
+                                                            events.count if events else 0))
         robot = values.get("robot_description") or values.get("robot")
         if isinstance(robot, str) and robot:
             self._write_robot(robot)

@@ -103,6 +103,10 @@ def load(path: str, strict: bool = True) -> Recording:
         raise TorqueControlError(f"{path}: no controller parameters recorded (metadata "
                                  f"{run_info.PARAMETERS}controller)")
     parameters, snapshot_ns = run_info.read_parameters(record)
+    # the events after the snapshot change it: counted where the recorder says how many came
+    # before (log times may tie: sim time stands still until the loop starts), else by time
+    events_before = int(record.get("_events_before", -1))
+    events_seen = 0
     model = _model(parameters, run)
     index = {name: i for i, name in enumerate(model.joint_names)}
     states, commands, references, errors, pending = {}, [], [], [], []
@@ -125,7 +129,11 @@ def load(path: str, strict: bool = True) -> Recording:
             errors.append(np.asarray(m.decode().data, dtype=float))
         elif m.topic == TRAJECTORY_TOPIC:
             pending.append(("trajectory", m.decode(), m.data))
-        elif m.topic == EVENTS_TOPIC and m.log_time_ns > snapshot_ns:
+        elif m.topic == EVENTS_TOPIC:
+            events_seen += 1
+            if (events_seen <= events_before if events_before >= 0
+                    else m.log_time_ns <= snapshot_ns):
+                continue
             msg = m.decode()
             if msg.node == "/" + CONTROLLER:
                 changes = {p.name: _value(p.value)

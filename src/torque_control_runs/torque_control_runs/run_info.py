@@ -5,7 +5,8 @@ Records (name: keys):
 - `torque_control.parameters:<node>`: the node's full parameter set at the start of the run,
   one key per parameter, each value as plain text that YAML reads back (`100.0`,
   `computed_torque`, `[1.0, 2.0]`, `true`; a string YAML would read as something else is
-  quoted: `'1.0'`); `_stamp_ns` is when it was read (the run's log time base).
+  quoted: `'1.0'`); `_stamp_ns` is when it was read (the run's log time base),
+  `_events_before` how many /parameter_events the file holds from before then.
 - `torque_control.robot_description`: `source` (robot name or URDF path) and `urdf` (text).
 - `torque_control.run`: free keys (`scenario`, `command_topic`, `recorded_by`, ...).
 Changes after the start travel on `/parameter_events`, recorded like any topic.
@@ -37,9 +38,14 @@ def versions() -> dict[str, str]:
     return out
 
 
-def parameters_record(parameters: dict, stamp_ns: int) -> dict[str, str]:
+def parameters_record(parameters: dict, stamp_ns: int, events_before: int | None = None
+                      ) -> dict[str, str]:
+    """`events_before`: how many /parameter_events messages the file holds from before the
+    parameters were read (the later ones change them); unset, the log times tell."""
     record = {name: plain_text(value) for name, value in sorted(parameters.items())}
     record["_stamp_ns"] = str(stamp_ns)
+    if events_before is not None:
+        record["_events_before"] = str(events_before)
     return record
 
 
@@ -52,7 +58,7 @@ def plain_text(value) -> str:
 
 def read_parameters(record: dict[str, str]) -> tuple[dict, int]:
     """(parameters, stamp_ns) of a `torque_control.parameters:<node>` record."""
-    values = {k: yaml.safe_load(v) for k, v in record.items() if k != "_stamp_ns"}
+    values = {k: yaml.safe_load(v) for k, v in record.items() if not k.startswith("_")}
     return values, int(record.get("_stamp_ns", 0))
 
 
