@@ -2,11 +2,12 @@
 (ROS-free), for a recorder on a machine without tf2_msgs, where no node can publish them live.
 
 `on_description(data)` with the CDR of the std_msgs/String (the URDF), then `on_state(data,
-log_time)` with each JointState's CDR: the model is built once from the URDF, /tf_static is
-written at once and /tf from the states `robot_frames.TfDecimator` picks (50 Hz of stamp
-time), each at its state's log time. Per state that is not picked the cost is one stamp read.
-A description that does not load, or states without the model's joints, end the derivation
-with one line on stderr (the recording itself goes on).
+log_time)` with each JointState's CDR: the model is built once, from the URDF and the joints
+of the first state (the URDF's other joints locked, as the nodes' models lock them), with
+/tf_static at that state's log time; /tf from the states `robot_frames.TfDecimator` picks
+(50 Hz of stamp time), each at its state's log time. Per state that is not picked the cost
+is one stamp read. A description that does not load, or states without the model's joints,
+end the derivation with one line on stderr (the recording itself goes on).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ class DerivedTf:
     def __init__(self, writer):
         self.writer = writer
         self.frames: RobotFrames | None = None
+        self.urdf: str | None = None
         self.failed = False
         self.decimator = TfDecimator()
         self._decode_state = FastDecoders().decoder_for(JOINT_STATE)
@@ -43,21 +45,38 @@ class DerivedTf:
         self._names = None
 
     def on_description(self, data: bytes, log_time_ns: int) -> None:
-        if self.frames is not None or self.failed:
+        if self.urdf is not None or self.failed:
             return
         try:
-            urdf = self._decode_string(data).data
-            self.frames = RobotFrames(RobotModel(urdf, "robot_description"))
+            self.urdf = self._decode_string(data).data
+            RobotModel(self.urdf, "robot_description")
         except (TorqueControlError, ValueError, IndexError) as exc:
             self._fail(f"cannot build the model from /robot_description: {exc}")
+
+    def _build(self, data: bytes, log_time_ns: int) -> None:
+        """The model of the URDF's movable joints that the state names."""
+        try:
+            names = set(self._decode_state(data).name)
+            full = RobotModel(self.urdf, "robot_description")
+            joints = [j for j in full.joint_names if j in names]
+            model = full if len(joints) == full.n else RobotModel(
+                self.urdf, "robot_description", joints)
+            self.frames = RobotFrames(model)
+        except (TorqueControlError, ValueError, IndexError) as exc:
+            self._fail(f"no model of the /joint_states joints: {exc}")
             return
         self.writer.add_topic(TF_STATIC_TOPIC, TF_MESSAGE, TF_STATIC_QOS)
         self.writer.add_topic(TF_TOPIC, TF_MESSAGE, TF_QOS)
-        self.writer.write(TF_STATIC_TOPIC, self.frames.static_message(log_time_ns), log_time_ns)
+        stamp = cdr_stamp_ns(data) or 0
+        self.writer.write(TF_STATIC_TOPIC, self.frames.static_message(stamp), log_time_ns)
 
     def on_state(self, data: bytes, log_time_ns: int) -> None:
         if self.frames is None:
-            return
+            if self.urdf is None or self.failed:
+                return
+            self._build(data, log_time_ns)
+            if self.frames is None:
+                return
         stamp = cdr_stamp_ns(data)
         if stamp is None or not self.decimator.due(stamp):
             return
@@ -73,5 +92,5 @@ class DerivedTf:
         self.writer.write(TF_TOPIC, self.frames.moving_message(stamp, q), log_time_ns)
 
     def _fail(self, why: str) -> None:
-        self.failed, self.frames = True, None
+        self.failed, self.frames, self.urdf = True, None, None
         print(f"recorder: no /tf derived: {why}", file=sys.stderr)
