@@ -77,3 +77,33 @@ def test_parameter_values_are_plain_text_that_reads_back(value):
     assert "\n..." not in text and not text.endswith("...")
     assert read_parameters({"p": text, "_stamp_ns": "0", "_events_before": "2"}) == \
         ({"p": value}, 0)
+
+
+@pytest.mark.parametrize("robot", ["iiwa", "panda"])
+def test_own_tf_encoding_is_the_generic_encoders_byte_for_byte(robot):
+    import numpy as np
+    from mcap_ros2._dynamic import serialize_dynamic
+    from torque_control.model import RobotModel
+    from torque_control_runs.msg_definitions import message_definition
+    from torque_control_runs.robot_frames import RobotFrames
+
+    tf = "tf2_msgs/msg/TFMessage"
+    encode = serialize_dynamic(tf, message_definition(tf))[tf]
+    model = RobotModel.from_urdf(robot)
+    frames = RobotFrames(model)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = rng.uniform(model.limits.lower, model.limits.upper)
+        stamp = int(rng.integers(0, 2**40))
+        assert frames.moving_cdr(stamp, q) == encode(frames.moving_message(stamp, q))
+    assert frames.static_cdr(12345) == encode(frames.static_message(12345))
+
+
+def test_layout_strides_are_multiarray_strides():
+    from torque_control_runs import array_layouts
+
+    joints = ["a", "b", "c"]
+    assert array_layouts.dims(array_layouts.error_blocks(joints)) == [("e,ed", 2, 6),
+                                                                        ("a,b,c", 3, 3)]
+    assert array_layouts.dims(array_layouts.estimate_blocks(joints, 30))[0] == ("a,b,c", 3, 30)
+    assert array_layouts.estimate_blocks(joints, 4) == (("pi_hat", 4),)

@@ -77,17 +77,18 @@ class ReplayNode(Node):
             self.create_subscription(cls, live, lambda data, topic=topic: self._on_output(
                 topic, data), _STREAM, raw=True)
         self.received = {contract.REFERENCE_TOPIC: 0}
+        self.sent_ns = 0  # stamp of the last state sent: the log time of the answers to it
         self.params = AsyncParameterClient(self, self.controller)
         self.writer = None
 
     def _on_output(self, topic: str, data: bytes) -> None:
         self.received[topic] = self.received.get(topic, 0) + 1
-        self._record(topic, data, time.time_ns())
+        self._record(topic, data, self.sent_ns)
 
     def _on_command(self, data: bytes) -> None:
         self.commands.append(data)
         if self.writer is not None:
-            self.writer.write_cdr(contract.COMMAND_TOPIC, data, time.time_ns())
+            self.writer.write_cdr(contract.COMMAND_TOPIC, data, self.sent_ns)
 
     # --- the run ------------------------------------------------------------------------
     def spin_until(self, executor, predicate, timeout: float, what: str) -> None:
@@ -163,6 +164,7 @@ class ReplayNode(Node):
                              velocity=step.v)
             msg.header.stamp = clock.clock
             data = serialize_message(msg)
+        self.sent_ns = step.stamp_ns
         self.state_pub.publish(data)
         self._record(contract.STATE_TOPIC, data, step.stamp_ns)
 

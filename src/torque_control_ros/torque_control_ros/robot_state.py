@@ -5,8 +5,8 @@ also /tf_static (latched, once) and /tf at 50 Hz of sim time (`torque_control_ru
 robot_frames`: the same transforms and stamps the recorder derives where tf2_msgs is missing).
 The plant runs it because it stands for the robot: against a real arm, the robot's own
 robot_state_publisher publishes these, and a controller that published /tf too would give
-tf two publishers of the same frames. Messages are encoded once by the MCAP writer's CDR
-encoder and published as serialized bytes (no per-message Python message objects).
+tf two publishers of the same frames. The TFMessages are published as CDR bytes encoded by
+`robot_frames.tf_cdr` (no Python message objects per /tf).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from __future__ import annotations
 from rclpy.qos import QoSProfile
 from std_msgs.msg import String
 from torque_control_runs import contract, robot_frames
-from torque_control_runs.msg_definitions import message_definition
 
 from . import node_runtime
 
@@ -38,18 +37,14 @@ class RobotStatePublisher:
         tf_message = _tf_message_class()
         if tf_message is None:
             return  # the recorder derives /tf from /joint_states
-        from mcap_ros2._dynamic import serialize_dynamic
-
-        self._encode = serialize_dynamic(contract.TF_MESSAGE, message_definition(
-            contract.TF_MESSAGE))[contract.TF_MESSAGE]
         self.frames = robot_frames.RobotFrames(model)
         self.decimator = robot_frames.TfDecimator()
         self.static_pub = node.create_publisher(tf_message, contract.TF_STATIC_TOPIC,
                                                 node_runtime.LATCHED_QOS)
         self.tf_pub = node.create_publisher(tf_message, contract.TF_TOPIC, TF_QOS)
-        self.static_pub.publish(self._encode(self.frames.static_message(0)))
+        self.static_pub.publish(self.frames.static_cdr(0))
 
     def publish(self, stamp_ns: int, q) -> None:
         """/tf of q (the model's joint order) when this stamp is due."""
         if self.frames is not None and self.decimator.due(stamp_ns):
-            self.tf_pub.publish(self._encode(self.frames.moving_message(stamp_ns, q)))
+            self.tf_pub.publish(self.frames.moving_cdr(stamp_ns, q))

@@ -68,7 +68,7 @@ class DerivedTf:
         self.writer.add_topic(TF_STATIC_TOPIC, TF_MESSAGE, TF_STATIC_QOS)
         self.writer.add_topic(TF_TOPIC, TF_MESSAGE, TF_QOS)
         stamp = cdr_stamp_ns(data) or 0
-        self.writer.write(TF_STATIC_TOPIC, self.frames.static_message(stamp), log_time_ns)
+        self.writer.write_cdr(TF_STATIC_TOPIC, self.frames.static_cdr(stamp), log_time_ns)
 
     def on_state(self, data: bytes, log_time_ns: int) -> None:
         if self.frames is None:
@@ -89,7 +89,7 @@ class DerivedTf:
         except ValueError as exc:
             self._fail(f"/joint_states without the model's joints ({exc})")
             return
-        self.writer.write(TF_TOPIC, self.frames.moving_message(stamp, q), log_time_ns)
+        self.writer.write_cdr(TF_TOPIC, self.frames.moving_cdr(stamp, q), log_time_ns)
 
     def _fail(self, why: str) -> None:
         self.failed, self.frames, self.urdf = True, None, None

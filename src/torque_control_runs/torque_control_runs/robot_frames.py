@@ -12,13 +12,17 @@ the plant node, so a lockstep run has /tf at the same stamps in every kind of re
 from __future__ import annotations
 
 import os
+import struct
 
+import numpy as np
 from torque_control import urdf_edit
 from torque_control.kinematics import LinkTransforms
 
 from .contract import split_ns
 
 TF_PERIOD_NS = 20_000_000  # [ns] 50 Hz of stamp time
+_CDR_LE = b"\x00\x01\x00\x00"  # encapsulation: plain CDR, little endian
+_U32, _TIME = struct.Struct("<I"), struct.Struct("<iI")
 
 
 def description_urdf(model) -> str:
@@ -53,9 +57,31 @@ def _transform(stamp: dict, parent: str, child: str, translation, rotation) -> d
                           "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}}}
 
 
+def _string(out: bytearray, text: bytes) -> None:
+    out += bytes(-(len(out) - 4) % 4)  # CDR aligns to the data after the encapsulation
+    out += _U32.pack(len(text) + 1) + text + b"\x00"
+
+
+def tf_cdr(stamp_ns: int, transforms) -> bytes:
+    """A tf2_msgs/TFMessage as CDR (what rmw and mcap_ros2's encoder write, byte for byte:
+    test/replay/test_foxglove_topics.py); `transforms`: (parent, child, translation (3,),
+    rotation (4,) x y z w), all with the stamp `stamp_ns`; a few times faster than the
+    generic encoder, which keeps a derived /tf cheap."""
+    out = bytearray(_CDR_LE)
+    out += _U32.pack(len(transforms))
+    stamp = _TIME.pack(*split_ns(stamp_ns))
+    for parent, child, translation, rotation in transforms:
+        out += stamp  # 4-aligned here: every field before is a multiple of 4
+        _string(out, parent.encode())
+        _string(out, child.encode())
+        out += bytes(-(len(out) - 4) % 8)
+        out += np.asarray(translation, "<f8").tobytes() + np.asarray(rotation, "<f8").tobytes()
+    return bytes(out)
+
+
 class RobotFrames:
-    """tf2_msgs/TFMessage dicts of `model`: `static_message(stamp)` once, `moving_message(
-    stamp, q)` per /tf (q in the model's joint order)."""
+    """tf2_msgs/TFMessage of `model` as dicts (`static_message(stamp)` once, `moving_message(
+    stamp, q)` per /tf; q in the model's joint order) or as CDR (`static_cdr`, `moving_cdr`)."""
 
     def __init__(self, model):
         self.links = LinkTransforms(model)
@@ -65,6 +91,15 @@ class RobotFrames:
         stamp = _stamp(stamp_ns)
         return {"transforms": [_transform(stamp, t.parent, t.child, t.translation, t.rotation)
                                for t in self.links.static]}
+
+    def static_cdr(self, stamp_ns: int) -> bytes:
+        return tf_cdr(stamp_ns, [(t.parent, t.child, t.translation, t.rotation)
+                                 for t in self.links.static])
+
+    def moving_cdr(self, stamp_ns: int, q) -> bytes:
+        translations, rotations = self.links.moving(q)
+        return tf_cdr(stamp_ns, list(zip(self.links.parents, self.links.children,
+                                         translations, rotations)))
 
     def moving_message(self, stamp_ns: int, q) -> dict:
         translations, rotations = self.links.moving(q)

@@ -82,7 +82,7 @@ def record_simulation(path: str, result, law, trajectory, *, robot: str, scenari
         frames = robot_frames.RobotFrames(law.model)
         w.write(ROBOT_DESCRIPTION_TOPIC,
                 robot_frames.string_message(robot_frames.description_urdf(law.model)), 0)
-        w.write(TF_STATIC_TOPIC, frames.static_message(0), 0)
+        w.write_cdr(TF_STATIC_TOPIC, frames.static_cdr(0), 0)
         w.write(TRAJECTORY_TOPIC, _trajectory(trajectory, names), 0)
         command_layout = array_layouts.layout(array_layouts.command_blocks(names))
         error_layout = array_layouts.layout(array_layouts.error_blocks(names))
@@ -97,7 +97,7 @@ def record_simulation(path: str, result, law, trajectory, *, robot: str, scenari
                                   "velocity": result.v[k].tolist(),
                                   "effort": previous_effort.tolist()}, ns)
             if decimator.due(ns):
-                w.write(TF_TOPIC, frames.moving_message(ns, result.q[k]), ns)
+                w.write_cdr(TF_TOPIC, frames.moving_cdr(ns, result.q[k]), ns)
             w.write(COMMAND_TOPIC, _array(result.tau_cmd[k], command_layout), ns)
             w.write(REFERENCE_TOPIC, {"header": _header(t), "name": names,
                                       "position": result.q_d[k].tolist(),
