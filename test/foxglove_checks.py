@@ -98,6 +98,7 @@ def check_recording(path: str, min_steps: int, exact: bool = True) -> dict:
             for key, value in record.items():
                 assert not value.endswith("...") and "\n..." not in value, (name, key, value)
     # log times: the stamps' time base (sim time from 0), a stamped message at its stamp
+    assert run.metadata["torque_control.run"]["log_time"] == "stamps"
     last = max(states)
     for m in run.messages:
         assert 0 <= m.log_time_ns <= last + NS // 10, (m.topic, m.log_time_ns, last)

@@ -94,7 +94,8 @@ class Recorder(Node):
         os.makedirs(os.path.dirname(os.path.abspath(output)), exist_ok=True)
         self.writer = McapRunWriter(output, compression=compression)
         self.writer.add_metadata(run_info.VERSIONS, run_info.versions())
-        self.writer.add_metadata(run_info.RUN, {"recorded_by": "recorder node"})
+        self.writer.add_metadata(run_info.RUN, {"recorded_by": "recorder node",
+                                                "log_time": log_time})
         self.output = output
         self.received = 0
         self._subscriptions_by_topic = {}

@@ -8,7 +8,8 @@ Records (name: keys):
   quoted: `'1.0'`); `_stamp_ns` is when it was read (the run's log time base),
   `_events_before` how many /parameter_events the file holds from before then.
 - `torque_control.robot_description`: `source` (robot name or URDF path) and `urdf` (text).
-- `torque_control.run`: free keys (`scenario`, `command_topic`, `recorded_by`, ...).
+- `torque_control.run`: free keys (`scenario`, `command_topic`, `recorded_by`, `log_time`:
+  the time base of the log times, `stamps` or `system`, docs/recordings.md ...).
 Changes after the start travel on `/parameter_events`, recorded like any topic.
 """
 

@@ -70,7 +70,8 @@ def record_simulation(path: str, result, law, trajectory, *, robot: str, scenari
     with McapRunWriter(path, compression=compression) as w:
         w.add_metadata(run_info.VERSIONS, run_info.versions())
         w.add_metadata(run_info.RUN, {"recorded_by": "torque-control sim --record",
-                                      "scenario": scenario, "command_topic": COMMAND_TOPIC})
+                                      "scenario": scenario, "command_topic": COMMAND_TOPIC,
+                                      "log_time": "stamps"})
         w.add_metadata(run_info.PARAMETERS + CONTROLLER, run_info.parameters_record(
             controller_parameters(law, robot, scenario, seed, torque_limits, torque_qp), 0))
         w.add_metadata(run_info.ROBOT_DESCRIPTION,
