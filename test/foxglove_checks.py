@@ -111,8 +111,9 @@ def check_recording(path: str, min_steps: int, exact: bool = True) -> dict:
     for topic in run.types:
         log_times = [m.log_time_ns for m in run.topic(topic)]
         assert log_times == sorted(log_times), topic
-    for m in run.topic("/tf"):
-        assert m.log_time_ns == stamp_ns(m.decode().transforms[0].header.stamp)
+    for m in run.topic("/tf"):  # derived or simulated: at its state's; live: as above
+        delay = m.log_time_ns - stamp_ns(m.decode().transforms[0].header.stamp)
+        assert (delay == 0) if exact else abs(delay) <= NS // 20, delay
     # every message decodes with rosbags' own Jazzy definitions too
     store = get_typestore(Stores.ROS2_JAZZY)
     for m in run.messages:
