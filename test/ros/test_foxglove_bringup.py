@@ -29,3 +29,11 @@ def test_bringup_recording_carries_what_foxglove_draws(ros_domain, tmp_path):
     assert counts["/robot_description"] == counts["/tf_static"] == 1
     result = offline_replay.replay(offline_replay.load(str(run)))
     assert len(result.t) >= 900 and result.deviation.max() <= 1e-9
+
+
+def test_recorder_refuses_an_unknown_log_time_in_one_line(node_processes, tmp_path):
+    recorder = node_processes.start("recorder", None, {"log_time": "wall",
+                                                       "output": str(tmp_path / "x.mcap")})
+    assert recorder.wait(timeout=60) == 2
+    log = node_processes.log(recorder)
+    assert "log_time: unknown 'wall'; use stamps or system" in log and "Traceback" not in log
