@@ -11,7 +11,7 @@ import threading
 import pytest
 import yaml
 from hypothesis import settings
-from process_helpers import claim_ros_domain, kill_all, stop, wait_for
+from process_helpers import INSTALL_LIB, claim_ros_domain, kill_all, stop, wait_for
 
 # Fixed seeds: property tests draw the same examples on every run (CI is reproducible);
 # HYPOTHESIS_PROFILE=explore draws new ones, for hunting bugs locally.
@@ -19,8 +19,6 @@ settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True
 settings.register_profile("explore", deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-INSTALL_LIB = os.path.join(ROOT, "install", "torque_control_ros", "lib", "torque_control_ros")
 
 
 @pytest.fixture(scope="session")

@@ -10,6 +10,8 @@ import subprocess
 import tempfile
 import time
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the repository
+INSTALL_LIB = os.path.join(ROOT, "install", "torque_control_ros", "lib", "torque_control_ros")
 POLL = 0.02  # [s] between two looks at a predicate
 DOMAINS = range(1, 201)  # ROS_DOMAIN_IDs the test sessions of this machine share out
 _claimed = []  # lock files held for this process's lifetime

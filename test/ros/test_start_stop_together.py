@@ -19,7 +19,7 @@ from torque_control_runs import offline_replay
 from torque_control_runs.contract import STATE_TOPIC
 from torque_control_runs.mcap_reader import McapRun
 
-from conftest import INSTALL_LIB, ROOT
+from process_helpers import INSTALL_LIB, ROOT
 
 CONFIG = os.path.join(ROOT, "config", "sim.yaml")
 RUNS = 20

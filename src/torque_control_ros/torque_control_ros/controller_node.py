@@ -65,7 +65,7 @@ from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
 from torque_control.state_guard import StateRejected, default_margin
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
-from torque_control_runs import contract
+from torque_control_runs import array_layouts, contract
 from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
@@ -149,10 +149,11 @@ class ControllerNode(LifecycleNode):
                        for name, _, _ in self._live_parameters()}
         for name, default, descriptor in self._robot_parameters():
             self.values[name] = self.robot_defaults.value(name, default, descriptor)
-        self.command_order = command_order(self.model.joint_names, self.robot_defaults.value(
+        self.command_joint_names = list(self.robot_defaults.value(
             "command_joints", list(self.model.joint_names), describe(
                 "the commanded controller's joint order (e.g. a ros2_control "
                 "JointGroupEffortController's joints; default: `joints`)" + CONFIGURE_TIME)))
+        self.command_order = command_order(self.model.joint_names, self.command_joint_names)
         self.state_timeout = positive_seconds("state_timeout", self.values["state_timeout"])
         self.controller = Controller(self.model, self.values)
 
@@ -178,10 +179,14 @@ class ControllerNode(LifecycleNode):
                                      self.on_trajectory, node_runtime.LATCHED_QOS)]
         # One message per topic, refilled every step (see `conversions.float64_field`).
         zeros = np.zeros(self.n)
-        self._command_msg = Float64MultiArray()
-        self._reference_msg = joint_state(self.model.joint_names, 0, zeros, zeros, zeros)
-        self._error_msg = float_array(np.zeros(2 * self.n), (("e|ed", 2), ("joint", self.n)))
-        self._estimate_msg = Float64MultiArray()
+        # Layouts name the entries (`array_layouts`), as the sim recording's do.
+        names = self.model.joint_names
+        self._command_msg = float_array(zeros, array_layouts.command_blocks(
+            self.command_joint_names))
+        self._reference_msg = joint_state(names, 0, zeros, zeros, zeros)
+        self._error_msg = float_array(np.zeros(2 * self.n), array_layouts.error_blocks(names))
+        self._estimate_msg = float_array(self.model.pi, array_layouts.estimate_blocks(
+            names, self.model.pi.size))
 
     def _release(self) -> None:
         """Undo configure (or what a failed one created)."""

@@ -37,11 +37,17 @@ ERROR_TOPIC = controller_topic(TRACKING_ERROR)
 ESTIMATES_TOPIC = controller_topic(PARAMETER_ESTIMATES)
 TRAJECTORY_TOPIC = controller_topic(JOINT_TRAJECTORY)
 APPLIED_TOPIC = controller_topic(APPLIED_PARAMETERS)
+# What robot_state_publisher publishes: the URDF (latched) and the link transforms
+# (`robot_frames`); Foxglove's 3D panel draws the arm from them.
+ROBOT_DESCRIPTION_TOPIC = "/robot_description"
+TF_TOPIC, TF_STATIC_TOPIC = "/tf", "/tf_static"
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT_ARRAY = "std_msgs/msg/Float64MultiArray"
 JOINT_TRAJECTORY_TYPE = "trajectory_msgs/msg/JointTrajectory"
 PARAMETER_EVENT = "rcl_interfaces/msg/ParameterEvent"
+STRING = "std_msgs/msg/String"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 
 # What a run records, in this order (the recorder's default `topics`): name -> type.
 RECORDED_TOPICS = {
@@ -54,9 +60,13 @@ RECORDED_TOPICS = {
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
     EVENTS_TOPIC: PARAMETER_EVENT,
     APPLIED_TOPIC: PARAMETER_EVENT,
+    ROBOT_DESCRIPTION_TOPIC: STRING,
+    TF_STATIC_TOPIC: TF_MESSAGE,
+    TF_TOPIC: TF_MESSAGE,
 }
 # Latched (transient local, like the trajectory node's): a late subscriber still gets it.
-LATCHED_TOPICS = frozenset({TRAJECTORY_TOPIC, APPLIED_TOPIC})
+LATCHED_TOPICS = frozenset({TRAJECTORY_TOPIC, APPLIED_TOPIC, ROBOT_DESCRIPTION_TOPIC,
+                            TF_STATIC_TOPIC})
 # The controller's topics published once per answered state: the recorder must be matched
 # on them before the first state is answered (`wait_for_recorder`).
 PER_STEP_TOPICS = (COMMAND_TOPIC, REFERENCE_TOPIC, ERROR_TOPIC, ESTIMATES_TOPIC)
@@ -82,6 +92,9 @@ OFFERED_QOS = {"history": "keep_last", "depth": 10, "reliability": "reliable",
                "avoid_ros_namespace_conventions": False}
 
 # --- time -----------------------------------------------------------------------------
+# Log time convention (docs/recordings.md): a recording's log times are the run's ROS time,
+# the time base of its header stamps: sim time (the plant's /clock, the /joint_states stamps,
+# from 0 on the 1970 epoch) for a simulated run, the system clock for a real arm.
 NS = 1_000_000_000  # nanoseconds per second
 
 

@@ -3,7 +3,9 @@ read from the installed `.msg` files wherever rclpy finds the types: `share/` of
 AMENT_PREFIX_PATH entry, of the interpreter's prefix (the PyPI ROS wheels install there, a
 venv without AMENT_PREFIX_PATH), the prefix above the message package's Python module (a
 system install found through PYTHONPATH), and /opt/ros/jazzy. A type found nowhere raises
-`MissingDefinition`, one line naming the type and the places looked in."""
+`MissingDefinition`, one line naming the type and the places looked in, except the few
+types a run writes that may not be installed (`CARRIED`: tf2_msgs is no PyPI wheel), whose
+text is carried here, the Jazzy .msg file as is."""
 
 from __future__ import annotations
 
@@ -17,6 +19,8 @@ from torque_control.errors import TorqueControlError
 _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
                "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
 _DELIMITER = "=" * 80 + "\n"
+# pkg/msg/Type -> its .msg file (ros2/geometry2, jazzy), used where it is not installed
+CARRIED = {"tf2_msgs/msg/TFMessage": "geometry_msgs/TransformStamped[] transforms\n"}
 
 
 class MissingDefinition(TorqueControlError):
@@ -62,6 +66,8 @@ def _msg_file(msg_type: str) -> str:
         if os.path.isfile(path):
             with open(path, encoding="utf-8") as f:
                 return f.read()
+    if msg_type in CARRIED:
+        return CARRIED[msg_type]
     raise MissingDefinition(f"no message definition of {msg_type} ({package}/msg/{name}.msg) "
                             f"in {', '.join(shares)} (AMENT_PREFIX_PATH, the interpreter's "
                             "prefix, the package's install prefix)")

@@ -3,9 +3,13 @@
 Records (name: keys):
 - `torque_control.versions`: package and library versions of the recording process.
 - `torque_control.parameters:<node>`: the node's full parameter set at the start of the run,
-  one key per parameter, each value in YAML; `_stamp_ns` is when it was read.
+  one key per parameter, each value as plain text that YAML reads back (`100.0`,
+  `computed_torque`, `[1.0, 2.0]`, `true`; a string YAML would read as something else is
+  quoted: `'1.0'`); `_stamp_ns` is when it was read (the run's log time base),
+  `_events_before` how many /parameter_events the file holds from before then.
 - `torque_control.robot_description`: `source` (robot name or URDF path) and `urdf` (text).
-- `torque_control.run`: free keys (`scenario`, `command_topic`, `recorded_by`, ...).
+- `torque_control.run`: free keys (`scenario`, `command_topic`, `recorded_by`, `log_time`:
+  the time base of the log times, `stamps` or `system`, docs/recordings.md ...).
 Changes after the start travel on `/parameter_events`, recorded like any topic.
 """
 
@@ -35,16 +39,27 @@ def versions() -> dict[str, str]:
     return out
 
 
-def parameters_record(parameters: dict, stamp_ns: int) -> dict[str, str]:
-    record = {name: yaml.safe_dump(_plain(value), default_flow_style=True).strip()
-              for name, value in sorted(parameters.items())}
+def parameters_record(parameters: dict, stamp_ns: int, events_before: int | None = None
+                      ) -> dict[str, str]:
+    """`events_before`: how many /parameter_events messages the file holds from before the
+    parameters were read (the later ones change them); unset, the log times tell."""
+    record = {name: plain_text(value) for name, value in sorted(parameters.items())}
     record["_stamp_ns"] = str(stamp_ns)
+    if events_before is not None:
+        record["_events_before"] = str(events_before)
     return record
+
+
+def plain_text(value) -> str:
+    """A parameter value as one line of YAML flow text, without the document end marker
+    (`...`) PyYAML writes after a plain scalar, and never wrapped."""
+    text = yaml.safe_dump(_plain(value), default_flow_style=True, width=float("inf")).strip()
+    return text[:-len("\n...")].rstrip() if text.endswith("\n...") else text
 
 
 def read_parameters(record: dict[str, str]) -> tuple[dict, int]:
     """(parameters, stamp_ns) of a `torque_control.parameters:<node>` record."""
-    values = {k: yaml.safe_load(v) for k, v in record.items() if k != "_stamp_ns"}
+    values = {k: yaml.safe_load(v) for k, v in record.items() if not k.startswith("_")}
     return values, int(record.get("_stamp_ns", 0))
 
 
