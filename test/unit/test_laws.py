@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 
 from torque_control import design
 from torque_control.laws import gains_class, law_names, make_law
-from torque_control.lyapunov import boundary_layer, lyapunov_matrix
+from torque_control.lyapunov import boundary_layer, implicit_sign, lyapunov_matrix
 from torque_control.model import RobotModel
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
@@ -194,3 +194,59 @@ def test_state_reports_a_lyapunov_value(model, name):
     law.compute(0.0, *sample(model, 1))
     s = law.state()
     assert np.isfinite(s["V"]) and s["V"] > 0.0
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=seeds, rho=st.floats(1e-3, 1e3), scale=st.floats(1e-3, 1e3))
+def test_implicit_sign_solves_the_backward_euler_inclusion(seed, rho, scale):
+    """x in rho Sgn(w_pred - G x): on the surface (w+ = 0) inside the ball, else ||x|| = rho
+    and x parallel to w+; x minimizes 1/2 x^T G x - w^T x over the ball."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(5, 5))
+    G = A @ A.T + 0.1 * np.eye(5)
+    s2, V = np.linalg.eigh(G)
+    w = scale * rng.normal(size=5)
+    x, on_surface = implicit_sign(w, s2, V, rho)
+    w_next = w - G @ x
+    assert np.linalg.norm(x) <= rho * (1 + 1e-9)
+    if on_surface:
+        assert_allclose(w_next, 0.0, atol=1e-9 * (1 + np.linalg.norm(w)))
+    else:
+        assert_allclose(np.linalg.norm(x), rho, rtol=1e-9)
+        assert_allclose(x / rho, w_next / np.linalg.norm(w_next), atol=1e-7)
+
+    def objective(y):
+        return 0.5 * y @ G @ y - w @ y
+
+    others = rng.normal(size=(200, 5))
+    others *= rho * rng.uniform(0, 1, (200, 1)) ** 0.2 / np.linalg.norm(others, axis=1)[:, None]
+    assert objective(x) <= min(objective(y) for y in others) + 1e-9 * (1 + abs(objective(x)))
+
+
+def test_implicit_robust_inverse_dynamics_is_the_equivalent_control_on_the_surface(model):
+    """Inside the ball dy = G^-1 w_pred: the next step's predicted w is 0."""
+    q, v, q_d, v_d, a_d = sample(model, 11)
+    gains = make_law("robust_inverse_dynamics", model).gains.replace(rho=1e6, alpha=0.1)
+    law = make_law("robust_inverse_dynamics", model, gains)
+    tau = law.compute(0.0, q, v, q_d, v_d, a_d)
+    assert law.state()["in_boundary_layer"] == 1.0
+    zeta = np.concatenate([q_d - q, v_d - v])
+    dt, P = gains.period, law.P
+    a = forward_dynamics(model, q, v, tau)  # the exact model: the realized acceleration
+    zeta_next = zeta + dt * np.concatenate([v_d - v, a_d - a])
+    assert_allclose(P[7:] @ zeta_next, 0.0, atol=1e-9 * np.linalg.norm(P[7:] @ zeta))
+
+
+def test_implicit_passivity_robust_inside_is_M_r_over_dt(model):
+    """On the surface Y dpi = M r_pred / dt, r_pred = r - dt M^-1 Kv r: deadbeat on r."""
+    q, v, q_d, v_d, a_d = sample(model, 12)
+    law = make_law("passivity_robust", model, make_law("passivity_robust", model).gains
+                   .replace(rho=1e6))
+    tau = law.compute(0.0, q, v, q_d, v_d, a_d)
+    assert law.state()["in_boundary_layer"] == 1.0
+    kp, kv = law.gains.vector("kp", 7), law.gains.vector("kv", 7)
+    lam, e, ed = kp / kv, q_d - q, v_d - v
+    r, M, dt = ed + lam * e, model.mass_matrix(q), law.gains.period
+    r_pred = r - dt * np.linalg.solve(M, kv * r)
+    nominal = make_law("passivity", model).compute(0.0, q, v, q_d, v_d, a_d)
+    assert_allclose(tau - nominal, M @ r_pred / dt, rtol=1e-8, atol=1e-8)

@@ -241,3 +241,28 @@ def test_mass_inverse_weighting_tracks_better_than_clipping(saturation_runs):
     # Identity weighting is clipping (MATH.md 7): the same run.
     assert runs["identity"].metrics.rms_error == pytest.approx(
         runs["clipping"].metrics.rms_error, rel=1e-12)
+
+
+# --- the same claims on generated arms (arms.py), with the standard motion ------------
+@pytest.fixture(scope="module", params=["planar2", "arm6"])
+def generated_payload_runs(request, tmp_path_factory):
+    """A 2-joint planar arm and a 6-joint arm whose third joint is prismatic, under the
+    payload: every gain designed from the arm (nothing tuned on it)."""
+    import arms
+
+    path = arms.write_arm(str(tmp_path_factory.mktemp("arms")), request.param)
+    scenario = build_scenario("payload", path)
+    return request.param, designed_runs(
+        scenario, standard_sinusoid(scenario.nominal, DURATION),
+        ("computed_torque", "robust_inverse_dynamics", "passivity_robust",
+         "adaptive_inverse_dynamics", "passivity_adaptive"))
+
+
+def test_generated_arms_keep_the_robust_and_adaptive_claims(generated_payload_runs):
+    _, runs = generated_payload_runs
+    e0 = runs["computed_torque"].metrics.rms_error
+    for name in ("robust_inverse_dynamics", "passivity_robust"):
+        assert runs[name].metrics.rms_error < e0 / 3.0, name
+        assert np.all(runs[name].signals["in_boundary_layer"] == 1.0), name
+    for name in ("adaptive_inverse_dynamics", "passivity_adaptive"):
+        assert runs[name].metrics.final_rms_error < e0 / 10.0, name
