@@ -53,8 +53,8 @@ class PassivityRobust(ControlLaw):
     - implicit (backward Euler, Acary-Brogliato 2010; Adly-Brogliato-Le 2016 for Lagrangian
       systems): dpi in rho Sgn(w+), w+ = Y^T r+ the next step's, r+ = r_pred - dt M^-1 Y dpi,
       r_pred = r - dt M^-1 Kv r (M nominal): dpi = argmin_{||x|| <= rho} 1/2 x^T G x - w^T x,
-      G = dt Y^T M^-1 Y, w = Y^T r_pred (`lyapunov.implicit_sign`, with the SVD of
-      sqrt(dt) L^-1 Y, M = L L^T). On the sliding surface r+ = 0 (Y dpi = M r_pred / dt);
+      G = dt Y^T M^-1 Y, w = Y^T r_pred (`lyapunov.implicit_sign`; G's eigenpairs from the
+      n x n F F^T, F = sqrt(dt) L^-1 Y, M = L L^T). On the sliding surface r+ = 0 (Y dpi = M r_pred / dt);
       off it dpi = rho w+/||w+||. The gain inside is M / dt, not (rho/eps) Y Y^T: no cap.
     Uniformly ultimately bounded error; V = 1/2 r^T M r + e^T Kp e (M nominal).
     """
@@ -87,9 +87,11 @@ class PassivityRobust(ControlLaw):
         L_inv = np.linalg.inv(np.linalg.cholesky(self.model.mass_matrix(q)))  # n x n
         r_pred = r - dt * (L_inv.T @ (L_inv @ (self.ref.kv * r)))
         F = np.sqrt(dt) * (L_inv @ Y)  # G = F^T F (scipy's triangular solve: 2 ms here)
-        _, s, Vt = np.linalg.svd(F, full_matrices=False)
-        keep = s > 1e-9 * s[0]
-        return implicit_sign(Y.T @ r_pred, s[keep] ** 2, Vt[keep].T, self.gains.rho)
+        # G's nonzero eigenpairs from the n x n F F^T = U diag(s2) U^T: V = F^T U / sqrt(s2).
+        s2, U = np.linalg.eigh(F @ F.T)
+        keep = s2 > 1e-12 * s2[-1]
+        s2, U = s2[keep], U[:, keep]
+        return implicit_sign(Y.T @ r_pred, s2, (F.T @ U) / np.sqrt(s2), self.gains.rho)
 
     def lyapunov(self) -> float:
         return self.ref.lyapunov(self.model)
