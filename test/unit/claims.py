@@ -168,9 +168,17 @@ def run_lyapunov(arm: str, law_name: str) -> dict:
 
 def chattering(tau: np.ndarray, dt: float) -> dict:
     """Total variation per second sum_k ||tau_k+1 - tau_k||_1 / T [N m/s] and the RMS of the
-    torque's spectrum above HIGH_FREQUENCY (per joint FFT, summed over joints) [N m]."""
+    torque's spectrum above HIGH_FREQUENCY (per joint FFT, summed over joints) [N m].
+
+    The FFT is taken of the torque minus the line through its end points, times a Hann
+    window (RMS-normalized): a run is not periodic, and the jump between its ends would
+    otherwise leak into every frequency (0.05 N m above 100 Hz on the smooth exact-model
+    Panda run)."""
     tv = float(np.sum(np.abs(np.diff(tau, axis=0))) / (len(tau) * dt))
-    spectrum = np.fft.rfft(tau - tau.mean(axis=0), axis=0)
+    s = np.linspace(0.0, 1.0, len(tau))[:, None]
+    window = np.hanning(len(tau))[:, None]
+    flat = (tau - tau[0] - s * (tau[-1] - tau[0])) * window / np.sqrt(np.mean(window ** 2))
+    spectrum = np.fft.rfft(flat, axis=0)
     freq = np.fft.rfftfreq(len(tau), dt)
     high = spectrum.copy()
     high[freq <= HIGH_FREQUENCY] = 0.0

@@ -16,8 +16,11 @@ the controller node all run with. Nothing here knows a robot.
   [1 - f, 1 + f] of the nominal, the payload at the last body), and per body
   Gamma^-1 = gamma S^2 with S the box's half width of each kind of parameter (mass, m c,
   inertia): the update runs in the box's normalized units theta = S^-1 pi, so one rate
-  gamma [1/s per unit of normalized excitation] fits every body and every arm; gamma is set
-  from the excitation of the reference motion (see `_adaptation_rate`).
+  gamma fits every body and every arm; gamma puts the adaptation's fastest mode at
+  ADAPTATION_BANDWIDTH w for the excitation of the reference motion (each law's
+  `adaptation_rate`). Both adaptive laws add the normalized prediction-error term
+  (`laws._adaptive.PredictionError`) with beta = PREDICTION_RATE and nu the mean of
+  tr(Y Gamma^-1 Y^T) along the motion.
 
 `Uncertainty` is what the controller is told about the truth; none stated: the exact model.
 """
@@ -36,7 +39,7 @@ DAMPING = 1.0          # zeta
 VELOCITY_MARGIN = 1.5  # sampled |v| range for the bounds, times the trajectory's max |v_d|
 MIN_PARAMETER_RANGE = 0.1  # adaptive box: each body's parameters within +-10 % at least
 PAYLOAD_RADIUS_FACTOR = 2.0  # adaptive box: payload centre within 2 x the stated distance
-ADAPTATION_BANDWIDTH = 0.5  # adaptation frequency, times w (see `_adaptation_rate`)
+ADAPTATION_BANDWIDTH = 0.5  # adaptation frequency, times w (each law's `adaptation_rate`)
 PASSIVITY_LAYER_MARGIN = 5.0  # eps of passivity robust's layer, times its stability limit
 PREDICTION_RATE = 100.0  # beta [1/s] of the adaptive laws' prediction-error term (beta dt < 2)
 PERIOD = 1e-3          # [s] the loop period the defaults are designed for
