@@ -70,7 +70,9 @@ def test_switch_to_passivity_adaptive_and_new_gains_are_bumpless(node_processes,
     def designed(name, **changes):
         return make_law(name, model, default_gains(model, name, uncertainty).replace(**changes))
 
-    kp = (1.5 * np.asarray(designed("passivity_adaptive").gains.kp)).tolist()
+    # 4x: the composite adaptation leaves ~1e-3 rad by then, and the jump of a smaller change
+    # (1.5x: 0.17 N m) is not above the torque's own step (0.11 N m) for the blend to show.
+    kp = (4.0 * np.asarray(designed("passivity_adaptive").gains.kp)).tolist()
     set_at(probe, loop, SWITCH_AFTER, {"controller_type": "passivity_adaptive"})
     t_law = loop.sim_time()
     set_at(probe, loop, t_law + GAINS_AFTER, {"passivity_adaptive.kp": kp})
