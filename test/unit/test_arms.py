@@ -8,14 +8,19 @@ import subprocess
 import numpy as np
 import pybullet as p
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 import arms
 from torque_control import design
 from torque_control.controller import Controller
+from torque_control.laws import law_names
 from torque_control.model import RobotModel
 from torque_control.trajectories import standard_sinusoid
 from torque_control_sim.plant import PyBulletPlant
+from torque_control_sim.runs import prepare_run
+from torque_control_sim.scenarios import build_scenario
 
 
 @pytest.fixture(scope="module", params=list(arms.GENERATED_ARMS))
@@ -72,3 +77,38 @@ def test_torque_control_sim_runs_on_the_arm(arm):
     summary = json.loads(out.stdout)
     assert len(summary["rms_error_per_joint"]) == model.n
     assert summary["rms_error"] < 1e-3  # the exact-model claim
+
+
+@st.composite
+def random_arms(draw):
+    """2 to 4 joints, each revolute or prismatic about x, y or z, random link sizes."""
+    joints = []
+    for i in range(draw(st.integers(2, 4))):
+        kind = draw(st.sampled_from(["revolute", "prismatic"])) if i > 0 else "revolute"
+        length = draw(st.floats(0.1, 0.5))
+        lower, upper = ((-2.5, 2.5) if kind == "revolute" else (0.02, 0.3))
+        joints.append(arms.Joint(kind, draw(st.sampled_from("xyz")), length,
+                                 draw(st.floats(0.3, 5.0)), lower, upper,
+                                 velocity=2.0 if kind == "revolute" else 0.5, effort=500.0,
+                                 direction=draw(st.sampled_from("xyz"))))
+    return joints
+
+
+@settings(max_examples=8, deadline=None)
+@given(joints=random_arms())
+def test_any_generated_arm_gets_designed_gains_and_tracks_on_the_exact_model(tmp_path_factory,
+                                                                             joints):
+    """Nothing in the design knows a robot: on random arms the defaults validate, have the
+    arm's length, and computed torque on the exact model tracks below 1e-3 rad."""
+    path = arms.write_arm(str(tmp_path_factory.mktemp("random")), "random", joints)
+    model = RobotModel.from_urdf(path)
+    assert model.n == len(joints)
+    for law in law_names():
+        gains = design.default_gains(model, law).validate(model.n)
+        assert all(len(v) == model.n for v in gains.as_dict().values() if isinstance(v, tuple))
+    scenario = build_scenario("nominal", model)
+    run = prepare_run("computed_torque", scenario, 1.0)
+    try:
+        assert run.simulate().metrics.rms_error < 1e-3
+    finally:
+        run.close()
