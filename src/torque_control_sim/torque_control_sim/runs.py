@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from torque_control import design, gains
 from torque_control.laws import law_class
 from torque_control.trajectories import SampledTrajectory, standard_sinusoid

@@ -32,7 +32,7 @@ class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
         gamma P22 (Phi S)(Phi S)^T; gamma puts its fastest mode at the adaptation frequency.
         The prediction-error term (normalized, rate beta) does the identification."""
         from .. import design
-        from ._adaptive import _mean_excitation, per_parameter
+        from ._adaptive import per_parameter
 
         S = per_parameter(scale["gamma_mass"], scale["gamma_first_moment"],
                           scale["gamma_inertia"])
