@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-
 from torque_control import design, gains
 from torque_control.laws import law_class
 from torque_control.trajectories import SampledTrajectory, standard_sinusoid
