@@ -55,7 +55,8 @@ class PassivityRobust(ControlLaw):
       r_pred = r - dt M^-1 Kv r (M nominal): dpi = argmin_{||x|| <= rho} 1/2 x^T G x - w^T x,
       G = dt Y^T M^-1 Y, w = Y^T r_pred (`lyapunov.implicit_sign`; G's eigenpairs from the
       n x n F F^T, F = sqrt(dt) L^-1 Y, M = L L^T). On the sliding surface r+ = 0
-      (Y dpi = M r_pred / dt); off it dpi = rho w+/||w+||. The gain inside is M / dt, not (rho/eps) Y Y^T: no cap.
+      (Y dpi = M r_pred / dt); off it dpi = rho w+/||w+||. The gain inside is M / dt, not
+      (rho/eps) Y Y^T: no cap.
     Uniformly ultimately bounded error; V = 1/2 r^T M r + e^T Kp e (M nominal).
     """
 
