@@ -3,6 +3,8 @@ PyBullet plant) keeps the arm at rest within 0.05 rad of where the hold started 
 every scenario, the unknown payload included. From speed (the standard motion's state)
 the stopping distance is bounded by the torque limits: those figures are printed."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -68,5 +70,5 @@ def test_damping_alone_lets_the_payload_fall():
     (1.5e6, 1500.0, "kp T^2 + 2 kd T < 4"), (-1.0, 20.0, "must be >= 0"),
     (100.0, 0.0, "> 0"), (np.nan, 20.0, "finite")])
 def test_an_unstable_hold_is_refused_with_the_reason(kp, kd, reason):
-    with pytest.raises(GainError, match=reason.replace("^", r"\^")):
+    with pytest.raises(GainError, match=re.escape(reason)):
         check_hold_gains(kp, kd, DT)
