@@ -14,8 +14,10 @@ plant:
     dt: 0.001                     # [s]
     mode: lockstep                # or realtime (paced by the wall clock)
     command_topic: /controller/commands
-    command_timeout: 0.05         # [s] wall, then gravity compensation + damping
-    hold_damping: 20.0            # [1/s] tau = g(q) - hold_damping M(q) v
+    command_timeout: 0.05         # [s] wall, then the hold (gravity + stiff PD, nominal model)
+    command_max_age: 0.005        # [s] sim: realtime applies no answer to an older state
+    hold_stiffness: 25000.0       # [1/s^2] tau = g(q) + M(q) (kp (q_h - q) - kd v)
+    hold_damping: 320.0           # [1/s] kd
 trajectory:
   ros__parameters:
     robot: iiwa

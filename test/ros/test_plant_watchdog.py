@@ -22,7 +22,7 @@ HOLD_WARNING = f"no command for {TIMEOUT} s: holding the arm"
 def plant(node_processes, probe):
     proc = node_processes.start("plant", params={
         "mode": "realtime", "initial_positions": Q0.tolist(), "command_timeout": TIMEOUT,
-        "hold_damping": DAMPING})
+        "hold_damping": DAMPING, "hold_stiffness": 0.0})  # the damping-only hold, exactly
     states = probe.collect(JointState, "/joint_states", EVERY_MESSAGE)
     probe.wait_for(lambda: len(states) > 300, STARTUP_TIMEOUT, "the plant's joint states")
     proc.states = states

@@ -15,7 +15,9 @@ and at 1 Hz a `diagnostic_msgs/DiagnosticArray` on `/diagnostics`.
 Trajectories come on `~/joint_trajectory` (a joint_trajectory_controller's input); the
 controller commands nothing until it has one, then follows it from its header stamp (0: from
 the first state after it arrives); a bad one is rejected and the previous one stays. Each
-state stamp is answered once (the lockstep plant re-sends an unanswered state). Without a
+state stamp is answered once (the lockstep plant re-sends an unanswered state); only the
+newest state is answered (`newest_state`: states queued behind it are skipped and counted),
+and each command's layout names the state it answers (`contract.command_label`). Without a
 fresh state for `state_timeout` (wall clock) it reports the loss and commands nothing.
 Parameters change through the standard services, validated as a whole by the core. The
 per-step logic (trajectory, law behind the bumpless switch, torque QP) is
@@ -32,7 +34,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from torque_control.controller import DEFAULTS, Controller, positive_seconds
 from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
@@ -43,6 +45,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
 from .controller_status import ControllerStatus
+from .newest_state import NEWEST_STATE_QOS, SkippedStates
 from .conversions import (JointStateReader, float64_field, float_array, joint_state,
                           read_trajectory, set_stamp)
 from .params import declare, declare_robot, describe, gain_parameters
@@ -78,8 +81,9 @@ class ControllerNode(Node):
                                              f"~/{contract.PARAMETER_ESTIMATES}",
                                                   qos)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.skipped = SkippedStates(contract.seconds_to_ns(self.values["control_period"]))
         self.create_subscription(JointState, contract.STATE_TOPIC, self.on_joint_state,
-                                 node_runtime.SUBSCRIBE_QOS)
+                                 NEWEST_STATE_QOS)
         self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",
                                  self.on_trajectory,
                                  node_runtime.LATCHED_QOS)
@@ -87,7 +91,9 @@ class ControllerNode(Node):
         self.create_timer(WATCHDOG_PERIOD, self.check_state_timeout)
         # One message per topic, refilled every step (see `conversions.float64_field`).
         zeros = np.zeros(self.n)
-        self._command_msg = Float64MultiArray()
+        self._command_msg = Float64MultiArray()  # labelled with the state it answers
+        self._command_dim = MultiArrayDimension(label="", size=self.n, stride=self.n)
+        self._command_msg.layout.dim = [self._command_dim]
         self._reference_msg = joint_state(self.model.joint_names, 0, zeros, zeros, zeros)
         self._error_msg = float_array(np.zeros(2 * self.n), (("e|ed", 2), ("joint", self.n)))
         self._estimate_msg = Float64MultiArray()
@@ -175,6 +181,7 @@ class ControllerNode(Node):
         ns = contract.stamp_ns(msg.header.stamp)
         if ns == self.answered_ns:
             return  # a re-sent state that was answered already
+        self.skipped.seen(ns)
         try:
             q, v = self.reader.read(msg)
         except TorqueControlError as exc:  # malformed, or non-finite (implausible)
@@ -191,6 +198,7 @@ class ControllerNode(Node):
             return
         self._state_arrived()
         self._command_msg.data = float64_field(tau)
+        self._command_dim.label = contract.command_label(ns)
         self.command_pub.publish(self._command_msg)
         self.answered_ns = ns
         reference = self._reference_msg
@@ -263,6 +271,7 @@ class ControllerNode(Node):
                   "boundary layer": "n/a" if inside is None else
                   ("inside" if inside else "outside"),
                   "torque_qp": controller.settings.qp_enabled,
+                  "skipped states (total)": self.skipped.total,
                   "solver fallbacks": qp.fallbacks if qp else 0,
                   "active torque limits": qp.active_limits if qp else 0}
         self.diagnostics_pub.publish(self.status.build(

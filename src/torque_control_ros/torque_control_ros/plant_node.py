@@ -6,16 +6,22 @@ order, as ros2_controllers' forward effort controller takes); publishes `/joint_
 and `/clock`.
 
 Modes:
-- `realtime`: one step every `dt` of wall time with the latest command (zero-order hold).
+- `realtime`: one step every `dt` of wall time with the latest command (zero-order hold) if
+  it is fresh: a command that names the state it answers (`contract.command_label`) is
+  applied while that state is at most `command_max_age` (sim time) older than the one the
+  step starts from; a command without the name while it is at most `command_timeout` (wall)
+  old. Otherwise the step holds (below): a late answer is never applied late.
 - `lockstep`: one step per command answering the latest state, as fast as the loop goes;
-  the run is deterministic. It starts once `wait_for_subscribers` subscriptions of
+  the run is deterministic. A command naming another state is dropped (counted, warned).
+  It starts once `wait_for_subscribers` subscriptions of
   /joint_states and a command publisher are matched; while no answer comes the latest state
   is re-sent every 0.05 s (same stamp; the controller answers a stamp once), so a controller
   that gets its trajectory late still gets a state.
-Command watchdog (realtime): without a fresh command for `command_timeout` the plant holds
-the arm with gravity compensation plus damping, tau = g(q) - hold_damping M(q) v (nominal
-model: every joint's velocity decays at the same rate, light wrist joints included), and
-warns once per outage.
+Hold (realtime): `torque_control.hold` with the nominal model (the driver does not know a
+payload): tau = g(q) + M(q) (hold_stiffness (q_h - q) - hold_damping v) around the position
+q_h where the hold started, its feedback scaled within the torque limits. Without any
+command for `command_timeout` it warns once per outage; holds for stale commands are counted
+and logged at most once a second; the totals are logged at exit.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from torque_control.controller import joint_vector
 from torque_control.errors import TorqueControlError
+from torque_control.hold import DEFAULT_DAMPING, DEFAULT_STIFFNESS, Hold
 from torque_control.model import RobotModel
 from torque_control_sim.plant import PyBulletPlant
 from torque_control_runs import contract
@@ -61,14 +68,14 @@ class PlantNode(Node):
                                    joint_vector("torque_limits", limits, self.n),
                                    scenario.friction, scenario.disturbance, p["gui"])
         self.joint_names = model.joint_names
-        self.hold_damping = p["hold_damping"]
-        if not self.hold_damping * p["dt"] < 1.0:
-            raise TorqueControlError(f"hold_damping: {self.hold_damping} 1/s times dt "
-                                     f"{p['dt']} s must be < 1 (else the hold is unstable)")
+        self.hold = Hold(self.nominal, p["hold_stiffness"], p["hold_damping"], p["dt"],
+                         self.plant.torque_limits)
         self.command_timeout = p["command_timeout"]
+        self.command_max_age_ns = contract.seconds_to_ns(p["command_max_age"])
         self.lockstep = p["mode"] == "lockstep"
         self.plant.reset(joint_vector("initial_positions", p["initial_positions"], self.n),
                          joint_vector("initial_velocities", p["initial_velocities"], self.n))
+        self.state_ns = contract.seconds_to_ns(self.plant.state()[0])  # the latest state's
 
         self._state_msg = joint_state(self.joint_names, 0, np.zeros(self.n), np.zeros(self.n),
                                       np.zeros(self.n))
@@ -81,7 +88,10 @@ class PlantNode(Node):
             Float64MultiArray, p["command_topic"], self.on_command, node_runtime.SUBSCRIBE_QOS)
         self.command = None            # latest valid command, and when it came (monotonic)
         self.command_time = -np.inf
-        self.holding = False           # watchdog engaged
+        self.command_state_ns = None   # the stamp of the state it answers (None: unnamed)
+        self.holding = False           # watchdog engaged (no command for command_timeout)
+        self.held = None               # why the last step held: None, "stale", "timeout"
+        self.counts = {"steps": 0, "applied": 0, "stale": 0, "timeout": 0, "dropped": 0}
         self.last_publish = time.monotonic()
         if self.lockstep:
             self.create_timer(LOCKSTEP_RESEND_PERIOD / 2, self.resend_if_unanswered)
@@ -113,9 +123,16 @@ class PlantNode(Node):
             ("command_timeout", 0.05, describe(
                 "no command for this long [s] (wall) -> hold: gravity compensation + damping",
                 lower=1e-3, upper=10.0, **ro)),
-            ("hold_damping", 20.0, describe(
-                "watchdog hold: tau = g(q) - hold_damping M(q) v, so v decays at this rate "
-                "[1/s]; needs hold_damping dt < 1", lower=0.0, upper=1e4, **ro)),
+            ("command_max_age", 0.005, describe(
+                "realtime: a command answering a state older than this (sim time) [s] than "
+                "the step's is not applied: the step holds", lower=0.0, upper=10.0, **ro)),
+            ("hold_stiffness", DEFAULT_STIFFNESS, describe(
+                "hold: tau = g(q) + M(q) (hold_stiffness (q_h - q) - hold_damping v) [1/s^2] "
+                "around the position where the hold started (nominal model)", lower=0.0,
+                upper=1e8, **ro)),
+            ("hold_damping", DEFAULT_DAMPING, describe(
+                "hold: the velocity gain [1/s] (see hold_stiffness); the hold's sampled loop "
+                "must be stable at dt", lower=0.0, upper=1e4, **ro)),
             ("wait_for_subscribers", 1, describe(
                 "lockstep: the first state goes out once /joint_states has this many matched "
                 "subscriptions (the controller, and a recorder that should see every step)",
@@ -134,7 +151,15 @@ class PlantNode(Node):
         except TorqueControlError as exc:
             self.get_logger().warn(f"command dropped: {exc}", throttle_duration_sec=1.0)
             return
-        self.command, self.command_time = tau, time.monotonic()
+        state_ns = contract.answered_state_ns(msg.layout)
+        if self.lockstep and state_ns is not None and state_ns != self.state_ns:
+            self.counts["dropped"] += 1
+            self.get_logger().warn(f"command dropped: it answers the state stamped {state_ns}"
+                                   f" ns, not the latest ({self.state_ns} ns)",
+                                   throttle_duration_sec=1.0)
+            return
+        self.command, self.command_time, self.command_state_ns = (tau, time.monotonic(),
+                                                                  state_ns)
         if self.holding:
             self.holding = False
             self.get_logger().info("commands are back: watchdog hold released")
@@ -156,16 +181,40 @@ class PlantNode(Node):
             self.realtime_step()
 
     def realtime_step(self) -> None:
-        if time.monotonic() - self.command_time <= self.command_timeout:
+        self.counts["steps"] += 1
+        _, q, v = self.plant.state()
+        why = self._why_hold()
+        if why is None:
+            self.counts["applied"] += 1
+            self.held = None
             self.step(self.command)
             return
-        if not self.holding:
+        self.counts[why] += 1
+        if why == "timeout" and not self.holding:
             self.holding = True
             self.get_logger().warn(
                 f"no command for {self.command_timeout} s: holding the arm (gravity "
-                f"compensation + damping {self.hold_damping} 1/s)")
-        _, q, v = self.plant.state()
-        self.step(self.nominal.gravity(q) - self.hold_damping * (self.nominal.mass_matrix(q) @ v))
+                f"compensation + stiffness {self.hold.kp:g} 1/s^2, damping "
+                f"{self.hold.kd:g} 1/s)")
+        elif why == "stale":
+            self.get_logger().warn(
+                f"holding: the latest command answers the state of "
+                f"{(self.state_ns - self.command_state_ns) * 1e-6:.0f} ms ago (command_max_age"
+                f" {self.command_max_age_ns * 1e-9:g} s); {self.counts['stale']} of "
+                f"{self.counts['steps']} steps held so far", throttle_duration_sec=1.0)
+        if self.held is None:
+            self.hold.start(q)  # around where the arm is when the hold begins
+        self.held = why
+        self.step(self.hold.torque(q, v))
+
+    def _why_hold(self) -> str | None:
+        """None when the latest command is fresh (see the module docstring), else why not."""
+        if time.monotonic() - self.command_time > self.command_timeout:
+            return "timeout"
+        if self.command_state_ns is not None and not (
+                0 <= self.state_ns - self.command_state_ns <= self.command_max_age_ns):
+            return "stale"
+        return None
 
     def resend_if_unanswered(self) -> None:
         if self.waiting_for:  # not started yet: the first answer must not be lost either
@@ -183,7 +232,7 @@ class PlantNode(Node):
 
     def publish_state(self) -> None:
         t, q, v = self.plant.state()
-        ns = contract.seconds_to_ns(t)
+        ns = self.state_ns = contract.seconds_to_ns(t)
         # One message of each, refilled every step (see `float64_field`).
         set_stamp(self._clock_msg.clock, ns)
         self.clock_pub.publish(self._clock_msg)
@@ -196,6 +245,15 @@ class PlantNode(Node):
         self.last_publish = time.monotonic()
 
     def destroy_node(self):
+        c = self.counts
+        if not self.lockstep:
+            self.get_logger().info(
+                f"realtime: {c['steps']} steps, {c['applied']} with a command, {c['stale']} "
+                f"held (command older than command_max_age), {c['timeout']} held (no "
+                "command)")
+        elif c["dropped"]:
+            self.get_logger().info(f"lockstep: {c['dropped']} commands for another state "
+                                   "dropped")
         self.plant.close()
         return super().destroy_node()
 

@@ -24,6 +24,28 @@ def controller_topic(name: str, controller: str = CONTROLLER) -> str:
 
 
 STATE_TOPIC = "/joint_states"
+# A command names the state it answers: its layout's one dimension (the joints, size n) is
+# labelled "state_ns:<the state's stamp [ns]>" (a forward effort controller reads only the
+# data). The plant applies a command only for the state it answers or within its
+# `command_max_age`; a command without the label is taken as answering the latest state.
+COMMAND_STATE_LABEL = "state_ns:"
+
+
+def command_label(state_ns: int) -> str:
+    return f"{COMMAND_STATE_LABEL}{state_ns}"
+
+
+def answered_state_ns(layout) -> int | None:
+    """The stamp [ns] of the state a command answers (its layout's label), or None."""
+    dims = layout.dim
+    if len(dims) == 1 and dims[0].label.startswith(COMMAND_STATE_LABEL):
+        try:
+            return int(dims[0].label[len(COMMAND_STATE_LABEL):])
+        except ValueError:
+            return None
+    return None
+
+
 CLOCK_TOPIC = "/clock"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 EVENTS_TOPIC = "/parameter_events"
