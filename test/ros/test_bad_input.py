@@ -3,6 +3,8 @@ are reordered; missing joints, wrong lengths, NaN/Inf are dropped, counted and r
 no torque is sent for them; a lost state stream stops the commands (state watchdog); a bad
 trajectory is rejected with a log line and the previous one stays active."""
 
+import time
+
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -110,6 +112,7 @@ def test_bad_states_are_dropped_counted_and_reported_and_never_give_a_nan(plant)
     bad_stamps = []
     for make in BAD.values():
         bad_stamps.append(plant.send(make(*random_state())))
+        time.sleep(0.1)  # the controller keeps the newest state only: one at a time
     q, v = random_state()
     tau, _ = plant.answer(plant.send(state(q, v)))  # a good one after them is answered
     assert np.max(np.abs(tau - expected_torque(q, v))) < 1e-12

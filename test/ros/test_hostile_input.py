@@ -128,6 +128,7 @@ def test_hostile_states_are_dropped_reported_and_change_nothing(plant):
         hostile.append(plant.send(q, v, None if stamp is None else stamp(plant.stamp)))
         if stamp is None:
             fresh.append(hostile[-1])
+        time.sleep(0.1)  # the controller keeps the newest state only: taken before the next
         plant.step()  # each one between valid states
     errors = lambda: [s for s in plant.statuses() if s.level == DiagnosticStatus.ERROR  # noqa
                       and "implausible states" in s.message]

@@ -138,25 +138,54 @@ class SampledTrajectory(Trajectory):
         return q, v, a
 
 
+DEFAULT_MAX_POINTS = 1_000_000  # a received trajectory's size limit (`max_trajectory_points`)
+
+
+def check_point_count(count: int, max_points: int = DEFAULT_MAX_POINTS) -> None:
+    """Raise TorqueControlError when a trajectory has more than `max_points` points (checked
+    before its points are read)."""
+    if count > max_points:
+        raise TorqueControlError(f"trajectory has {count} points, more than "
+                                 f"max_trajectory_points {max_points}")
+
+
 def from_points(point_joints, times, positions, velocities, accelerations, joint_names,
-                limits) -> SampledTrajectory:
+                limits, max_points: int = DEFAULT_MAX_POINTS) -> SampledTrajectory:
     """The points of a `trajectory_msgs/JointTrajectory` (the message's `joint_names`; per
     point its time [s] and its positions, velocities, accelerations, each one value per joint
     name or, velocities and accelerations, empty at every point: at rest) as a
     `SampledTrajectory` in `joint_names` order.
 
+    `positions`, `velocities`, `accelerations` may be (N, width) arrays (read without a
+    per-point loop: a large trajectory is parsed in ~1 s per million points).
+
     Raises:
-        TorqueControlError: no points, unknown, missing or repeated joints, ragged points,
-            non-increasing times, non-finite values, positions or velocities outside `limits`
-            (`JointLimits`).
+        TorqueControlError: no points, more than `max_points`, a negative time_from_start,
+            unknown, missing or repeated joints, ragged points, non-increasing times,
+            non-finite values, positions or velocities outside `limits` (`JointLimits`).
     """
     if not len(times):
         raise TorqueControlError("trajectory has no points")
+    check_point_count(len(times), max_points)
+    times = np.asarray(times, dtype=float)
+    if np.any(times < 0.0):
+        k = int(np.argmax(times < 0.0))
+        raise TorqueControlError(f"trajectory point {k} has a negative time_from_start "
+                                 f"({times[k]:g} s)")
     index = joint_index(joint_names, list(point_joints), "trajectory")
     width = len(point_joints)
     columns = {}
     for field, rows in (("positions", positions), ("velocities", velocities),
                         ("accelerations", accelerations)):
+        if isinstance(rows, np.ndarray) and rows.ndim == 2:
+            if field != "positions" and rows.shape[1] == 0:
+                continue
+            if rows.shape[1] != width:
+                raise TorqueControlError(f"trajectory {field}: every point needs {width} "
+                                         f"values (one per joint name), got sizes "
+                                         f"[{rows.shape[1]}]")
+            columns[field] = rows[:, index]
+            continue
         sizes = {len(row) for row in rows}
         if field != "positions" and sizes == {0}:
             continue  # omitted: at rest at every point
@@ -219,15 +248,26 @@ def standard_sinusoid(model, duration: float = 10.0) -> Sinusoid:
     return Sinusoid(centre, amplitude, frequency, 0.0, duration)
 
 
+_COEFFICIENT_BLOCK = 8192  # segments per block: bounded temporaries, no long numpy call
+
+
 def _quintic_coefficients(t, q, v, a) -> np.ndarray:
-    """(N-1, 6, n): q(tau) = sum_i c_i tau^i on each segment, matching q, v, a at both ends."""
-    h = np.diff(t)[:, None]
-    dq = q[1:] - q[:-1]
-    v0, v1, a0, a1 = v[:-1], v[1:], a[:-1], a[1:]
-    c3 = (10 * dq - (6 * v0 + 4 * v1) * h - (1.5 * a0 - 0.5 * a1) * h ** 2) / h ** 3
-    c4 = (-15 * dq + (8 * v0 + 7 * v1) * h + (1.5 * a0 - a1) * h ** 2) / h ** 4
-    c5 = (6 * dq - 3 * (v0 + v1) * h - 0.5 * (a0 - a1) * h ** 2) / h ** 5
-    return np.stack([q[:-1], v0, 0.5 * a0, c3, c4, c5], axis=1)
+    """(N-1, 6, n): q(tau) = sum_i c_i tau^i on each segment, matching q, v, a at both ends.
+    Computed in blocks of segments (a million-point trajectory read in a worker thread then
+    never holds the interpreter for long: one whole-array pass took 0.7-1.6 s)."""
+    segments = t.size - 1
+    out = np.empty((segments, 6, q.shape[1]))
+    for lo in range(0, segments, _COEFFICIENT_BLOCK):
+        hi = min(lo + _COEFFICIENT_BLOCK, segments)
+        h = np.diff(t[lo:hi + 1])[:, None]
+        dq = q[lo + 1:hi + 1] - q[lo:hi]
+        v0, v1, a0, a1 = v[lo:hi], v[lo + 1:hi + 1], a[lo:hi], a[lo + 1:hi + 1]
+        block = out[lo:hi]
+        block[:, 0], block[:, 1], block[:, 2] = q[lo:hi], v0, 0.5 * a0
+        block[:, 3] = (10 * dq - (6 * v0 + 4 * v1) * h - (1.5 * a0 - 0.5 * a1) * h ** 2) / h ** 3
+        block[:, 4] = (-15 * dq + (8 * v0 + 7 * v1) * h + (1.5 * a0 - a1) * h ** 2) / h ** 4
+        block[:, 5] = (6 * dq - 3 * (v0 + v1) * h - 0.5 * (a0 - a1) * h ** 2) / h ** 5
+    return out
 
 
 def _array(name: str, values, ndim: int) -> np.ndarray:

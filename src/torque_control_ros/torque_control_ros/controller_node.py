@@ -40,14 +40,16 @@ from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
 from torque_control.state_guard import StateRejected, default_margin
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
+from torque_control.trajectories import DEFAULT_MAX_POINTS
 from torque_control_runs import contract
 from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
 from .controller_status import ControllerStatus
 from .newest_state import NEWEST_STATE_QOS, SkippedStates
+from .trajectory_loader import TrajectoryLoader
 from .conversions import (JointStateReader, float64_field, float_array, joint_state,
-                          read_trajectory, set_stamp)
+                          set_stamp)
 from .params import declare, declare_robot, describe, gain_parameters
 
 STATUS_PERIOD = 1.0     # [s] wall
@@ -84,9 +86,15 @@ class ControllerNode(Node):
         self.skipped = SkippedStates(contract.seconds_to_ns(self.values["control_period"]))
         self.create_subscription(JointState, contract.STATE_TOPIC, self.on_joint_state,
                                  NEWEST_STATE_QOS)
+        if not (isinstance(self.values["max_trajectory_points"], int)
+                and self.values["max_trajectory_points"] >= 1):
+            raise TorqueControlError("max_trajectory_points: must be an integer >= 1, got "
+                                     f"{self.values['max_trajectory_points']!r}")
+        self.trajectories = TrajectoryLoader(
+            self.model.joint_names, self.model.limits, self.values["max_trajectory_points"],
+            self._trajectory_accepted, self._trajectory_rejected)
         self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",
-                                 self.on_trajectory,
-                                 node_runtime.LATCHED_QOS)
+                                 self.trajectories.submit, node_runtime.LATCHED_QOS, raw=True)
         self.create_timer(STATUS_PERIOD, self.publish_status)
         self.create_timer(WATCHDOG_PERIOD, self.check_state_timeout)
         # One message per topic, refilled every step (see `conversions.float64_field`).
@@ -135,6 +143,8 @@ class ControllerNode(Node):
             ("torque_rate_limit", [DEFAULTS["torque_rate_limit"]], describe(
                 "max |d tau/dt| [N m/s] of the command, 1 or n values; 0: off",
                 dynamic_typing=True)),
+            ("max_trajectory_points", DEFAULT_MAX_POINTS, describe(
+                "a trajectory with more points is refused (read only)", read_only=True)),
             ("control_period", DEFAULTS["control_period"], describe(
                 "period the gains must keep stable [s] (gains that would not are refused)",
                 lower=1e-6, upper=1.0)),
@@ -163,16 +173,12 @@ class ControllerNode(Node):
                                    f"{settings.blend_time} s")
 
     # --- inputs -------------------------------------------------------------------------
-    def on_trajectory(self, msg: JointTrajectory) -> None:
-        try:
-            trajectory, start_ns = read_trajectory(msg, self.model.joint_names,
-                                                   self.model.limits)
-        except TorqueControlError as exc:
-            kept = ("the previous one stays active" if self.controller.trajectory
-                    else "none is active")
-            self.get_logger().error(f"trajectory rejected: {exc}; {kept}")
-            return
-        self.controller.set_trajectory(trajectory, start_ns)
+    def _trajectory_rejected(self, reason: str) -> None:  # the loader's thread
+        kept = ("the previous one stays active" if self.controller.trajectory
+                else "none is active")
+        self.get_logger().error(f"trajectory rejected: {reason}; {kept}")
+
+    def _trajectory_accepted(self, trajectory) -> None:  # the loader's thread
         self.get_logger().info(f"trajectory accepted: {trajectory.times.size} points over "
                                f"{trajectory.duration:g} s")
 
@@ -182,6 +188,9 @@ class ControllerNode(Node):
         if ns == self.answered_ns:
             return  # a re-sent state that was answered already
         self.skipped.seen(ns)
+        new_trajectory = self.trajectories.take()  # read off the control path
+        if new_trajectory is not None:            # swapped in at this state boundary
+            self.controller.set_trajectory(*new_trajectory)
         try:
             q, v = self.reader.read(msg)
         except TorqueControlError as exc:  # malformed, or non-finite (implausible)
@@ -220,6 +229,9 @@ class ControllerNode(Node):
         if self.state_lost:
             self.state_lost = False
             self.get_logger().info("joint states are back: commanding again")
+
+    def close(self) -> None:  # node_runtime.run calls it before destroy_node
+        self.trajectories.close()
 
     # --- timers -------------------------------------------------------------------------
     def check_state_timeout(self) -> None:

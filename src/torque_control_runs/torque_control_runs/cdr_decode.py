@@ -7,6 +7,8 @@ for arrays). Bytes that do not parse whole raise; the reader then uses mcap_ros2
 from __future__ import annotations
 
 import struct
+
+import numpy as np
 from types import SimpleNamespace
 
 from .msg_definitions import normalize_type
@@ -131,3 +133,116 @@ class FastDecoders:
 
     def decoder_for(self, msg_type: str):
         return self._decoders.get(normalize_type(msg_type, ""))
+
+
+# --- trajectory_msgs/JointTrajectory as arrays ------------------------------------------
+_POINT_FIELDS = ("positions", "velocities", "accelerations", "effort")
+
+
+def _point_layout(cdr: _Cdr) -> tuple[list, int, int]:
+    """One JointTrajectoryPoint read at cdr.pos: ([(count offset, count, data offset)] per
+    sequence, time_from_start offset, end offset)."""
+    fields = []
+    for _ in _POINT_FIELDS:
+        count_at = cdr.pos + (-(cdr.pos - 4) % 4)
+        start = cdr.pos
+        cdr.pos = start
+        n = cdr.u32()
+        if n:
+            cdr.pos += -(cdr.pos - 4) % 8
+        fields.append((count_at, n, cdr.pos))
+        cdr.pos += 8 * n
+    cdr.pos += -(cdr.pos - 4) % 4
+    time_at = cdr.pos
+    cdr.pos += 8
+    if cdr.pos > len(cdr.data):
+        raise ValueError("short point")
+    return fields, time_at, cdr.pos
+
+
+def joint_trajectory_arrays(data: bytes, check_count=None):
+    """A JointTrajectory's CDR bytes as (stamp (sec, nanosec), joint_names, times [s],
+    positions, velocities, accelerations): (N, width) arrays when every point has the same
+    sizes (read with strided numpy views: no per-point Python), else lists of arrays (for
+    `from_points` to name the ragged field). `check_count(N)` is called with the number of
+    points before they are read (a size limit). Raises ValueError on bytes too short for
+    what they announce (bytes after the last point are ignored: rclpy's serialize_message
+    leaves some)."""
+    cdr = _Cdr(data)
+    header = _header(cdr)
+    names = [cdr.string() for _ in range(cdr.u32())]
+    count = cdr.u32()
+    if check_count is not None:
+        check_count(count)
+    if count == 0:
+        return (header.stamp.sec, header.stamp.nanosec), names, np.zeros(0), [], [], []
+    first = cdr.pos
+    head = _point_layout(cdr)  # point 0 alone: from point 1 on the layouts repeat
+    rest = count - 1
+    if rest == 0 or len(data) < head[2]:
+        return _sequential_points(data, header, names, count, first)
+    layouts = [_point_layout(cdr)]
+    size1 = layouts[0][2] - head[2]
+    if size1 % 8 and rest > 1:
+        layouts.append(_point_layout(cdr))  # phases alternate: period of two points
+    starts = [head[2]] + ([layouts[0][2]] if len(layouts) == 2 else [])
+    period = layouts[-1][2] - head[2]
+    buffer = np.frombuffer(data, dtype=np.uint8)
+
+    def column(offset, dtype, shape, rows):
+        return np.ndarray(shape=(rows, *shape), dtype=dtype, buffer=buffer, offset=offset,
+                          strides=(period, *([8] if shape else [])))
+
+    parts = []  # per phase: each field's rows, the times
+    for phase, start in enumerate(starts):
+        rows = len(range(phase, rest, len(starts)))
+        fields, time_at, end = layouts[phase]
+        if start + (rows - 1) * period + (end - start) > len(data):
+            raise ValueError("short trajectory")
+        part = {}
+        for name, (count_at, n, data_at) in zip(_POINT_FIELDS, fields):
+            if not np.all(column(count_at, "<u4", (), rows) == n):
+                return _sequential_points(data, header, names, count, first)
+            part[name] = column(data_at, "<f8", (n,), rows)
+        part["sec"] = column(time_at, "<i4", (), rows)
+        part["nanosec"] = column(time_at + 4, "<u4", (), rows)
+        parts.append(part)
+    head_values = _sequential_points(data, header, names, 1, first)
+
+    def merged(name, dtype=float):
+        shapes = {part[name].shape[1:] for part in parts}
+        if len(shapes) != 1:
+            return None
+        out = np.empty((count, *shapes.pop()), dtype=dtype)
+        for phase, part in enumerate(parts):
+            out[1 + phase::len(parts)] = part[name]
+        return out
+
+    arrays = {}
+    for k, name in enumerate(("positions", "velocities", "accelerations")):
+        column_rows, first_row = merged(name), head_values[3 + k][0]
+        if column_rows is None or column_rows.shape[1:] != first_row.shape:
+            return _sequential_points(data, header, names, count, first)
+        column_rows[0] = first_row
+        arrays[name] = column_rows
+    times = merged("sec", np.int64) + merged("nanosec", np.int64) * 1e-9
+    times[0] = head_values[2][0]
+    return ((header.stamp.sec, header.stamp.nanosec), names, times, arrays["positions"],
+            arrays["velocities"], arrays["accelerations"])
+
+
+def _sequential_points(data, header, names, count, first):
+    """Points of different sizes, one at a time (lists of arrays)."""
+    cdr = _Cdr(data)
+    cdr.pos = first
+    columns = {name: [] for name in _POINT_FIELDS}
+    times = np.empty(count)
+    for k in range(count):
+        for name in _POINT_FIELDS:
+            columns[name].append(np.array(cdr.doubles()))
+        cdr.pos += -(cdr.pos - 4) % 4
+        sec, nanosec = _STAMP.unpack_from(data, cdr.pos)
+        cdr.pos += 8
+        times[k] = sec + nanosec * 1e-9
+    return ((header.stamp.sec, header.stamp.nanosec), names, times, columns["positions"],
+            columns["velocities"], columns["accelerations"])
