@@ -161,6 +161,14 @@ def _point_layout(cdr: _Cdr) -> tuple[list, int, int]:
 
 
 def joint_trajectory_arrays(data: bytes, check_count=None):
+    """See `_joint_trajectory_arrays`; bytes cut short raise ValueError."""
+    try:
+        return _joint_trajectory_arrays(data, check_count)
+    except (struct.error, IndexError, UnicodeDecodeError) as exc:
+        raise ValueError(f"not a whole JointTrajectory ({exc})") from None
+
+
+def _joint_trajectory_arrays(data: bytes, check_count=None):
     """A JointTrajectory's CDR bytes as (stamp (sec, nanosec), joint_names, times [s],
     positions, velocities, accelerations): (N, width) arrays when every point has the same
     sizes (read with strided numpy views: no per-point Python), else lists of arrays (for
