@@ -123,7 +123,7 @@ class PlantNode(Node):
             ("command_timeout", 0.05, describe(
                 "no command for this long [s] (wall) -> hold: gravity compensation + damping",
                 lower=1e-3, upper=10.0, **ro)),
-            ("command_max_age", 0.005, describe(
+            ("command_max_age", 0.002, describe(
                 "realtime: a command answering a state older than this (sim time) [s] than "
                 "the step's is not applied: the step holds", lower=0.0, upper=10.0, **ro)),
             ("hold_stiffness", DEFAULT_STIFFNESS, describe(
