@@ -81,7 +81,10 @@ def test_hostile_states_in_a_lockstep_run_neither_poison_nor_stall_it(node_proce
                for s in statuses)
     totals = [int(kv.value) for s in statuses for kv in s.values
               if kv.key == "implausible states (total)"]
-    assert max(totals) == len(hostile)
+    # The controller takes the newest state only (`newest_state`): a hostile state the next
+    # plant state replaced in its queue was never processed, neither counted nor answered.
+    assert 0 < max(totals) <= len(hostile)
     print(f"\nlockstep: {len(after) - len(missing)}/{len(after)} plant states after the "
-          f"{len(hostile)} hostile ones answered; {len(estimates)} estimates, all finite; "
+          f"{len(hostile)} hostile ones answered ({max(totals)} of them taken and dropped, "
+          f"the others replaced by a newer state); {len(estimates)} estimates, all finite; "
           f"max |tau| {max(np.max(np.abs(c.data)) for c in loop.commands):.4g} N m")
