@@ -18,7 +18,9 @@ and at 1 Hz a `diagnostic_msgs/DiagnosticArray` on `/diagnostics`.
 Trajectories come on `~/joint_trajectory` (a joint_trajectory_controller's input); the
 controller commands nothing until it has one, then follows it from its header stamp (0: from
 the first state after it arrives); a bad one is rejected and the previous one stays. Each
-state stamp is answered once (the lockstep plant re-sends an unanswered state). Without a
+state stamp is answered once (the lockstep plant re-sends an unanswered state); only the
+newest state is answered (`newest_state`: states queued behind it are skipped and counted),
+and each command's layout names the state it answers (`contract.command_label`). Without a
 fresh state for `state_timeout` (wall clock) it reports the loss and commands nothing.
 With `wait_for_recorder` no state is answered before the recorder is matched on the
 per-step topics (the start handshake, see the plant).
@@ -65,15 +67,18 @@ from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
 from torque_control.state_guard import StateRejected, default_margin
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
+from torque_control.trajectories import DEFAULT_MAX_POINTS
 from torque_control_runs import array_layouts, contract
 from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
 from .controller_status import ControllerStatus
 from .conversions import (JointStateReader, command_order, float64_field, float_array,
-                          joint_state, read_trajectory, set_stamp)
+                          joint_state, set_stamp)
+from .newest_state import NEWEST_STATE_QOS, SkippedStates
 from .params import (CONFIGURE_TIME, RobotDefaults, declare, declare_robot_source,
                      declare_uncertainty, describe, gain_parameters, load_robot)
+from .trajectory_loader import TrajectoryLoader
 
 STATUS_PERIOD = 1.0     # [s] wall
 WATCHDOG_PERIOD = 0.02  # [s] wall: how often the state timeout is checked
@@ -172,17 +177,28 @@ class ControllerNode(LifecycleNode):
                 (f"~/{contract.PARAMETER_ESTIMATES}", Float64MultiArray, "estimate_pub")):
             made.append(self.create_lifecycle_publisher(msg_type, name, qos))
             setattr(self, attribute, made[-1])
+        self.skipped = SkippedStates(contract.seconds_to_ns(self.values["control_period"]))
+        points = self.values["max_trajectory_points"]
+        if not (isinstance(points, int) and not isinstance(points, bool) and points >= 1):
+            raise TorqueControlError("max_trajectory_points: must be an integer >= 1, got "
+                                     f"{points!r}")
+        self.trajectories = TrajectoryLoader(  # read and validated off the control path
+            self.model.joint_names, self.model.limits, points, self._trajectory_accepted,
+            self._trajectory_rejected)
         self._subscriptions_made += [
             self.create_subscription(JointState, topic("state_topic").value,
-                                     self.on_joint_state, node_runtime.SUBSCRIBE_QOS),
+                                     self.on_joint_state, NEWEST_STATE_QOS),
             self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",
-                                     self.on_trajectory, node_runtime.LATCHED_QOS)]
+                                     self.trajectories.submit, node_runtime.LATCHED_QOS,
+                                     raw=True)]
         # One message per topic, refilled every step (see `conversions.float64_field`).
         zeros = np.zeros(self.n)
         # Layouts name the entries (`array_layouts`), as the sim recording's do.
         names = self.model.joint_names
+        # the command's last dim (size 1) names the state it answers (`contract.command_label`)
         self._command_msg = float_array(zeros, array_layouts.command_blocks(
-            self.command_joint_names))
+            self.command_joint_names) + ((contract.command_label(0), 1),))
+        self._command_dim = self._command_msg.layout.dim[-1]
         self._reference_msg = joint_state(names, 0, zeros, zeros, zeros)
         self._error_msg = float_array(np.zeros(2 * self.n), array_layouts.error_blocks(names))
         self._estimate_msg = float_array(self.model.pi, array_layouts.estimate_blocks(
@@ -196,6 +212,9 @@ class ControllerNode(LifecycleNode):
         for subscription in self._subscriptions_made:
             self.destroy_subscription(subscription)
         self._publishers_made, self._subscriptions_made = [], []
+        if getattr(self, "trajectories", None) is not None:
+            self.trajectories.close()
+            self.trajectories = None
         self.model = self.controller = None
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -272,6 +291,8 @@ class ControllerNode(LifecycleNode):
             ("torque_rate_limit", [DEFAULTS["torque_rate_limit"]], describe(
                 "max |d tau/dt| [N m/s] of the command, 1 or n values; 0: off",
                 dynamic_typing=True)),
+            ("max_trajectory_points", DEFAULT_MAX_POINTS, describe(
+                "a trajectory with more points is refused (read only)", read_only=True)),
             ("control_period", DEFAULTS["control_period"], describe(
                 "period the gains must keep stable [s] (gains that would not are refused)",
                 lower=1e-6, upper=1.0)),
@@ -310,16 +331,12 @@ class ControllerNode(LifecycleNode):
                                    f"{settings.blend_time} s")
 
     # --- inputs -------------------------------------------------------------------------
-    def on_trajectory(self, msg: JointTrajectory) -> None:
-        try:
-            trajectory, start_ns = read_trajectory(msg, self.model.joint_names,
-                                                   self.model.limits)
-        except TorqueControlError as exc:
-            kept = ("the previous one stays active" if self.controller.trajectory
-                    else "none is active")
-            self.get_logger().error(f"trajectory rejected: {exc}; {kept}")
-            return
-        self.controller.set_trajectory(trajectory, start_ns)
+    def _trajectory_rejected(self, reason: str) -> None:  # the loader's thread
+        kept = ("the previous one stays active" if self.controller.trajectory
+                else "none is active")
+        self.get_logger().error(f"trajectory rejected: {reason}; {kept}")
+
+    def _trajectory_accepted(self, trajectory) -> None:  # the loader's thread
         self.get_logger().info(f"trajectory accepted: {trajectory.times.size} points over "
                                f"{trajectory.duration:g} s")
 
@@ -330,6 +347,10 @@ class ControllerNode(LifecycleNode):
         ns = contract.stamp_ns(msg.header.stamp)
         if ns == self.answered_ns:
             return  # a re-sent state that was answered already
+        self.skipped.seen(ns)
+        new_trajectory = self.trajectories.take()  # read off the control path
+        if new_trajectory is not None:            # swapped in at this state boundary
+            self.controller.set_trajectory(*new_trajectory)
         try:
             q, v = self.reader.read(msg)
         except TorqueControlError as exc:  # malformed, or non-finite (implausible)
@@ -353,6 +374,7 @@ class ControllerNode(LifecycleNode):
             self._applied = []
         self._state_arrived()
         self._command_msg.data = float64_field(tau[self.command_order])  # its joint order
+        self._command_dim.label = contract.command_label(ns)
         self.command_pub.publish(self._command_msg)
         self.answered_ns = ns
         reference = self._reference_msg
@@ -381,6 +403,10 @@ class ControllerNode(LifecycleNode):
         if all(node_runtime.matched_with(self, p, contract.RECORDER) for p in publishers):
             self._await_recorder = False
         return not self._await_recorder
+
+    def close(self) -> None:  # node_runtime.run calls it before destroy_node
+        if getattr(self, "trajectories", None) is not None:
+            self.trajectories.close()
 
     # --- timers -------------------------------------------------------------------------
     def check_state_timeout(self) -> None:
@@ -439,6 +465,7 @@ class ControllerNode(LifecycleNode):
                   ("inside" if inside else "outside"),
                   **controller.switch.law.describe(),
                   "torque_qp": controller.settings.qp_enabled,
+                  "skipped states (total)": self.skipped.total,
                   "solver fallbacks": qp.fallbacks if qp else 0,
                   "active torque limits": qp.active_limits if qp else 0}
         self.diagnostics_pub.publish(self.status.build(
