@@ -208,7 +208,7 @@ class PredictionError:
         self._prev = (q.copy(), v.copy(), np.array(tau, dtype=float))
 
 
-class EstimatedParameters:
+class WithParameterEstimate:
     """`pi_hat` of an adaptive law (its `estimate`): read, or seeded from another law's."""
 
     estimate: ParameterEstimate

@@ -10,7 +10,7 @@ import numpy as np
 from ..gains import AccelerationPDGains, gain_field
 from ..lyapunov import lyapunov_matrix
 from . import register
-from ._adaptive import (AdaptationGains, EstimatedParameters, ParameterEstimate,
+from ._adaptive import (AdaptationGains, WithParameterEstimate, ParameterEstimate,
                         PredictionError)
 from .base import ControlLaw
 
@@ -51,7 +51,7 @@ class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
 
 
 @register
-class AdaptiveInverseDynamics(EstimatedParameters, ControlLaw):
+class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
     """tau = M^(q) y + C^(q, v) v + g^(q), y = a_d + Kv ed + Kp e, hats from pi^
     (docs/math.md section 3).
 

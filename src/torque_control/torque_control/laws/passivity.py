@@ -30,14 +30,15 @@ class Passivity(ControlLaw):
     Gains = PassivityGains
 
     def _configure(self) -> None:
-        self.ref = SlotineLi(self.gains.vector("kp", self.n), self.gains.vector("kv", self.n))
+        self.slotine_li = SlotineLi(self.gains.vector("kp", self.n),
+                                    self.gains.vector("kv", self.n))
 
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
-        v_r, a_r = self.ref.update(q, v, q_d, v_d, a_d)
+        v_r, a_r = self.slotine_li.update(q, v, q_d, v_d, a_d)
         m = self.model
         # RNEA with zero velocity is M a_r + g: no explicit M needed.
         return (m.inverse_dynamics(q, np.zeros(self.n), a_r) + m.coriolis_matrix(q, v) @ v_r
-                + self.ref.feedback())
+                + self.slotine_li.feedback())
 
     def lyapunov(self) -> float:
-        return self.ref.lyapunov(self.model)
+        return self.slotine_li.lyapunov(self.model)

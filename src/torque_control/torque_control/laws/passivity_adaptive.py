@@ -8,7 +8,7 @@ import numpy as np
 
 from ..gains import TorquePDGains
 from . import register
-from ._adaptive import (AdaptationGains, EstimatedParameters, ParameterEstimate,
+from ._adaptive import (AdaptationGains, WithParameterEstimate, ParameterEstimate,
                         PredictionError)
 from ._slotine_li import SlotineLi
 from .base import ControlLaw
@@ -22,7 +22,7 @@ class PassivityAdaptiveGains(AdaptationGains, TorquePDGains):
 
 
 @register
-class PassivityAdaptive(EstimatedParameters, ControlLaw):
+class PassivityAdaptive(WithParameterEstimate, ControlLaw):
     """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed,  pi^_dot = Gamma^-1 Y^T r
     (docs/math.md section 6),
 
@@ -47,7 +47,8 @@ class PassivityAdaptive(EstimatedParameters, ControlLaw):
         super().__init__(model, gains)
 
     def _configure(self) -> None:
-        self.ref = SlotineLi(self.gains.vector("kp", self.n), self.gains.vector("kv", self.n))
+        self.slotine_li = SlotineLi(self.gains.vector("kp", self.n),
+                                    self.gains.vector("kv", self.n))
         self.estimate.configure(self.gains, self.n)
 
     def reset(self) -> None:
@@ -56,18 +57,18 @@ class PassivityAdaptive(EstimatedParameters, ControlLaw):
 
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
         dt = self.estimate.advance(t)
-        v_r, a_r = self.ref.update(q, v, q_d, v_d, a_d)
+        v_r, a_r = self.slotine_li.update(q, v, q_d, v_d, a_d)
         Y = self.model.slotine_li_regressor(q, v, v_r, a_r)
-        self.estimate.rate[:] = self.estimate.gamma_inv * (Y.T @ self.ref.r)
+        self.estimate.rate[:] = self.estimate.gamma_inv * (Y.T @ self.slotine_li.r)
         prediction = self.prediction.rate(q, v, dt, self.estimate, self.gains)
         if prediction is not None:
             self.estimate.rate += prediction
-        tau = Y @ self.estimate.pi_hat + self.ref.feedback()
+        tau = Y @ self.estimate.pi_hat + self.slotine_li.feedback()
         self.prediction.remember(q, v, tau)
         return tau
 
     def lyapunov(self) -> float:
-        return self.ref.lyapunov(self.model) + 0.5 * self.estimate.lyapunov_term(
+        return self.slotine_li.lyapunov(self.model) + 0.5 * self.estimate.lyapunov_term(
             self.reference_pi)
 
     def state(self) -> dict:

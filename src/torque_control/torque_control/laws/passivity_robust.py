@@ -64,7 +64,8 @@ class PassivityRobust(ControlLaw):
     Gains = PassivityRobustGains
 
     def _configure(self) -> None:
-        self.ref = SlotineLi(self.gains.vector("kp", self.n), self.gains.vector("kv", self.n))
+        self.slotine_li = SlotineLi(self.gains.vector("kp", self.n),
+                                    self.gains.vector("kv", self.n))
         self._implicit = self.gains.robust_term == "implicit"
 
     def reset(self) -> None:
@@ -72,21 +73,21 @@ class PassivityRobust(ControlLaw):
         self._w_norm, self._inside = 0.0, True
 
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
-        v_r, a_r = self.ref.update(q, v, q_d, v_d, a_d)
+        v_r, a_r = self.slotine_li.update(q, v, q_d, v_d, a_d)
         Y = self.model.slotine_li_regressor(q, v, v_r, a_r)
-        r = self.ref.r
+        r = self.slotine_li.r
         w = Y.T @ r
         self._w_norm = float(np.linalg.norm(w))
         if self._implicit:
             self._dpi, self._inside = self._implicit_term(q, Y, r)
         else:
             self._dpi, self._inside = boundary_layer(w, self.gains.rho, self.gains.eps)
-        return Y @ (self.model.pi + self._dpi) + self.ref.feedback()
+        return Y @ (self.model.pi + self._dpi) + self.slotine_li.feedback()
 
     def _implicit_term(self, q, Y, r):
         dt = self.gains.period
         L_inv = np.linalg.inv(np.linalg.cholesky(self.model.mass_matrix(q)))  # n x n
-        r_pred = r - dt * (L_inv.T @ (L_inv @ (self.ref.kv * r)))
+        r_pred = r - dt * (L_inv.T @ (L_inv @ (self.slotine_li.kv * r)))
         F = np.sqrt(dt) * (L_inv @ Y)  # G = F^T F (scipy's triangular solve: 2 ms here)
         # G's nonzero eigenpairs from the n x n F F^T = U diag(s2) U^T: V = F^T U / sqrt(s2).
         s2, U = np.linalg.eigh(F @ F.T)
@@ -95,7 +96,7 @@ class PassivityRobust(ControlLaw):
         return implicit_sign(Y.T @ r_pred, s2, (F.T @ U) / np.sqrt(s2), self.gains.rho)
 
     def lyapunov(self) -> float:
-        return self.ref.lyapunov(self.model)
+        return self.slotine_li.lyapunov(self.model)
 
     def describe(self) -> dict:
         return {"robust term": self.gains.robust_term}
