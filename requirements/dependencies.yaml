@@ -24,7 +24,7 @@ requirements:
 
 # PyPI wheels of ros.txt -> the ROS packages they provide (a system ROS has them as packages)
 ros_wheels:
-  ros-jazzy-rclpy: [rclpy, rcl_interfaces, builtin_interfaces, rosgraph_msgs]
+  ros-jazzy-rclpy: [rclpy, rcl_interfaces, builtin_interfaces, rosgraph_msgs, lifecycle_msgs]
   ros-jazzy-common-interfaces: [std_msgs, sensor_msgs, trajectory_msgs, diagnostic_msgs]
   ros-jazzy-rmw-fastrtps-cpp: []      # the middleware; a system ROS brings its default RMW
   ros-jazzy-ament-package: []         # colcon's ament_python build, no package names it
@@ -36,6 +36,7 @@ system_ros_only:
   launch: sim.launch.py
   launch_ros: sim.launch.py
   ros2launch: ros2 launch torque_control_ros sim.launch.py
+  ros2lifecycle: ros2 lifecycle get/set /controller (README)
 
 # top-level Python module -> rosdep key: what an `import` in a package needs declared
 imports:
@@ -58,6 +59,7 @@ imports:
   trajectory_msgs: trajectory_msgs
   diagnostic_msgs: diagnostic_msgs
   rosgraph_msgs: rosgraph_msgs
+  lifecycle_msgs: lifecycle_msgs
   tf2_msgs: tf2_msgs
   ament_index_python: ament_index_python
   launch: launch
