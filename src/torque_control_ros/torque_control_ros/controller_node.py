@@ -151,16 +151,16 @@ class ControllerNode(LifecycleNode):
         self.state_lost = False
 
         qos, made = node_runtime.PUBLISH_QOS, self._publishers_made
-        topic = self.get_parameter
+        topic = self._topic
         for name, msg_type, attribute in (
-                (topic("command_topic").value, Float64MultiArray, "command_pub"),
+                (topic("command_topic"), Float64MultiArray, "command_pub"),
                 (f"~/{contract.REFERENCE}", JointState, "reference_pub"),
                 (f"~/{contract.TRACKING_ERROR}", Float64MultiArray, "error_pub"),
                 (f"~/{contract.PARAMETER_ESTIMATES}", Float64MultiArray, "estimate_pub")):
             made.append(self.create_lifecycle_publisher(msg_type, name, qos))
             setattr(self, attribute, made[-1])
         self._subscriptions_made += [
-            self.create_subscription(JointState, topic("state_topic").value,
+            self.create_subscription(JointState, topic("state_topic"),
                                      self.on_joint_state, node_runtime.SUBSCRIBE_QOS),
             self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",
                                      self.on_trajectory, node_runtime.LATCHED_QOS)]
@@ -170,6 +170,17 @@ class ControllerNode(LifecycleNode):
         self._reference_msg = joint_state(self.model.joint_names, 0, zeros, zeros, zeros)
         self._error_msg = float_array(np.zeros(2 * self.n), (("e|ed", 2), ("joint", self.n)))
         self._estimate_msg = Float64MultiArray()
+
+    def _topic(self, parameter: str) -> str:
+        """The topic name of `parameter`, refused on one line if rcl would not take it."""
+        value = self.get_parameter(parameter).value
+        try:
+            self.resolve_topic_name(value)
+        except Exception as exc:  # rclpy's RCLError, with the rule and a source location
+            why = str(exc).splitlines()[0].removeprefix("failed to resolve name: ")
+            raise TorqueControlError(f"{parameter}: invalid topic name {value!r}: "
+                                     f"{why.split(', at ')[0]}") from exc
+        return value
 
     def _release(self) -> None:
         """Undo configure (or what a failed one created)."""
