@@ -238,3 +238,16 @@ def test_configure_activate_deactivate_activate_cleanup_configure(node, probe):
     assert [s for s, _ in answers][-20:] == steps and not old_topic
     plant.close()
     old_topic.close()
+
+
+@pytest.mark.parametrize("params, reason", [
+    ({"robot": "no_such_robot"}, "URDF file not found: no_such_robot"),
+    ({"command_topic": "bad topic"}, "command_topic: invalid topic name 'bad topic'"),
+    ({"command_joints": NAMES[::-1][:6]}, "command_joints: must name each controlled joint"),
+])
+def test_with_autostart_a_failing_configure_exits_with_2_and_one_line(node_processes, params,
+                                                                      reason):
+    proc = node_processes.start("controller", "controller", params)
+    assert proc.wait(timeout=60) == 2
+    log = node_processes.log(proc)
+    assert reason in log and "Traceback" not in log and len(log.splitlines()) == 1, log

@@ -96,6 +96,7 @@ class ControllerNode(LifecycleNode):
         self.model = self.controller = None   # while unconfigured
         self.active = False
         self.configure_error = None  # why the last configure failed
+        self.finalized = False       # shut down: no configure any more
         self.status = ControllerStatus(self.get_parameter("robot").value)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._publishers_made, self._subscriptions_made = [], []  # by configure
@@ -213,6 +214,7 @@ class ControllerNode(LifecycleNode):
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._release()
+        self.finalized = True
         return super().on_shutdown(state)
 
     # --- parameters ---------------------------------------------------------------------
@@ -423,12 +425,12 @@ class ControllerNode(LifecycleNode):
 
 
     def _publish_unconfigured(self) -> None:
-        error = self.configure_error
+        error, state = self.configure_error, "finalized" if self.finalized else "unconfigured"
         level, message = ((DiagnosticStatus.ERROR, f"unconfigured: configure failed: {error}")
-                          if error else (DiagnosticStatus.WARN, "unconfigured"))
+                          if error else (DiagnosticStatus.WARN, state))
         self.status.hardware_id = self.get_parameter("robot").value
         self.diagnostics_pub.publish(self.status.build(
-            self.get_clock().now().to_msg(), level, message, {"lifecycle": "unconfigured"}))
+            self.get_clock().now().to_msg(), level, message, {"lifecycle": state}))
 
 
 def main(args=None) -> int:
