@@ -1,6 +1,6 @@
 """ros2_control interop by configuration alone: the controller started with
 config/ros2_control_example.yaml, the probe playing both ros2_control roles with their exact
-topics and types: joint_state_broadcaster (sensor_msgs/JointState on /joint_states, the arm's
+topics, types and QoS: joint_state_broadcaster (sensor_msgs/JointState on /joint_states, the arm's
 joints among uncontrolled ones, every joint with position, velocity and effort, NaN where an
 interface is missing, in a new order every message) and an
 effort_controllers/JointGroupEffortController (std_msgs/Float64MultiArray on
@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import yaml
 from lifecycle_msgs.srv import GetState
+from rclpy.qos import qos_profile_system_default
 from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, stamp_ns
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -38,8 +39,13 @@ class Ros2Control:
 
     def __init__(self, probe):
         self.probe = probe
-        self.states = probe.node.create_publisher(JointState, "/joint_states", EVERY_MESSAGE)
+        # Both ros2_control controllers use rclcpp::SystemDefaultsQoS(); the probe keeps
+        # every command besides, to compare each one.
+        self.states = probe.node.create_publisher(JointState, "/joint_states",
+                                                  qos_profile_system_default)
         self.commands = probe.collect(Float64MultiArray, PARAMS["command_topic"], EVERY_MESSAGE)
+        self.effort_controller = probe.collect(Float64MultiArray, PARAMS["command_topic"],
+                                               qos_profile_system_default)
         self.references = probe.collect(JointState, "/controller/reference", EVERY_MESSAGE)
         self.stamp = 0
         self.sent = {}  # stamp -> (q, v) of the controlled joints, model order
@@ -106,6 +112,9 @@ def test_the_example_commands_the_effort_controller_in_its_joint_order(robot, pr
         expected = twin.compute(stamp, *robot.sent[stamp])[index]
         deviation = max(deviation, float(np.max(np.abs(command - expected))))
     assert deviation == 0.0
+    probe.wait_for(lambda: robot.effort_controller and np.array_equal(
+        robot.effort_controller[-1].data, answers[-1][1]), 5.0,
+        "the last command at a SystemDefaultsQoS subscriber")
     assert probe.node.count_publishers("/controller/commands") == 0
     print(f"\nros2_control: {len(answers)} JointStates with {len(EXTRA)} extra joints in "
           f"shuffled order answered on {PARAMS['command_topic']} in its joint order, "
