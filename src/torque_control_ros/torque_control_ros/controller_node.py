@@ -120,7 +120,8 @@ class ControllerNode(LifecycleNode):
             self._release()
             self.configure_error = exc
             if not self._autostarting:
-                self.get_logger().error(f"configure failed: {exc}")
+                one_line = "; ".join(filter(None, map(str.strip, str(exc).splitlines())))
+                self.get_logger().error(f"configure failed: {one_line}")
             return FAILURE
         except Exception:  # a bug: rclpy would turn it into ERROR without a word
             self.get_logger().error(f"configure failed:\n{traceback.format_exc()}")
