@@ -110,6 +110,7 @@ class ControllerNode(LifecycleNode):
         self.model = self.controller = None   # while unconfigured
         self.active = False
         self.configure_error = None  # why the last configure failed
+        self.finalized = False       # shut down: no configure any more
         self.status = ControllerStatus(self.get_parameter("robot").value)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.applied_pub = self.create_publisher(
@@ -136,7 +137,8 @@ class ControllerNode(LifecycleNode):
             self._release()
             self.configure_error = exc
             if not self._autostarting:
-                self.get_logger().error(f"configure failed: {exc}")
+                one_line = "; ".join(filter(None, map(str.strip, str(exc).splitlines())))
+                self.get_logger().error(f"configure failed: {one_line}")
             return FAILURE
         except Exception:  # a bug: rclpy would turn it into ERROR without a word
             self.get_logger().error(f"configure failed:\n{traceback.format_exc()}")
@@ -169,9 +171,9 @@ class ControllerNode(LifecycleNode):
         self.state_lost = False
 
         qos, made = node_runtime.PUBLISH_QOS, self._publishers_made
-        topic = self.get_parameter
+        topic = self._topic
         for name, msg_type, attribute in (
-                (topic("command_topic").value, Float64MultiArray, "command_pub"),
+                (topic("command_topic"), Float64MultiArray, "command_pub"),
                 (f"~/{contract.REFERENCE}", JointState, "reference_pub"),
                 (f"~/{contract.TRACKING_ERROR}", Float64MultiArray, "error_pub"),
                 (f"~/{contract.PARAMETER_ESTIMATES}", Float64MultiArray, "estimate_pub")):
@@ -186,7 +188,7 @@ class ControllerNode(LifecycleNode):
             self.model.joint_names, self.model.limits, points, self._trajectory_accepted,
             self._trajectory_rejected)
         self._subscriptions_made += [
-            self.create_subscription(JointState, topic("state_topic").value,
+            self.create_subscription(JointState, topic("state_topic"),
                                      self.on_joint_state, NEWEST_STATE_QOS),
             self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",
                                      self.trajectories.submit, node_runtime.LATCHED_QOS,
@@ -203,6 +205,17 @@ class ControllerNode(LifecycleNode):
         self._error_msg = float_array(np.zeros(2 * self.n), array_layouts.error_blocks(names))
         self._estimate_msg = float_array(self.model.pi, array_layouts.estimate_blocks(
             names, self.model.pi.size))
+
+    def _topic(self, parameter: str) -> str:
+        """The topic name of `parameter`, refused on one line if rcl would not take it."""
+        value = self.get_parameter(parameter).value
+        try:
+            self.resolve_topic_name(value)
+        except Exception as exc:  # rclpy's RCLError, with the rule and a source location
+            why = str(exc).splitlines()[0].removeprefix("failed to resolve name: ")
+            raise TorqueControlError(f"{parameter}: invalid topic name {value!r}: "
+                                     f"{why.split(', at ')[0]}") from exc
+        return value
 
     def _release(self) -> None:
         """Undo configure (or what a failed one created)."""
@@ -238,6 +251,7 @@ class ControllerNode(LifecycleNode):
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._release()
+        self.finalized = True
         return super().on_shutdown(state)
 
     # --- parameters ---------------------------------------------------------------------
@@ -473,12 +487,12 @@ class ControllerNode(LifecycleNode):
 
 
     def _publish_unconfigured(self) -> None:
-        error = self.configure_error
+        error, state = self.configure_error, "finalized" if self.finalized else "unconfigured"
         level, message = ((DiagnosticStatus.ERROR, f"unconfigured: configure failed: {error}")
-                          if error else (DiagnosticStatus.WARN, "unconfigured"))
+                          if error else (DiagnosticStatus.WARN, state))
         self.status.hardware_id = self.get_parameter("robot").value
         self.diagnostics_pub.publish(self.status.build(
-            self.get_clock().now().to_msg(), level, message, {"lifecycle": "unconfigured"}))
+            self.get_clock().now().to_msg(), level, message, {"lifecycle": state}))
 
 
 def main(args=None) -> int:
