@@ -143,8 +143,8 @@ class ReplayNode(Node):
                 if time.monotonic() > deadline:
                     raise TimeoutError(f"replay: step {k}: no command within "
                                        f"{STEP_TIMEOUT:g} s")
-                if time.monotonic() > resend:
-                    self._send(step)
+                if time.monotonic() > resend:  # re-sent, not recorded twice
+                    self._send(step, record=False)
                     resend = time.monotonic() + RESEND_PERIOD
                 executor.spin_once(timeout_sec=0.005)
             if (k + 1) % 1000 == 0:
@@ -154,7 +154,7 @@ class ReplayNode(Node):
                         >= len(steps) or not self.writer, STEP_TIMEOUT, "last reference")
         return np.array([_decode_command(c) for c in self.commands[:len(steps)]])
 
-    def _send(self, step) -> None:
+    def _send(self, step, record: bool = True) -> None:
         clock = Clock()
         clock.clock.sec, clock.clock.nanosec = contract.split_ns(step.stamp_ns)
         self.clock_pub.publish(clock)
@@ -166,7 +166,8 @@ class ReplayNode(Node):
             data = serialize_message(msg)
         self.sent_ns = step.stamp_ns
         self.state_pub.publish(data)
-        self._record(contract.STATE_TOPIC, data, step.stamp_ns)
+        if record:
+            self._record(contract.STATE_TOPIC, data, step.stamp_ns)
 
     def _record(self, topic: str, data: bytes, stamp_ns: int) -> None:
         if self.writer is not None:
