@@ -100,3 +100,26 @@ def test_recorder_starts_and_stops_without_publishers(processes, tmp_path):
     run = McapRun(str(path))
     assert not run.truncated and run.messages == []
     assert "torque_control.versions" in run.metadata
+
+
+def test_records_with_only_the_workspace_install_on_ament_prefix_path(processes, tmp_path):
+    """As `source install/setup.bash` leaves it without scripts/env.sh: the PyPI ROS wheels'
+    .msg files are under the interpreter's prefix (sys.prefix/share), not on the path."""
+    root = Path(__file__).resolve().parents[2] / "install"
+    processes.env["AMENT_PREFIX_PATH"] = os.pathsep.join(
+        str(p) for p in sorted(root.iterdir()) if p.is_dir() and (p / "share").is_dir())
+    assert ".venv" not in processes.env["AMENT_PREFIX_PATH"]
+    path = tmp_path / "plain_colcon.mcap"
+    published, code = record_burst(processes, str(path), 200, signal.SIGINT)
+    assert code == 0, processes.log("recorder")
+    counts = McapRun(str(path)).counts()
+    assert all(counts.get(t) == n for t, n in published.items()), (published, counts)
+
+
+def test_a_type_without_definition_fails_at_start_in_one_line(processes, tmp_path):
+    recorder = processes.start("recorder", "--ros-args", "-p", f"output:={tmp_path}/x.mcap",
+                               "-p", "topics:=['/x:std_msgs/msg/NoSuchType']")
+    assert recorder.wait(timeout=60) == 2
+    lines = [line for line in processes.log("recorder").splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in lines[0], lines
+    assert "std_msgs/msg/NoSuchType" in lines[0] and "share" in lines[0], lines

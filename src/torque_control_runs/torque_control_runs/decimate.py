@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-PLOT_POINTS = 20000  # samples kept per series at least (a plot is ~1000 pixels wide)
+PLOT_POINTS = 5000  # samples kept per series at least (a plot is ~1000 pixels wide)
 
 
 class Decimated:

@@ -24,19 +24,21 @@ class MissingDefinition(TorqueControlError):
 
 
 def _module_shares(package: str) -> list[str]:
-    """share/ of each prefix above the package's Python module (.../lib/pythonX/site-packages
-    /<package>): where its .msg files are installed next to it. The module is not imported."""
+    """share/ of the install prefix of the package's Python module (<prefix>/lib/pythonX.Y/
+    site-packages/<package>): where its .msg files are installed. It is not imported."""
     try:
         spec = importlib.util.find_spec(package)
     except (ImportError, ValueError):  # refused (a ROS-free process) or not a package
         return []
     if spec is None or not spec.submodule_search_locations:
         return []
-    here, out = os.path.abspath(list(spec.submodule_search_locations)[0]), []
+    here = os.path.abspath(list(spec.submodule_search_locations)[0])
     while os.path.dirname(here) != here:
         here = os.path.dirname(here)
-        out.append(os.path.join(here, "share"))
-    return out
+        if os.path.basename(here) in ("site-packages", "dist-packages"):
+            return [os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(here))),
+                                 "share")]
+    return []
 
 
 def _share_dirs(package: str) -> list[str]:
