@@ -9,7 +9,7 @@ import sys
 import pytest
 from torque_control_runs import offline_replay
 
-from conftest import ROOT
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 CONFIG = os.path.join(ROOT, "config", "sim.yaml")
 DURATION = 3.0  # [s] sim time: the 512 KiB are full after about a second

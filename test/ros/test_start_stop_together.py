@@ -19,7 +19,8 @@ from torque_control_runs import offline_replay
 from torque_control_runs.contract import STATE_TOPIC
 from torque_control_runs.mcap_reader import McapRun
 
-from conftest import INSTALL_LIB, ROOT
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+INSTALL_LIB = os.path.join(ROOT, "install", "torque_control_ros", "lib", "torque_control_ros")
 
 CONFIG = os.path.join(ROOT, "config", "sim.yaml")
 RUNS = 20
