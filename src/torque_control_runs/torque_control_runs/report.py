@@ -131,7 +131,12 @@ def read(path: str) -> RunData:
                     compute.append((m.log_time_ns * 1e-9, float(values["loop time mean [ms]"]),
                                     float(values["loop time max [ms]"])))
     estimates = [row[4] for row in series.rows]
-    adaptive = all(e is not None for e in estimates) and estimates
+    known = [e for e in estimates if e is not None]
+    adaptive = bool(known) and len({e.size for e in known}) == 1
+    if adaptive:  # a step given out before its estimate came (the first): the next one's
+        fill = known[0]
+        for k in range(len(estimates)):
+            fill = estimates[k] = estimates[k] if estimates[k] is not None else fill
     return RunData(recording, run, series.column(0), series.column(1, n),
                    series.column(2, n), series.column(3, n),
                    np.array(estimates) if adaptive else np.zeros((0, 0)), limits,

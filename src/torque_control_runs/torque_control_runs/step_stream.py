@@ -126,6 +126,7 @@ class StepStream:
         self.applied: deque = deque()           # (stamp, changes)
         self.next: int | None = None
         self.trajectory_seen = False
+        self.estimating = False  # the law publishes estimates (seen one)
         self.last_reference = -1
         self.high = -1
         self.last_stamp = -1
@@ -157,6 +158,7 @@ class StepStream:
             self.errors[m.sequence] = np.asarray(m.decode().data, dtype=float)
         elif topic == ESTIMATES_TOPIC:
             self.estimates.append((m.publish_time_ns, np.asarray(m.decode().data, float)))
+            self.estimating = True
         elif topic == TRAJECTORY_TOPIC:
             event = ("trajectory", _trajectory(m), m.data)
             if not self.trajectory_seen and not self.emitted:
@@ -211,9 +213,13 @@ class StepStream:
 
     # --- output -----------------------------------------------------------------------
     def _complete(self, seq: int) -> bool:
-        ref = self.references.get(seq)
-        return (seq in self.commands and ref is not None and ref[0] in self.states
-                and not self.previous_hole)
+        """Every part of the step is in: command, reference, state and, while the law
+        publishes estimates, its estimate (published after the command)."""
+        ref, command = self.references.get(seq), self.commands.get(seq)
+        return (command is not None and ref is not None and ref[0] in self.states
+                and not self.previous_hole
+                and (not self.estimating or (self.estimates
+                                             and self.estimates[-1][0] >= command[1])))
 
     def _ready(self) -> list:
         out = []
