@@ -55,10 +55,14 @@ def test_live_run_with_a_gain_change_replays_offline(processes, tmp_path):
         f"live run replays with {np.max(result.deviation):.3e} N m")
     assert stamps[0] == 0  # from the first step
     # The controller stamped the change with the state it first acted on: placed there.
-    applied = [m.decode() for m in run.topic("/controller/applied_parameters")]
+    # (its first event, at the first step, holds every start value, whenever the recorder
+    # read the parameters)
+    start, *applied = [m.decode() for m in run.topic("/controller/applied_parameters")]
+    assert start.stamp.sec == start.stamp.nanosec == 0
+    assert "controller_type" in [p.name for p in start.changed_parameters]
     assert [p.name for e in applied for p in e.changed_parameters] == ["computed_torque.kp"]
     at = [k for k, s in enumerate(recording.steps) if any(e[0] == "applied" for e in s.events)]
-    assert [recording.steps[k].stamp_ns for k in at] == [applied[0].stamp.nanosec +
+    assert [recording.steps[k].stamp_ns for k in at] == [0, applied[0].stamp.nanosec +
                                                          applied[0].stamp.sec * 10**9]
     # Without the recorded change the replay does not match: the change was replayed.
     frozen = offline_replay.replay(recording, {"computed_torque.kp": 400.0})

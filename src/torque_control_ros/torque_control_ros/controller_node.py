@@ -83,7 +83,10 @@ class ControllerNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.applied_pub = self.create_publisher(ParameterEvent, f"~/{contract.APPLIED_PARAMETERS}",
                                                  node_runtime.APPLIED_QOS)
-        self._applied = []  # Parameter messages applied, not yet stamped with a state
+        # Parameter messages applied, not yet stamped with a state; the first stamped event
+        # carries every live value: the run's start set, whenever the recorder reads them
+        self._applied = [Parameter(name, value=value).to_parameter_msg()
+                         for name, value in self.values.items()]
         self.create_subscription(JointState, contract.STATE_TOPIC, self.on_joint_state,
                                  node_runtime.SUBSCRIBE_QOS)
         self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",
@@ -216,6 +219,9 @@ class ControllerNode(Node):
         publishers = (self.command_pub, self.reference_pub, self.error_pub, self.estimate_pub)
         if all(node_runtime.matched_with(self, p, contract.RECORDER) for p in publishers):
             self._await_recorder = False
+        else:  # a recorder that never comes (or records other topics) would stop the run here
+            self.get_logger().info("waiting for the recorder on the per-step topics",
+                                   throttle_duration_sec=5.0)
         return not self._await_recorder
 
     # --- timers -------------------------------------------------------------------------

@@ -178,6 +178,9 @@ class PlantNode(Node):
             if (self.state_pub.get_subscription_count() < self.waiting_for
                     or self.command_sub.get_publisher_count() < 1
                     or not node_runtime.matched_with(self, self.state_pub, self.recorder)):
+                if self.recorder:  # a recorder that never comes (or records other topics)
+                    self.get_logger().info("waiting for the controller and the recorder on "
+                                           f"{contract.STATE_TOPIC}", throttle_duration_sec=5.0)
                 return
             self.waiting_for = 0
             self.publish_state()

@@ -396,12 +396,19 @@ def _run(recording: Recording, steps, parameters: dict, changes: list[_Change],
     total = len(steps) if isinstance(steps, list) else 0
     every = max(1, total // 10) if total else 10000
     gap = False
+    started = False
     for k, step in enumerate(steps):
+        if not started:  # the controller's first stamped event: its values at the start
+            start = {p: v for kind, payload, _ in step.events if kind == "applied"
+                     for p, v in payload.items() if p not in (ignored or {})}
+            if start:
+                controller = build_controller(recording.model, {**parameters, **start})
         for kind, payload, _ in step.events:
             if kind == "trajectory":
                 _set_trajectory(controller, payload)
-            elif kind == "applied":
+            elif kind == "applied" and started:
                 controller.apply({p: v for p, v in payload.items() if p not in (ignored or {})})
+        started = True
         if controller.trajectory is None:
             raise TorqueControlError(f"{recording.path}: command {k} was recorded before "
                                      "any valid trajectory")

@@ -14,8 +14,8 @@ one state recorded between its neighbours' stamps. A step with no state at all i
 reference the recorder did not get at the end of the file (the stop) is a trailing unpaired
 command: reported, and replayed when its state is recorded.
 
-Memory is bounded: a step is given out once its parts are in (or `LAG` steps later with
-what arrived), so a replay of any length holds a few thousand messages.
+Memory is bounded: a step is given out `LAG` steps after it (with what arrived by then),
+so a replay of any length holds a few thousand steps.
 """
 
 from __future__ import annotations
@@ -212,21 +212,13 @@ class StepStream:
             self.next = seq
 
     # --- output -----------------------------------------------------------------------
-    def _complete(self, seq: int) -> bool:
-        """Every part of the step is in: command, reference, state and, while the law
-        publishes estimates, its estimate (published after the command)."""
-        ref, command = self.references.get(seq), self.commands.get(seq)
-        return (command is not None and ref is not None and ref[0] in self.states
-                and not self.previous_hole
-                and (not self.estimating or (self.estimates
-                                             and self.estimates[-1][0] >= command[1])))
-
     def _ready(self) -> list:
         out = []
         if not self.trajectory_seen:  # the controller commands only once it has one
             return out
-        while self.next is not None and (self._complete(self.next)
-                                         or self.next <= self.high - self.lag):
+        # LAG steps behind the newest: the parts of a step, and a parameter change stamped
+        # with it, may reach the recorder in any order within its backlog
+        while self.next is not None and self.next <= self.high - self.lag:
             step = self._emit(self.next, False)
             if step is not None:
                 out.append(step)
