@@ -163,6 +163,10 @@ class ControllerNode(LifecycleNode):
         self.command_order = command_order(self.model.joint_names, self.command_joint_names)
         self.state_timeout = positive_seconds("state_timeout", self.values["state_timeout"])
         self.controller = Controller(self.model, self.values)
+        # Parameter messages applied, not yet stamped with a state; the first stamped event
+        # carries every live value: the run's start set, whenever the recorder reads them
+        self._applied = [Parameter(name, value=value).to_parameter_msg()
+                         for name, value in self.values.items()]
 
         self.reader = JointStateReader(self.model.joint_names)
         self.status = ControllerStatus(self.get_parameter("robot").value)
@@ -416,6 +420,9 @@ class ControllerNode(LifecycleNode):
         publishers = (self.command_pub, self.reference_pub, self.error_pub, self.estimate_pub)
         if all(node_runtime.matched_with(self, p, contract.RECORDER) for p in publishers):
             self._await_recorder = False
+        else:  # a recorder that never comes (or records other topics) would stop the run here
+            self.get_logger().info("waiting for the recorder on the per-step topics",
+                                   throttle_duration_sec=5.0)
         return not self._await_recorder
 
     def close(self) -> None:  # node_runtime.run calls it before destroy_node
