@@ -60,6 +60,9 @@ def ros_parameters_file(parameters: dict, node: str) -> str:
         for part in path:
             branch = branch.setdefault(part, {})
         branch[leaf] = _plain(value)
+    # The record may hold more than this node version declares (a sim recording's scenario
+    # and seed, a parameter of an older version): not a typo, so the node goes on.
+    tree["allow_unknown_parameters"] = True
     return yaml.safe_dump({node: {"ros__parameters": tree}}, sort_keys=False)
 
 

@@ -101,7 +101,10 @@ def run(args) -> int:
         at_start = died in children and (not probe.clock_seen or time.monotonic()
                                           - children[died].started_at < START_WINDOW)
     finally:
-        codes = _stop_all(children)
+        # after a start failure the others may still be importing: SIGTERM ends such a
+        # process quietly (SIGINT would raise KeyboardInterrupt, a traceback); a running
+        # node takes either as its stop
+        codes = _stop_all(children, signal.SIGTERM if at_start else signal.SIGINT)
         probe.close()
     if at_start:  # the node's own reason (its last stderr line), at once
         proc = children[died]
@@ -240,7 +243,7 @@ def _progress(probe: _Probe) -> str:
             f"max |e_i| = {np.max(np.abs(e)):.3e} rad")
 
 
-def _stop_all(children: dict) -> dict:
+def _stop_all(children: dict, first=signal.SIGINT) -> dict:
     """SIGINT the plant (the loop stops), then, after the recorder has drained the last
     samples, the other nodes, then the recorder; escalate to SIGTERM and SIGKILL after
     STOP_TIMEOUT each; return name -> exit code."""
@@ -249,7 +252,7 @@ def _stop_all(children: dict) -> dict:
               [n for n in children if n == RECORDER]]
     codes = {}
     for group in groups:
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        for sig in dict.fromkeys((first, signal.SIGTERM, signal.SIGKILL)):
             running = [n for n in group if children[n].poll() is None]
             for name in running:
                 children[name].send_signal(sig)
