@@ -36,6 +36,7 @@ def test_sections_are_read_with_nested_names_joined(tmp_path):
     ("controller:\n  ros__parameters:\n    t: [100, 100.5]\n",
      "controller: t: a list must hold values of one type, got float, int"),
     ("controller: [\n", "is not YAML"),
+    ("controller:\n  ros__parameters:\n", "section 'controller': ros__parameters is empty"),
 ])
 def test_a_bad_file_is_one_line(tmp_path, text, expected):
     with pytest.raises(ParamsFileError, match=None) as info:

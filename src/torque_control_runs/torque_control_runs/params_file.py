@@ -52,7 +52,10 @@ def read(path: str) -> dict[str, dict[str, object]]:
             raise ParamsFileError(f"params file {path}: section {section!r}: unknown key "
                                   f"{extra[0]!r}{did_you_mean(str(extra[0]), [PARAMETERS_KEY])}"
                                   f"; only {PARAMETERS_KEY} belongs there")
-        parameters = body[PARAMETERS_KEY] or {}
+        parameters = body[PARAMETERS_KEY]
+        if parameters is None:  # rcl refuses the whole file
+            raise ParamsFileError(f"params file {path}: section {section!r}: "
+                                  f"{PARAMETERS_KEY} is empty (remove the section)")
         if not isinstance(parameters, dict):
             raise ParamsFileError(f"params file {path}: section {section!r}: "
                                   f"{PARAMETERS_KEY} must be a mapping")
