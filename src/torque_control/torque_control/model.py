@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from . import urdf_edit
 from .errors import ModelError
-from .robots import resolve_robot
+from .robots import ROBOTS, resolve_robot
 
 _ACTUATED_NQ1 = ("JointModelR", "JointModelP")  # revolute / prismatic, any axis
 
@@ -58,13 +58,12 @@ class RobotModel:
 
         Raises:
             ModelError: the file is missing or not a loadable URDF, a joint is unknown, a limit
-                kind is unknown, a joint lacks a limit (and no override gives it), or a lower
-                position limit is not below the upper one.
+                kind is unknown, a joint lacks a limit (and no override gives it), a lower
+                position limit is not below the upper one, there is no joint to control, or a
+                controlled joint is continuous (refused by name: not supported).
         """
         path, default_joints = resolve_robot(path)
         if not os.path.isfile(path):
-            from .robots import ROBOTS
-
             raise ModelError(f"URDF file not found: {path} (or a robot name: "
                              f"{', '.join(ROBOTS)})")
         try:
