@@ -64,7 +64,7 @@ from std_msgs.msg import Float64MultiArray
 from torque_control.controller import DEFAULTS, Controller, positive_seconds
 from torque_control.design import default_values
 from torque_control.errors import TorqueControlError
-from torque_control.laws import law_names
+from torque_control.laws import gains_class, law_names
 from torque_control.state_guard import StateRejected, default_margin
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
 from torque_control.trajectories import DEFAULT_MAX_POINTS
@@ -269,6 +269,15 @@ class ControllerNode(LifecycleNode):
                 "std_msgs/Float64MultiArray torque output (e.g. a ros2_control "
                 "JointGroupEffortController's /<name>/commands)" + CONFIGURE_TIME)),
         ]
+
+    @staticmethod
+    def declared_at_configure() -> list[str]:
+        """The names configure declares (`_robot_parameters`, `joints`, `command_joints`):
+        known before it, for the params-file check (`param_check`)."""
+        gains = [f"{law}.{spec.name}" for law in law_names()
+                 for spec in gains_class(law).field_specs()]
+        return [*gains, "torque_limits", "state_guard.position_margin", "joints",
+                "command_joints"]
 
     def _robot_parameters(self):
         """The live parameters whose defaults come from the loaded robot (the gains are

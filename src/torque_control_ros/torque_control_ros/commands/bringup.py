@@ -90,7 +90,10 @@ def run(args) -> int:
         at_start = died in children and (not probe.clock_seen or time.monotonic()
                                           - children[died].started_at < START_WINDOW)
     finally:
-        codes = _stop_all(children)
+        # after a start failure the others may still be importing: SIGTERM ends such a
+        # process quietly (SIGINT would raise KeyboardInterrupt, a traceback); a running
+        # node takes either as its stop
+        codes = _stop_all(children, signal.SIGTERM if at_start else signal.SIGINT)
         probe.close()
     recording_cut = codes.get(RECORDER) == EXIT_DISK_FULL
     if at_start:  # the node's own reason (its last stderr line), at once
@@ -222,11 +225,11 @@ def _progress(probe: _Probe) -> str:
             f"max |e_i| = {np.max(np.abs(e)):.3e} rad")
 
 
-def _stop_all(children: dict) -> dict:
-    """SIGINT every node at once (as launch does on Ctrl-C; the recorder drains, the others
-    flush to it); escalate to SIGTERM and SIGKILL after STOP_TIMEOUT each; return name ->
-    exit code."""
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+def _stop_all(children: dict, first=signal.SIGINT) -> dict:
+    """`first` (SIGINT) to every node at once (as launch does on Ctrl-C; the recorder
+    drains, the others flush to it); escalate to SIGTERM and SIGKILL after STOP_TIMEOUT
+    each; return name -> exit code."""
+    for sig in dict.fromkeys((first, signal.SIGTERM, signal.SIGKILL)):
         running = [n for n in children if children[n].poll() is None]
         for name in running:
             children[name].send_signal(sig)
