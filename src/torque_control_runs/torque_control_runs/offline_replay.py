@@ -358,7 +358,21 @@ def _restart(controller: Controller, step: Step) -> tuple[bool, str]:
     if step.estimate is None:
         return False, "no recorded estimate at the restart"
     estimate.restart(step.estimate, step.stamp_ns * 1e-9)
+    prediction = getattr(controller.switch.law, "prediction", None)
+    if prediction is not None:  # its last state is in the gap: rebuilt at this step
+        prediction.reset()
     return True, "restarted from the recorded estimate"
+
+
+def _reseed(controller: Controller, step: Step) -> bool:
+    """The step after a restart: the estimate again from the file (the update at the
+    restart lacked the prediction error's previous state, which now is this law's again);
+    False where the file has no estimate there."""
+    estimate = getattr(controller.switch.law, "estimate", None)
+    if estimate is None or step.estimate is None:
+        return estimate is None
+    estimate.restart(step.estimate)  # its dt stays the step's: the prediction error runs
+    return True
 
 
 FIRST_SEQUENCE = 1  # a publisher's first sample (the recorder keeps DDS's numbering)
@@ -395,7 +409,7 @@ def _run(recording: Recording, steps, parameters: dict, changes: list[_Change],
     pending, located = list(changes), []
     total = len(steps) if isinstance(steps, list) else 0
     every = max(1, total // 10) if total else 10000
-    gap = False
+    gap = reseed = False
     started = False
     for k, step in enumerate(steps):
         if not started:  # the controller's first stamped event: its values at the start
@@ -420,12 +434,19 @@ def _run(recording: Recording, steps, parameters: dict, changes: list[_Change],
                 _STAMPS_CHANGES in recording.parameters:  # DDS numbering: 1 is the first
             exact, why = _missed_start(controller, step, recording.period_ns)
             result.segments.append(Segment(t, t, exact=exact, why=why))
+            reseed = exact
         elif not result.segments:
             result.segments.append(Segment(t, t, why="from the start"))
         elif gap:
             exact, why = _restart(controller, step)
             result.segments.append(Segment(t, t, exact=exact, why=why))
-            gap = False
+            gap, reseed = False, exact
+        elif reseed:
+            if not _reseed(controller, step):
+                segment = result.segments[-1]
+                segment.exact = False
+                segment.why += "; no recorded estimate at the step after it"
+            reseed = False
         computed = None
         while pending:
             change = pending[0]

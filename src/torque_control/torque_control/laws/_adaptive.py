@@ -129,12 +129,14 @@ class ParameterEstimate:
         self.pi_hat[:] = pi_hat
         self._project()
 
-    def restart(self, pi_hat: np.ndarray, t: float) -> None:
+    def restart(self, pi_hat: np.ndarray, t: float | None = None) -> None:
         """Continue from an estimate known at time t (a replay after a gap in the recording):
-        the next `advance(t)` keeps it, as the estimate's own update would have left it."""
+        the next `advance(t)` keeps it, as the estimate's own update would have left it.
+        Without t, the next `advance` keeps it too and still sees the step's real dt."""
         self.pi_hat[:] = pi_hat
         self.rate[:] = 0.0
-        self._t_prev = t
+        if t is not None:
+            self._t_prev = t
 
     def _project(self) -> None:
         np.clip(self.pi_hat, self.lower, self.upper, out=self.pi_hat)
