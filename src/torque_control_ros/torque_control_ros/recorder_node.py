@@ -43,7 +43,7 @@ from torque_control_runs import contract, run_info
 from torque_control_runs.derived_tf import DerivedTf
 from torque_control_runs.mcap_writer import McapRunWriter
 from torque_control_runs.msg_definitions import message_definition
-from torque_control_runs.stamp_clock import StampClock
+from torque_control_runs.stamp_clock import StampClock, cdr_event_node
 
 from . import node_runtime
 
@@ -119,6 +119,7 @@ class Recorder(Node):
         self._subscriptions_by_topic = {}
         self._raw_subscriptions = []  # (topic, type, subscription), drained together
         self._clock = self.get_clock()
+        self._own_name = self.get_fully_qualified_name()
         self._param_clients = {}  # node -> (list, get) clients while being described
         self._asked = set()
         self._hooks = {}  # topic -> f(data) run on each message taken, before it is written
@@ -170,6 +171,8 @@ class Recorder(Node):
             return
         if self.disk_full:
             return
+        if topic == contract.EVENTS_TOPIC and cdr_event_node(data) == self._own_name:
+            return  # this recorder's own parameters (declared at its start) are not the run's
         hook = self._hooks.get(topic)
         if hook is not None:  # the stamp clock first, then the derived /tf
             hook(data)

@@ -26,6 +26,18 @@ def cdr_stamp_ns(data: bytes) -> int | None:
     return sec * NS + nanosec
 
 
+def cdr_event_node(data: bytes) -> str | None:
+    """The `node` of an rcl_interfaces/ParameterEvent (a Time, then that string) from its
+    CDR bytes; None if unreadable."""
+    order = {b"\x00\x01": "<", b"\x00\x00": ">"}.get(bytes(data[:2]))
+    if order is None or len(data) < 16:
+        return None
+    (size,) = struct.unpack_from(order + "I", data, 12)
+    if size < 1 or len(data) < 16 + size:
+        return None
+    return bytes(data[16:15 + size]).decode("utf-8", "replace")  # without the NUL
+
+
 class StampClock:
     """`take(data)` for every /clock and /joint_states message taken, `now()` the log time."""
 

@@ -121,6 +121,7 @@ class StepStream:
         self.references: dict[int, tuple] = {}  # seq -> (stamp, q_d, v_d, a_d)
         self.errors: dict[int, np.ndarray] = {}
         self.estimates: deque = deque()         # (publish ns, pi^)
+        self.adaptive = False                   # estimates recorded: a step waits for its own
         self.pending: list = []                 # events until the next command
         self.head: list = []                    # the first trajectory: before step 0
         self.applied: deque = deque()           # (stamp, changes)
@@ -157,6 +158,7 @@ class StepStream:
             self.errors[m.sequence] = np.asarray(m.decode().data, dtype=float)
         elif topic == ESTIMATES_TOPIC:
             self.estimates.append((m.publish_time_ns, np.asarray(m.decode().data, float)))
+            self.adaptive = True
         elif topic == TRAJECTORY_TOPIC:
             event = ("trajectory", _trajectory(m), m.data)
             if not self.trajectory_seen and not self.emitted:
@@ -212,8 +214,17 @@ class StepStream:
     # --- output -----------------------------------------------------------------------
     def _complete(self, seq: int) -> bool:
         ref = self.references.get(seq)
-        return (seq in self.commands and ref is not None and ref[0] in self.states
-                and not self.previous_hole)
+        command = self.commands.get(seq)
+        return (command is not None and ref is not None and ref[0] in self.states
+                and not self.previous_hole and self._estimate_in(command[1]))
+
+    def _estimate_in(self, command_ns: int) -> bool:
+        """While adaptive, the step's pi^ (published after its command) came too: it
+        follows the reference in the file, so a step complete without it would lose it (a
+        law that stops publishing estimates: the step goes out after LAG)."""
+        if not self.adaptive:  # not known before the first pi^: step 0 waits for step 1
+            return self.emitted > 0 or self.high > self.next
+        return bool(self.estimates) and self.estimates[-1][0] >= command_ns
 
     def _ready(self) -> list:
         out = []
