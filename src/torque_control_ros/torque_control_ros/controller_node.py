@@ -302,6 +302,9 @@ class ControllerNode(LifecycleNode):
         """Apply a validated set from the next step on (see `Controller.apply`)."""
         if self.controller is None:
             return
+        params = [p for p in params if p.name in self.values]  # a later declaration
+        if not params:  # (allow_unknown_parameters, at start) is no change
+            return
         self.values, self.state_timeout = self._pending
         self._applied += [p.to_parameter_msg() for p in params]
         if self.controller.apply(self.values):

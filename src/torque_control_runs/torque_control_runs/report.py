@@ -304,7 +304,7 @@ def summary(data: RunData, result, plots: list[str]) -> str:
     lines = [f"# Run report: {os.path.basename(data.recording.path)}", "",
              f"- recorded by: {described.get('recorded_by', 'unknown')}",
              f"- controller: {p.get('controller_type')} on {p.get('robot')} "
-             f"({model.n} joints), scenario {p.get('scenario', 'nominal')}",
+             f"({model.n} joints), scenario {described.get('scenario', 'nominal')}",
              f"- duration: {f['last_t'] - f['first_t']:.3f} s, {f['steps']} control steps, "
              f"period {1e3 * dt:.3f} ms",
              "- versions: " + ", ".join(f"{k} {v}" for k, v in sorted(versions.items())),

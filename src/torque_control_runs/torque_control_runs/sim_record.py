@@ -28,11 +28,12 @@ TOPICS = {topic: (RECORDED_TOPICS[topic], _LATCHED if topic in LATCHED_TOPICS el
                         TF_STATIC_TOPIC, TF_TOPIC)}
 
 
-def controller_parameters(law, robot: str, scenario: str, seed: int, torque_limits,
-                          torque_qp=None) -> dict:
-    """The controller node's parameter values that reproduce `law` (and `torque_qp`)."""
+def controller_parameters(law, robot: str, torque_limits, torque_qp=None) -> dict:
+    """The controller node's parameter values that reproduce `law` (and `torque_qp`): only
+    names the node declares (its params-file check refuses others; the scenario is in the
+    run record)."""
     values = {"controller_type": law.name, "robot": robot, "robot_description": "",
-              "joints": list(law.model.joint_names), "scenario": scenario, "seed": seed,
+              "joints": list(law.model.joint_names),
               "torque_limits": np.asarray(torque_limits, dtype=float).tolist(),
               "torque_qp.enabled": torque_qp is not None}
     for name in law_names():
@@ -70,10 +71,11 @@ def record_simulation(path: str, result, law, trajectory, *, robot: str, scenari
     with McapRunWriter(path, compression=compression) as w:
         w.add_metadata(run_info.VERSIONS, run_info.versions())
         w.add_metadata(run_info.RUN, {"recorded_by": "torque-control sim --record",
-                                      "scenario": scenario, "command_topic": COMMAND_TOPIC,
+                                      "scenario": scenario, "seed": seed,
+                                      "command_topic": COMMAND_TOPIC,
                                       "log_time": "stamps"})
         w.add_metadata(run_info.PARAMETERS + CONTROLLER, run_info.parameters_record(
-            controller_parameters(law, robot, scenario, seed, torque_limits, torque_qp), 0))
+            controller_parameters(law, robot, torque_limits, torque_qp), 0))
         w.add_metadata(run_info.ROBOT_DESCRIPTION,
                        run_info.robot_record(robot, law.model.urdf_xml))
         estimates = result.signals.get("pi_hat")  # only adaptive laws publish estimates
