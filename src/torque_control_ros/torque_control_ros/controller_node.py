@@ -283,7 +283,7 @@ class ControllerNode(LifecycleNode):
         if self.controller is None:
             return SetParametersResult(successful=True)
         for p in params:
-            if p.name in CONFIGURE_PARAMETERS:
+            if p.name in CONFIGURE_PARAMETERS and p.value != self.get_parameter(p.name).value:
                 return SetParametersResult(successful=False, reason=(
                     f"{p.name}: read-only while configured (cleanup, set, configure)"))
         candidate = dict(self.values)
