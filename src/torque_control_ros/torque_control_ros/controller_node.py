@@ -331,7 +331,7 @@ class ControllerNode(LifecycleNode):
         if self.controller is None:
             return SetParametersResult(successful=True)
         for p in params:
-            if p.name in CONFIGURE_PARAMETERS:
+            if p.name in CONFIGURE_PARAMETERS and p.value != self.get_parameter(p.name).value:
                 return SetParametersResult(successful=False, reason=(
                     f"{p.name}: read-only while configured (cleanup, set, configure)"))
         candidate = dict(self.values)
@@ -349,6 +349,9 @@ class ControllerNode(LifecycleNode):
     def on_parameters_set(self, params: list[Parameter]) -> None:
         """Apply a validated set from the next step on (see `Controller.apply`)."""
         if self.controller is None:
+            return
+        params = [p for p in params if p.name in self.values]  # a later declaration
+        if not params:  # (allow_unknown_parameters, at start) is no change
             return
         self.values, self.state_timeout = self._pending
         self._applied += [p.to_parameter_msg() for p in params]
