@@ -38,6 +38,10 @@ class _Blend:
             self._t = t
         return self.shape(min(max(self._elapsed / self.blend_time, 0.0), 1.0))
 
+    def chain(self) -> list:
+        """This blend and those it blends out of (their clocks are its state)."""
+        return [self, *(self.old.chain() if isinstance(self.old, _Blend) else [])]
+
     def laws(self) -> list:
         old = self.old.laws() if isinstance(self.old, _Blend) else [self.old]
         return [*old, self.new]
@@ -74,6 +78,21 @@ class BumplessSwitch:
         outgoing = self._blend if self._blend is not None else self.law
         self._blend = _Blend(outgoing, new_law, t, self.blend_time, self.shape)
         self.law = new_law
+
+    def get_state(self) -> tuple:
+        """The active law, the blend (each clock of its chain) and every running law's state,
+        copied; `set_state` puts them back, also after a `switch_to` since."""
+        chain = [] if self._blend is None else self._blend.chain()
+        return (self.law, self._blend, self._t, self.blend_time,
+                tuple((b, b._t, b._elapsed) for b in chain),
+                tuple((law, law.get_state()) for law in self.laws()))
+
+    def set_state(self, state: tuple) -> None:
+        self.law, self._blend, self._t, self.blend_time, clocks, laws = state
+        for blend, t, elapsed in clocks:
+            blend._t, blend._elapsed = t, elapsed
+        for law, law_state in laws:
+            law.set_state(law_state)
 
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
         self._t = t

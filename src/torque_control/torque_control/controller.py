@@ -26,6 +26,11 @@ non-finite or out-of-box one is put back to the last good one and the step compu
 a law that still gives no finite torque (or raises LinAlgError) is replaced for that step by
 g(q). `events` counts each of these. `reference`, `error`, `saturated` (before the QP),
 `law_state()`, `pi_hat` describe the last step.
+
+`snapshot()` is the controller's whole state as a copied value (`ControllerState`: settings,
+laws and their states, blend, guard, estimate watch, rate-limit memory, law time, events,
+trajectory and its start); `restore(state)` puts it back, also across an `apply` since (a law
+switch or new gains are undone), so a what-if can be tried and taken back.
 """
 
 from __future__ import annotations
@@ -187,6 +192,34 @@ def controller_settings(values: dict, n: int,
                               np.where(rate > 0.0, rate, np.inf), period)
 
 
+def _copied(value):
+    """Arrays (also inside tuples) copied; the rest is immutable or shared by design."""
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, tuple):
+        return tuple(_copied(x) for x in value)
+    return value
+
+
+# Controller attributes a step or `apply` may rebind or change (held by value in a snapshot).
+_STATE = ("values", "settings", "qp", "guard", "last_event", "_last_tau", "_t_law",
+          "_t_offset", "_new_clock", "trajectory", "start_ns", "reference", "saturated",
+          "_state")
+
+
+@dataclass(frozen=True)
+class ControllerState:
+    """`Controller.snapshot()`: copies, independent of later steps (see the module docs)."""
+
+    attributes: dict
+    events: dict
+    event_reasons: dict
+    switch: tuple
+    qp: dict | None
+    guard_last_ns: int | None
+    estimates: tuple
+
+
 class Controller:
     """See the module docstring."""
 
@@ -257,6 +290,28 @@ class Controller:
             return None
         return TorqueQP(self.model, settings.qp_weighting, settings.qp_solver,
                         -settings.torque_limits, settings.torque_limits)
+
+    # --- state ---------------------------------------------------------------------------
+    def snapshot(self) -> ControllerState:
+        """The whole state, copied (see the module docstring)."""
+        attributes = {name: _copied(getattr(self, name)) for name in _STATE}
+        attributes["values"] = dict(self.values)
+        return ControllerState(attributes, dict(self.events), dict(self.event_reasons),
+                               self.switch.get_state(),
+                               None if self.qp is None else self.qp.get_state(),
+                               self.guard.last_ns, self.estimates.get_state())
+
+    def restore(self, state: ControllerState) -> None:
+        """Put back the state of `snapshot()` (the snapshot stays usable)."""
+        for name, value in state.attributes.items():
+            setattr(self, name, _copied(value))
+        self.values = dict(state.attributes["values"])
+        self.events, self.event_reasons = dict(state.events), dict(state.event_reasons)
+        self.switch.set_state(state.switch)
+        if self.qp is not None:
+            self.qp.set_state(state.qp)
+        self.guard.last_ns = state.guard_last_ns
+        self.estimates.set_state(state.estimates)
 
     # --- stepping -----------------------------------------------------------------------
     def set_trajectory(self, trajectory, start_ns: int | None = None) -> None:

@@ -118,6 +118,16 @@ class EstimateWatch:
             entry[2], entry[3] = (lower, upper), widened_box(estimate)  # gains changed
         return entry
 
+    def get_state(self) -> tuple:
+        """The entries (each last good pi^ copied) and the count."""
+        return tuple((law, None if good is None else good.copy(), box, widened)
+                     for law, good, box, widened in self._entries), self.resets
+
+    def set_state(self, state: tuple) -> None:
+        entries, self.resets = state
+        self._entries = [[law, None if good is None else good.copy(), box, widened]
+                         for law, good, box, widened in entries]
+
     def check(self, law) -> bool:
         """After an update of `law`: keep its pi^ if good, else put the last good one back
         (the law's nominal pi if none). Returns whether it had to; no-op if not adaptive."""

@@ -87,6 +87,20 @@ class TorqueQP:
         self.steps = self.steps_with_active_limits = self.fallbacks = 0
         self._lam[:] = 0.0
 
+    def get_state(self) -> dict:
+        """Counters and the dual's warm start, copied. The primal's warm start lives inside
+        OSQP (iterates, adapted rho) and is not part of it: after `set_state` the primal
+        solves to its tolerance from OSQP's last iterate, not bit for bit."""
+        return {"active_limits": self.active_limits, "steps": self.steps,
+                "steps_with_active_limits": self.steps_with_active_limits,
+                "fallbacks": self.fallbacks, "_lam": self._lam.copy()}
+
+    def set_state(self, state: dict) -> None:
+        self.active_limits, self.steps = state["active_limits"], state["steps"]
+        self.steps_with_active_limits = state["steps_with_active_limits"]
+        self.fallbacks = state["fallbacks"]
+        self._lam[:] = state["_lam"]
+
     # --- weighting ---------------------------------------------------------------------
     def inverse_weight(self, q: np.ndarray) -> np.ndarray:
         """W = Pi^-1 (for mass_inverse simply M(q))."""

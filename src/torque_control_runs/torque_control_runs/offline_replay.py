@@ -17,7 +17,6 @@ counted in the verdict.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -426,11 +425,11 @@ def _run(recording: Recording, steps, parameters: dict, changes: list[_Change],
             if k < change.step - (CHANGE_EARLY if searching else 0):
                 break
             if searching and k < change.step + CHANGE_LATE and step.tau is not None:
-                trial = copy.deepcopy(controller)
-                computed = _compute(trial, step)
+                before = controller.snapshot()  # the trial step, taken back if it misses
+                computed = _compute(controller, step)
                 if np.max(np.abs(computed[0] - step.tau)) <= placement_tolerance:
-                    controller = trial
                     break
+                controller.restore(before)
                 computed = None
             controller.apply(change.values)
             located.append(k)

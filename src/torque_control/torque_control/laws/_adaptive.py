@@ -8,6 +8,7 @@ import numpy as np
 
 from .. import bounds
 from ..gains import Gains, gain_field
+from .base import copied_attributes, put_attributes
 
 
 def per_parameter(mass, first_moment, inertia) -> np.ndarray:
@@ -116,6 +117,13 @@ class ParameterEstimate:
         self.rate[:] = 0.0
         self._t_prev = None
 
+    def get_state(self) -> dict:
+        """pi^, its rate and the time of the last call (Gamma and the box: the gains)."""
+        return copied_attributes(self, ("pi_hat", "rate", "_t_prev"))
+
+    def set_state(self, state: dict) -> None:
+        put_attributes(self, state)
+
     def advance(self, t: float) -> float:
         """pi^ += dt * (rate of the previous call); returns dt (0 on the first call)."""
         dt = 0.0 if self._t_prev is None else t - self._t_prev
@@ -192,6 +200,12 @@ class PredictionError:
     def reset(self) -> None:
         self._prev = None
         self.norm = 0.0  # ||eps_p|| of the last step [N m]
+
+    def get_state(self) -> dict:
+        return copied_attributes(self, ("_prev", "norm"))
+
+    def set_state(self, state: dict) -> None:
+        put_attributes(self, state)
 
     def rate(self, q, v, dt, estimate: "ParameterEstimate", gains) -> np.ndarray | None:
         """The term's contribution to pi^_dot (None on the first step or when off)."""

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .base import copied_attributes, put_attributes
+
 
 class SlotineLi:
     """Lambda = Kv^-1 Kp; v_r = v_d + Lambda e, a_r = a_d + Lambda ed, r = ed + Lambda e.
@@ -15,6 +17,12 @@ class SlotineLi:
         self.kp, self.kv, self.lam = kp, kv, kp / kv
         n = len(kp)
         self.e, self.ed, self.r, self.q = (np.zeros(n) for _ in range(4))
+
+    def get_state(self) -> dict:
+        return copied_attributes(self, ("e", "ed", "r", "q"))
+
+    def set_state(self, state: dict) -> None:
+        put_attributes(self, state)
 
     def update(self, q, v, q_d, v_d, a_d) -> tuple[np.ndarray, np.ndarray]:
         """Store e, ed, r of this state; return (v_r, a_r)."""

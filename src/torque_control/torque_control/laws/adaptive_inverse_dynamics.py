@@ -89,6 +89,8 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
 
     name = "adaptive_inverse_dynamics"
     Gains = AdaptiveInverseDynamicsGains
+    STATE = ("reference_pi", "_zeta", "_a", "_v_prev", "_fallback", "_w_norm")
+    STATE_PARTS = ("estimate", "prediction")
 
     def __init__(self, model, gains=None):
         self.estimate_model = model.copy()  # holds pi^, updated in place
@@ -103,6 +105,10 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
         self.P = lyapunov_matrix(self.kp, self.kv)
         self._BtP = self.P[self.n:]
         self.estimate.configure(self.gains, self.n)
+
+    def set_state(self, state) -> None:
+        super().set_state(state)
+        self.estimate_model.set_parameters(self.estimate.pi_hat)  # M^, C^, g^ of pi^
 
     def reset(self) -> None:
         self.estimate.reset()

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -15,10 +16,15 @@ class ControlLaw:
 
     Subclasses set `name` (registry key), `Gains` (their frozen gain dataclass) and implement
     `compute` and `lyapunov`. `state()` exposes the internal signals worth logging.
+    `get_state()` / `set_state()` take and put back everything `reset()` initializes and
+    `compute()` changes (and the gains): subclasses list those attributes in `STATE` and
+    their stateful parts (objects with their own get_state/set_state) in `STATE_PARTS`.
     """
 
     name: ClassVar[str]
     Gains: ClassVar[type[Gains]]
+    STATE: ClassVar[tuple[str, ...]] = ()
+    STATE_PARTS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, model: RobotModel, gains: Gains | None = None):
         self.model = model
@@ -47,6 +53,20 @@ class ControlLaw:
     def reset(self) -> None:
         """Forget the internal state (estimates, filters)."""
 
+    def get_state(self) -> "LawState":
+        """A copy of the law's state: a later `compute` does not change it."""
+        return LawState(self.gains, copied_attributes(self, self.STATE),
+                        {part: getattr(self, part).get_state() for part in self.STATE_PARTS})
+
+    def set_state(self, state: "LawState") -> None:
+        """Put the law back as it was at `get_state` (gains first: they rebuild the parts);
+        the state stays usable for another `set_state`."""
+        if state.gains is not self.gains:
+            self.set_gains(state.gains)
+        put_attributes(self, state.values)
+        for part, value in state.parts.items():
+            getattr(self, part).set_state(value)
+
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, q_d: np.ndarray,
                 v_d: np.ndarray, a_d: np.ndarray) -> np.ndarray:
         raise NotImplementedError
@@ -61,3 +81,37 @@ class ControlLaw:
     def describe(self) -> dict:
         """Choices of the design worth reporting (e.g. which M^), as text for diagnostics."""
         return {}
+
+
+@dataclass(frozen=True)
+class LawState:
+    """A law's state, copied: its gains (frozen), attribute values and parts' states."""
+
+    gains: Gains
+    values: dict
+    parts: dict
+
+
+def copied(value: Any) -> Any:
+    """A copy of a state value: arrays copied (also inside tuples), the rest immutable."""
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, tuple):
+        return tuple(copied(x) for x in value)
+    return value
+
+
+def copied_attributes(obj, names) -> dict:
+    return {name: copied(getattr(obj, name)) for name in names}
+
+
+def put_attributes(obj, values: dict) -> None:
+    """Set the attributes to copies of `values` (arrays in place where the shape allows: a
+    reference to them elsewhere stays valid)."""
+    for name, value in values.items():
+        current = getattr(obj, name, None)
+        if (isinstance(value, np.ndarray) and isinstance(current, np.ndarray)
+                and current.shape == value.shape and current.dtype == value.dtype):
+            current[...] = value
+        else:
+            setattr(obj, name, copied(value))

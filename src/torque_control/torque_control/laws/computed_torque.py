@@ -27,6 +27,7 @@ class ComputedTorque(ControlLaw):
 
     name = "computed_torque"
     Gains = ComputedTorqueGains
+    STATE = ("_zeta",)
 
     def _configure(self) -> None:
         self.kp = self.gains.vector("kp", self.n)

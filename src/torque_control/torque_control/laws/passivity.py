@@ -28,6 +28,7 @@ class Passivity(ControlLaw):
 
     name = "passivity"
     Gains = PassivityGains
+    STATE_PARTS = ("slotine_li",)
 
     def _configure(self) -> None:
         self.slotine_li = SlotineLi(self.gains.vector("kp", self.n),

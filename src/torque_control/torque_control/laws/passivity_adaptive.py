@@ -39,6 +39,8 @@ class PassivityAdaptive(WithParameterEstimate, ControlLaw):
 
     name = "passivity_adaptive"
     Gains = PassivityAdaptiveGains
+    STATE = ("reference_pi",)
+    STATE_PARTS = ("estimate", "prediction", "slotine_li")
 
     def __init__(self, model, gains=None):
         self.estimate = ParameterEstimate(model.pi)

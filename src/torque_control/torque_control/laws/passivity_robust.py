@@ -62,6 +62,8 @@ class PassivityRobust(ControlLaw):
 
     name = "passivity_robust"
     Gains = PassivityRobustGains
+    STATE = ("_dpi", "_w_norm", "_inside")
+    STATE_PARTS = ("slotine_li",)
 
     def _configure(self) -> None:
         self.slotine_li = SlotineLi(self.gains.vector("kp", self.n),

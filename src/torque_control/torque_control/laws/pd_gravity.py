@@ -26,6 +26,7 @@ class PDGravity(ControlLaw):
 
     name = "pd_gravity"
     Gains = PDGravityGains
+    STATE = ("_q", "_v", "_e")
 
     def _configure(self) -> None:
         self.kp = self.gains.vector("kp", self.n)

@@ -86,6 +86,7 @@ class RobustInverseDynamics(ControlLaw):
 
     name = "robust_inverse_dynamics"
     Gains = RobustInverseDynamicsGains
+    STATE = ("_zeta", "_dy", "_w_norm", "_rho", "_inside")
 
     def _configure(self) -> None:
         n, g = self.n, self.gains
