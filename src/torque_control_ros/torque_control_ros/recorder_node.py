@@ -67,6 +67,9 @@ def _message_class(msg_type: str):
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
+DERIVABLE = frozenset({contract.TF_TOPIC, contract.TF_STATIC_TOPIC})  # see `DerivedTf`
+
+
 def _installed(msg_type: str) -> bool:
     try:
         _message_class(msg_type)
@@ -103,8 +106,10 @@ class Recorder(Node):
         if log_time not in ("stamps", "system"):
             raise TorqueControlError(f"log_time: unknown {log_time!r}; use stamps or system")
         self.wanted = _topic_types(topics)
-        missing = {t for t, msg_type in self.wanted.items() if msg_type and not
-                   _installed(msg_type)}
+        # /tf and /tf_static of an uninstalled tf2_msgs: derived from the states (below);
+        # any other type must be there: its definition checked now, one line if not
+        missing = {t for t, msg_type in self.wanted.items() if msg_type and t in DERIVABLE
+                   and not _installed(msg_type)}
         self.wanted = {t: m for t, m in self.wanted.items() if t not in missing}
         for msg_type in set(filter(None, self.wanted.values())):
             message_definition(msg_type)  # a missing one: one line now, not at its message
