@@ -15,7 +15,7 @@ from rosbags.typesys import Stores, get_typestore
 from torque_control.kinematics import LinkTransforms
 from torque_control.model import RobotModel
 from torque_control_runs import array_layouts, robot_frames
-from torque_control_runs.contract import NS, stamp_ns
+from torque_control_runs.contract import NS, answered_state_ns, command_label, stamp_ns
 from torque_control_runs.mcap_reader import McapRun
 
 PER_STEP = ("/controller/commands", "/controller/tracking_error",
@@ -93,6 +93,9 @@ def check_recording(path: str, min_steps: int, exact: bool = True) -> dict:
                       "/controller/tracking_error": array_layouts.error_blocks(names),
                       "/controller/parameter_estimates": array_layouts.estimate_blocks(
                           names, size)}[topic]
+            answered = answered_state_ns(layout)  # a live command's last dim names its state
+            if topic == "/controller/commands" and answered is not None:
+                blocks += ((command_label(answered), 1),)
             assert got == [label.split(",") for label, _ in blocks], (topic, got)
             assert [(d.size, d.stride) for d in layout.dim] == \
                 [(s, st) for _, s, st in array_layouts.dims(blocks)]
@@ -108,16 +111,18 @@ def check_recording(path: str, min_steps: int, exact: bool = True) -> dict:
         assert 0 <= m.log_time_ns <= last + NS // 10, (m.topic, m.log_time_ns, last)
     for m in run.topic("/joint_states"):  # a state at its own stamp
         assert m.log_time_ns == stamp_ns(m.decode().header.stamp)
+    taken = {0, *states}  # the recorder's clock: 0, then the latest state stamp it took
     for m in run.topic("/controller/reference"):
         # at its state's stamp (sim record), or at the latest state the recorder had taken
+        # (how far behind depends on the recorder's backlog, not on the run)
         delay = m.log_time_ns - stamp_ns(m.decode().header.stamp)
-        assert (delay == 0) if exact else abs(delay) <= NS // 20, delay
+        assert (delay == 0) if exact else m.log_time_ns in taken, delay
     for topic in run.types:
         log_times = [m.log_time_ns for m in run.topic(topic)]
         assert log_times == sorted(log_times), topic
     for m in run.topic("/tf"):  # derived or simulated: at its state's; live: as above
         delay = m.log_time_ns - stamp_ns(m.decode().transforms[0].header.stamp)
-        assert (delay == 0) if exact else abs(delay) <= NS // 20, delay
+        assert (delay == 0) if exact else m.log_time_ns in taken, delay
     # every message decodes with rosbags' own Jazzy definitions too
     store = get_typestore(Stores.ROS2_JAZZY)
     for m in run.messages:
