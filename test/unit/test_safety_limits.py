@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from torque_control.controller import Controller, controller_settings
+from torque_control.design import default_values
 from torque_control.errors import GainError, TorqueControlError
 from torque_control.gain_limits import GainLimits
 from torque_control.laws import gains_class, law_names
@@ -25,7 +26,13 @@ def model(request):
 
 
 def values(model, **more):
-    return {"torque_limits": model.limits.effort.tolist(), **more}
+    """Settings as the node declares them: the gains designed from the model."""
+    if id(model) not in _DESIGNED:
+        _DESIGNED[id(model)] = default_values(model)
+    return {**_DESIGNED[id(model)], "torque_limits": model.limits.effort.tolist(), **more}
+
+
+_DESIGNED: dict = {}  # id(model) -> its designed gains (the module's two models)
 
 
 def spectral_radius(kp, kv, exact_hold: bool) -> float:
