@@ -16,10 +16,6 @@ SCANNED_DIRS = ("src", "test", "docs", "scripts", "config", "docker", "requireme
 SCANNED_TOP = ("README.md", "Makefile")
 TEXT_SUFFIXES = (".py", ".md", ".txt", ".yaml", ".yml", ".sh", ".cfg", ".toml", ".json")
 SKIP_DIRS = {"__pycache__", "fixtures"}  # fixtures: binary recordings and their generator's data
-# Files that still say "MATH.md" because another change owns them (the laws are rewritten on
-# another branch; docs/controllers.md is generated from them by `make docs`). Empty this list
-# once they cite "docs/math.md section N": the test below fails as soon as one is fixed.
-PENDING: set[str] = set()
 OUTSIDE = re.compile(r"MATH\.md|shared/reference|\.\./shared")
 SECTION_REF = re.compile(r"docs/math\.md,? (?:section )?(\d+)")
 LINK = re.compile(r"(?<!!)\[[^\]]*\]\(([^)\s]+)\)|!\[[^\]]*\]\(([^)\s]+)\)")
@@ -60,17 +56,10 @@ def test_docs_math_keeps_the_section_numbers_code_cites():
 
 
 def test_no_reference_points_outside_the_repository():
-    stale = [f"{path}: {m.group(0)}" for path in scanned_files() if path not in PENDING
-             and path != "test/unit/test_references.py"
+    stale = [f"{path}: {m.group(0)}" for path in scanned_files()
+             if path != "test/unit/test_references.py"
              for m in OUTSIDE.finditer(read(path))]
     assert not stale, "cite docs/math.md (section N) instead:\n" + "\n".join(stale)
-
-
-@pytest.mark.parametrize("path", sorted(PENDING))
-def test_pending_files_still_need_their_fix(path):
-    """Keeps PENDING honest: a fixed file must leave the list (and so be checked)."""
-    assert os.path.isfile(os.path.join(ROOT, path)), f"{path} is gone: remove it from PENDING"
-    assert OUTSIDE.search(read(path)), f"{path} no longer cites MATH.md: remove it from PENDING"
 
 
 def test_every_cited_section_exists():
