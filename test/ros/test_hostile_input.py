@@ -212,3 +212,61 @@ def test_no_command_on_the_wire_exceeds_the_torque_or_rate_limit(plant):
     assert np.max(np.abs(tau)) > limit
     print(f"\nwire: max |tau| {np.max(np.abs(taus)):g} N m (limit {limit:g}), max |dtau/dt| "
           f"{np.max(steps):.6g} N m/s (limit {rate:g}) over {len(taus)} commands")
+
+
+def resend_until_answered(plant, stamp: int, period: float = 0.05, timeout: float = 10.0):
+    """The lockstep plant's way: the state re-sent every `period` until answered; the count."""
+    sends, deadline = 0, time.monotonic() + timeout
+    while not plant.answered(stamp):
+        assert time.monotonic() < deadline, f"state {stamp} never answered ({sends} sends)"
+        plant.send(Q_HOLD, np.zeros(7), stamp)
+        sends += 1
+        time.sleep(period)
+    return sends
+
+
+def test_a_new_state_clock_is_answered_again_without_a_restart(plant):
+    """A plant stand-in whose stamps jump by more than max_stamp_jump (1 s), then restarts at
+    sim time 0, then jumps as a realtime plant streaming 1 ms states would: each time the
+    controller answers again after RECOVERY_STATES consistent states, no lifecycle
+    restart, WARN "new state clock(s) accepted" on /diagnostics."""
+    from torque_control.state_guard import RECOVERY_STATES
+    for _ in range(5):
+        plant.step()
+    n_diag, restarts, figures = len(plant.diagnostics), [], []
+    for case, new_stamp in (("lockstep, +5 s gap", plant.stamp + 5 * NS),
+                            ("lockstep, restarted at 0", 0)):
+        t0 = time.monotonic()
+        plant.stamp = new_stamp
+        sends = resend_until_answered(plant, plant.stamp)
+        figures.append(f"{case}: answered after {sends} sends, {time.monotonic() - t0:.2f} s")
+        assert sends == RECOVERY_STATES, figures[-1]
+        for _ in range(10):
+            plant.step()  # the new clock goes on, every state answered
+    t0 = time.monotonic()
+    plant.stamp += 30 * NS  # streaming: a new stamp every 1 ms, not waiting for answers
+    streamed = []
+    for _ in range(3 * RECOVERY_STATES):
+        streamed.append(plant.send(Q_HOLD, np.zeros(7)))
+        time.sleep(0.05)  # the controller keeps the newest state only: taken before the next
+    plant.probe.wait_for(lambda: plant.answered(streamed[-1]), 5.0, "the streamed states")
+    answered = [plant.answered(s) for s in streamed]
+    figures.append(f"streaming, +30 s: first answered state {answered.index(True) + 1} of "
+                   f"{len(streamed)}, {time.monotonic() - t0:.2f} s")
+    assert answered == [False] * (RECOVERY_STATES - 1) + [True] * (
+        len(streamed) - RECOVERY_STATES + 1), answered
+    plant.step()
+    warns = lambda: [s for s in plant.statuses()[n_diag:] if "new state clock" in s.message]  # noqa
+    plant.probe.wait_for(lambda: warns() and int({kv.key: kv.value for kv in plant.statuses()[
+        -1].values}["clock restarts (total)"]) == 3, 5.0, "the clock restarts on /diagnostics")
+    restarts = warns()  # ERROR too, in the periods with the candidates (dropped)
+    assert all("accepted (new state clock accepted after" in s.message and s.level >= (
+        DiagnosticStatus.WARN) for s in restarts), restarts
+    n_ok, deadline = len(plant.diagnostics), time.monotonic() + 10.0
+    while not any(s.level == DiagnosticStatus.OK for s in plant.statuses()[n_ok:]):
+        assert time.monotonic() < deadline, "no OK status after the new clock"
+        plant.step()  # OK again the first period without a fault
+    assert all(np.all(np.isfinite(c.data)) and np.all(np.abs(c.data) <= SCENARIO.torque_limits)
+               for c in plant.commands)
+    assert np.all(np.isfinite(plant.estimates[-1].data))
+    print(f"\nnew state clock: {'; '.join(figures)}; /diagnostics: {restarts[0].message!r}")

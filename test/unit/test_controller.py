@@ -141,3 +141,30 @@ def test_restart_clock_after_a_pause_goes_on_as_if_there_was_none(model):
     assert_allclose(paused.compute(5_011 * MS, q, v), steady.compute(11 * MS, q, v),
                     rtol=0, atol=1e-9)
     assert_allclose(paused.pi_hat, steady.pi_hat, rtol=0, atol=1e-12)
+
+
+def test_a_restarted_lockstep_plant_is_answered_again_without_restart_clock(model):
+    """The lockstep plant restarted at sim time 0 re-sends its first state until answered:
+    RECOVERY_STATES re-sends make it the new clock (no lifecycle restart). The guard's
+    candidates are part of the state: a snapshot taken among them restores the count."""
+    from torque_control.state_guard import RECOVERY_STATES, StateRejected
+    q_d, q, v = off_target(model)
+    c = Controller(model, settings(model, controller_type="passivity_adaptive"))
+    c.set_trajectory(hold(q_d, 60.0), 0)
+    for k in range(1, 101):
+        c.compute(k * MS, q, v)
+    with pytest.raises(StateRejected, match="1 of"):
+        c.compute(0, q, v)
+    saved = c.snapshot()
+    for _ in range(2):
+        for i in range(2, RECOVERY_STATES):
+            with pytest.raises(StateRejected, match=f"{i} of {RECOVERY_STATES}"):
+                c.compute(0, q, v)
+        c.restore(saved)
+    for _ in range(2, RECOVERY_STATES):
+        with pytest.raises(StateRejected):
+            c.compute(0, q, v)
+    tau = c.compute(0, q, v)
+    assert np.all(np.isfinite(tau)) and c.events["clock restarts"] == 1
+    assert c._t_law == pytest.approx(0.101, abs=1e-12)  # one period on, not back to 0
+    c.compute(MS, q, v)  # the new clock goes on

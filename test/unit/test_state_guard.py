@@ -218,3 +218,100 @@ def test_a_state_is_accepted_exactly_when_every_joint_is_within_its_box(data):
     except StateRejected:
         accepted = False
     assert accepted == inside and (guard.last_ns == MS) == inside
+
+
+# --- a new time base: a gap, a restarted plant, a replayed bag ------------------------------
+def guard(model):
+    return StateGuard(model, default_margin(model), 2.0, 1.0)
+
+
+@pytest.mark.parametrize("case, first_ns, step_ns", [
+    ("gap +5 s", 14_010 * MS, MS), ("plant restarted at 0", 0, MS),
+    ("replayed bag 2 s back", 7_007 * MS, MS),
+    ("lockstep re-sends at 0", 0, 0)])
+def test_consistent_states_on_a_new_clock_are_taken_as_its_start(model, case, first_ns,
+                                                                  step_ns):
+    g, q, v = guard(model), q_hold(model), np.zeros(model.n)
+    for k in range(1, 11):
+        assert g.check(k * MS + 9_000 * MS, q, v) is False  # the old clock, at 9.001-9.010 s
+    n = g.recovery_states
+    for i in range(n - 1):
+        with pytest.raises(StateRejected, match=f"; {i + 1} of {n} states on a new clock"):
+            g.check(first_ns + i * step_ns, q, v)
+    assert g.last_ns == 9_010 * MS  # nothing changed while it was a candidate
+    assert g.check(first_ns + (n - 1) * step_ns, q, v) is True
+    assert g.last_ns == first_ns + (n - 1) * step_ns
+    assert g.check(first_ns + n * step_ns + MS, q, v) is False  # the new clock goes on
+    with pytest.raises(StateRejected, match="1 of 5 states on a new clock"):
+        g.check(9_011 * MS, q, v)  # now the old clock is the foreign one
+
+
+def test_a_hostile_stamp_between_states_of_a_live_clock_never_takes_over(model):
+    """Candidates must be consecutive: every state accepted on the old clock, an implausible
+    state or a negative stamp starts the count again; a repeat of the last accepted stamp
+    never counts (it would be answered twice)."""
+    g, q, v = guard(model), q_hold(model), np.zeros(model.n)
+    g.check(MS, q, v)
+    for k in range(2, 40):
+        g.check(k * MS, q, v)                         # the live plant
+        with pytest.raises(StateRejected, match="1 of 5"):
+            g.check(1000 * k * MS + 10 ** 12, q, v)   # a replay on another clock between
+    for old_ns, (bad_q, stamp) in ((40 * MS, (q + 1e3, 10 ** 12 + 4 * MS)),
+                                   (41 * MS, (q, -MS))):
+        for i in range(4):
+            with pytest.raises(StateRejected, match=f"{i + 1} of 5"):
+                g.check(10 ** 12 + i * MS, q, v)
+        with pytest.raises(StateRejected, match="outside|negative"):
+            g.check(stamp, bad_q, v)                  # breaks the chain
+        with pytest.raises(StateRejected, match="1 of 5"):
+            g.check(10 ** 12 + 5 * MS, q, v)
+        g.check(old_ns, q, v)                         # the old clock again: reset
+    for _ in range(10):
+        with pytest.raises(StateRejected, match=r"does not advance \(last"):
+            g.check(g.last_ns, q, v)                  # a re-sent answered state: no count
+    assert g.chain is None
+
+
+def test_candidates_that_jump_among_themselves_are_no_clock(model):
+    g, q, v = guard(model), q_hold(model), np.zeros(model.n)
+    g.check(MS, q, v)
+    for i, stamp in enumerate((10 ** 10, 2 * 10 ** 10, 10 ** 10 + MS, 3 * 10 ** 10)):
+        with pytest.raises(StateRejected, match="1 of 5"):  # +10 s, back 10 s, +20 s
+            g.check(stamp, q, v)
+
+
+def test_after_a_gap_the_controller_goes_on_as_if_there_was_none(model):
+    """A plant restarted at sim time 0 after 10 ms, then a +5 s gap: after RECOVERY_STATES
+    candidates the controller answers again without a restart; the laws' and the
+    trajectory's time go on by one control period from the last accepted state, so the
+    torque and the adaptive estimate equal those of a twin that saw the same states on one
+    clock (the estimate never takes a step across the gap), and a blend goes on."""
+    from torque_control.trajectories import standard_sinusoid
+    c, twin = (controller(model, "passivity_adaptive", blend_time=0.01) for _ in range(2))
+    for x in (c, twin):
+        x.set_trajectory(standard_sinusoid(model), 0)
+    states = list(valid_states(model, 1, 30, seed=3))
+    for (stamp, q, v) in states[:10]:
+        assert_allclose(c.compute(stamp, q, v), twin.compute(stamp, q, v), rtol=0, atol=0)
+    for x in (c, twin):
+        x.apply({"controller_type": "adaptive_inverse_dynamics"})  # a blend going on
+    n, k = c.guard.recovery_states, 10
+    for clock_start in (0, 5_000 * MS + 20 * MS):   # restarted plant, then a gap of 5 s
+        for i in range(n - 1):
+            with pytest.raises(StateRejected, match="states on a new clock"):
+                c.compute(clock_start + i * MS, *states[k + i][1:])
+        _, q, v = states[k + n - 1]
+        assert_allclose(c.compute(clock_start + (n - 1) * MS, q, v),
+                        twin.compute((k + 1) * MS, q, v), rtol=0, atol=1e-9)
+        assert_allclose(c.reference[0], twin.reference[0], rtol=0, atol=1e-12)
+        k += 1
+        for i in range(n, n + 4):  # and on, at 1 ms steps of the new clock
+            _, q, v = states[k + n - 1]
+            assert_allclose(c.compute(clock_start + i * MS, q, v),
+                            twin.compute((k + 1) * MS, q, v), rtol=0, atol=1e-9)
+            k += 1
+        assert_allclose(c.pi_hat, twin.pi_hat, rtol=0, atol=1e-12)
+    assert c.events["clock restarts"] == 2 and "new state clock accepted" in (
+        c.event_reasons["clock restarts"])
+    assert c.events["rejected states"] == 2 * (n - 1)
+    assert c.blending == twin.blending

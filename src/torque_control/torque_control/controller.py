@@ -21,7 +21,10 @@ Per step: q_d, v_d, a_d = trajectory.sample(...), tau = the law behind a `Bumple
 when enabled, then the last stage that always runs: an optional torque-rate limit
 |tau - tau_prev| <= torque_rate_limit (stamp - stamp_prev) and the clip |tau| <= torque_limits.
 Before the step the state passes `StateGuard` (a rejected one raises `StateRejected` and
-changes nothing); after it every running adaptive law's pi^ is checked (`EstimateWatch`): a
+changes nothing; after a gap, a restarted plant or a replayed bag the guard takes
+`RECOVERY_STATES` consistent states as a new clock: "clock restarts" is counted, the laws'
+time and the trajectory's go on by one `control_period` from the last accepted state, so no
+integrator, adaptive estimate, blend or rate limit ever takes a step across the gap); after it every running adaptive law's pi^ is checked (`EstimateWatch`): a
 non-finite or out-of-box one is put back to the last good one and the step computed again;
 a law that still gives no finite torque (or raises LinAlgError) is replaced for that step by
 g(q). `events` counts each of these. `reference`, `error`, `saturated` (before the QP),
@@ -58,7 +61,8 @@ DEFAULTS = {"controller_type": "pd_gravity", "torque_qp.enabled": False,
             "state_guard.velocity_factor": DEFAULT_VELOCITY_FACTOR,
             "state_guard.max_stamp_jump": DEFAULT_MAX_STAMP_JUMP,
             "torque_rate_limit": 0.0, "control_period": 1e-3}
-EVENTS = ("rejected states", "estimate resets", "law failures", "clipped", "rate limited")
+EVENTS = ("rejected states", "estimate resets", "law failures", "clipped", "rate limited",
+          "clock restarts")
 
 
 def number_or_numbers(name: str, value):
@@ -218,6 +222,7 @@ class ControllerState:
     qp: dict | None
     guard_last_ns: int | None
     estimates: tuple
+    guard_chain: tuple | None = None   # the guard's candidates for a new clock
 
 
 class Controller:
@@ -263,8 +268,8 @@ class Controller:
         values = {**self.values, **changes}
         settings = controller_settings(values, self.n, self.gain_limits)
         old, self.values, self.settings = self.settings, values, settings
-        last_ns, self.guard = self.guard.last_ns, self._make_guard(settings)
-        self.guard.last_ns = last_ns
+        guard_state, self.guard = self.guard.get_state(), self._make_guard(settings)
+        self.guard.set_state(guard_state)
         self.switch.blend_time = settings.blend_time
         law = settings.controller_type
         blend = law != old.controller_type or settings.gains[law] != old.gains[law]
@@ -299,7 +304,8 @@ class Controller:
         return ControllerState(attributes, dict(self.events), dict(self.event_reasons),
                                self.switch.get_state(),
                                None if self.qp is None else self.qp.get_state(),
-                               self.guard.last_ns, self.estimates.get_state())
+                               self.guard.last_ns, self.estimates.get_state(),
+                               self.guard.chain)
 
     def restore(self, state: ControllerState) -> None:
         """Put back the state of `snapshot()` (the snapshot stays usable)."""
@@ -310,7 +316,7 @@ class Controller:
         self.switch.set_state(state.switch)
         if self.qp is not None:
             self.qp.set_state(state.qp)
-        self.guard.last_ns = state.guard_last_ns
+        self.guard.set_state((state.guard_last_ns, state.guard_chain))
         self.estimates.set_state(state.estimates)
 
     # --- stepping -----------------------------------------------------------------------
@@ -338,28 +344,45 @@ class Controller:
         """
         if self.trajectory is None:
             raise TorqueControlError("no trajectory to follow")
+        last_ns = self.guard.last_ns
         try:
-            self.guard.check(stamp_ns, q, v)
+            new_time_base = self.guard.check(stamp_ns, q, v)
         except TorqueControlError as exc:
             self._event("rejected states", str(exc))
             raise
+        if new_time_base:
+            self._new_time_base(last_ns, stamp_ns)
         if self.start_ns is None:
             self.start_ns = stamp_ns
         self._state = (q, v)
         self.reference = self.trajectory.sample((stamp_ns - self.start_ns) * 1e-9)
-        t = self._law_time(stamp_ns)
+        t = self._law_time(stamp_ns, new_time_base)
         tau = self._law_torque(t, q, v)
         self.saturated = bool(np.any(np.abs(tau) > self.settings.torque_limits))
         if self.qp is not None:
             tau = self.qp.solve(q, tau)
         return self._last_stage(t, tau)
 
-    def _law_time(self, stamp_ns: int) -> float:
+    def _new_time_base(self, last_ns: int | None, stamp_ns: int) -> None:
+        """The guard took `stamp_ns` as the start of a new clock: the trajectory's time goes
+        on by one control period from the last accepted state (`_law_time` does the same
+        for the laws), so the reference does not jump either."""
+        period_ns = round(self.settings.control_period * 1e9)
+        if self.start_ns is not None and last_ns is not None:
+            self.start_ns += stamp_ns - last_ns - period_ns
+        self._event("clock restarts", f"new state clock accepted after "
+                    f"{self.guard.recovery_states} consistent states: stamp "
+                    f"{'-' if last_ns is None else f'{last_ns * 1e-9:.6f}'} s -> "
+                    f"{stamp_ns * 1e-9:.6f} s; laws and trajectory go on by one control "
+                    "period")
+
+    def _law_time(self, stamp_ns: int, new_time_base: bool = False) -> float:
         """stamp 1e-9 s, shifted after a new clock so that the laws' time goes on by one
-        control period instead of jumping (their integrators take dt from it)."""
+        control period instead of jumping (their integrators take dt from it); on a new
+        time base always."""
         t = stamp_ns * 1e-9 + self._t_offset
-        if self._new_clock and self._t_law is not None and not (
-                0.0 < t - self._t_law <= self.settings.max_stamp_jump):
+        if (self._new_clock or new_time_base) and self._t_law is not None and (
+                new_time_base or not 0.0 < t - self._t_law <= self.settings.max_stamp_jump):
             self._t_offset += self._t_law + self.settings.control_period - t
             t = stamp_ns * 1e-9 + self._t_offset
         self._new_clock = False

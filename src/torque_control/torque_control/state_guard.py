@@ -14,6 +14,17 @@ A rejected state changes nothing, so the next plausible one (after the last acce
 is accepted: the controller leaves the fault with valid states again. `restart_clock()`
 forgets the last stamp (a plant restarted on a new clock).
 
+A new time base without a restart: a real gap longer than max_stamp_jump, a plant restarted
+(sim time from 0 again) or a replayed bag leaves every later state on another clock. A state
+refused only for its stamp is a candidate; `recovery_states` (default 5) consecutive
+candidates whose stamps never go back and never jump more than max_stamp_jump among
+themselves are taken as the new clock: the last of them is accepted and `check` returns
+True (the controller then restarts its clock, see `Controller`). Repeated stamps count (the
+lockstep plant re-sends its unanswered state every 0.05 s and does not step until
+answered), a repeat of the last accepted stamp does not (it is never answered twice), and
+any state accepted on the old clock, an implausible one or a negative stamp breaks the
+chain: while the old clock is alive (a hostile stamp between its states) it stays.
+
 `EstimateWatch` keeps, per adaptive law, the last estimate pi^ that was finite and inside its
 box [estimate.lower, estimate.upper]; `check(law)` after every update puts that one back when
 the current one is not, and says whether it had to.
@@ -28,6 +39,7 @@ from .errors import TorqueControlError
 DEFAULT_MARGIN_FRACTION = 0.1   # of each joint's position range
 DEFAULT_VELOCITY_FACTOR = 2.0   # times the velocity limit
 DEFAULT_MAX_STAMP_JUMP = 1.0    # [s]
+RECOVERY_STATES = 5             # candidates on a new clock before it is accepted
 BOX_TOLERANCE = 1e-9            # relative, for rounding in the projection
 
 
@@ -44,33 +56,63 @@ class StateGuard:
     """See the module docstring; `margin` (n,), `velocity_factor`, `max_stamp_jump` [s]."""
 
     def __init__(self, model, margin: np.ndarray, velocity_factor: float,
-                 max_stamp_jump: float):
+                 max_stamp_jump: float, recovery_states: int = RECOVERY_STATES):
         self.joint_names = model.joint_names
         self.lower = model.limits.lower - margin
         self.upper = model.limits.upper + margin
         self.v_max = velocity_factor * model.limits.velocity
         self.max_jump_ns = int(round(max_stamp_jump * 1e9))
+        self.recovery_states = int(recovery_states)
         self.last_ns: int | None = None   # stamp of the last accepted state
+        self.chain: tuple[int, int] | None = None  # (newest stamp, count) of the candidates
 
     def restart_clock(self) -> None:
-        self.last_ns = None
+        self.last_ns, self.chain = None, None
 
-    def check(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> None:
-        """Raise StateRejected, or accept the state (its stamp becomes the last one)."""
-        if stamp_ns < 0:
-            raise StateRejected(f"state stamp {stamp_ns * 1e-9:.9f} s is negative")
+    def get_state(self) -> tuple:
+        return self.last_ns, self.chain
+
+    def set_state(self, state: tuple) -> None:
+        self.last_ns, self.chain = state
+
+    def _clock_problem(self, stamp_ns: int) -> str | None:
         last = self.last_ns
         if last is not None and stamp_ns <= last:
-            raise StateRejected(f"state stamp {stamp_ns * 1e-9:.9f} s does not advance (last "
-                                f"{last * 1e-9:.9f} s)")
+            return (f"state stamp {stamp_ns * 1e-9:.9f} s does not advance (last "
+                    f"{last * 1e-9:.9f} s)")
         if last is not None and stamp_ns - last > self.max_jump_ns:
-            raise StateRejected(f"state stamp jumps {(stamp_ns - last) * 1e-9:.6g} s ahead "
-                                f"(max_stamp_jump {self.max_jump_ns * 1e-9:g} s)")
+            return (f"state stamp jumps {(stamp_ns - last) * 1e-9:.6g} s ahead "
+                    f"(max_stamp_jump {self.max_jump_ns * 1e-9:g} s)")
+        return None
+
+    def check(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> bool:
+        """Raise StateRejected, or accept the state (its stamp becomes the last one).
+        Returns True when the state is accepted as the start of a new time base."""
+        if stamp_ns < 0:
+            self.chain = None
+            raise StateRejected(f"state stamp {stamp_ns * 1e-9:.9f} s is negative")
         # One pass for the plausible case (NaN fails every comparison), the reason after.
-        if (self.lower <= q).all() and (q <= self.upper).all() and (
-                np.abs(v) <= self.v_max).all():
-            self.last_ns = stamp_ns
-            return
+        if not ((self.lower <= q).all() and (q <= self.upper).all() and (
+                np.abs(v) <= self.v_max).all()):
+            self.chain = None
+            self._raise_implausible(q, v)
+        problem = self._clock_problem(stamp_ns)
+        if problem is None:
+            self.last_ns, self.chain = stamp_ns, None
+            return False
+        if stamp_ns == self.last_ns:
+            raise StateRejected(problem)  # the last accepted one again: never a new clock
+        newest, count = self.chain or (None, 0)
+        count = count + 1 if newest is not None and 0 <= stamp_ns - newest <= (
+            self.max_jump_ns) else 1
+        if count < self.recovery_states:
+            self.chain = (stamp_ns, count)
+            raise StateRejected(f"{problem}; {count} of {self.recovery_states} states on "
+                                "a new clock")
+        self.last_ns, self.chain = stamp_ns, None
+        return True
+
+    def _raise_implausible(self, q: np.ndarray, v: np.ndarray) -> None:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise StateRejected("state has a non-finite position or velocity")
         outside = (q < self.lower) | (q > self.upper)
@@ -78,11 +120,9 @@ class StateGuard:
             j = int(np.argmax(outside))
             raise StateRejected(f"state position {self.joint_names[j]} = {q[j]:.6g} is outside "
                                 f"[{self.lower[j]:.6g}, {self.upper[j]:.6g}] (limits + margin)")
-        fast = np.abs(v) > self.v_max
-        if np.any(fast):
-            j = int(np.argmax(fast))
-            raise StateRejected(f"state velocity {self.joint_names[j]} = {v[j]:.6g} exceeds "
-                                f"{self.v_max[j]:.6g} (velocity_factor x the limit)")
+        j = int(np.argmax(np.abs(v) > self.v_max))
+        raise StateRejected(f"state velocity {self.joint_names[j]} = {v[j]:.6g} exceeds "
+                            f"{self.v_max[j]:.6g} (velocity_factor x the limit)")
 
 
 def widened_box(estimate) -> tuple[np.ndarray, np.ndarray]:

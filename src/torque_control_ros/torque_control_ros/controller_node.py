@@ -2,7 +2,9 @@
 
 Per JointState (reordered by name; malformed ones and, once a trajectory is active, implausible
 ones (`torque_control.state_guard`) dropped, counted and named on /diagnostics, ERROR while
-implausible states arrive; the command is always finite and within torque_limits, see
+implausible states arrive; states on a new clock (a gap longer than max_stamp_jump, a
+restarted plant, a replayed bag) are answered again after `RECOVERY_STATES` consistent ones,
+WARN "new state clock(s) accepted" for that status period; the command is always finite and within torque_limits, see
 `Controller`): sample the active trajectory
 at the state's stamp, run the law (`controller_type`) and the optional torque QP, publish
 - `~/commands` (`command_topic`; std_msgs/Float64MultiArray, one torque [N m] per joint,
@@ -464,6 +466,8 @@ class ControllerNode(LifecycleNode):
             if events[kind]:
                 self.get_logger().error(f"{controller.event_reasons[kind]} ({events[kind]} "
                                         f"{kind} in the last {STATUS_PERIOD:g} s)")
+        if events["clock restarts"]:
+            self.get_logger().warn(controller.event_reasons["clock restarts"])
         problems = []  # (level, what), all of them in the message
         if not self.active:
             problems.append((DiagnosticStatus.WARN, "inactive: not commanding"))
@@ -487,6 +491,9 @@ class ControllerNode(LifecycleNode):
         if events["law failures"]:
             problems.append((DiagnosticStatus.ERROR, f"{events['law failures']} step(s) "
                              "without a finite law torque: g(q) commanded"))
+        if events["clock restarts"]:  # a gap, a restarted plant, a replayed bag: left
+            problems.append((DiagnosticStatus.WARN, f"{events['clock restarts']} new state "
+                             f"clock(s) accepted ({controller.event_reasons['clock restarts']})"))
         level = max((lvl for lvl, _ in problems), default=DiagnosticStatus.OK)
         message = "; ".join(what for _, what in problems) or "tracking"
         law_state = controller.law_state() if self.status.steps else {}
