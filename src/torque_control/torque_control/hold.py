@@ -10,10 +10,18 @@ rad/s^2 (joint 6), 0.014 rad at the default kp. The gains are acceleration-level
 sampled-loop bounds of `gain_limits` (kd T < 2, kp T < 2 kd, kp T^2 + 2 kd T < 4) apply
 as they are; a hold that would break them is refused.
 
-With `torque_limits` the feedback is scaled down uniformly, tau = g + s M a with the largest
-s in [0, 1] that keeps |tau| within them: the acceleration keeps its direction. (A per-joint
-clip of M a turns it, and a coupled arm stopped from speed then wanders off: the Panda from
-1 rad/s went 0.27-1.3 rad instead of stopping within 0.05 rad.)
+With `torque_limits` the torque is the achievable one closest to it in the kinetic-energy
+metric (Gauss' least constraint, `TorqueQP` "mass_inverse", exact active-set "dual"):
+
+    min (tau - tau_h)^T M^-1 (tau - tau_h)   s.t.   |tau| <= torque_limits,
+
+tau_h = g + M a the hold's torque: the acceleration closest to a in the M metric that the
+limits allow: the saturated joints at their limits, the others given what brings the
+acceleration closest through the coupling M (a tau_h within the limits is kept). Before, the feedback was scaled down uniformly
+(tau = g + s M a, s in [0, 1]): one saturated joint then took the stiffness of all of them,
+and the Panda's disturbance pulses (up to 103 N m on its 87 N m joints, 25 N m on its 12 N m
+wrist) made it drift 0.41-0.70 rad in 2 s at rest (0.016-0.024 rad now). A per-joint clip of
+M a turns the acceleration instead, and a coupled arm wanders off (0.048-0.085 rad there).
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import GainError
+from .torque_qp import TorqueQP
 
 DEFAULT_STIFFNESS = 25000.0  # [1/s^2] kp: omega = 158 rad/s
 DEFAULT_DAMPING = 320.0      # [1/s] kd: about 2 omega (critically damped)
@@ -35,6 +44,9 @@ class Hold:
         self.model = model
         self.torque_limits = (None if torque_limits is None else
                               np.broadcast_to(np.asarray(torque_limits, float), (model.n,)))
+        self.qp = (None if torque_limits is None else  # built once: one dual solve per step
+                   TorqueQP(model, "mass_inverse", "dual", -self.torque_limits,
+                            self.torque_limits))
         self.kp, self.kd = float(stiffness), float(damping)
         self.q_hold: np.ndarray | None = None
 
@@ -45,20 +57,8 @@ class Hold:
         if self.q_hold is None:
             self.start(q)
         a = self.kp * (self.q_hold - q) - self.kd * v
-        gravity, feedback = self.model.gravity(q), self.model.mass_matrix(q) @ a
-        if self.torque_limits is not None:
-            feedback *= feedback_scale(gravity, feedback, self.torque_limits)
-        return gravity + feedback
-
-
-def feedback_scale(base: np.ndarray, feedback: np.ndarray, limits: np.ndarray) -> float:
-    """The largest s in [0, 1] with |base + s feedback| <= limits (0 when base alone is not)."""
-    size = np.abs(feedback)
-    moving = size > 0.0
-    if not np.any(moving):
-        return 1.0
-    room = (limits[moving] - np.sign(feedback[moving]) * base[moving]) / size[moving]
-    return float(np.clip(np.min(room), 0.0, 1.0))
+        tau = self.model.gravity(q) + self.model.mass_matrix(q) @ a
+        return tau if self.qp is None else self.qp.solve(q, tau)
 
 
 def check_hold_gains(stiffness: float, damping: float, period: float) -> None:
