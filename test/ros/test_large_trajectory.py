@@ -1,6 +1,11 @@
 """Trajectories of any size do not stall the loop (issue 10, item 5): while a lockstep loop
-runs, a 100k-point trajectory is sent; the controller reads it off the control
-path and swaps it in at a state boundary. Before: 500k points froze the loop 7-9 s.
+runs, a 500k-point (40 MB) trajectory is sent; the controller takes it in a child process,
+reads it off the control path and swaps it in at a state boundary. Before: 500k points
+froze the loop 7-9 s; then, taken in the controller's process, rclpy's take alone held
+its interpreter 68-244 ms. The gaps are measured between the commands' DDS source
+timestamps (the controller's publish times): the probe's own arrival times also hold its
+own stalls (its 40 MB publish took 72-441 ms; a 440 ms "gap" it saw was 39 ms at the
+controller).
 One point more than `max_trajectory_points` is refused with the reason (the old trajectory
 stays); a negative time_from_start is refused."""
 
@@ -13,9 +18,7 @@ from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, start_loop
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-# 100k points (8 MB): the loop holds its state timeout on this 2-core machine; at 500k
-# points (40 MB) the DDS transfer itself stalled it 0.38-0.98 s under load (docs/reliability.md)
-POINTS = 100_000
+POINTS = 500_000
 STATE_TIMEOUT = 0.25  # [s] the controller's default
 
 
@@ -24,7 +27,9 @@ def _align(buf: bytearray, to: int) -> None:
 
 
 def encode(names, times, positions) -> bytes:
-    """A JointTrajectory's CDR (stamp 0: start on receipt), points at rest (empty v, a)."""
+    """A JointTrajectory's CDR (stamp 0: start on receipt), points at rest (empty v, a);
+    from point 1 on every point starts 4 bytes past an 8-byte boundary (the count, then the
+    positions aligned), so they are written as one record array."""
     buf = bytearray(b"\x00\x01\x00\x00")
     buf += struct.pack("<iI", 0, 0)
     for text in [""]:
@@ -37,14 +42,22 @@ def encode(names, times, positions) -> bytes:
     _align(buf, 4)
     buf += struct.pack("<I", len(times))
     n = positions.shape[1]
-    for k, t in enumerate(times):
+    stamps = np.round(np.asarray(times, float) * 1e9).astype(np.int64)
+    for k in range(min(1, len(times))):
         _align(buf, 4)
         buf += struct.pack("<I", n)
         _align(buf, 8)
         buf += positions[k].tobytes()
         buf += b"\0" * 12  # velocities, accelerations, effort: empty (aligned: 4 each)
-        sec, ns = divmod(int(round(t * 1e9)), 1_000_000_000)
-        buf += struct.pack("<iI", sec, ns)
+        buf += struct.pack("<iI", *divmod(int(stamps[k]), 1_000_000_000))
+    if len(times) > 1:
+        assert (len(buf) - 4) % 8 == 4
+        rows = np.zeros(len(times) - 1, np.dtype([("n", "<u4"), ("q", "<f8", (n,)),
+                                                  ("empty", "V12"), ("sec", "<i4"),
+                                                  ("nanosec", "<u4")]))
+        rows["n"], rows["q"] = n, positions[1:]
+        rows["sec"], rows["nanosec"] = np.divmod(stamps[1:], 1_000_000_000)
+        buf += rows.tobytes()
     _align(buf, 4)
     return bytes(buf)
 
@@ -62,9 +75,10 @@ def test_the_encoder_is_cdr():
 def test_a_huge_trajectory_neither_stalls_the_loop_nor_is_lost(node_processes, probe):
     loop = start_loop(node_processes, probe, {"controller_type": "pd_gravity",
                                               "max_trajectory_points": POINTS})
-    arrivals = []
-    probe.node.create_subscription(Float64MultiArray, "/controller/commands",
-                                   lambda m: arrivals.append(time.monotonic()), EVERY_MESSAGE)
+    published = []  # [s] each command's source timestamp (system clock, at the controller)
+    probe.node.create_subscription(
+        Float64MultiArray, "/controller/commands",
+        lambda m, info: published.append(info["source_timestamp"] * 1e-9), EVERY_MESSAGE)
     probe.wait_for(lambda: len(loop.commands) > 300, STARTUP_TIMEOUT, "the loop running")
     names = list(loop.states[0].name)
     target = loop.trajectory.sample(0.0)[0] + 0.05
@@ -81,14 +95,14 @@ def test_a_huge_trajectory_neither_stalls_the_loop_nor_is_lost(node_processes, p
             probe.wait_for(lambda: text in log(), timeout, what)
         except AssertionError as exc:
             raise AssertionError(f"{exc}; controller log: {log()[-1500:]}") from None
-    sent_at = time.monotonic()
+    sent_at, sent_wall = time.monotonic(), time.time()
     publisher.publish(big)
     logged(f"trajectory accepted: {POINTS} points", 120.0, "the big trajectory accepted")
     accepted_at = time.monotonic()
     time.sleep(1.0)
-    window = np.array([t for t in arrivals if t >= sent_at])
+    window = np.array([t for t in published if t >= sent_wall])
     gaps = np.diff(window)
-    gap, gap_at = float(np.max(gaps)), float(window[np.argmax(gaps)] - sent_at)
+    gap, gap_at = float(np.max(gaps)), float(window[np.argmax(gaps)] - sent_wall)
     references = list(loop.references)[-50:]
     print(f"\n{POINTS} points ({len(big) / 1e6:.0f} MB): accepted {accepted_at - sent_at:.2f} s"
           f" after it was sent; {len(window)} commands meanwhile, the longest gap between "

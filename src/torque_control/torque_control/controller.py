@@ -24,10 +24,11 @@ Before the step the state passes `StateGuard` (a rejected one raises `StateRejec
 changes nothing; after a gap, a restarted plant or a replayed bag the guard takes
 `RECOVERY_STATES` consistent states as a new clock: "clock restarts" is counted, the laws'
 time and the trajectory's go on by one `control_period` from the last accepted state, so no
-integrator, adaptive estimate, blend or rate limit ever takes a step across the gap); after it every running adaptive law's pi^ is checked (`EstimateWatch`): a
-non-finite or out-of-box one is put back to the last good one and the step computed again;
-a law that still gives no finite torque (or raises LinAlgError) is replaced for that step by
-g(q). `events` counts each of these. `reference`, `error`, `saturated` (before the QP),
+integrator, adaptive estimate, blend or rate limit ever takes a step across the gap); after
+it every running adaptive law's pi^ is checked (`EstimateWatch`): a non-finite or out-of-box
+one is put back to the last good one and the step computed again; a law that still gives no
+finite torque (or raises LinAlgError) is replaced for that step by g(q). `events` counts
+each of these. `reference`, `error`, `saturated` (before the QP),
 `law_state()`, `pi_hat` describe the last step.
 
 `snapshot()` is the controller's whole state as a copied value (`ControllerState`: settings,

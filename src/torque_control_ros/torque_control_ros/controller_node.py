@@ -4,7 +4,8 @@ Per JointState (reordered by name; malformed ones and, once a trajectory is acti
 ones (`torque_control.state_guard`) dropped, counted and named on /diagnostics, ERROR while
 implausible states arrive; states on a new clock (a gap longer than max_stamp_jump, a
 restarted plant, a replayed bag) are answered again after `RECOVERY_STATES` consistent ones,
-WARN "new state clock(s) accepted" for that status period; the command is always finite and within torque_limits, see
+WARN "new state clock(s) accepted" for that status period; the command is always finite and
+within torque_limits, see
 `Controller`): sample the active trajectory
 at the state's stamp, run the law (`controller_type`) and the optional torque QP, publish
 - `~/commands` (`command_topic`; std_msgs/Float64MultiArray, one torque [N m] per joint,
@@ -17,7 +18,8 @@ at the state's stamp, run the law (`controller_type`) and the optional torque QP
 - `~/parameter_estimates` (Float64MultiArray: pi^) while the law is adaptive,
 and at 1 Hz a `diagnostic_msgs/DiagnosticArray` on `/diagnostics`.
 
-Trajectories come on `~/joint_trajectory` (a joint_trajectory_controller's input); the
+Trajectories come on `~/joint_trajectory` (a joint_trajectory_controller's input; taken
+in a child process, node `<name>_trajectory_intake`, see `trajectory_loader`); the
 controller commands nothing until it has one, then follows it from its header stamp (0: from
 the first state after it arrives); a bad one is rejected and the previous one stays. Each
 state stamp is answered once (the lockstep plant re-sends an unanswered state); only the
@@ -71,7 +73,6 @@ from torque_control.state_guard import StateRejected, default_margin
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
 from torque_control.trajectories import DEFAULT_MAX_POINTS
 from torque_control_runs import array_layouts, contract
-from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
 from .controller_status import ControllerStatus
@@ -190,15 +191,13 @@ class ControllerNode(LifecycleNode):
         if not (isinstance(points, int) and not isinstance(points, bool) and points >= 1):
             raise TorqueControlError("max_trajectory_points: must be an integer >= 1, got "
                                      f"{points!r}")
-        self.trajectories = TrajectoryLoader(  # read and validated off the control path
+        self.trajectories = TrajectoryLoader(  # taken, read and validated off the control path
             self.model.joint_names, self.model.limits, points, self._trajectory_accepted,
-            self._trajectory_rejected)
+            self._trajectory_rejected, self.resolve_topic_name(f"~/{contract.JOINT_TRAJECTORY}"),
+            self.get_name(), self.get_namespace())
         self._subscriptions_made += [
             self.create_subscription(JointState, topic("state_topic"),
-                                     self.on_joint_state, NEWEST_STATE_QOS),
-            self.create_subscription(JointTrajectory, f"~/{contract.JOINT_TRAJECTORY}",
-                                     self.trajectories.submit, node_runtime.LATCHED_QOS,
-                                     raw=True)]
+                                     self.on_joint_state, NEWEST_STATE_QOS)]
         # One message per topic, refilled every step (see `conversions.float64_field`).
         zeros = np.zeros(self.n)
         # Layouts name the entries (`array_layouts`), as the sim recording's do.
