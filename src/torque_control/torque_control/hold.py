@@ -19,10 +19,10 @@ tau_h = g + M a the hold's torque: the acceleration closest to a in the M metric
 limits allow: the saturated joints at their limits, the others given what brings the
 acceleration closest through the coupling M (a tau_h within the limits is kept). Before, the
 feedback was scaled down uniformly (tau = g + s M a, s in [0, 1]): one saturated joint then
-took the stiffness of all of them, and the Panda's disturbance pulses (up to 103 N m on its
-87 N m joints, 25 N m on its 12 N m wrist) made it drift 0.41-0.70 rad in 2 s at rest
-(0.016-0.024 rad now). A per-joint clip of M a turns the acceleration instead, and a coupled
-arm wanders off (0.048-0.085 rad there).
+took the stiffness of all of them, and the Panda's disturbance pulses (in 2 s: 75 N m on
+joint 2, which has 87 N m and needs 101 N m with gravity; 14-15 N m on the 12 N m joints 6
+and 7) made it drift 0.41-0.70 rad at rest (0.016-0.024 rad now). A per-joint clip of tau
+turns the acceleration instead, and a coupled arm wanders off (0.048-0.085 rad there).
 """
 
 from __future__ import annotations
