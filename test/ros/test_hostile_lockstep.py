@@ -32,7 +32,15 @@ def test_hostile_states_in_a_lockstep_run_neither_poison_nor_stall_it(node_proce
     diagnostics = probe.collect(DiagnosticArray, "/diagnostics", EVERY_MESSAGE)
     hostile_pub = probe.node.create_publisher(JointState, "/joint_states", EVERY_MESSAGE)
     loop = start_loop(node_processes, probe, {"controller_type": LAW})
-    wait_sim = lambda t, what: probe.wait_for(lambda: loop.sim_time() >= t,  # noqa: E731
+    hostile_stamps = set()
+
+    def plant_ns() -> int:  # the probe hears its own hostile states too: not the plant's
+        return max((stamp_ns(s) for s in list(loop.states)[-50:]
+                    if stamp_ns(s) not in hostile_stamps), default=0)
+
+    plant_time = lambda: plant_ns() * 1e-9  # noqa: E731
+
+    wait_sim = lambda t, what: probe.wait_for(lambda: plant_time() >= t,  # noqa: E731
                                               STARTUP_TIMEOUT + 60, what)
     wait_sim(0.5, "0.5 s of sim time")
     names = list(loop.states[-1].name)
@@ -41,22 +49,22 @@ def test_hostile_states_in_a_lockstep_run_neither_poison_nor_stall_it(node_proce
     hostile = [(q0 + 1e308 * one, 0 * q0, 500_000), (q0, 1e308 * one, 500_000),
                (np.where(one > 0, np.nan, q0), 0 * q0, 500_000), (q0 + 1e6 * one, 0 * q0, 500_000),
                (q0, 0 * q0, 1000 * NS), (q0, 0 * q0, -50_000_000)]
-    sent_at, hostile_stamps = [], set()
+    sent_at = []
     for q, v, offset in hostile:
-        last = stamp_ns(loop.states[-1])
+        last = plant_ns()
         msg = joint_state(names, 0, q, v, 0 * q)
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(last + offset, NS)
-        hostile_pub.publish(msg)
-        sent_at.append(last)
         if offset > 0:  # a stamp the plant never sent (the backwards one it did)
             hostile_stamps.add(last + offset)
+        hostile_pub.publish(msg)
+        sent_at.append(last)
         wait_sim(last * 1e-9 + 0.01, "10 ms more")
-    t_hostile = loop.sim_time()
+    t_hostile = plant_time()
     wait_sim(t_hostile + 0.5, "0.5 s after the hostile states")  # not stalled
     set_now(probe, {"controller_type": "pd_gravity"})             # a switch and back
-    wait_sim(loop.sim_time() + 0.2, "0.2 s of pd_gravity")
+    wait_sim(plant_time() + 0.2, "0.2 s of pd_gravity")
     set_now(probe, {"controller_type": LAW})
-    wait_sim(loop.sim_time() + 0.3, f"0.3 s of {LAW} again")
+    wait_sim(plant_time() + 0.3, f"0.3 s of {LAW} again")
     assert node_processes.stop(loop.plant) == 0, node_processes.log(loop.plant)
 
     def unanswered():  # the probe may lag behind the 1 kHz topics on a loaded machine
