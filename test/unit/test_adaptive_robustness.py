@@ -12,9 +12,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from torque_control import design
+from torque_control import design, inertia_param
 from torque_control.laws import make_law
-from torque_control.laws._adaptive import _scaled_central_inertia, _INERTIA_INDEX
 from torque_control.model import RobotModel
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import build_scenario
@@ -24,10 +23,19 @@ RMS_RATIO = 1.5  # of computed torque's RMS error on the same run (measured: 0.9
 
 
 def central_inertia_min_eigenvalues(pi):
-    """Per body, lambda_min(m I_c) (>= 0 for a physically consistent body)."""
+    """Per body, lambda_min(m I_c), m I_c = m I - (|h|^2 1 - h h^T) (>= 0 for a physically
+    consistent body; computed here from the definition, not by the law's code)."""
     bodies = pi.reshape(-1, 10)
-    return np.linalg.eigvalsh(_scaled_central_inertia(bodies[:, 0], bodies[:, 1:4],
-                                                      bodies[:, _INERTIA_INDEX]))[:, 0]
+    m, h = bodies[:, 0], bodies[:, 1:4]
+    inertia = bodies[:, [[4, 5, 7], [5, 6, 8], [7, 8, 9]]]
+    hh = np.einsum("bi,bi->b", h, h)[:, None, None]
+    scaled = m[:, None, None] * inertia - hh * np.eye(3) + h[:, :, None] * h[:, None, :]
+    return np.linalg.eigvalsh(scaled)[:, 0]
+
+
+def pseudo_inertia_min_eigenvalues(pi):
+    """Per body, lambda_min(J) (> 0: fully physically consistent)."""
+    return np.linalg.eigvalsh(inertia_param.pseudo_inertia(pi.reshape(-1, 10)))[:, 0]
 
 
 @pytest.fixture(scope="module")
@@ -56,6 +64,7 @@ def test_the_drifting_estimate_stays_physically_consistent(friction_runs):
     signals = runs["adaptive_inverse_dynamics"].signals
     assert np.all(signals["mass_fallback"] == 0.0)  # M^ never rejected by the guard
     assert min(central_inertia_min_eigenvalues(p).min() for p in signals["pi_hat"]) >= 0.0
+    assert min(pseudo_inertia_min_eigenvalues(p).min() for p in signals["pi_hat"]) > 0.0
 
 
 @pytest.fixture(scope="module")
@@ -79,13 +88,17 @@ def test_an_inconsistent_first_moment_gets_the_inertia_it_needs(model):
     pi_hat = law.pi_hat.copy()
     assert_allclose(pi_hat[:-6], bad[:-6])  # the other bodies, the last body's m and h
     assert np.all(pi_hat[[-6, -4, -1]] >= bad[[-6, -4, -1]])  # its inertia is raised
-    assert central_inertia_min_eigenvalues(pi_hat)[-1] == pytest.approx(0.0, abs=1e-12)
+    assert central_inertia_min_eigenvalues(pi_hat)[-1] >= 0.0
+    assert pseudo_inertia_min_eigenvalues(pi_hat).min() > 0.0  # J > 0: consistent
     assert np.all(pi_hat >= law.estimate.lower) and np.all(pi_hat <= law.estimate.upper)
 
 
-def test_passivity_adaptive_estimate_is_only_box_projected(model):
+def test_passivity_adaptive_estimate_is_made_consistent_too(model):
+    """Both adaptive laws share the log-Cholesky estimate (before, passivity_adaptive only
+    clipped to the box and kept this inconsistent first moment)."""
     law = make_law("passivity_adaptive", model, payload_gains(model, "passivity_adaptive"))
     bad = model.pi.copy()
     bad[-10 + 1:-10 + 4] = [0.02, 0.04, 0.006]
     law.pi_hat = bad
-    assert_allclose(law.pi_hat, bad)
+    assert_allclose(law.pi_hat[:-6], bad[:-6])
+    assert pseudo_inertia_min_eigenvalues(law.pi_hat).min() > 0.0

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from torque_control import design
+from torque_control import design, inertia_param
 from torque_control.laws import gains_class, law_names, make_law
 from torque_control.lyapunov import boundary_layer, implicit_sign, lyapunov_matrix
 from torque_control.model import RobotModel
@@ -123,10 +123,20 @@ def test_passivity_adaptive_update_direction(model):
     lam = law.gains.vector("kp", 7) / law.gains.vector("kv", 7)
     e, ed = q_d - q, v_d - v
     Y = model.slotine_li_regressor(q, v, v_d + lam * e, a_d + lam * ed)
-    expected = model.pi + DT * law.estimate.gamma_inv * (Y.T @ (ed + lam * e))
-    expected = np.clip(expected, law.estimate.lower, law.estimate.upper)
-    assert_allclose(law.pi_hat, expected, rtol=1e-12, atol=1e-15)
+    step = DT * law.estimate.gamma_inv * (Y.T @ (ed + lam * e))
+    assert_allclose(law.pi_hat, log_cholesky_step(model.pi, step, law.estimate),
+                    rtol=1e-10, atol=1e-15)
     assert not np.allclose(law.pi_hat, model.pi)
+
+
+def log_cholesky_step(pi, step, estimate):
+    """The estimate's Euler step by the explicit 10 x 10 Jacobian: the step limited to the
+    box's faces, theta += (d pi / d theta)^-1 d, the result clipped to the box."""
+    d = np.clip(step, estimate.lower - pi, estimate.upper - pi).reshape(-1, 10)
+    theta = inertia_param.theta_of_factor(inertia_param.factor(pi.reshape(-1, 10)))
+    d_theta = np.linalg.solve(inertia_param.jacobian(theta), d[..., None])[..., 0]
+    new = inertia_param.parameters_of_theta(theta + d_theta).ravel()
+    return np.clip(new, estimate.lower, estimate.upper)
 
 
 def test_adaptive_inverse_dynamics_update_direction(model):
@@ -138,8 +148,8 @@ def test_adaptive_inverse_dynamics_update_direction(model):
     e, ed = q_d - q, v_d - v
     w = lyapunov_matrix(np.full(7, 400.0), np.full(7, 40.0))[7:] @ np.concatenate([e, ed])
     Phi = np.linalg.solve(model.mass_matrix(q), model.regressor(q, v, 0 * v))  # a = 0 at first
-    expected = model.pi + DT * law.estimate.gamma_inv * (Phi.T @ w)
-    assert_allclose(law.pi_hat, np.clip(expected, law.estimate.lower, law.estimate.upper),
+    step = DT * law.estimate.gamma_inv * (Phi.T @ w)
+    assert_allclose(law.pi_hat, log_cholesky_step(model.pi, step, law.estimate),
                     rtol=1e-10, atol=1e-15)
     k = DT * 100.0 / (1 + DT * 100.0)  # low-pass of the differentiated v, cutoff 100 rad/s
     assert_allclose(law._a, k * (v1 - v) / DT)
@@ -165,11 +175,9 @@ def test_adaptive_inverse_dynamics_falls_back_to_the_nominal_mass_matrix(model):
     q, v, q_d, v_d, a_d = sample(model, 8)
     law = make_law("adaptive_inverse_dynamics", model, design.default_gains(
         model, "adaptive_inverse_dynamics", design.Uncertainty(payload_mass=(0.0, 5.0))))
-    bad = model.pi.copy()
-    bad[-10 + 5] = law.estimate.upper[-10 + 5]  # large Ixy of the last body: M^ indefinite
-    bad[-10 + 4] = bad[-10 + 6] = law.estimate.lower[-10 + 4]
-    law.estimate.physically_consistent = False  # only the box: the guard is the safety net
-    law.pi_hat = bad
+    # pi^ is consistent by construction, so M^ is positive definite: the guard's other
+    # half, the condition bound, is what can act (here set below cond(M^)).
+    law.set_gains(law.gains.replace(max_condition=2.0))
     tau = law.compute(0.0, q, v, q_d, v_d, a_d)
     assert law.state()["mass_fallback"] == 1.0
     est = model.copy()
@@ -181,9 +189,19 @@ def test_adaptive_inverse_dynamics_falls_back_to_the_nominal_mass_matrix(model):
 def test_pi_hat_setter_projects_and_set_gains_keeps_the_estimate(model):
     law = make_law("passivity_adaptive", model)
     law.pi_hat = model.pi + 100.0
-    assert_allclose(law.pi_hat, law.estimate.upper)
+    seeded = law.pi_hat.copy()
+    # clipped to the box; a body whose corner of the box is not consistent keeps its nominal
+    upper = law.estimate.upper.reshape(-1, 10)
+    for b, body in enumerate(seeded.reshape(-1, 10)):
+        try:
+            inertia_param.factor(upper[b:b + 1])
+            assert_allclose(body, upper[b])
+        except np.linalg.LinAlgError:
+            assert_allclose(body, model.pi.reshape(-1, 10)[b])
+    inertia_param.factor(seeded.reshape(-1, 10))  # consistent: no LinAlgError
+    assert not np.allclose(seeded, model.pi)
     law.set_gains(law.gains.replace(gamma_mass=2.0))
-    assert_allclose(law.pi_hat, law.estimate.upper)
+    assert_allclose(law.pi_hat, seeded)
     law.reset()
     assert_allclose(law.pi_hat, model.pi)
 

@@ -18,6 +18,7 @@ from .errors import ModelError
 from .robots import ROBOTS, resolve_robot
 
 _ACTUATED_NQ1 = ("JointModelR", "JointModelP")  # revolute / prismatic, any axis
+_INV_SQRT8 = 1.0 / np.sqrt(8.0)
 
 
 @dataclass(frozen=True)
@@ -150,13 +151,14 @@ class RobotModel:
     def slotine_li_regressor(self, q, v, v_r, a_r) -> np.ndarray:
         """Y(q, v, v_r, a_r) with Y pi = M(q) a_r + C(q, v) v_r + g(q).
 
-        Polarisation of the bilinear Christoffel term c(x, y) = C(q, x) y:
-        Y = Y(q, 0, a_r) + 1/4 [Y(q, v + v_r, 0) - Y(q, v - v_r, 0)] (gravity cancels).
+        The Christoffel term c(x, y) = C(q, x) y is symmetric bilinear, so c(v, v_r) =
+        2 c(x_+) - c(x_-) with x_+ = (v + v_r)/sqrt(8), x_- = (v - v_r)/2 (c(v) and c(v_r)
+        cancel), and the same weights 2 - 1 = 1 keep M a_r and g once:
+        Y = 2 Y(q, x_+, a_r) - Y(q, x_-, a_r): two regressor calls.
         """
-        zero = np.zeros(self.n)
-        y = self.regressor(q, zero, a_r)
-        y += 0.25 * pin.computeJointTorqueRegressor(self.model, self.data, q, v + v_r, zero)
-        y -= 0.25 * pin.computeJointTorqueRegressor(self.model, self.data, q, v - v_r, zero)
+        y = 2.0 * pin.computeJointTorqueRegressor(self.model, self.data, q,
+                                                  (v + v_r) * _INV_SQRT8, a_r)
+        y -= pin.computeJointTorqueRegressor(self.model, self.data, q, 0.5 * (v - v_r), a_r)
         return y
 
     def neutral(self) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""What the two adaptive laws share: Gamma, the projection box and the Euler update of pi^."""
+"""What the two adaptive laws share: Gamma, the projection box and the Euler update of pi^
+(in log-Cholesky coordinates: every body physically consistent by construction)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import bounds
+from .. import bounds, inertia_param
 from ..gains import Gains, gain_field
 from .base import copied_attributes, put_attributes
 
@@ -72,34 +73,36 @@ def _mean_excitation(model, S, samples, count: int = 50) -> np.ndarray:
 
 
 class ParameterEstimate:
-    """pi^ integrated by explicit Euler between calls, then projected onto the box.
+    """pi^ integrated by explicit Euler between calls in log-Cholesky coordinates, so every
+    body stays physically consistent by construction (docs/math.md section 8), and in the box.
 
-    The box (bounds.parameter_box) contains every model of the stated uncertainty, and
-    clipping is the projection in the Gamma metric (Gamma diagonal), so it never increases
-    pi~^T Gamma pi~; it keeps the masses within [(1 - f) m_0, (1 + f) m_0 + payload_mass_max].
-    The box alone does not keep every body physically consistent: the last body's first
-    moment may reach +-payload_mass_max payload_radius while its inertia stays near I_0.
+    Each body's pi^_b = pi(theta_b) (`torque_control.inertia_param`: theta_b the log-Cholesky
+    coordinates of its pseudo-inertia J = L L^T, positive definite for every theta). The laws
+    give the designed rate pi^_dot (`rate`, e.g. Gamma^-1 Y^T r); theta follows the chain rule
 
-    With `physically_consistent` each body is then kept physically consistent, its inertia
-    about the centre of mass positive semidefinite:
+        theta_dot = (d pi / d theta)^-1 pi^_dot,   i.e.   theta_dot = Gamma_theta J_pi^T g,
+        Gamma_theta = (J_pi^T Gamma J_pi)^-1,  J_pi = d pi / d theta,  g = Gamma pi^_dot,
 
-        I_c = I - S(h) / m >= 0,   S(h) = |h|^2 1 - h h^T,   h = m c,
+    the gradient law on theta whose metric makes pi^_dot exactly the designed Gamma^-1 g: the
+    Lyapunov function pi~^T Gamma pi~ and its derivative are those of the law on pi. One Euler
+    step: the step dt pi^_dot is first limited to the box's faces (each component stops on
+    its face: the projection of the box onto the step, lower - pi^ <= d <= upper - pi^), then
+    taken in theta (`inertia_param.step`: pi + d + O(|d|^2), J > 0 whatever d), and the
+    O(|d|^2) remainder clipped to the box. The Cholesky factor of the result is the next
+    step's L and the certificate that it is consistent; a body whose clipped result is not
+    (it can only be one at the boundary of the consistent set) keeps its previous value.
+    No eigenvalue problem per step. The box (bounds.parameter_box) contains every model of
+    the stated uncertainty; the masses stay within [(1 - f) m_0, (1 + f) m_0 + payload_mass_max].
 
-    by raising I where it is not: I <- I_c+ + S(h)/m, I_c+ with its negative eigenvalues set
-    to 0 (m and h kept), then the box clip again (the estimate always ends in the box).
-    (I about the joint frame, the order of `RobotModel.parameters`). An earlier version moved
-    h back towards the nominal h_0 instead: a 3 kg payload on the 6-joint arm's 0.4 kg last
-    body needs h_z = 0.17 kg m against I_xx ~ 1e-3 kg m^2, so h stayed near h_0 while I
-    grew and the wrist fell to its stop (2.6 rad). Neither is the Gamma-metric projection,
-    so this may raise pi~^T Gamma pi~ when it acts (only when pi^ leaves the physical set).
+    A seeded estimate (`seed`, `restart`: from another law, a replay, the last good one) that
+    is not consistent is clipped to the box, made consistent once by raising its inertia
+    (`make_consistent`), clipped again; a body still not consistent takes its nominal value.
     """
 
-    def __init__(self, pi_0: np.ndarray, physically_consistent: bool = False):
+    def __init__(self, pi_0: np.ndarray):
         self.pi_0 = pi_0.copy()
         self.pi_hat = pi_0.copy()
         self.rate = np.zeros_like(pi_0)
-        self.physically_consistent = physically_consistent
-        self._h_0 = pi_0.reshape(-1, 10)[:, 1:4].copy()
         self.reset()
 
     def configure(self, gains: AdaptationGains, n: int) -> None:
@@ -116,41 +119,84 @@ class ParameterEstimate:
         self.pi_hat[:] = self.pi_0
         self.rate[:] = 0.0
         self._t_prev = None
+        self._factor_of(self.pi_hat)
 
     def get_state(self) -> dict:
-        """pi^, its rate and the time of the last call (Gamma and the box: the gains)."""
-        return copied_attributes(self, ("pi_hat", "rate", "_t_prev"))
+        """pi^, its rate, the time of the last call and pi^'s Cholesky factors (Gamma and the
+        box: the gains)."""
+        return copied_attributes(self, ("pi_hat", "rate", "_t_prev", "_L", "_L_inv",
+                                        "_pi_of_L"))
 
     def set_state(self, state: dict) -> None:
         put_attributes(self, state)
 
     def advance(self, t: float) -> float:
-        """pi^ += dt * (rate of the previous call); returns dt (0 on the first call)."""
+        """pi^ += dt * (rate of the previous call) as above; returns dt (0 on the first call)."""
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
-        self.pi_hat += dt * self.rate
-        self._project()
+        if not np.array_equal(self.pi_hat, self._pi_of_L):  # written from outside
+            self.seed(self.pi_hat.copy())
+        step = dt * self.rate
+        if not np.all(np.isfinite(step)):
+            self.pi_hat += step  # non-finite, as the rate: the caller's guard sees it
+        elif dt != 0.0:
+            self._step(step)
         return dt
 
+    def _step(self, step: np.ndarray) -> None:
+        d = np.clip(step, self.lower - self.pi_hat, self.upper - self.pi_hat)
+        with np.errstate(over="ignore", invalid="ignore"):  # a huge step: inf, then clipped
+            L = inertia_param.step(self._L, self._L_inv, d.reshape(-1, 10))
+            new = inertia_param.parameters(L @ np.swapaxes(L, 1, 2)).ravel()
+        np.clip(new, self.lower, self.upper, out=new)
+        self._take(new, self.pi_hat)
+
+    def _take(self, new: np.ndarray, fallback: np.ndarray) -> None:
+        """pi^ = new where its bodies are consistent, else `fallback`'s bodies (consistent)."""
+        finite = np.isfinite(new).reshape(-1, 10).all(axis=1)
+        if not finite.all():
+            new.reshape(-1, 10)[~finite] = fallback.reshape(-1, 10)[~finite]
+        try:
+            L = inertia_param.factor(new.reshape(-1, 10))
+        except np.linalg.LinAlgError:
+            new, fallback = new.reshape(-1, 10), fallback.reshape(-1, 10)
+            for b in range(len(new)):
+                try:
+                    inertia_param.factor(new[b:b + 1])
+                except np.linalg.LinAlgError:
+                    new[b] = fallback[b]
+            new = new.ravel()
+            L = inertia_param.factor(new.reshape(-1, 10))
+        self.pi_hat[:] = new
+        self._set_factor(L)
+
+    def _set_factor(self, L: np.ndarray) -> None:
+        self._L, self._L_inv = L, np.linalg.inv(L)
+        self._pi_of_L = self.pi_hat.copy()
+
+    def _factor_of(self, pi: np.ndarray) -> None:
+        self._set_factor(inertia_param.factor(pi.reshape(-1, 10)))
+
     def seed(self, pi_hat: np.ndarray) -> None:
-        """Set the estimate (e.g. from another law at a switch), projected as in `advance`."""
-        self.pi_hat[:] = pi_hat
-        self._project()
+        """Set the estimate (e.g. from another law at a switch), made consistent and
+        projected onto the box (see the class docstring)."""
+        new = np.array(pi_hat, dtype=float)
+        box = getattr(self, "lower", None) is not None
+        if box:
+            np.clip(new, self.lower, self.upper, out=new)
+        make_consistent(new.reshape(-1, 10))
+        if box:
+            np.clip(new, self.lower, self.upper, out=new)
+        self._take(new, np.clip(self.pi_0, self.lower, self.upper) if box else self.pi_0)
 
     def restart(self, pi_hat: np.ndarray, t: float | None = None) -> None:
         """Continue from an estimate known at time t (a replay after a gap in the recording):
         the next `advance(t)` keeps it, as the estimate's own update would have left it.
         Without t, the next `advance` keeps it too and still sees the step's real dt."""
-        self.pi_hat[:] = pi_hat
+        self.seed(pi_hat)
         self.rate[:] = 0.0
         if t is not None:
             self._t_prev = t
-
-    def _project(self) -> None:
-        np.clip(self.pi_hat, self.lower, self.upper, out=self.pi_hat)
-        if self.physically_consistent:
-            keep_physically_consistent(self.pi_hat.reshape(-1, 10), self._h_0)
-            np.clip(self.pi_hat, self.lower, self.upper, out=self.pi_hat)  # stays in the box
 
     def lyapunov_term(self, pi: np.ndarray) -> float:
         """pi~^T Gamma pi~ with pi~ = pi^ - pi."""
@@ -158,28 +204,23 @@ class ParameterEstimate:
         return float(err @ (self.gamma * err))
 
 
-_INERTIA_INDEX = np.array([[4, 5, 7], [5, 6, 8], [7, 8, 9]])  # pinocchio's Ixx Ixy Iyy Ixz Iyz Izz
-_ENTRY_ROWS, _ENTRY_COLS = np.array([0, 0, 1, 0, 1, 2]), np.array([0, 1, 1, 2, 2, 2])
-
-
-def _scaled_central_inertia(m, h, inertia) -> np.ndarray:
-    """m I_c = m I - S(h), (..., 3, 3): positive semidefinite exactly when I_c is (m > 0)."""
-    hh = np.einsum("...i,...i->...", h, h)[..., None, None]
-    return m[..., None, None] * inertia - hh * np.eye(3) + h[..., :, None] * h[..., None, :]
-
-
-def keep_physically_consistent(bodies: np.ndarray, h_0: np.ndarray) -> None:
-    """Make each inconsistent body consistent by raising its inertia: I_c = I - S(h)/m gets
-    its negative eigenvalues set to 0, I <- I_c+ + S(h)/m (m and h are kept; see
-    `ParameterEstimate`). `bodies` (n, 10) is modified in place; h_0 is unused (kept for the
-    callers)."""
-    m, h, inertia = bodies[:, 0], bodies[:, 1:4], bodies[:, _INERTIA_INDEX]
-    central = _scaled_central_inertia(m, h, inertia)
-    bad = (np.linalg.eigvalsh(central)[:, 0] < 0.0) & (m > 0.0)
-    for b in np.flatnonzero(bad):
-        lam, U = np.linalg.eigh(central[b] / m[b])
-        fixed = (U * np.maximum(lam, 0.0)) @ U.T + (inertia[b] - central[b] / m[b])
-        bodies[b, 4:] = fixed[_ENTRY_ROWS, _ENTRY_COLS]
+def make_consistent(bodies: np.ndarray, floor: float = 1e-9) -> None:
+    """Raise the inertia of each body whose pseudo-inertia J is not positive definite, in
+    place ((bodies, 10)): with m > 0, J > 0 exactly when Sigma_c = Sigma - h h^T / m > 0
+    (Schur complement; Sigma_c is the centre-of-mass part of J); its eigenvalues are raised to
+    floor * (1 + tr Sigma_c), m and h kept, I = tr(Sigma) 1 - Sigma (raised by a positive
+    semidefinite matrix). Bodies with m <= 0 or non-finite values are left to the caller."""
+    J = inertia_param.pseudo_inertia(bodies)
+    m, h = bodies[:, 0], bodies[:, 1:4]
+    ok = np.isfinite(bodies).all(axis=1) & (m > 0.0)
+    for b in np.flatnonzero(ok):
+        central = J[b, :3, :3] - np.outer(h[b], h[b]) / m[b]
+        lam, U = np.linalg.eigh(central)
+        low = floor * (1.0 + max(float(np.sum(lam)), 0.0))
+        if lam[0] >= low:
+            continue
+        J[b, :3, :3] = (U * np.maximum(lam, low)) @ U.T + np.outer(h[b], h[b]) / m[b]
+        bodies[b] = inertia_param.parameters(J[b:b + 1])[0]
 
 
 class PredictionError:

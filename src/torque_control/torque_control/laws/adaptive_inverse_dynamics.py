@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from ..gains import AccelerationPDGains, gain_field
 from ..lyapunov import lyapunov_matrix
@@ -74,16 +75,18 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
     excitation's size; Gamma^-1 = gamma S^2 (S the box's half widths) weighs the bodies.
     V_dot gains -2 beta eps_p^T eps_p / (nu + ...) <= 0 (eps_p = Y_p pi~, up to the one-step
     delay of Y_p). Where M^ is not positive definite or worse conditioned than max_condition
-    (estimated from its Cholesky factor) the nominal M replaces it, in tau and in Phi.
-    pi^ is projected onto the box of `ParameterEstimate` and kept physically consistent
-    (each body's I_c = I - S(m c) / m >= 0, see `ParameterEstimate`). The box alone is not
+    (estimated from pinocchio's U D U^T factor of M^) the nominal M replaces it, in tau and
+    in Phi. Per step: crba, its factor and solve, one RNEA on the estimate's model (tau
+    = M^ y + C^ v + g^), two regressors on the nominal one; no numpy solve.
+    pi^ stays in the box of `ParameterEstimate` and physically consistent by construction
+    (the Euler step taken in each body's log-Cholesky coordinates theta, pi^ = pi(theta),
+    theta_dot = (d pi / d theta)^-1 pi^_dot: docs/math.md section 8). The box alone is not
     enough: under unmodelled dynamics (the friction scenario) pi^ drifts, and a drift of the
     last body's m c by 0.02-0.04 kg m, far inside its +-payload_mass_max payload_radius box,
     made M^ singular (lambda_min(M^) from 9e-4 to 2e-6 kg m^2); M^^-1 in Phi then scaled the
     update up by 500x and the explicit step threw pi^ across the box (max |tau| 2e6 N m).
-    With every body consistent its spatial inertia is positive semidefinite, and so is M^;
-    on that run M^ then stayed >= 0.42 M and the guard never acted. The guard remains the
-    safety net (e.g. for a seeded estimate with an indefinite I).
+    With every body consistent (pseudo-inertia J > 0) its spatial inertia is positive
+    definite, and so is M^; the guard remains the safety net against ill conditioning.
     V = zeta^T P zeta + pi~^T Gamma pi~, pi~ = pi^ - reference_pi (default the nominal pi).
     """
 
@@ -94,7 +97,7 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
 
     def __init__(self, model, gains=None):
         self.estimate_model = model.copy()  # holds pi^, updated in place
-        self.estimate = ParameterEstimate(model.pi, physically_consistent=True)
+        self.estimate = ParameterEstimate(model.pi)
         self.reference_pi = model.pi.copy()
         self.prediction = PredictionError(model)
         super().__init__(model, gains)
@@ -125,33 +128,40 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
         self._v_prev = v.copy()
         return self._a
 
-    def _guarded_mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        M_hat = self.estimate_model.mass_matrix(q)
-        try:
-            d = np.diag(np.linalg.cholesky(M_hat))
-            # (max L_ii / min L_ii)^2 <= cond(M^): a cheap estimate from the factor.
-            self._fallback = bool(d.max() ** 2 > self.gains.max_condition * d.min() ** 2)
-        except np.linalg.LinAlgError:
-            self._fallback = True
-        return self.model.mass_matrix(q) if self._fallback else M_hat
+    def _solve_guarded(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """M^-1 w with M = M^ (pinocchio's crba and its U D U^T factor on the estimate's
+        model, no numpy solve), or the nominal M where M^ fails the guard."""
+        est = self.estimate_model
+        pin.crba(est.model, est.data, q)
+        pin.cholesky.decompose(est.model, est.data)
+        d = est.data.D
+        # max D_ii / min D_ii <= cond(M^) (D holds Schur complements): a cheap estimate.
+        lo = d.min()
+        self._fallback = not (lo > 0.0 and d.max() <= self.gains.max_condition * lo)
+        if self._fallback:
+            return np.linalg.solve(self.model.mass_matrix(q), w)
+        return pin.cholesky.solve(est.model, est.data, w)
 
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
         dt = self.estimate.advance(t)
         a = self._measured_acceleration(v, dt)
-        self.estimate_model.set_parameters(self.estimate.pi_hat)
+        est = self.estimate_model
+        est.set_parameters(self.estimate.pi_hat)
         e, ed = q_d - q, v_d - v
         self._zeta[:self.n], self._zeta[self.n:] = e, ed
-        M = self._guarded_mass_matrix(q)
-        h = self.estimate_model.inverse_dynamics(q, v, np.zeros(self.n))  # C^ v + g^
         w = self._BtP @ self._zeta
         self._w_norm = float(np.linalg.norm(w))
         # Phi^T w = Y^T M^-1 w (M symmetric): one solve with a vector, not with Y.
-        Phi_T_w = self.model.regressor(q, v, a).T @ np.linalg.solve(M, w)
+        Phi_T_w = self.model.regressor(q, v, a).T @ self._solve_guarded(q, w)
         self.estimate.rate[:] = self.estimate.gamma_inv * Phi_T_w
         prediction = self.prediction.rate(q, v, dt, self.estimate, self.gains)
         if prediction is not None:
             self.estimate.rate += prediction
-        tau = M @ (a_d + self.kv * ed + self.kp * e) + h
+        y = a_d + self.kv * ed + self.kp * e
+        if self._fallback:  # M y + C^ v + g^
+            tau = self.model.mass_matrix(q) @ y + est.inverse_dynamics(q, v, np.zeros(self.n))
+        else:  # M^ y + C^ v + g^: one RNEA on the estimate's model
+            tau = est.inverse_dynamics(q, v, y)
         self.prediction.remember(q, v, tau)
         return tau
 

@@ -1,0 +1,115 @@
+"""Log-Cholesky coordinates of rigid-body inertial parameters (docs/math.md section 8).
+
+Each body's 10 parameters pi_b = (m, h = m c, I about the joint frame; pinocchio's order
+m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) are linear in its pseudo-inertia
+
+    J(pi_b) = [[Sigma, h], [h^T, m]],  Sigma = 1/2 tr(I) 1 - I   (I = tr(Sigma) 1 - Sigma),
+
+and the body is physically consistent (m > 0, the principal moments about the centre of mass
+satisfy the triangle inequalities) exactly when J > 0 (Wensing, Kim, Slotine, RA-L 2017).
+theta_b in R^10 are the log-Cholesky coordinates of J = L L^T (L lower triangular): the logs
+of L's diagonal and its 6 entries below it. theta -> pi(theta) is a diffeomorphism of R^10
+onto the consistent set (Rucker and Wensing, RA-L 7(2), 2022, use the upper factor; any
+triangular factor with a log diagonal gives such a map): every theta is a consistent body.
+
+A rate pi_dot is carried to theta_dot = (d pi / d theta)^-1 pi_dot without forming the 10 x 10
+Jacobian, by the derivative of the Cholesky factor: J_dot = L_dot L^T + L L_dot^T is solved by
+L_dot = L Phi(L^-1 J_dot L^-T), Phi the lower triangle with its diagonal halved, and
+d log L_ii = L_dot_ii / L_ii.
+All functions take (bodies, 10) arrays (theta: (bodies, 4, 4) factors L are kept instead).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_ROWS, _COLS = np.tril_indices(4)  # theta: L's lower triangle, row by row
+_DIAG_FLAT = np.array([0, 5, 10, 15])  # L's diagonal in its flattened (16,) form
+_HALF_LOWER = np.tril(np.ones((4, 4))) - 0.5 * np.eye(4)
+
+
+def _linear_maps() -> tuple[np.ndarray, np.ndarray]:
+    """(10, 16) pi_b -> J flattened and (16, 10) back: both maps are linear (one matmul each
+    instead of a dozen small numpy calls per step)."""
+    to_j = np.zeros((10, 16))
+    index = {(0, 0): 4, (0, 1): 5, (1, 1): 6, (0, 2): 7, (1, 2): 8, (2, 2): 9}
+    inertia = np.zeros((10, 3, 3))  # I as a linear function of pi_b
+    for (i, j), k in index.items():
+        inertia[k, i, j] = inertia[k, j, i] = 1.0
+    sigma = 0.5 * np.trace(inertia, axis1=1, axis2=2)[:, None, None] * np.eye(3) - inertia
+    J = np.zeros((10, 4, 4))
+    J[:, :3, :3] = sigma
+    for axis in range(3):
+        J[1 + axis, axis, 3] = J[1 + axis, 3, axis] = 1.0
+    J[0, 3, 3] = 1.0
+    to_j[:] = J.reshape(10, 16)
+    # exact on symmetric J (to_j has full row rank); its entries are multiples of 1/2
+    from_j = np.round(2.0 * np.linalg.pinv(to_j)) / 2.0
+    return to_j, from_j
+
+
+_TO_J, _FROM_J = _linear_maps()
+
+
+def pseudo_inertia(bodies: np.ndarray) -> np.ndarray:
+    """J (bodies, 4, 4) of parameters (bodies, 10); linear in them."""
+    return (bodies @ _TO_J).reshape(-1, 4, 4)
+
+
+def parameters(J: np.ndarray) -> np.ndarray:
+    """(bodies, 10) of symmetric pseudo-inertias J (bodies, 4, 4): the inverse of
+    `pseudo_inertia`."""
+    return J.reshape(-1, 16) @ _FROM_J
+
+
+def factor(bodies: np.ndarray) -> np.ndarray:
+    """L (bodies, 4, 4) with J = L L^T. Raises np.linalg.LinAlgError if a body is not
+    consistent (J not positive definite)."""
+    return np.linalg.cholesky(pseudo_inertia(bodies))
+
+
+def theta_of_factor(L: np.ndarray) -> np.ndarray:
+    """theta (bodies, 10): L's lower triangle row by row, log on the diagonal."""
+    theta = L[:, _ROWS, _COLS].copy()
+    diag = _ROWS == _COLS
+    theta[:, diag] = np.log(theta[:, diag])
+    return theta
+
+
+def factor_of_theta(theta: np.ndarray) -> np.ndarray:
+    L = np.zeros((len(theta), 4, 4))
+    L[:, _ROWS, _COLS] = theta
+    flat = L.reshape(-1, 16)
+    flat[:, _DIAG_FLAT] = np.exp(flat[:, _DIAG_FLAT])
+    return L
+
+
+def parameters_of_theta(theta: np.ndarray) -> np.ndarray:
+    """pi(theta) (bodies, 10): consistent for every theta."""
+    L = factor_of_theta(theta)
+    return parameters(L @ np.swapaxes(L, 1, 2))
+
+
+def step(L: np.ndarray, L_inv: np.ndarray, d_pi: np.ndarray) -> np.ndarray:
+    """The factor after the explicit step theta += (d pi / d theta)^-1 d_pi (d_pi
+    (bodies, 10) = dt pi_dot): L + L Phi(X) off the diagonal, L_ii exp(Phi(X)_ii) on it,
+    X = L^-1 J(d_pi) L^-T. J of the result is positive definite for any d_pi; its pi is
+    pi + d_pi + O(|d_pi|^2)."""
+    X = L_inv @ pseudo_inertia(d_pi) @ np.swapaxes(L_inv, 1, 2)
+    phi = X * _HALF_LOWER
+    new = L + L @ phi
+    flat, old = new.reshape(-1, 16), L.reshape(-1, 16)[:, _DIAG_FLAT]
+    flat[:, _DIAG_FLAT] = old * np.exp(phi.reshape(-1, 16)[:, _DIAG_FLAT])
+    return new
+
+
+def jacobian(theta: np.ndarray) -> np.ndarray:
+    """d pi / d theta (bodies, 10, 10), for checks (the laws never form it)."""
+    L = factor_of_theta(theta)
+    out = np.empty((len(theta), 10, 10))
+    for k, (i, j) in enumerate(zip(_ROWS, _COLS)):
+        dL = np.zeros_like(L)
+        dL[:, i, j] = L[:, i, j] if i == j else 1.0
+        dJ = dL @ np.swapaxes(L, 1, 2)
+        out[:, :, k] = parameters(dJ + np.swapaxes(dJ, 1, 2))
+    return out
