@@ -37,10 +37,12 @@ HIGH_FREQUENCY = 100.0  # [Hz] chattering: the torque spectrum above this
 # The sources whose change can change a figure (the fingerprint's inputs).
 INPUTS = ["test/unit/claims.py", "test/unit/arms.py"] + [
     f"src/torque_control/torque_control/{f}" for f in (
-        "bounds.py", "design.py", "gains.py", "lyapunov.py", "metrics.py", "model.py",
+        "bounds.py", "design.py", "gains.py", "inertia_param.py", "lyapunov.py", "metrics.py",
+        "model.py",
         "robots.py", "torque_qp.py", "trajectories.py", "urdf_edit.py")] + [
     f"src/torque_control_sim/torque_control_sim/{f}" for f in (
-        "effects.py", "harness.py", "plant.py", "experiment.py", "scenarios.py")]
+        "effects.py", "harness.py", "plant.py", "experiment.py", "scenarios.py",
+        "generated_arms.py")]
 LAWS_DIR = "src/torque_control/torque_control/laws"
 
 

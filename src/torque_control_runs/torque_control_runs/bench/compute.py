@@ -1,12 +1,15 @@
 """Control-step compute time per law and torque-QP variant, beside one pinocchio RNEA call.
 
-The states are those of a real closed-loop run (the `saturation` scenario on the iiwa, so the
-QP has active limits); each law is timed over the same recorded states with a fresh
-instance. ROS-free.
+The states are those of a real closed-loop run (the `saturation` scenario, so the QP has
+active limits) on the iiwa and on the generated 6-joint arm (`generated_arms.arm6`, with a
+prismatic joint); each law is timed over the same recorded states with a fresh instance.
+Targets, relative to one RNEA call measured on the same states in the same run: p99 <= 50x
+the RNEA p99 without the QP, <= 100x with it. ROS-free.
 """
 
 from __future__ import annotations
 
+import tempfile
 import time
 
 import numpy as np
@@ -14,10 +17,13 @@ import numpy as np
 from torque_control.laws import law_names
 from torque_control.torque_qp import TorqueQP
 from torque_control_sim.experiment import prepare_run
+from torque_control_sim.generated_arms import write_arm
 from torque_control_sim.scenarios import build_scenario
 
 QP_VARIANTS = (None, ("identity", "primal"), ("identity", "dual"),
                ("mass_inverse", "primal"), ("mass_inverse", "dual"))
+TARGET_NO_QP, TARGET_QP = 50.0, 100.0  # p99 <= this x RNEA p99
+ARMS = ("iiwa", "arm6")
 
 
 def _percentiles(ns: np.ndarray) -> dict:
@@ -66,16 +72,27 @@ def time_law(name: str, scenario, result, variant) -> dict:
     return out
 
 
+def target(qp_label: str) -> float:
+    return TARGET_NO_QP if qp_label == "none" else TARGET_QP
+
+
 def run(steps: int = 10_000, progress=print) -> dict:
-    scenario, result = recorded_states(steps)
-    rnea = time_rnea(scenario.nominal, result)
-    rows = []
-    for name in law_names():
-        for variant in QP_VARIANTS:
-            label = "none" if variant is None else f"{variant[0]}/{variant[1]}"
-            row = {"law": name, "qp": label, **time_law(name, scenario, result, variant)}
-            row["p99_over_rnea_p99"] = row["p99_us"] / rnea["p99_us"]
-            rows.append(row)
-            progress(f"  compute {name:27s} qp={label:20s} p50 {row['p50_us']:7.1f} us  "
-                     f"p99 {row['p99_us']:7.1f} us")
+    rnea, rows = {}, []
+    with tempfile.TemporaryDirectory() as tmp:
+        for arm in ARMS:
+            robot = arm if arm == "iiwa" else write_arm(tmp, arm)
+            scenario, result = recorded_states(steps, robot)
+            rnea[arm] = time_rnea(scenario.nominal, result)
+            for name in law_names():
+                for variant in QP_VARIANTS:
+                    label = "none" if variant is None else f"{variant[0]}/{variant[1]}"
+                    row = {"robot": arm, "law": name, "qp": label,
+                           **time_law(name, scenario, result, variant)}
+                    row["p99_over_rnea_p99"] = row["p99_us"] / rnea[arm]["p99_us"]
+                    row["target_ratio"] = target(label)
+                    row["met"] = bool(row["p99_over_rnea_p99"] <= row["target_ratio"])
+                    rows.append(row)
+                    progress(f"  compute {arm:5s} {name:27s} qp={label:20s} p50 "
+                             f"{row['p50_us']:7.1f} us  p99 {row['p99_us']:7.1f} us "
+                             f"({row['p99_over_rnea_p99']:.0f}x RNEA p99)")
     return {"steps": steps, "rnea": rnea, "laws": rows}

@@ -38,18 +38,23 @@ def render(results: dict) -> str:
              ""]
     if "compute" in results:
         c = results["compute"]
-        lines += [f"## 1. Control-step compute time (iiwa, {c['steps']} steps of a saturating "
-                  "run)", "", "One pinocchio RNEA call on the same states: p50 "
-                  f"{c['rnea']['p50_us']:.1f} us, p99 {c['rnea']['p99_us']:.1f} us. Targets: "
-                  "p99 <= 60 us without QP, <= 150 us with.", ""]
+        lines += [f"## 1. Control-step compute time ({c['steps']} steps of a saturating run "
+                  "per arm)", "",
+                  "Targets: p99 <= 50x one pinocchio RNEA call's p99 without the torque QP, "
+                  "<= 100x with it, the RNEA call timed on the same states in the same run:"]
+        lines += [f"- {arm}: RNEA p50 {r['p50_us']:.1f} us, p99 {r['p99_us']:.1f} us "
+                  f"(targets: p99 <= {50 * r['p99_us']:.0f} us without QP, "
+                  f"<= {100 * r['p99_us']:.0f} us with)" for arm, r in c["rnea"].items()]
+        lines += [""]
         rows = []
         for r in c["laws"]:
-            target = 60.0 if r["qp"] == "none" else 150.0
-            rows.append([r["law"], r["qp"], f"{r['p50_us']:.1f}", f"{r['p99_us']:.1f}",
-                         f"{r['p99_over_rnea_p99']:.0f}x", f"{target:.0f}",
-                         "yes" if r["p99_us"] <= target else "**no**"])
-        lines += _table(["law", "torque QP", "p50 [us]", "p99 [us]", "p99 / RNEA p99",
-                         "target p99 [us]", "met"], rows)
+            rows.append([r["robot"], r["law"], r["qp"], f"{r['p50_us']:.1f}",
+                         f"{r['p99_us']:.1f}", f"{c['rnea'][r['robot']]['p99_us']:.1f}",
+                         f"{r['p99_over_rnea_p99']:.0f}x",
+                         f"p99 <= {r['target_ratio']:.0f}x RNEA p99",
+                         "yes" if r["met"] else "**no**"])
+        lines += _table(["arm", "law", "torque QP", "p50 [us]", "p99 [us]", "RNEA p99 [us]",
+                         "p99 / RNEA p99", "target", "met"], rows)
     for key in ("closed_loop", "realtime", "recorder", "replay", "memory"):
         if key in results:
             section = results[key]
