@@ -1,4 +1,4 @@
-"""Log-Cholesky coordinates of rigid-body inertial parameters (docs/math.md section 8).
+"""Log-Cholesky coordinates of rigid-body inertial parameters (docs/math.md section 9).
 
 Each body's 10 parameters pi_b = (m, h = m c, I about the joint frame; pinocchio's order
 m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) are linear in its pseudo-inertia

@@ -74,7 +74,7 @@ def _mean_excitation(model, S, samples, count: int = 50) -> np.ndarray:
 
 class ParameterEstimate:
     """pi^ integrated by explicit Euler between calls in log-Cholesky coordinates, so every
-    body stays physically consistent by construction (docs/math.md section 8), and in the box.
+    body stays physically consistent by construction (docs/math.md section 9), and in the box.
 
     Each body's pi^_b = pi(theta_b) (`torque_control.inertia_param`: theta_b the log-Cholesky
     coordinates of its pseudo-inertia J = L L^T, positive definite for every theta). The laws

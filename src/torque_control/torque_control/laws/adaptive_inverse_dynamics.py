@@ -80,7 +80,7 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
     = M^ y + C^ v + g^), two regressors on the nominal one; no numpy solve.
     pi^ stays in the box of `ParameterEstimate` and physically consistent by construction
     (the Euler step taken in each body's log-Cholesky coordinates theta, pi^ = pi(theta),
-    theta_dot = (d pi / d theta)^-1 pi^_dot: docs/math.md section 8). The box alone is not
+    theta_dot = (d pi / d theta)^-1 pi^_dot: docs/math.md section 9). The box alone is not
     enough: under unmodelled dynamics (the friction scenario) pi^ drifts, and a drift of the
     last body's m c by 0.02-0.04 kg m, far inside its +-payload_mass_max payload_radius box,
     made M^ singular (lambda_min(M^) from 9e-4 to 2e-6 kg m^2); M^^-1 in Phi then scaled the
