@@ -64,7 +64,9 @@ def test_the_drifting_estimate_stays_physically_consistent(friction_runs):
     signals = runs["adaptive_inverse_dynamics"].signals
     assert np.all(signals["mass_fallback"] == 0.0)  # M^ never rejected by the guard
     assert min(central_inertia_min_eigenvalues(p).min() for p in signals["pi_hat"]) >= 0.0
-    assert min(pseudo_inertia_min_eigenvalues(p).min() for p in signals["pi_hat"]) > 0.0
+    # J > 0 up to rounding: the drift takes a body to the consistent set's boundary, which
+    # the estimate approaches and never crosses (eigvalsh's rounding ~1e-19 kg m^2 there)
+    assert min(pseudo_inertia_min_eigenvalues(p).min() for p in signals["pi_hat"]) > -1e-15
 
 
 @pytest.fixture(scope="module")

@@ -268,3 +268,24 @@ def test_implicit_passivity_robust_inside_is_M_r_over_dt(model):
     r_pred = r - dt * np.linalg.solve(M, kv * r)
     nominal = make_law("passivity", model).compute(0.0, q, v, q_d, v_d, a_d)
     assert_allclose(tau - nominal, M @ r_pred / dt, rtol=1e-8, atol=1e-8)
+
+
+def test_a_step_past_the_consistent_set_stays_in_it(model):
+    """The last body's Izz pushed past the triangle inequality in one step (inside its box,
+    which allows a payload's inertia): a plain Euler step would make the body inconsistent;
+    the log-Cholesky step is the chain rule (the explicit Jacobian) and stays consistent."""
+    gains = design.default_gains(model, "passivity_adaptive",
+                                 design.Uncertainty(payload_mass=(0.0, 3.0)))
+    est = make_law("passivity_adaptive", model, gains).estimate
+    step = np.zeros_like(model.pi)
+    step[-1] = 1.5e-3  # Izz: I_c,zz = 2.5e-3 > I_c,xx + I_c,yy = 2e-3 kg m^2
+    step[:10] = 1e-4 * model.pi[:10]
+    plain = np.clip(model.pi + step, est.lower, est.upper)
+    with pytest.raises(np.linalg.LinAlgError):
+        inertia_param.factor(plain[-10:][None])  # the precondition: plain would fail
+    est.rate[:] = step / DT
+    est.advance(0.0)
+    est.advance(DT)
+    inertia_param.factor(est.pi_hat.reshape(-1, 10))  # consistent
+    assert_allclose(est.pi_hat, log_cholesky_step(model.pi, step, est), rtol=1e-9,
+                    atol=1e-15)

@@ -26,6 +26,7 @@ import numpy as np
 _ROWS, _COLS = np.tril_indices(4)  # theta: L's lower triangle, row by row
 _DIAG_FLAT = np.array([0, 5, 10, 15])  # L's diagonal in its flattened (16,) form
 _HALF_LOWER = np.tril(np.ones((4, 4))) - 0.5 * np.eye(4)
+_MAX_LOG_GROWTH = 30.0  # per step, of a diagonal entry of L (e^30: far beyond any real step)
 
 
 def _linear_maps() -> tuple[np.ndarray, np.ndarray]:
@@ -90,17 +91,29 @@ def parameters_of_theta(theta: np.ndarray) -> np.ndarray:
     return parameters(L @ np.swapaxes(L, 1, 2))
 
 
-def step(L: np.ndarray, L_inv: np.ndarray, d_pi: np.ndarray) -> np.ndarray:
+def step(L: np.ndarray, L_inv: np.ndarray, d_pi: np.ndarray,
+         floor: np.ndarray | None = None) -> np.ndarray:
     """The factor after the explicit step theta += (d pi / d theta)^-1 d_pi (d_pi
     (bodies, 10) = dt pi_dot): L + L Phi(X) off the diagonal, L_ii exp(Phi(X)_ii) on it,
     X = L^-1 J(d_pi) L^-T. J of the result is positive definite for any d_pi; its pi is
-    pi + d_pi + O(|d_pi|^2)."""
-    X = L_inv @ pseudo_inertia(d_pi) @ np.swapaxes(L_inv, 1, 2)
-    phi = X * _HALF_LOWER
-    new = L + L @ phi
-    flat, old = new.reshape(-1, 16), L.reshape(-1, 16)[:, _DIAG_FLAT]
-    flat[:, _DIAG_FLAT] = old * np.exp(phi.reshape(-1, 16)[:, _DIAG_FLAT])
+    pi + d_pi + O(|d_pi|^2). `floor` (bodies, 4): lower bounds of the diagonal (a margin
+    from the boundary of the consistent set; theta's log-diagonal clamped, continuous)."""
+    phi = L_inv @ pseudo_inertia(d_pi) @ np.swapaxes(L_inv, 1, 2)
+    phi *= _HALF_LOWER
+    new = L @ phi
+    new += L
+    log_growth = phi.reshape(-1, 16)[:, _DIAG_FLAT]
+    np.minimum(log_growth, _MAX_LOG_GROWTH, out=log_growth)  # an absurd step stays finite
+    diagonal = L.reshape(-1, 16)[:, _DIAG_FLAT] * np.exp(log_growth)
+    if floor is not None:
+        np.maximum(diagonal, floor, out=diagonal)
+    new.reshape(-1, 16)[:, _DIAG_FLAT] = diagonal
     return new
+
+
+def diagonal(L: np.ndarray) -> np.ndarray:
+    """(bodies, 4): the diagonal of the factors L (bodies, 4, 4)."""
+    return L.reshape(-1, 16)[:, _DIAG_FLAT].copy()
 
 
 def jacobian(theta: np.ndarray) -> np.ndarray:

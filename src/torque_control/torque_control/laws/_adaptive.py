@@ -72,6 +72,12 @@ def _mean_excitation(model, S, samples, count: int = 50) -> np.ndarray:
     return K / len(idx)
 
 
+# The step keeps each pivot L_ii of a body's J = L L^T >= MARGIN times the nominal body's:
+# J's Schur complements >= MARGIN^2 of the nominal's, so the box clip of the step's O(d^2)
+# remainder (rounding-sized next to them) cannot make the body inconsistent.
+MARGIN = 1e-3
+
+
 class ParameterEstimate:
     """pi^ integrated by explicit Euler between calls in log-Cholesky coordinates, so every
     body stays physically consistent by construction (docs/math.md section 9), and in the box.
@@ -87,8 +93,10 @@ class ParameterEstimate:
     Lyapunov function pi~^T Gamma pi~ and its derivative are those of the law on pi. One Euler
     step: the step dt pi^_dot is first limited to the box's faces (each component stops on
     its face: the projection of the box onto the step, lower - pi^ <= d <= upper - pi^), then
-    taken in theta (`inertia_param.step`: pi + d + O(|d|^2), J > 0 whatever d), and the
-    O(|d|^2) remainder clipped to the box. The Cholesky factor of the result is the next
+    taken in theta (`inertia_param.step`: pi + d + O(|d|^2), J > 0 whatever d; where the
+    designed flow would leave the consistent set, J's pivots L_ii shrink geometrically
+    towards its boundary, clamped at MARGIN times the nominal's), and the O(|d|^2)
+    remainder clipped to the box. The Cholesky factor of the result is the next
     step's L and the certificate that it is consistent; a body whose clipped result is not
     (it can only be one at the boundary of the consistent set) keeps its previous value.
     No eigenvalue problem per step. The box (bounds.parameter_box) contains every model of
@@ -103,6 +111,7 @@ class ParameterEstimate:
         self.pi_0 = pi_0.copy()
         self.pi_hat = pi_0.copy()
         self.rate = np.zeros_like(pi_0)
+        self._floor = MARGIN * inertia_param.diagonal(inertia_param.factor(pi_0.reshape(-1, 10)))
         self.reset()
 
     def configure(self, gains: AdaptationGains, n: int) -> None:
@@ -137,7 +146,8 @@ class ParameterEstimate:
         if not np.array_equal(self.pi_hat, self._pi_of_L):  # written from outside
             self.seed(self.pi_hat.copy())
         step = dt * self.rate
-        if not np.all(np.isfinite(step)):
+        total = float(step.sum())
+        if total - total != 0.0:  # NaN or inf somewhere (one reduction, not isfinite + all)
             self.pi_hat += step  # non-finite, as the rate: the caller's guard sees it
         elif dt != 0.0:
             self._step(step)
@@ -145,25 +155,22 @@ class ParameterEstimate:
 
     def _step(self, step: np.ndarray) -> None:
         d = np.clip(step, self.lower - self.pi_hat, self.upper - self.pi_hat)
-        with np.errstate(over="ignore", invalid="ignore"):  # a huge step: inf, then clipped
-            L = inertia_param.step(self._L, self._L_inv, d.reshape(-1, 10))
-            new = inertia_param.parameters(L @ np.swapaxes(L, 1, 2)).ravel()
+        L = inertia_param.step(self._L, self._L_inv, d.reshape(-1, 10), self._floor)
+        new = inertia_param.parameters(L @ np.swapaxes(L, 1, 2)).ravel()
         np.clip(new, self.lower, self.upper, out=new)
         self._take(new, self.pi_hat)
 
     def _take(self, new: np.ndarray, fallback: np.ndarray) -> None:
         """pi^ = new where its bodies are consistent, else `fallback`'s bodies (consistent)."""
-        finite = np.isfinite(new).reshape(-1, 10).all(axis=1)
-        if not finite.all():
-            new.reshape(-1, 10)[~finite] = fallback.reshape(-1, 10)[~finite]
+        total = float(new.sum())
         try:
-            L = inertia_param.factor(new.reshape(-1, 10))
+            if total - total != 0.0:
+                raise np.linalg.LinAlgError("non-finite")
+            L = inertia_param.factor(new.reshape(-1, 10))  # the certificate and next factor
         except np.linalg.LinAlgError:
             new, fallback = new.reshape(-1, 10), fallback.reshape(-1, 10)
             for b in range(len(new)):
-                try:
-                    inertia_param.factor(new[b:b + 1])
-                except np.linalg.LinAlgError:
+                if not _consistent(new[b]):
                     new[b] = fallback[b]
             new = new.ravel()
             L = inertia_param.factor(new.reshape(-1, 10))
@@ -202,6 +209,17 @@ class ParameterEstimate:
         """pi~^T Gamma pi~ with pi~ = pi^ - pi."""
         err = self.pi_hat - pi
         return float(err @ (self.gamma * err))
+
+
+def _consistent(body: np.ndarray) -> bool:
+    """One body's (10,) parameters: finite, with a Cholesky factor of J."""
+    if not np.all(np.isfinite(body)):
+        return False
+    try:
+        inertia_param.factor(body[None])
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def make_consistent(bodies: np.ndarray, floor: float = 1e-9) -> None:
