@@ -123,20 +123,10 @@ def test_passivity_adaptive_update_direction(model):
     lam = law.gains.vector("kp", 7) / law.gains.vector("kv", 7)
     e, ed = q_d - q, v_d - v
     Y = model.slotine_li_regressor(q, v, v_d + lam * e, a_d + lam * ed)
-    step = DT * law.estimate.gamma_inv * (Y.T @ (ed + lam * e))
-    assert_allclose(law.pi_hat, log_cholesky_step(model.pi, step, law.estimate),
-                    rtol=1e-10, atol=1e-15)
+    expected = model.pi + DT * law.estimate.gamma_inv * (Y.T @ (ed + lam * e))
+    expected = np.clip(expected, law.estimate.lower, law.estimate.upper)
+    assert_allclose(law.pi_hat, expected, rtol=1e-12, atol=1e-15)
     assert not np.allclose(law.pi_hat, model.pi)
-
-
-def log_cholesky_step(pi, step, estimate):
-    """The estimate's Euler step by the explicit 10 x 10 Jacobian: the step limited to the
-    box's faces, theta += (d pi / d theta)^-1 d, the result clipped to the box."""
-    d = np.clip(step, estimate.lower - pi, estimate.upper - pi).reshape(-1, 10)
-    theta = inertia_param.theta_of_factor(inertia_param.factor(pi.reshape(-1, 10)))
-    d_theta = np.linalg.solve(inertia_param.jacobian(theta), d[..., None])[..., 0]
-    new = inertia_param.parameters_of_theta(theta + d_theta).ravel()
-    return np.clip(new, estimate.lower, estimate.upper)
 
 
 def test_adaptive_inverse_dynamics_update_direction(model):
@@ -148,8 +138,8 @@ def test_adaptive_inverse_dynamics_update_direction(model):
     e, ed = q_d - q, v_d - v
     w = lyapunov_matrix(np.full(7, 400.0), np.full(7, 40.0))[7:] @ np.concatenate([e, ed])
     Phi = np.linalg.solve(model.mass_matrix(q), model.regressor(q, v, 0 * v))  # a = 0 at first
-    step = DT * law.estimate.gamma_inv * (Phi.T @ w)
-    assert_allclose(law.pi_hat, log_cholesky_step(model.pi, step, law.estimate),
+    expected = model.pi + DT * law.estimate.gamma_inv * (Phi.T @ w)
+    assert_allclose(law.pi_hat, np.clip(expected, law.estimate.lower, law.estimate.upper),
                     rtol=1e-10, atol=1e-15)
     k = DT * 100.0 / (1 + DT * 100.0)  # low-pass of the differentiated v, cutoff 100 rad/s
     assert_allclose(law._a, k * (v1 - v) / DT)
@@ -175,8 +165,8 @@ def test_adaptive_inverse_dynamics_falls_back_to_the_nominal_mass_matrix(model):
     q, v, q_d, v_d, a_d = sample(model, 8)
     law = make_law("adaptive_inverse_dynamics", model, design.default_gains(
         model, "adaptive_inverse_dynamics", design.Uncertainty(payload_mass=(0.0, 5.0))))
-    # pi^ is consistent by construction, so M^ is positive definite: the guard's other
-    # half, the condition bound, is what can act (here set below cond(M^)).
+    # pi^ is kept consistent, so M^ is positive definite: the guard's other half, the
+    # condition bound, is what can act (here set below cond(M^)).
     law.set_gains(law.gains.replace(max_condition=2.0))
     tau = law.compute(0.0, q, v, q_d, v_d, a_d)
     assert law.state()["mass_fallback"] == 1.0
@@ -190,16 +180,12 @@ def test_pi_hat_setter_projects_and_set_gains_keeps_the_estimate(model):
     law = make_law("passivity_adaptive", model)
     law.pi_hat = model.pi + 100.0
     seeded = law.pi_hat.copy()
-    # clipped to the box; a body whose corner of the box is not consistent keeps its nominal
-    upper = law.estimate.upper.reshape(-1, 10)
-    for b, body in enumerate(seeded.reshape(-1, 10)):
-        try:
-            inertia_param.factor(upper[b:b + 1])
-            assert_allclose(body, upper[b])
-        except np.linalg.LinAlgError:
-            assert_allclose(body, model.pi.reshape(-1, 10)[b])
-    inertia_param.factor(seeded.reshape(-1, 10))  # consistent: no LinAlgError
-    assert not np.allclose(seeded, model.pi)
+    assert np.all(seeded >= law.estimate.lower) and np.all(seeded <= law.estimate.upper)
+    assert law.estimate.certified(seeded)
+    # m and h clipped to the box's upper corner (the repair only raises inertia)
+    masses_and_moments = np.r_[[0, 1, 2, 3]][None] + 10 * np.arange(7)[:, None]
+    upper = law.estimate.upper[masses_and_moments]
+    assert_allclose(seeded[masses_and_moments], upper)
     law.set_gains(law.gains.replace(gamma_mass=2.0))
     assert_allclose(law.pi_hat, seeded)
     law.reset()
@@ -270,10 +256,10 @@ def test_implicit_passivity_robust_inside_is_M_r_over_dt(model):
     assert_allclose(tau - nominal, M @ r_pred / dt, rtol=1e-8, atol=1e-8)
 
 
-def test_a_step_past_the_consistent_set_stays_in_it(model):
+def test_a_step_past_the_consistent_set_is_repaired_by_raising_the_inertia(model):
     """The last body's Izz pushed past the triangle inequality in one step (inside its box,
-    which allows a payload's inertia): a plain Euler step would make the body inconsistent;
-    the log-Cholesky step is the chain rule (the explicit Jacobian) and stays consistent."""
+    which allows a payload's inertia): the plain step is refused by the certificate and the
+    body's Sigma_c raised to the floor (m, h and the other bodies as the plain step)."""
     gains = design.default_gains(model, "passivity_adaptive",
                                  design.Uncertainty(payload_mass=(0.0, 3.0)))
     est = make_law("passivity_adaptive", model, gains).estimate
@@ -281,11 +267,15 @@ def test_a_step_past_the_consistent_set_stays_in_it(model):
     step[-1] = 1.5e-3  # Izz: I_c,zz = 2.5e-3 > I_c,xx + I_c,yy = 2e-3 kg m^2
     step[:10] = 1e-4 * model.pi[:10]
     plain = np.clip(model.pi + step, est.lower, est.upper)
-    with pytest.raises(np.linalg.LinAlgError):
-        inertia_param.factor(plain[-10:][None])  # the precondition: plain would fail
+    assert not est.certified(plain)  # the precondition
     est.rate[:] = step / DT
     est.advance(0.0)
     est.advance(DT)
-    inertia_param.factor(est.pi_hat.reshape(-1, 10))  # consistent
-    assert_allclose(est.pi_hat, log_cholesky_step(model.pi, step, est), rtol=1e-9,
-                    atol=1e-15)
+    assert est.repairs == 1 and est.certified(est.pi_hat)
+    assert_allclose(est.pi_hat[:-10], plain[:-10], rtol=0, atol=0)
+    assert_allclose(est.pi_hat[-10:-6], plain[-10:-6], rtol=0, atol=0)  # m, h kept
+    body = est.pi_hat[-10:]
+    J = inertia_param.pseudo_inertia(body[None])[0]
+    central = J[:3, :3] - np.outer(body[1:4], body[1:4]) / body[0]
+    assert np.linalg.eigvalsh(central)[0] == pytest.approx(1.001 * est.floor[-1], rel=1e-6)
+    assert np.all(body[[4, 6, 9]] >= plain[-10:][[4, 6, 9]] - 1e-15)  # inertia raised

@@ -50,11 +50,19 @@ def _linear_maps() -> tuple[np.ndarray, np.ndarray]:
 
 
 _TO_J, _FROM_J = _linear_maps()
+_MASS_FIRST = np.array([3, 0, 1, 2])
+_TO_J_MASS_FIRST = _TO_J.reshape(10, 4, 4)[:, _MASS_FIRST][:, :, _MASS_FIRST].reshape(10, 16)
 
 
 def pseudo_inertia(bodies: np.ndarray) -> np.ndarray:
     """J (bodies, 4, 4) of parameters (bodies, 10); linear in them."""
     return (bodies @ _TO_J).reshape(-1, 4, 4)
+
+
+def mass_first(bodies: np.ndarray) -> np.ndarray:
+    """J with its rows and columns reordered (m, h, Sigma): [[m, h^T], [h, Sigma]] (bodies,
+    4, 4). Its Cholesky factorization pivots on m, then on Sigma_c = Sigma - h h^T / m."""
+    return (bodies @ _TO_J_MASS_FIRST).reshape(-1, 4, 4)
 
 
 def parameters(J: np.ndarray) -> np.ndarray:

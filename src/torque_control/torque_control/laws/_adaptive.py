@@ -1,5 +1,5 @@
-"""What the two adaptive laws share: Gamma, the projection box and the Euler update of pi^
-(in log-Cholesky coordinates: every body physically consistent by construction)."""
+"""What the two adaptive laws share: Gamma, the projection box, the consistency certificate
+and the Euler update of pi^."""
 
 from __future__ import annotations
 
@@ -72,46 +72,56 @@ def _mean_excitation(model, S, samples, count: int = 50) -> np.ndarray:
     return K / len(idx)
 
 
-# The step keeps each pivot L_ii of a body's J = L L^T >= MARGIN times the nominal body's:
-# J's Schur complements >= MARGIN^2 of the nominal's, so the box clip of the step's O(d^2)
-# remainder (rounding-sized next to them) cannot make the body inconsistent.
-MARGIN = 1e-3
+# The consistency margin: each body's Sigma_c (the centre-of-mass part of its pseudo-inertia)
+# is kept >= FLOOR times the trace of the nominal body's.
+FLOOR = 1e-6
+# The repair lifts to just above the certificate's threshold, so that its result passes the
+# certificate despite rounding (a step of 1e-3 f_b ~ 1e-12 kg m^2 at the edge).
+_REPAIR_ABOVE = 1.001
 
 
 class ParameterEstimate:
-    """pi^ integrated by explicit Euler between calls in log-Cholesky coordinates, so every
-    body stays physically consistent by construction (docs/math.md section 9), and in the box.
+    """pi^ integrated by explicit Euler between calls, kept in the box and every body
+    physically consistent with a margin (docs/math.md section 9).
 
-    Each body's pi^_b = pi(theta_b) (`torque_control.inertia_param`: theta_b the log-Cholesky
-    coordinates of its pseudo-inertia J = L L^T, positive definite for every theta). The laws
-    give the designed rate pi^_dot (`rate`, e.g. Gamma^-1 Y^T r); theta follows the chain rule
+    Consistent: each body's pseudo-inertia J(pi_b) = [[Sigma, h], [h^T, m]], Sigma = 1/2 tr(I)
+    1 - I, positive definite: m > 0 and Sigma_c = Sigma - h h^T / m > 0 (its Schur
+    complement), i.e. the principal moments about the centre of mass satisfy the triangle
+    inequalities (stronger than I_c >= 0). The margin: Sigma_c >= f_b 1, f_b = FLOOR tr of the
+    nominal body's Sigma_c. One step of dt:
 
-        theta_dot = (d pi / d theta)^-1 pi^_dot,   i.e.   theta_dot = Gamma_theta J_pi^T g,
-        Gamma_theta = (J_pi^T Gamma J_pi)^-1,  J_pi = d pi / d theta,  g = Gamma pi^_dot,
+    - pi^ + dt pi^_dot clipped to the box (bounds.parameter_box, every model of the stated
+      uncertainty; Gamma diagonal, so clipping is the Gamma-metric projection and never
+      increases pi~^T Gamma pi~);
+    - the certificate: one batched Cholesky factorization of [[m, h^T], [h, Sigma - f_b 1]]
+      per body (it succeeds exactly when m > 0 and Sigma_c > f_b 1), no eigenvalue problem;
+    - only for a body it refuses: Sigma_c's eigenvalues raised to 1.001 f_b (`make_consistent`; m
+      and h kept, I raised by a positive semidefinite matrix: the first moment a payload
+      needs is not held back), then the box again; a body that the box made inconsistent
+      again keeps its previous value.
+    The repair is the identity on the certified set and continuous at its edge (an
+    eigenvalue clamp at the certificate's threshold), so the estimate is a continuous
+    function of the loop's inputs. Neither the repair nor the clip is the Gamma-metric
+    projection onto the consistent set, so the repair may raise pi~^T Gamma pi~ when it acts.
+    Why not the log-Cholesky coordinates theta of `inertia_param` (every theta consistent):
+    the chain rule with the metric that keeps pi^_dot the designed one reproduces the
+    designed flow, which heads out of the set on the payload runs; in theta it stalls at the
+    boundary instead of raising I, and the 3 kg payload run ended at 0.145 rad final RMS
+    against 0.046 with this repair (docs/math.md section 9).
 
-    the gradient law on theta whose metric makes pi^_dot exactly the designed Gamma^-1 g: the
-    Lyapunov function pi~^T Gamma pi~ and its derivative are those of the law on pi. One Euler
-    step: the step dt pi^_dot is first limited to the box's faces (each component stops on
-    its face: the projection of the box onto the step, lower - pi^ <= d <= upper - pi^), then
-    taken in theta (`inertia_param.step`: pi + d + O(|d|^2), J > 0 whatever d; where the
-    designed flow would leave the consistent set, J's pivots L_ii shrink geometrically
-    towards its boundary, clamped at MARGIN times the nominal's), and the O(|d|^2)
-    remainder clipped to the box. The Cholesky factor of the result is the next
-    step's L and the certificate that it is consistent; a body whose clipped result is not
-    (it can only be one at the boundary of the consistent set) keeps its previous value.
-    No eigenvalue problem per step. The box (bounds.parameter_box) contains every model of
-    the stated uncertainty; the masses stay within [(1 - f) m_0, (1 + f) m_0 + payload_mass_max].
-
-    A seeded estimate (`seed`, `restart`: from another law, a replay, the last good one) that
-    is not consistent is clipped to the box, made consistent once by raising its inertia
-    (`make_consistent`), clipped again; a body still not consistent takes its nominal value.
+    A seeded estimate (`seed`, `restart`: another law's, a replay's, the last good one) goes
+    through the same box, certificate and repair; a body still not consistent takes its
+    nominal value.
     """
 
     def __init__(self, pi_0: np.ndarray):
         self.pi_0 = pi_0.copy()
         self.pi_hat = pi_0.copy()
         self.rate = np.zeros_like(pi_0)
-        self._floor = MARGIN * inertia_param.diagonal(inertia_param.factor(pi_0.reshape(-1, 10)))
+        self.floor = FLOOR * _central_trace(pi_0.reshape(-1, 10))
+        self._margin = np.zeros((len(self.floor), 4, 4))
+        self._margin[:, 1:, 1:] = self.floor[:, None, None] * np.eye(3)
+        self.repairs = 0  # bodies the certificate refused, in total
         self.reset()
 
     def configure(self, gains: AdaptationGains, n: int) -> None:
@@ -128,73 +138,72 @@ class ParameterEstimate:
         self.pi_hat[:] = self.pi_0
         self.rate[:] = 0.0
         self._t_prev = None
-        self._factor_of(self.pi_hat)
 
     def get_state(self) -> dict:
-        """pi^, its rate, the time of the last call and pi^'s Cholesky factors (Gamma and the
-        box: the gains)."""
-        return copied_attributes(self, ("pi_hat", "rate", "_t_prev", "_L", "_L_inv",
-                                        "_pi_of_L"))
+        """pi^, its rate and the time of the last call (Gamma and the box: the gains)."""
+        return copied_attributes(self, ("pi_hat", "rate", "_t_prev", "repairs"))
 
     def set_state(self, state: dict) -> None:
         put_attributes(self, state)
 
     def advance(self, t: float) -> float:
-        """pi^ += dt * (rate of the previous call) as above; returns dt (0 on the first call)."""
+        """pi^ += dt * (rate of the previous call), then box and certificate; returns dt
+        (0 on the first call)."""
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
-        if not np.array_equal(self.pi_hat, self._pi_of_L):  # written from outside
-            self.seed(self.pi_hat.copy())
         step = dt * self.rate
         total = float(step.sum())
         if total - total != 0.0:  # NaN or inf somewhere (one reduction, not isfinite + all)
             self.pi_hat += step  # non-finite, as the rate: the caller's guard sees it
         elif dt != 0.0:
-            self._step(step)
+            previous = self.pi_hat.copy()
+            self.pi_hat += step
+            self._project(previous)
         return dt
 
-    def _step(self, step: np.ndarray) -> None:
-        d = np.clip(step, self.lower - self.pi_hat, self.upper - self.pi_hat)
-        L = inertia_param.step(self._L, self._L_inv, d.reshape(-1, 10), self._floor)
-        new = inertia_param.parameters(L @ np.swapaxes(L, 1, 2)).ravel()
-        np.clip(new, self.lower, self.upper, out=new)
-        self._take(new, self.pi_hat)
-
-    def _take(self, new: np.ndarray, fallback: np.ndarray) -> None:
-        """pi^ = new where its bodies are consistent, else `fallback`'s bodies (consistent)."""
-        total = float(new.sum())
+    def certified(self, pi: np.ndarray) -> bool:
+        """Every body of pi consistent with the margin (one batched Cholesky call)."""
         try:
-            if total - total != 0.0:
-                raise np.linalg.LinAlgError("non-finite")
-            L = inertia_param.factor(new.reshape(-1, 10))  # the certificate and next factor
+            np.linalg.cholesky(inertia_param.mass_first(pi.reshape(-1, 10)) - self._margin)
         except np.linalg.LinAlgError:
-            new, fallback = new.reshape(-1, 10), fallback.reshape(-1, 10)
-            for b in range(len(new)):
-                if not _consistent(new[b]):
-                    new[b] = fallback[b]
-            new = new.ravel()
-            L = inertia_param.factor(new.reshape(-1, 10))
-        self.pi_hat[:] = new
-        self._set_factor(L)
+            return False
+        return True
 
-    def _set_factor(self, L: np.ndarray) -> None:
-        self._L, self._L_inv = L, np.linalg.inv(L)
-        self._pi_of_L = self.pi_hat.copy()
+    def _project(self, fallback: np.ndarray) -> None:
+        """Box, certificate, repair of refused bodies, box, and `fallback`'s bodies for those
+        the box made inconsistent again."""
+        pi = self.pi_hat
+        np.clip(pi, self.lower, self.upper, out=pi)
+        if self.certified(pi):
+            return
+        bodies = pi.reshape(-1, 10)
+        refused = [b for b in range(len(bodies)) if not self._body_ok(bodies[b], b)]
+        self.repairs += len(refused)
+        make_consistent(bodies, _REPAIR_ABOVE * self.floor, refused)
+        np.clip(pi, self.lower, self.upper, out=pi)
+        for b in refused:
+            if not self._body_ok(bodies[b], b):
+                bodies[b] = fallback.reshape(-1, 10)[b]
 
-    def _factor_of(self, pi: np.ndarray) -> None:
-        self._set_factor(inertia_param.factor(pi.reshape(-1, 10)))
+    def _body_ok(self, body: np.ndarray, b: int) -> bool:
+        if not np.all(np.isfinite(body)):
+            return False
+        try:
+            np.linalg.cholesky(inertia_param.mass_first(body[None])[0] - self._margin[b])
+        except np.linalg.LinAlgError:
+            return False
+        return True
 
     def seed(self, pi_hat: np.ndarray) -> None:
-        """Set the estimate (e.g. from another law at a switch), made consistent and
-        projected onto the box (see the class docstring)."""
-        new = np.array(pi_hat, dtype=float)
-        box = getattr(self, "lower", None) is not None
-        if box:
-            np.clip(new, self.lower, self.upper, out=new)
-        make_consistent(new.reshape(-1, 10))
-        if box:
-            np.clip(new, self.lower, self.upper, out=new)
-        self._take(new, np.clip(self.pi_0, self.lower, self.upper) if box else self.pi_0)
+        """Set the estimate (e.g. from another law at a switch), through the box, the
+        certificate and the repair as in `advance` (the nominal body where that fails)."""
+        self.pi_hat[:] = pi_hat
+        if getattr(self, "lower", None) is None:
+            return
+        bodies = self.pi_hat.reshape(-1, 10)
+        bad = ~np.isfinite(bodies).all(axis=1)
+        bodies[bad] = self.pi_0.reshape(-1, 10)[bad]
+        self._project(np.clip(self.pi_0, self.lower, self.upper))
 
     def restart(self, pi_hat: np.ndarray, t: float | None = None) -> None:
         """Continue from an estimate known at time t (a replay after a gap in the recording):
@@ -211,34 +220,32 @@ class ParameterEstimate:
         return float(err @ (self.gamma * err))
 
 
-def _consistent(body: np.ndarray) -> bool:
-    """One body's (10,) parameters: finite, with a Cholesky factor of J."""
-    if not np.all(np.isfinite(body)):
-        return False
-    try:
-        inertia_param.factor(body[None])
-    except np.linalg.LinAlgError:
-        return False
-    return True
-
-
-def make_consistent(bodies: np.ndarray, floor: float = 1e-9) -> None:
-    """Raise the inertia of each body whose pseudo-inertia J is not positive definite, in
-    place ((bodies, 10)): with m > 0, J > 0 exactly when Sigma_c = Sigma - h h^T / m > 0
-    (Schur complement; Sigma_c is the centre-of-mass part of J); its eigenvalues are raised to
-    floor * (1 + tr Sigma_c), m and h kept, I = tr(Sigma) 1 - Sigma (raised by a positive
-    semidefinite matrix). Bodies with m <= 0 or non-finite values are left to the caller."""
-    J = inertia_param.pseudo_inertia(bodies)
+def _central_trace(bodies: np.ndarray) -> np.ndarray:
+    """tr Sigma_c = 1/2 tr I_c per body (bodies, 10) with m > 0."""
     m, h = bodies[:, 0], bodies[:, 1:4]
-    ok = np.isfinite(bodies).all(axis=1) & (m > 0.0)
-    for b in np.flatnonzero(ok):
-        central = J[b, :3, :3] - np.outer(h[b], h[b]) / m[b]
-        lam, U = np.linalg.eigh(central)
-        low = floor * (1.0 + max(float(np.sum(lam)), 0.0))
-        if lam[0] >= low:
+    sigma = inertia_param.pseudo_inertia(bodies)[:, :3, :3]
+    return np.trace(sigma, axis1=1, axis2=2) - np.einsum("bi,bi->b", h, h) / m
+
+
+def make_consistent(bodies: np.ndarray, floor, which=None) -> None:
+    """Raise the inertia of bodies (`which`, default all; (bodies, 10), in place) so that
+    Sigma_c = Sigma - h h^T / m has its eigenvalues >= floor (per body): the eigenvalues
+    below it set to it, m and h kept, I = tr(Sigma) 1 - Sigma (raised by a positive
+    semidefinite matrix). Identity where they already are. Bodies with m <= 0 or
+    non-finite values are left to the caller."""
+    floor = np.broadcast_to(np.asarray(floor, dtype=float), (len(bodies),))
+    for b in range(len(bodies)) if which is None else which:
+        body = bodies[b]
+        m, h = body[0], body[1:4]
+        if not (np.all(np.isfinite(body)) and m > 0.0):
             continue
-        J[b, :3, :3] = (U * np.maximum(lam, low)) @ U.T + np.outer(h[b], h[b]) / m[b]
-        bodies[b] = inertia_param.parameters(J[b:b + 1])[0]
+        J = inertia_param.pseudo_inertia(body[None])[0]
+        hh = np.outer(h, h) / m
+        lam, U = np.linalg.eigh(J[:3, :3] - hh)
+        if lam[0] >= floor[b]:
+            continue
+        J[:3, :3] = (U * np.maximum(lam, floor[b])) @ U.T + hh
+        bodies[b] = inertia_param.parameters(J[None])[0]
 
 
 class PredictionError:
