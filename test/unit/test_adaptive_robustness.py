@@ -95,12 +95,9 @@ def test_an_inconsistent_first_moment_gets_the_inertia_it_needs(model):
     assert np.all(pi_hat >= law.estimate.lower) and np.all(pi_hat <= law.estimate.upper)
 
 
-def test_passivity_adaptive_estimate_is_made_consistent_too(model):
-    """Both adaptive laws share the log-Cholesky estimate (before, passivity_adaptive only
-    clipped to the box and kept this inconsistent first moment)."""
+def test_passivity_adaptive_estimate_is_only_box_projected(model):
     law = make_law("passivity_adaptive", model, payload_gains(model, "passivity_adaptive"))
     bad = model.pi.copy()
     bad[-10 + 1:-10 + 4] = [0.02, 0.04, 0.006]
     law.pi_hat = bad
-    assert_allclose(law.pi_hat[:-6], bad[:-6])
-    assert pseudo_inertia_min_eigenvalues(law.pi_hat).min() > 0.0
+    assert_allclose(law.pi_hat, bad)

@@ -177,17 +177,20 @@ def test_adaptive_inverse_dynamics_falls_back_to_the_nominal_mass_matrix(model):
 
 
 def test_pi_hat_setter_projects_and_set_gains_keeps_the_estimate(model):
-    law = make_law("passivity_adaptive", model)
+    law = make_law("passivity_adaptive", model)  # box only
     law.pi_hat = model.pi + 100.0
-    seeded = law.pi_hat.copy()
-    assert np.all(seeded >= law.estimate.lower) and np.all(seeded <= law.estimate.upper)
-    assert law.estimate.certified(seeded)
-    # m and h clipped to the box's upper corner (the repair only raises inertia)
-    masses_and_moments = np.r_[[0, 1, 2, 3]][None] + 10 * np.arange(7)[:, None]
-    upper = law.estimate.upper[masses_and_moments]
-    assert_allclose(seeded[masses_and_moments], upper)
+    assert_allclose(law.pi_hat, law.estimate.upper)
     law.set_gains(law.gains.replace(gamma_mass=2.0))
-    assert_allclose(law.pi_hat, seeded)
+    assert_allclose(law.pi_hat, law.estimate.upper)
+    consistent = make_law("adaptive_inverse_dynamics", model)
+    consistent.pi_hat = model.pi + 100.0
+    seeded = consistent.pi_hat.copy()
+    assert np.all(seeded >= consistent.estimate.lower)
+    assert np.all(seeded <= consistent.estimate.upper)
+    assert consistent.estimate.certified(seeded)
+    masses_and_moments = np.r_[[0, 1, 2, 3]][None] + 10 * np.arange(7)[:, None]
+    assert_allclose(seeded[masses_and_moments],  # the repair only raises inertia
+                    consistent.estimate.upper[masses_and_moments])
     law.reset()
     assert_allclose(law.pi_hat, model.pi)
 
@@ -260,9 +263,9 @@ def test_a_step_past_the_consistent_set_is_repaired_by_raising_the_inertia(model
     """The last body's Izz pushed past the triangle inequality in one step (inside its box,
     which allows a payload's inertia): the plain step is refused by the certificate and the
     body's Sigma_c raised to the floor (m, h and the other bodies as the plain step)."""
-    gains = design.default_gains(model, "passivity_adaptive",
+    gains = design.default_gains(model, "adaptive_inverse_dynamics",
                                  design.Uncertainty(payload_mass=(0.0, 3.0)))
-    est = make_law("passivity_adaptive", model, gains).estimate
+    est = make_law("adaptive_inverse_dynamics", model, gains).estimate
     step = np.zeros_like(model.pi)
     step[-1] = 1.5e-3  # Izz: I_c,zz = 2.5e-3 > I_c,xx + I_c,yy = 2e-3 kg m^2
     step[:10] = 1e-4 * model.pi[:10]

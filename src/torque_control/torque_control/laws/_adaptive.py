@@ -109,12 +109,17 @@ class ParameterEstimate:
     boundary instead of raising I, and the 3 kg payload run ended at 0.145 rad final RMS
     against 0.046 with this repair (docs/math.md section 9).
 
+    With physically_consistent=False (passivity_adaptive) only the box: that law needs no
+    M^^-1, and on the 3 kg payload run the repair raised its final RMS error from 0.0025 to
+    0.45 rad (the box-only estimate explains the payload with an inconsistent last body).
+
     A seeded estimate (`seed`, `restart`: another law's, a replay's, the last good one) goes
     through the same box, certificate and repair; a body still not consistent takes its
     nominal value.
     """
 
-    def __init__(self, pi_0: np.ndarray):
+    def __init__(self, pi_0: np.ndarray, physically_consistent: bool = True):
+        self.physically_consistent = physically_consistent
         self.pi_0 = pi_0.copy()
         self.pi_hat = pi_0.copy()
         self.rate = np.zeros_like(pi_0)
@@ -174,7 +179,7 @@ class ParameterEstimate:
         the box made inconsistent again."""
         pi = self.pi_hat
         np.clip(pi, self.lower, self.upper, out=pi)
-        if self.certified(pi):
+        if not self.physically_consistent or self.certified(pi):
             return
         bodies = pi.reshape(-1, 10)
         refused = [b for b in range(len(bodies)) if not self._body_ok(bodies[b], b)]

@@ -43,7 +43,8 @@ class PassivityAdaptive(WithParameterEstimate, ControlLaw):
     STATE_PARTS = ("estimate", "prediction", "slotine_li")
 
     def __init__(self, model, gains=None):
-        self.estimate = ParameterEstimate(model.pi)
+        # box only: no M^^-1 here, and the consistency repair measured worse (ParameterEstimate)
+        self.estimate = ParameterEstimate(model.pi, physically_consistent=False)
         self.reference_pi = model.pi.copy()
         self.prediction = PredictionError(model)
         super().__init__(model, gains)
