@@ -81,21 +81,32 @@ class PassivityRobust(ControlLaw):
         w = Y.T @ r
         self._w_norm = float(np.linalg.norm(w))
         if self._implicit:
-            self._dpi, self._inside = self._implicit_term(q, Y, r)
-        else:
-            self._dpi, self._inside = boundary_layer(w, self.gains.rho, self.gains.eps)
+            z, self._inside = self._implicit_term(q, Y, r)
+            self._dpi = Y.T @ z
+            return Y @ self.model.pi + (Y @ Y.T) @ z + self.slotine_li.feedback()
+        self._dpi, self._inside = boundary_layer(w, self.gains.rho, self.gains.eps)
         return Y @ (self.model.pi + self._dpi) + self.slotine_li.feedback()
 
     def _implicit_term(self, q, Y, r):
+        """(z, on the surface) with dpi = Y^T z: the problem lives in the n-dimensional range
+        of Y^T. G = F^T F, F = sqrt(dt) L^-1 Y (M = L L^T); its nonzero eigenpairs come from
+        the n x n F F^T = dt L^-1 (Y Y^T) L^-T = U diag(s2) U^T, V = F^T U / sqrt(s2), and in
+        the coordinates x = V^T dpi the problem is `implicit_sign` with V = I:
+        c = V^T w = s2^-1/2 U^T sqrt(dt) L^-1 (Y Y^T) r_pred, dpi = V x = Y^T z,
+        z = sqrt(dt) L^-T U (x / sqrt(s2)). No n x 10 n product beyond Y Y^T."""
         dt = self.gains.period
         L_inv = np.linalg.inv(np.linalg.cholesky(self.model.mass_matrix(q)))  # n x n
         r_pred = r - dt * (L_inv.T @ (L_inv @ (self.slotine_li.kv * r)))
-        F = np.sqrt(dt) * (L_inv @ Y)  # G = F^T F (scipy's triangular solve: 2 ms here)
-        # G's nonzero eigenpairs from the n x n F F^T = U diag(s2) U^T: V = F^T U / sqrt(s2).
-        s2, U = np.linalg.eigh(F @ F.T)
+        A = Y @ Y.T
+        s2, U = np.linalg.eigh(dt * (L_inv @ A @ L_inv.T))
         keep = s2 > 1e-12 * s2[-1]
-        s2, U = s2[keep], U[:, keep]
-        return implicit_sign(Y.T @ r_pred, s2, (F.T @ U) / np.sqrt(s2), self.gains.rho)
+        if not keep.all():
+            s2, U = s2[keep], U[:, keep]
+        root = np.sqrt(s2)
+        scaled = (np.sqrt(dt) * L_inv.T) @ U / root  # z = scaled @ x
+        c = scaled.T @ (A @ r_pred)
+        x, inside = implicit_sign(c, s2, np.eye(len(s2)), self.gains.rho)
+        return scaled @ x, inside
 
     def lyapunov(self) -> float:
         return self.slotine_li.lyapunov(self.model)
