@@ -78,15 +78,21 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
     (estimated from pinocchio's U D U^T factor of M^) the nominal M replaces it, in tau and
     in Phi. Per step: crba, its factor and solve, one RNEA on the estimate's model (tau
     = M^ y + C^ v + g^), two regressors on the nominal one; no numpy solve.
-    pi^ stays in the box of `ParameterEstimate` and physically consistent by construction
-    (the Euler step taken in each body's log-Cholesky coordinates theta, pi^ = pi(theta),
-    theta_dot = (d pi / d theta)^-1 pi^_dot: docs/math.md section 9). The box alone is not
+    pi^ stays in the box of `ParameterEstimate` and every body physically consistent: each
+    step's estimate is certified by one batched Cholesky factorization of the bodies'
+    pseudo-inertias (J > 0 with a margin), and only a refused body has its inertia raised
+    (docs/math.md section 9). The box alone is not
     enough: under unmodelled dynamics (the friction scenario) pi^ drifts, and a drift of the
     last body's m c by 0.02-0.04 kg m, far inside its +-payload_mass_max payload_radius box,
     made M^ singular (lambda_min(M^) from 9e-4 to 2e-6 kg m^2); M^^-1 in Phi then scaled the
     update up by 500x and the explicit step threw pi^ across the box (max |tau| 2e6 N m).
     With every body consistent (pseudo-inertia J > 0) its spatial inertia is positive
     definite, and so is M^; the guard remains the safety net against ill conditioning.
+    The prediction error's tau_p is the torque this law commanded; where the actuators clip
+    it (the saturation scenario) or another controller drove the states (the compute
+    bench's recorded states), eps_p is not Y_p pi~ and drives pi^ to explain torques that
+    were not applied: on the bench's states the certificate refuses a body on 55 % of the
+    steps (27 % with tau_p = the applied torque), in the law's own saturating loop on 49 %.
     V = zeta^T P zeta + pi~^T Gamma pi~, pi~ = pi^ - reference_pi (default the nominal pi).
     """
 
