@@ -97,8 +97,9 @@ class ParameterEstimate:
       per body (it succeeds exactly when m > 0 and Sigma_c > f_b 1), no eigenvalue problem;
     - only for a body it refuses: Sigma_c's eigenvalues raised to 1.001 f_b (`make_consistent`; m
       and h kept, I raised by a positive semidefinite matrix: the first moment a payload
-      needs is not held back), then the box again; a body that the box made inconsistent
-      again keeps its previous value.
+      needs is not held back), then the box again; where the box undid the repair, the
+      body moves from its previous value towards that result as far as stays consistent
+      (99 % of the largest step: one batched generalized eigenvalue, `_towards`).
     The repair is the identity on the certified set and continuous at its edge (an
     eigenvalue clamp at the certificate's threshold), so the estimate is a continuous
     function of the loop's inputs. Neither the repair nor the clip is the Gamma-metric
@@ -175,29 +176,39 @@ class ParameterEstimate:
         return True
 
     def _project(self, fallback: np.ndarray) -> None:
-        """Box, certificate, repair of refused bodies, box, and `fallback`'s bodies for those
-        the box made inconsistent again."""
+        """Box, certificate, repair of refused bodies (one batched eigh), box, and
+        `fallback`'s bodies for those the box made inconsistent again."""
         pi = self.pi_hat
         np.clip(pi, self.lower, self.upper, out=pi)
         if not self.physically_consistent or self.certified(pi):
             return
         bodies = pi.reshape(-1, 10)
-        refused = [b for b in range(len(bodies)) if not self._body_ok(bodies[b], b)]
-        self.repairs += len(refused)
-        make_consistent(bodies, _REPAIR_ABOVE * self.floor, refused)
+        self.repairs += make_consistent(bodies, self.floor, _REPAIR_ABOVE * self.floor)
         np.clip(pi, self.lower, self.upper, out=pi)
-        for b in refused:
-            if not self._body_ok(bodies[b], b):
-                bodies[b] = fallback.reshape(-1, 10)[b]
+        if not self.certified(pi):  # the box undid a repair: back along the segment
+            self._towards(fallback.reshape(-1, 10), bodies)
 
-    def _body_ok(self, body: np.ndarray, b: int) -> bool:
-        if not np.all(np.isfinite(body)):
-            return False
+    def _towards(self, start: np.ndarray, bodies: np.ndarray) -> None:
+        """bodies <- start + s (bodies - start), per body the largest s <= 1 (times 0.99)
+        that keeps the certificate's matrix positive definite: A + s B with A = that of
+        `start` (certified), B linear in the difference, so s* = 1 / lambda_max(-L^-1 B L^-T),
+        A = L L^T (one batched eigvalsh). Both ends are in the box, so is the result."""
+        A = inertia_param.mass_first(start) - self._margin
         try:
-            np.linalg.cholesky(inertia_param.mass_first(body[None])[0] - self._margin[b])
-        except np.linalg.LinAlgError:
-            return False
-        return True
+            L = np.linalg.cholesky(A)
+        except np.linalg.LinAlgError:  # a start not certified (rounding at the margin)
+            nominal = np.clip(self.pi_0, self.lower, self.upper).reshape(-1, 10)
+            start = start.copy()
+            for b in range(len(start)):
+                if not _certified_body(start[b], self._margin[b]):
+                    start[b] = nominal[b]
+            A = inertia_param.mass_first(start) - self._margin
+            L = np.linalg.cholesky(A)
+        B = inertia_param.mass_first(bodies) - inertia_param.mass_first(start)
+        L_inv = np.linalg.inv(L)
+        worst = np.linalg.eigvalsh(-(L_inv @ B @ np.swapaxes(L_inv, 1, 2)))[:, -1]
+        s = np.where(worst > 0.0, np.minimum(1.0, 0.99 / np.maximum(worst, 1e-300)), 1.0)
+        bodies[:] = start + s[:, None] * (bodies - start)
 
     def seed(self, pi_hat: np.ndarray) -> None:
         """Set the estimate (e.g. from another law at a switch), through the box, the
@@ -232,25 +243,39 @@ def _central_trace(bodies: np.ndarray) -> np.ndarray:
     return np.trace(sigma, axis1=1, axis2=2) - np.einsum("bi,bi->b", h, h) / m
 
 
-def make_consistent(bodies: np.ndarray, floor, which=None) -> None:
-    """Raise the inertia of bodies (`which`, default all; (bodies, 10), in place) so that
-    Sigma_c = Sigma - h h^T / m has its eigenvalues >= floor (per body): the eigenvalues
-    below it set to it, m and h kept, I = tr(Sigma) 1 - Sigma (raised by a positive
-    semidefinite matrix). Identity where they already are. Bodies with m <= 0 or
-    non-finite values are left to the caller."""
-    floor = np.broadcast_to(np.asarray(floor, dtype=float), (len(bodies),))
-    for b in range(len(bodies)) if which is None else which:
-        body = bodies[b]
-        m, h = body[0], body[1:4]
-        if not (np.all(np.isfinite(body)) and m > 0.0):
-            continue
-        J = inertia_param.pseudo_inertia(body[None])[0]
-        hh = np.outer(h, h) / m
-        lam, U = np.linalg.eigh(J[:3, :3] - hh)
-        if lam[0] >= floor[b]:
-            continue
-        J[:3, :3] = (U * np.maximum(lam, floor[b])) @ U.T + hh
-        bodies[b] = inertia_param.parameters(J[None])[0]
+def _certified_body(body: np.ndarray, margin: np.ndarray) -> bool:
+    try:
+        np.linalg.cholesky(inertia_param.mass_first(body[None])[0] - margin)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def make_consistent(bodies: np.ndarray, floor, lift=None) -> int:
+    """Raise the inertia of the bodies (bodies, 10; in place) whose Sigma_c = Sigma - h h^T / m
+    has an eigenvalue <= floor (per body): those eigenvalues set to `lift` (default floor),
+    m and h kept, I = tr(Sigma) 1 - Sigma (raised by a positive semidefinite matrix). One
+    batched eigh. Bodies with m <= 0 or non-finite values are left to the caller. Returns
+    the number of bodies changed."""
+    n = len(bodies)
+    floor = np.broadcast_to(np.asarray(floor, dtype=float), (n,))
+    lift = floor if lift is None else np.broadcast_to(np.asarray(lift, dtype=float), (n,))
+    usable = np.isfinite(bodies).all(axis=1) & (bodies[:, 0] > 0.0)
+    if not usable.all():
+        bodies_u = bodies[usable]
+        changed = make_consistent(bodies_u, floor[usable], lift[usable])
+        bodies[usable] = bodies_u
+        return changed
+    m, h = bodies[:, 0], bodies[:, 1:4]
+    J = inertia_param.pseudo_inertia(bodies)
+    hh = h[:, :, None] * h[:, None, :] / m[:, None, None]
+    lam, U = np.linalg.eigh(J[:, :3, :3] - hh)
+    refused = lam[:, 0] <= floor
+    if refused.any():
+        lam, U = np.maximum(lam[refused], lift[refused, None]), U[refused]
+        J[refused, :3, :3] = np.einsum("bij,bj,bkj->bik", U, lam, U) + hh[refused]
+        bodies[refused] = inertia_param.parameters(J[refused])
+    return int(refused.sum())
 
 
 class PredictionError:
