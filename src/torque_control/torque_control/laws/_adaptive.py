@@ -3,6 +3,7 @@ and the Euler update of pi^."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -312,8 +313,9 @@ class PredictionError:
         q_p, v_p, tau_p = self._prev
         Y = self.model.regressor(q_p, v_p, (v - v_p) / dt)
         eps = Y @ estimate.pi_hat - tau_p
-        self.norm = float(np.linalg.norm(eps))
-        norm = gains.prediction_normalization + float(np.sum(Y * Y * estimate.gamma_inv))
+        self.norm = math.sqrt(float(eps @ eps))  # (np.linalg.norm: 5x the time here)
+        norm = gains.prediction_normalization + float(
+            np.einsum("ij,ij,j->", Y, Y, estimate.gamma_inv))
         return (-gains.prediction_rate / norm) * (estimate.gamma_inv * (Y.T @ eps))
 
     def remember(self, q, v, tau) -> None:

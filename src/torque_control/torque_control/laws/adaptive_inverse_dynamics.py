@@ -3,6 +3,7 @@ tracking gradient plus a normalized prediction-error gradient)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -156,7 +157,7 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
         e, ed = q_d - q, v_d - v
         self._zeta[:self.n], self._zeta[self.n:] = e, ed
         w = self._BtP @ self._zeta
-        self._w_norm = float(np.linalg.norm(w))
+        self._w_norm = math.sqrt(float(w @ w))
         # Phi^T w = Y^T M^-1 w (M symmetric): one solve with a vector, not with Y.
         Phi_T_w = self.model.regressor(q, v, a).T @ self._solve_guarded(q, w)
         self.estimate.rate[:] = self.estimate.gamma_inv * Phi_T_w
