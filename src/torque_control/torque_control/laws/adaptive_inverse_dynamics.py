@@ -92,8 +92,8 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
     The prediction error's tau_p is the torque this law commanded; where the actuators clip
     it (the saturation scenario) or another controller drove the states (the compute
     bench's recorded states), eps_p is not Y_p pi~ and drives pi^ to explain torques that
-    were not applied: on the bench's states the certificate refuses a body on 55 % of the
-    steps (27 % with tau_p = the applied torque), in the law's own saturating loop on 49 %.
+    were not applied: in 10,000 steps of the bench's states the certificate refused 5504
+    bodies (2676 with tau_p = the applied torque), 4868 in the law's own saturating loop.
     V = zeta^T P zeta + pi~^T Gamma pi~, pi~ = pi^ - reference_pi (default the nominal pi).
     """
 
