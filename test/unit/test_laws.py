@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from torque_control import design
+from torque_control import design, inertia_param
 from torque_control.laws import gains_class, law_names, make_law
 from torque_control.lyapunov import boundary_layer, implicit_sign, lyapunov_matrix
 from torque_control.model import RobotModel
@@ -165,11 +165,9 @@ def test_adaptive_inverse_dynamics_falls_back_to_the_nominal_mass_matrix(model):
     q, v, q_d, v_d, a_d = sample(model, 8)
     law = make_law("adaptive_inverse_dynamics", model, design.default_gains(
         model, "adaptive_inverse_dynamics", design.Uncertainty(payload_mass=(0.0, 5.0))))
-    bad = model.pi.copy()
-    bad[-10 + 5] = law.estimate.upper[-10 + 5]  # large Ixy of the last body: M^ indefinite
-    bad[-10 + 4] = bad[-10 + 6] = law.estimate.lower[-10 + 4]
-    law.estimate.physically_consistent = False  # only the box: the guard is the safety net
-    law.pi_hat = bad
+    # pi^ is kept consistent, so M^ is positive definite: the guard's other half, the
+    # condition bound, is what can act (here set below cond(M^)).
+    law.set_gains(law.gains.replace(max_condition=2.0))
     tau = law.compute(0.0, q, v, q_d, v_d, a_d)
     assert law.state()["mass_fallback"] == 1.0
     est = model.copy()
@@ -179,11 +177,20 @@ def test_adaptive_inverse_dynamics_falls_back_to_the_nominal_mass_matrix(model):
 
 
 def test_pi_hat_setter_projects_and_set_gains_keeps_the_estimate(model):
-    law = make_law("passivity_adaptive", model)
+    law = make_law("passivity_adaptive", model)  # box only
     law.pi_hat = model.pi + 100.0
     assert_allclose(law.pi_hat, law.estimate.upper)
     law.set_gains(law.gains.replace(gamma_mass=2.0))
     assert_allclose(law.pi_hat, law.estimate.upper)
+    consistent = make_law("adaptive_inverse_dynamics", model)
+    consistent.pi_hat = model.pi + 100.0
+    seeded = consistent.pi_hat.copy()
+    assert np.all(seeded >= consistent.estimate.lower)
+    assert np.all(seeded <= consistent.estimate.upper)
+    assert consistent.estimate.certified(seeded)
+    masses_and_moments = np.r_[[0, 1, 2, 3]][None] + 10 * np.arange(7)[:, None]
+    assert_allclose(seeded[masses_and_moments],  # the repair only raises inertia
+                    consistent.estimate.upper[masses_and_moments])
     law.reset()
     assert_allclose(law.pi_hat, model.pi)
 
@@ -250,3 +257,28 @@ def test_implicit_passivity_robust_inside_is_M_r_over_dt(model):
     r_pred = r - dt * np.linalg.solve(M, kv * r)
     nominal = make_law("passivity", model).compute(0.0, q, v, q_d, v_d, a_d)
     assert_allclose(tau - nominal, M @ r_pred / dt, rtol=1e-8, atol=1e-8)
+
+
+def test_a_step_past_the_consistent_set_is_repaired_by_raising_the_inertia(model):
+    """The last body's Izz pushed past the triangle inequality in one step (inside its box,
+    which allows a payload's inertia): the plain step is refused by the certificate and the
+    body's Sigma_c raised to the floor (m, h and the other bodies as the plain step)."""
+    gains = design.default_gains(model, "adaptive_inverse_dynamics",
+                                 design.Uncertainty(payload_mass=(0.0, 3.0)))
+    est = make_law("adaptive_inverse_dynamics", model, gains).estimate
+    step = np.zeros_like(model.pi)
+    step[-1] = 1.5e-3  # Izz: I_c,zz = 2.5e-3 > I_c,xx + I_c,yy = 2e-3 kg m^2
+    step[:10] = 1e-4 * model.pi[:10]
+    plain = np.clip(model.pi + step, est.lower, est.upper)
+    assert not est.certified(plain)  # the precondition
+    est.rate[:] = step / DT
+    est.advance(0.0)
+    est.advance(DT)
+    assert est.repairs == 1 and est.certified(est.pi_hat)
+    assert_allclose(est.pi_hat[:-10], plain[:-10], rtol=0, atol=0)
+    assert_allclose(est.pi_hat[-10:-6], plain[-10:-6], rtol=0, atol=0)  # m, h kept
+    body = est.pi_hat[-10:]
+    J = inertia_param.pseudo_inertia(body[None])[0]
+    central = J[:3, :3] - np.outer(body[1:4], body[1:4]) / body[0]
+    assert np.linalg.eigvalsh(central)[0] == pytest.approx(1.001 * est.floor[-1], rel=1e-6)
+    assert np.all(body[[4, 6, 9]] >= plain[-10:][[4, 6, 9]] - 1e-15)  # inertia raised

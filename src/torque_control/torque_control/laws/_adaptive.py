@@ -1,12 +1,14 @@
-"""What the two adaptive laws share: Gamma, the projection box and the Euler update of pi^."""
+"""What the two adaptive laws share: Gamma, the projection box, the consistency certificate
+and the Euler update of pi^."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .. import bounds
+from .. import bounds, inertia_param
 from ..gains import Gains, gain_field
 from .base import copied_attributes, put_attributes
 
@@ -71,35 +73,62 @@ def _mean_excitation(model, S, samples, count: int = 50) -> np.ndarray:
     return K / len(idx)
 
 
+# The consistency margin: each body's Sigma_c (the centre-of-mass part of its pseudo-inertia)
+# is kept >= FLOOR times the trace of the nominal body's.
+FLOOR = 1e-6
+# The repair lifts to just above the certificate's threshold, so that its result passes the
+# certificate despite rounding (a step of 1e-3 f_b ~ 1e-12 kg m^2 at the edge).
+_REPAIR_ABOVE = 1.001
+
+
 class ParameterEstimate:
-    """pi^ integrated by explicit Euler between calls, then projected onto the box.
+    """pi^ integrated by explicit Euler between calls, kept in the box and every body
+    physically consistent with a margin (docs/math.md section 9).
 
-    The box (bounds.parameter_box) contains every model of the stated uncertainty, and
-    clipping is the projection in the Gamma metric (Gamma diagonal), so it never increases
-    pi~^T Gamma pi~; it keeps the masses within [(1 - f) m_0, (1 + f) m_0 + payload_mass_max].
-    The box alone does not keep every body physically consistent: the last body's first
-    moment may reach +-payload_mass_max payload_radius while its inertia stays near I_0.
+    Consistent: each body's pseudo-inertia J(pi_b) = [[Sigma, h], [h^T, m]], Sigma = 1/2 tr(I)
+    1 - I, positive definite: m > 0 and Sigma_c = Sigma - h h^T / m > 0 (its Schur
+    complement), i.e. the principal moments about the centre of mass satisfy the triangle
+    inequalities (stronger than I_c >= 0). The margin: Sigma_c >= f_b 1, f_b = FLOOR tr of the
+    nominal body's Sigma_c. One step of dt:
 
-    With `physically_consistent` each body is then kept physically consistent, its inertia
-    about the centre of mass positive semidefinite:
+    - pi^ + dt pi^_dot clipped to the box (bounds.parameter_box, every model of the stated
+      uncertainty; Gamma diagonal, so clipping is the Gamma-metric projection and never
+      increases pi~^T Gamma pi~);
+    - the certificate: one batched Cholesky factorization of [[m, h^T], [h, Sigma - f_b 1]]
+      per body (it succeeds exactly when m > 0 and Sigma_c > f_b 1), no eigenvalue problem;
+    - only for a body it refuses: Sigma_c's eigenvalues raised to 1.001 f_b (`make_consistent`; m
+      and h kept, I raised by a positive semidefinite matrix: the first moment a payload
+      needs is not held back), then the box again; where the box undid the repair, the
+      body moves from its previous value towards that result as far as stays consistent
+      (99 % of the largest step: one batched generalized eigenvalue, `_towards`).
+    The repair is the identity on the certified set and continuous at its edge (an
+    eigenvalue clamp at the certificate's threshold), so the estimate is a continuous
+    function of the loop's inputs. Neither the repair nor the clip is the Gamma-metric
+    projection onto the consistent set, so the repair may raise pi~^T Gamma pi~ when it acts.
+    Why not the log-Cholesky coordinates theta of `inertia_param` (every theta consistent):
+    the chain rule with the metric that keeps pi^_dot the designed one reproduces the
+    designed flow, which heads out of the set on the payload runs; in theta it stalls at the
+    boundary instead of raising I, and the 3 kg payload run ended at 0.145 rad final RMS
+    against 0.046 with this repair (docs/math.md section 9).
 
-        I_c = I - S(h) / m >= 0,   S(h) = |h|^2 1 - h h^T,   h = m c,
+    With physically_consistent=False (passivity_adaptive) only the box: that law needs no
+    M^^-1, and on the 3 kg payload run the repair raised its final RMS error from 0.0025 to
+    0.45 rad (the box-only estimate explains the payload with an inconsistent last body).
 
-    by raising I where it is not: I <- I_c+ + S(h)/m, I_c+ with its negative eigenvalues set
-    to 0 (m and h kept), then the box clip again (the estimate always ends in the box).
-    (I about the joint frame, the order of `RobotModel.parameters`). An earlier version moved
-    h back towards the nominal h_0 instead: a 3 kg payload on the 6-joint arm's 0.4 kg last
-    body needs h_z = 0.17 kg m against I_xx ~ 1e-3 kg m^2, so h stayed near h_0 while I
-    grew and the wrist fell to its stop (2.6 rad). Neither is the Gamma-metric projection,
-    so this may raise pi~^T Gamma pi~ when it acts (only when pi^ leaves the physical set).
+    A seeded estimate (`seed`, `restart`: another law's, a replay's, the last good one) goes
+    through the same box, certificate and repair; a body still not consistent takes its
+    nominal value.
     """
 
-    def __init__(self, pi_0: np.ndarray, physically_consistent: bool = False):
+    def __init__(self, pi_0: np.ndarray, physically_consistent: bool = True):
+        self.physically_consistent = physically_consistent
         self.pi_0 = pi_0.copy()
         self.pi_hat = pi_0.copy()
         self.rate = np.zeros_like(pi_0)
-        self.physically_consistent = physically_consistent
-        self._h_0 = pi_0.reshape(-1, 10)[:, 1:4].copy()
+        self.floor = FLOOR * _central_trace(pi_0.reshape(-1, 10))
+        self._margin = np.zeros((len(self.floor), 4, 4))
+        self._margin[:, 1:, 1:] = self.floor[:, None, None] * np.eye(3)
+        self.repairs = 0  # bodies the certificate refused, in total
         self.reset()
 
     def configure(self, gains: AdaptationGains, n: int) -> None:
@@ -119,38 +148,88 @@ class ParameterEstimate:
 
     def get_state(self) -> dict:
         """pi^, its rate and the time of the last call (Gamma and the box: the gains)."""
-        return copied_attributes(self, ("pi_hat", "rate", "_t_prev"))
+        return copied_attributes(self, ("pi_hat", "rate", "_t_prev", "repairs"))
 
     def set_state(self, state: dict) -> None:
         put_attributes(self, state)
 
     def advance(self, t: float) -> float:
-        """pi^ += dt * (rate of the previous call); returns dt (0 on the first call)."""
+        """pi^ += dt * (rate of the previous call), then box and certificate; returns dt
+        (0 on the first call)."""
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
-        self.pi_hat += dt * self.rate
-        self._project()
+        step = dt * self.rate
+        total = float(step.sum())
+        if total - total != 0.0:  # NaN or inf somewhere (one reduction, not isfinite + all)
+            self.pi_hat += step  # non-finite, as the rate: the caller's guard sees it
+        elif dt != 0.0:
+            previous = self.pi_hat.copy()
+            self.pi_hat += step
+            self._project(previous)
         return dt
 
+    def certified(self, pi: np.ndarray) -> bool:
+        """Every body of pi consistent with the margin (one batched Cholesky call)."""
+        try:
+            np.linalg.cholesky(inertia_param.mass_first(pi.reshape(-1, 10)) - self._margin)
+        except np.linalg.LinAlgError:
+            return False
+        return True
+
+    def _project(self, fallback: np.ndarray) -> None:
+        """Box, certificate, repair of refused bodies (one batched eigh), box, and
+        `fallback`'s bodies for those the box made inconsistent again."""
+        pi = self.pi_hat
+        np.clip(pi, self.lower, self.upper, out=pi)
+        if not self.physically_consistent or self.certified(pi):
+            return
+        bodies = pi.reshape(-1, 10)
+        self.repairs += make_consistent(bodies, self.floor, _REPAIR_ABOVE * self.floor)
+        np.clip(pi, self.lower, self.upper, out=pi)
+        if not self.certified(pi):  # the box undid a repair: back along the segment
+            self._towards(fallback.reshape(-1, 10), bodies)
+
+    def _towards(self, start: np.ndarray, bodies: np.ndarray) -> None:
+        """bodies <- start + s (bodies - start), per body the largest s <= 1 (times 0.99)
+        that keeps the certificate's matrix positive definite: A + s B with A = that of
+        `start` (certified), B linear in the difference, so s* = 1 / lambda_max(-L^-1 B L^-T),
+        A = L L^T (one batched eigvalsh). Both ends are in the box, so is the result."""
+        A = inertia_param.mass_first(start) - self._margin
+        try:
+            L = np.linalg.cholesky(A)
+        except np.linalg.LinAlgError:  # a start not certified (rounding at the margin)
+            nominal = np.clip(self.pi_0, self.lower, self.upper).reshape(-1, 10)
+            start = start.copy()
+            for b in range(len(start)):
+                if not _certified_body(start[b], self._margin[b]):
+                    start[b] = nominal[b]
+            A = inertia_param.mass_first(start) - self._margin
+            L = np.linalg.cholesky(A)
+        B = inertia_param.mass_first(bodies) - inertia_param.mass_first(start)
+        L_inv = np.linalg.inv(L)
+        worst = np.linalg.eigvalsh(-(L_inv @ B @ np.swapaxes(L_inv, 1, 2)))[:, -1]
+        s = np.where(worst > 0.0, np.minimum(1.0, 0.99 / np.maximum(worst, 1e-300)), 1.0)
+        bodies[:] = start + s[:, None] * (bodies - start)
+
     def seed(self, pi_hat: np.ndarray) -> None:
-        """Set the estimate (e.g. from another law at a switch), projected as in `advance`."""
+        """Set the estimate (e.g. from another law at a switch), through the box, the
+        certificate and the repair as in `advance` (the nominal body where that fails)."""
         self.pi_hat[:] = pi_hat
-        self._project()
+        if getattr(self, "lower", None) is None:
+            return
+        bodies = self.pi_hat.reshape(-1, 10)
+        bad = ~np.isfinite(bodies).all(axis=1)
+        bodies[bad] = self.pi_0.reshape(-1, 10)[bad]
+        self._project(np.clip(self.pi_0, self.lower, self.upper))
 
     def restart(self, pi_hat: np.ndarray, t: float | None = None) -> None:
         """Continue from an estimate known at time t (a replay after a gap in the recording):
         the next `advance(t)` keeps it, as the estimate's own update would have left it.
         Without t, the next `advance` keeps it too and still sees the step's real dt."""
-        self.pi_hat[:] = pi_hat
+        self.seed(pi_hat)
         self.rate[:] = 0.0
         if t is not None:
             self._t_prev = t
-
-    def _project(self) -> None:
-        np.clip(self.pi_hat, self.lower, self.upper, out=self.pi_hat)
-        if self.physically_consistent:
-            keep_physically_consistent(self.pi_hat.reshape(-1, 10), self._h_0)
-            np.clip(self.pi_hat, self.lower, self.upper, out=self.pi_hat)  # stays in the box
 
     def lyapunov_term(self, pi: np.ndarray) -> float:
         """pi~^T Gamma pi~ with pi~ = pi^ - pi."""
@@ -158,28 +237,46 @@ class ParameterEstimate:
         return float(err @ (self.gamma * err))
 
 
-_INERTIA_INDEX = np.array([[4, 5, 7], [5, 6, 8], [7, 8, 9]])  # pinocchio's Ixx Ixy Iyy Ixz Iyz Izz
-_ENTRY_ROWS, _ENTRY_COLS = np.array([0, 0, 1, 0, 1, 2]), np.array([0, 1, 1, 2, 2, 2])
+def _central_trace(bodies: np.ndarray) -> np.ndarray:
+    """tr Sigma_c = 1/2 tr I_c per body (bodies, 10) with m > 0."""
+    m, h = bodies[:, 0], bodies[:, 1:4]
+    sigma = inertia_param.pseudo_inertia(bodies)[:, :3, :3]
+    return np.trace(sigma, axis1=1, axis2=2) - np.einsum("bi,bi->b", h, h) / m
 
 
-def _scaled_central_inertia(m, h, inertia) -> np.ndarray:
-    """m I_c = m I - S(h), (..., 3, 3): positive semidefinite exactly when I_c is (m > 0)."""
-    hh = np.einsum("...i,...i->...", h, h)[..., None, None]
-    return m[..., None, None] * inertia - hh * np.eye(3) + h[..., :, None] * h[..., None, :]
+def _certified_body(body: np.ndarray, margin: np.ndarray) -> bool:
+    try:
+        np.linalg.cholesky(inertia_param.mass_first(body[None])[0] - margin)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
-def keep_physically_consistent(bodies: np.ndarray, h_0: np.ndarray) -> None:
-    """Make each inconsistent body consistent by raising its inertia: I_c = I - S(h)/m gets
-    its negative eigenvalues set to 0, I <- I_c+ + S(h)/m (m and h are kept; see
-    `ParameterEstimate`). `bodies` (n, 10) is modified in place; h_0 is unused (kept for the
-    callers)."""
-    m, h, inertia = bodies[:, 0], bodies[:, 1:4], bodies[:, _INERTIA_INDEX]
-    central = _scaled_central_inertia(m, h, inertia)
-    bad = (np.linalg.eigvalsh(central)[:, 0] < 0.0) & (m > 0.0)
-    for b in np.flatnonzero(bad):
-        lam, U = np.linalg.eigh(central[b] / m[b])
-        fixed = (U * np.maximum(lam, 0.0)) @ U.T + (inertia[b] - central[b] / m[b])
-        bodies[b, 4:] = fixed[_ENTRY_ROWS, _ENTRY_COLS]
+def make_consistent(bodies: np.ndarray, floor, lift=None) -> int:
+    """Raise the inertia of the bodies (bodies, 10; in place) whose Sigma_c = Sigma - h h^T / m
+    has an eigenvalue <= floor (per body): those eigenvalues set to `lift` (default floor),
+    m and h kept, I = tr(Sigma) 1 - Sigma (raised by a positive semidefinite matrix). One
+    batched eigh. Bodies with m <= 0 or non-finite values are left to the caller. Returns
+    the number of bodies changed."""
+    n = len(bodies)
+    floor = np.broadcast_to(np.asarray(floor, dtype=float), (n,))
+    lift = floor if lift is None else np.broadcast_to(np.asarray(lift, dtype=float), (n,))
+    usable = np.isfinite(bodies).all(axis=1) & (bodies[:, 0] > 0.0)
+    if not usable.all():
+        bodies_u = bodies[usable]
+        changed = make_consistent(bodies_u, floor[usable], lift[usable])
+        bodies[usable] = bodies_u
+        return changed
+    m, h = bodies[:, 0], bodies[:, 1:4]
+    J = inertia_param.pseudo_inertia(bodies)
+    hh = h[:, :, None] * h[:, None, :] / m[:, None, None]
+    lam, U = np.linalg.eigh(J[:, :3, :3] - hh)
+    refused = lam[:, 0] <= floor
+    if refused.any():
+        lam, U = np.maximum(lam[refused], lift[refused, None]), U[refused]
+        J[refused, :3, :3] = np.einsum("bij,bj,bkj->bik", U, lam, U) + hh[refused]
+        bodies[refused] = inertia_param.parameters(J[refused])
+    return int(refused.sum())
 
 
 class PredictionError:
@@ -216,8 +313,9 @@ class PredictionError:
         q_p, v_p, tau_p = self._prev
         Y = self.model.regressor(q_p, v_p, (v - v_p) / dt)
         eps = Y @ estimate.pi_hat - tau_p
-        self.norm = float(np.linalg.norm(eps))
-        norm = gains.prediction_normalization + float(np.sum(Y * Y * estimate.gamma_inv))
+        self.norm = math.sqrt(float(eps @ eps))  # (np.linalg.norm: 5x the time here)
+        norm = gains.prediction_normalization + float(
+            np.einsum("ij,ij,j->", Y, Y, estimate.gamma_inv))
         return (-gains.prediction_rate / norm) * (estimate.gamma_inv * (Y.T @ eps))
 
     def remember(self, q, v, tau) -> None:
