@@ -6,7 +6,9 @@ per-step streams through `cdr_decode` (checked against it field by field in the 
 
 from __future__ import annotations
 
+import os
 import struct
+import zlib
 from dataclasses import dataclass
 from io import BytesIO
 from typing import Any
@@ -14,12 +16,12 @@ from typing import Any
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, get_chunk_data_stream
+from mcap.records import Channel, Metadata, MetadataIndex, Schema
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap_ros2.decoder import DecoderFactory
 
 from .cdr_decode import FastDecoders
+from .chunk_writer import MAGIC as MCAP_MAGIC
 from .msg_definitions import message_definition_or_none
 
 
@@ -43,7 +45,8 @@ class McapRun:
     `truncated` is True when the file ends before its footer (a killed writer, a full disk);
     what was written up to the last whole record is still read. With `stream`, the messages
     are not held: `iter_messages()` reads them one chunk at a time (memory flat in the
-    file's length), and the metadata comes from a first pass that decompresses nothing.
+    file's length), and the metadata comes from the summary (a finalized file) or from a
+    first pass that decompresses nothing.
     """
 
     def __init__(self, path: str, stream: bool = False):
@@ -58,20 +61,14 @@ class McapRun:
         else:
             self.messages: list[RecordedMessage] = list(self.iter_messages())
 
-    def _records(self, f):
-        """Top-level records; a cut at the end sets `truncated` and ends the iteration."""
-        records = StreamReader(f, validate_crcs=True, emit_chunks=True).records
-        try:
-            yield from records
-        except (McapError, EOFError, struct.error, ValueError) as exc:
-            if not _is_truncation(exc):
-                raise
-            self.truncated = True
-
     def _scan_metadata(self) -> None:
         with open(self.path, "rb") as f:
-            for record in self._records(f):
-                if isinstance(record, Metadata):
+            if _summary_metadata(f, self.metadata):
+                return
+            f.seek(0)
+            for opcode, body in _records(f, self, skip_chunks=True):
+                if opcode == Opcode.METADATA:
+                    record = Metadata.read(_stream(body))
                     self.metadata[record.name] = dict(record.metadata)
 
     def iter_messages(self):
@@ -83,48 +80,52 @@ class McapRun:
         # Per channel: (topic, type, decoder), set when its first message is read.
         by_channel: dict[int, tuple] = {}
 
-        def on_record(record) -> None:
-            if isinstance(record, Schema):
+        def on_record(opcode: int, body) -> None:
+            if opcode == Opcode.SCHEMA:
+                record = Schema.read(_stream(body))
                 schemas[record.id] = record
-            elif isinstance(record, Channel):
+            elif opcode == Opcode.CHANNEL:
+                record = Channel.read(_stream(body))
                 channels[record.id] = record
                 by_channel.pop(record.id, None)
                 self.types[record.topic] = schemas[record.schema_id].name
                 self.qos[record.topic] = record.metadata.get("offered_qos_profiles", "")
-            elif isinstance(record, Metadata):
+            elif opcode == Opcode.METADATA:
+                record = Metadata.read(_stream(body))
                 self.metadata[record.name] = dict(record.metadata)
 
-        def message(channel_id: int, log_time: int, data: bytes, sequence: int,
-                    publish_time: int) -> RecordedMessage:
-            known = by_channel.get(channel_id)
-            if known is None:
-                channel = channels[channel_id]
-                if channel.schema_id not in decoders:
-                    decoders[channel.schema_id] = _decoder(schemas[channel.schema_id],
-                                                          generic, fast)
-                known = by_channel[channel_id] = (channel.topic, self.types[channel.topic],
-                                                  decoders[channel.schema_id])
-            return RecordedMessage(known[0], known[1], log_time, data, known[2], sequence,
-                                   publish_time)
+        def known(channel_id: int) -> tuple:
+            channel = channels[channel_id]
+            if channel.schema_id not in decoders:
+                decoders[channel.schema_id] = _decoder(schemas[channel.schema_id], generic,
+                                                      fast)
+            out = by_channel[channel_id] = (channel.topic, self.types[channel.topic],
+                                            decoders[channel.schema_id])
+            return out
 
         with open(self.path, "rb") as f:
-            # Chunks come whole and are taken apart here (struct on the decompressed bytes:
-            # the mcap reader's per-field stream reads were most of a replay's load time).
-            for record in self._records(f):
-                if isinstance(record, Chunk):
+            for opcode, body in _records(f, self):
+                if opcode == Opcode.CHUNK:
+                    # Chunks are taken apart here (struct on the decompressed bytes: the
+                    # mcap reader's per-field stream reads were most of a replay's load time)
                     try:
-                        for item in _read_chunk(record, on_record):
-                            yield message(*item)
-                    except (McapError, EOFError, struct.error, ValueError) as exc:
-                        if not _is_truncation(exc):
-                            raise
+                        items = _read_chunk(body, on_record)
+                        for channel_id, log_time, data, sequence, publish_time in items:
+                            topic, msg_type, decoder = by_channel.get(channel_id) or \
+                                known(channel_id)
+                            yield RecordedMessage(topic, msg_type, log_time, data, decoder,
+                                                  sequence, publish_time)
+                    except EndOfFile:
                         self.truncated = True
                         return
-                elif isinstance(record, Message):
-                    yield message(record.channel_id, record.log_time, record.data,
-                                  record.sequence, record.publish_time)
+                elif opcode == Opcode.MESSAGE:
+                    channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(
+                        body, 0)
+                    topic, msg_type, decoder = by_channel.get(channel_id) or known(channel_id)
+                    yield RecordedMessage(topic, msg_type, log_time, bytes(body[22:]), decoder,
+                                          sequence, publish_time)
                 else:
-                    on_record(record)
+                    on_record(opcode, body)
 
     def topic(self, name: str) -> list[RecordedMessage]:
         return [m for m in self._messages() if m.topic == name]
@@ -139,18 +140,118 @@ class McapRun:
         return self.messages if self.messages is not None else self.iter_messages()
 
 
-def _is_truncation(exc: Exception) -> bool:
-    return isinstance(exc, (EndOfFile, EOFError, struct.error)) or "truncat" in str(exc)
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression len
+_FOOTER = struct.Struct("<BQQQI")
+# Data-section records the replays use; the others (message / chunk indexes, statistics,
+# ...) are skipped unread.
+_WANTED = frozenset({Opcode.CHUNK, Opcode.MESSAGE, Opcode.SCHEMA, Opcode.CHANNEL,
+                     Opcode.METADATA})
 
 
-def _read_chunk(chunk: Chunk, on_record):
-    """The records of a chunk in order, like mcap's `breakup_chunk` (same CRC check):
+def _stream(body) -> ReadDataStream:
+    return ReadDataStream(BytesIO(body))
+
+
+def _records(f, run: McapRun, skip_chunks: bool = False):
+    """(opcode, body) of the data section's records in file order, up to the data end; a
+    file cut short sets `run.truncated` and ends the iteration at the last whole record."""
+    if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+        raise McapError("not an MCAP file (no magic at its start)")
+    read, unpack = f.read, _RECORD_HEAD.unpack
+    while True:
+        head = read(9)
+        if len(head) < 9:
+            run.truncated = True
+            return
+        opcode, length = unpack(head)
+        if opcode == Opcode.DATA_END or opcode == Opcode.FOOTER:
+            return
+        if opcode not in _WANTED or (skip_chunks and opcode == Opcode.CHUNK):
+            if f.seek(length, 1) > os.fstat(f.fileno()).st_size:
+                run.truncated = True
+                return
+            continue
+        body = read(length)
+        if len(body) < length:
+            run.truncated = True
+            return
+        yield opcode, body
+
+
+def _summary_metadata(f, metadata: dict) -> bool:
+    """The metadata records through the summary's metadata index (a finalized file: no pass
+    over the data); False when the file has no usable summary."""
+    size = os.fstat(f.fileno()).st_size
+    tail = _FOOTER.size + len(MCAP_MAGIC)
+    if size < len(MCAP_MAGIC) + tail:
+        return False
+    f.seek(size - tail)
+    end = f.read(tail)
+    if end[-len(MCAP_MAGIC):] != MCAP_MAGIC:
+        return False
+    opcode, length, summary_start, _, _ = _FOOTER.unpack_from(end, 0)
+    if opcode != Opcode.FOOTER or length != 20 or not 0 < summary_start < size - tail:
+        return False
+    f.seek(summary_start)
+    summary = f.read(size - tail - summary_start)
+    pos, indexes = 0, []
+    while pos + 9 <= len(summary):
+        opcode, length = _RECORD_HEAD.unpack_from(summary, pos)
+        if opcode == Opcode.METADATA_INDEX:
+            indexes.append(MetadataIndex.read(_stream(summary[pos + 9:pos + 9 + length])))
+        pos += 9 + length
+    for index in indexes:
+        f.seek(index.offset)
+        record = f.read(index.length)
+        opcode, length = _RECORD_HEAD.unpack_from(record, 0)
+        if opcode != Opcode.METADATA:
+            raise McapError(f"metadata index of {index.name!r} points to another record")
+        entry = Metadata.read(_stream(record[9:]))
+        metadata[entry.name] = dict(entry.metadata)
+    return True
+
+
+def _decompressed(body) -> bytes:
+    """A chunk record's records, decompressed and checked against its CRC."""
+    _, _, size, crc, name_length = _CHUNK_HEAD.unpack_from(body, 0)
+    at = _CHUNK_HEAD.size
+    compression = bytes(body[at:at + name_length]).decode()
+    at += name_length
+    (length,) = struct.unpack_from("<Q", body, at)
+    data = body[at + 8:at + 8 + length]
+    if len(data) < length:
+        raise EndOfFile()
+    if compression == "zstd":
+        data = _zstd().decompress(data, max_output_size=size)
+    elif compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.decompress(data)
+    elif compression:
+        raise McapError(f"chunk compression {compression!r} is not supported")
+    if len(data) != size:
+        raise McapError(f"chunk: {len(data)} bytes decompressed, {size} announced")
+    if crc and zlib.crc32(data) != crc:
+        raise McapError("chunk CRC mismatch: the chunk is damaged")
+    return data
+
+
+def _zstd():
+    import zstandard
+
+    return zstandard.ZstdDecompressor()
+
+
+def _read_chunk(body, on_record):
+    """The records of a chunk in order (the CRC checked as mcap's `breakup_chunk` does):
     messages yielded as (channel, log time, data, sequence, publish time), the others given
-    to `on_record`."""
-    stream, length = get_chunk_data_stream(chunk, validate_crc=True)
-    data = stream.read(length)
+    to `on_record(opcode, body)`; a chunk whose records run past its end raises EndOfFile."""
+    data = _decompressed(body)
     end, pos = len(data), 0
     unpack_head, unpack_message = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
+    message = Opcode.MESSAGE
     while pos < end:
         if pos + 9 > end:
             raise EndOfFile()
@@ -159,18 +260,12 @@ def _read_chunk(chunk: Chunk, on_record):
         stop = pos + length
         if stop > end:
             raise EndOfFile()
-        if opcode == Opcode.MESSAGE:
+        if opcode == message:
             channel_id, sequence, log_time, publish_time = unpack_message(data, pos)
             yield channel_id, log_time, data[pos + 22:stop], sequence, publish_time
-        elif opcode == Opcode.SCHEMA:
-            on_record(Schema.read(ReadDataStream(BytesIO(data[pos:stop]))))
-        elif opcode == Opcode.CHANNEL:
-            on_record(Channel.read(ReadDataStream(BytesIO(data[pos:stop]))))
+        else:
+            on_record(opcode, data[pos:stop])
         pos = stop
-
-
-_RECORD_HEAD = struct.Struct("<BQ")
-_MESSAGE_HEAD = struct.Struct("<HIQQ")
 
 
 def _decoder(schema: Schema, generic: DecoderFactory, fast: FastDecoders):

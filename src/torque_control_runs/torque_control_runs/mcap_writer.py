@@ -2,8 +2,8 @@
 `ros2msg` schemas (the full .msg text with its dependencies in the `====` / `MSG: pkg/Type`
 format), `cdr` messages, the offered QoS of each topic in the channel metadata
 (`offered_qos_profiles`, rosbag2 metadata version 9), a `rosbag2` metadata record
-(`serialized_metadata`), chunked and compressed. Messages are written either as received CDR
-bytes (the recorder node) or encoded here from plain objects (the ROS-free harness).
+(`serialized_metadata`), chunked and compressed (`chunk_writer`). Messages are written either as received CDR bytes
+(the recorder node) or encoded from plain objects (the ROS-free harness, `cdr_encode`).
 """
 
 from __future__ import annotations
@@ -15,11 +15,9 @@ from typing import Any
 
 import yaml
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
-from mcap.writer import CompressionType, Writer
-# mcap_ros2 has no public encoder apart from its own Writer, whose header and channel
-# metadata are not rosbag2's; the encoder it uses is taken as is.
-from mcap_ros2._dynamic import serialize_dynamic
 
+from . import cdr_encode
+from .chunk_writer import ChunkWriter
 from .contract import OFFERED_QOS
 from .msg_definitions import message_definition, normalize_type
 
@@ -69,8 +67,8 @@ class McapRunWriter:
     def __init__(self, path: str, compression: str = "zstd", chunk_size: int = 256 * 1024):
         self.path = path
         self._file = _Flushed(path)
-        self._writer = Writer(self._file, chunk_size=chunk_size,
-                              compression=CompressionType[compression.upper()])
+        self._writer = ChunkWriter(self._file, chunk_size=chunk_size,
+                                   compression=compression.lower())
         self._writer.start(profile=Profile.ROS2, library="torque_control mcap_io (rosbag2 "
                                                          "mcap storage conventions)")
         self.compression = compression
@@ -103,19 +101,18 @@ class McapRunWriter:
         info = self.topics[topic]
         self._writer.add_message(info.channel_id, log_time_ns, data,
                                  log_time_ns if publish_time_ns is None else publish_time_ns,
-                                 sequence=info.count if sequence is None else
-                                 sequence & 0xFFFFFFFF)
+                                 info.count if sequence is None else sequence & 0xFFFFFFFF)
         info.count += 1
-        if self._start_ns is None:
+        if self._start_ns is None or log_time_ns < self._start_ns:
             self._start_ns = log_time_ns
-        self._start_ns = min(self._start_ns, log_time_ns)
-        self._end_ns = max(self._end_ns, log_time_ns)
+        if log_time_ns > self._end_ns:
+            self._end_ns = log_time_ns
 
     def write(self, topic: str, message: Any, log_time_ns: int) -> None:
         """Encode a message given as an object/dict with the message's field names."""
         info = self.topics[topic]
         if info.encoder is None:
-            info.encoder = serialize_dynamic(info.type, message_definition(info.type))[info.type]
+            info.encoder = cdr_encode.encoder_for(info.type)
         self.write_cdr(topic, info.encoder(message), log_time_ns)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
