@@ -135,6 +135,71 @@ class FastDecoders:
         return self._decoders.get(normalize_type(msg_type, ""))
 
 
+# --- per-step streams as numpy arrays (the replays: no message objects) ------------------
+def _doubles_at(data: bytes, pos: int) -> tuple[np.ndarray, int]:
+    """The float64 sequence whose count is at `pos` (unaligned), as a new array; its end."""
+    pos += -(pos - 4) % 4
+    (n,) = _U32.unpack_from(data, pos)
+    pos += 4
+    if n:
+        pos += -(pos - 4) % 8
+    end = pos + 8 * n
+    if end > len(data):
+        raise ValueError("short array")
+    return np.frombuffer(data, "<f8", n, pos).copy(), end
+
+
+def float64_array_data(data: bytes) -> np.ndarray:
+    """A Float64MultiArray's `data` (the layout skipped); ValueError where the bytes do not
+    parse whole."""
+    if data[:2] not in _LITTLE_ENDIAN_CDR:
+        raise ValueError("not little-endian CDR")
+    try:
+        (dims,) = _U32.unpack_from(data, 4)
+        pos = 8
+        for _ in range(dims):
+            (n,) = _U32.unpack_from(data, pos)
+            pos += 4 + n
+            pos += -(pos - 4) % 4 + 8  # size, stride
+        values, end = _doubles_at(data, pos + 4)  # after data_offset
+    except struct.error:
+        raise ValueError("short array") from None
+    if len(data) - end >= 4:
+        raise ValueError("bytes left")
+    return values
+
+
+class JointStateArrays:
+    """A JointState's (stamp [ns], names, position, velocity, effort) as arrays; the frame_id
+    and names of the last message are kept (a stream sends the same joints every step)."""
+
+    def __init__(self):
+        self._block = b""
+        self._names = None
+
+    def __call__(self, data: bytes) -> tuple:
+        if data[:2] not in _LITTLE_ENDIAN_CDR:
+            raise ValueError("not little-endian CDR")
+        try:
+            sec, nanosec = _STAMP.unpack_from(data, 4)
+            if self._names is not None and data.startswith(self._block, 12):
+                pos = 12 + len(self._block)
+            else:
+                cdr = _Cdr(data)
+                cdr.pos = 12
+                cdr.string()
+                names = tuple(cdr.string() for _ in range(cdr.u32()))
+                self._block, self._names, pos = data[12:cdr.pos], names, cdr.pos
+            position, pos = _doubles_at(data, pos)
+            velocity, pos = _doubles_at(data, pos)
+            effort, pos = _doubles_at(data, pos)
+        except struct.error:
+            raise ValueError("short message") from None
+        if len(data) - pos >= 4:
+            raise ValueError("bytes left")
+        return sec * 1_000_000_000 + nanosec, self._names, position, velocity, effort
+
+
 class _TrajectoryPoints:
     """JointTrajectory points held as (N, n) arrays (a 60 s trajectory sampled at 1 kHz is
     60 000 points); iterating gives each point as an object with the message's field names,

@@ -34,6 +34,7 @@ class RecordedMessage:
     _decoder: Any
     sequence: int = 0          # the publisher's sequence number (recorder) or the count
     publish_time_ns: int = 0   # the publisher's source time (recorder) or the log time
+    installed: bool = False    # its schema is the installed definition (cdr_decode's arrays)
 
     def decode(self):
         return self._decoder(self.data)
@@ -100,7 +101,7 @@ class McapRun:
                 decoders[channel.schema_id] = _decoder(schemas[channel.schema_id], generic,
                                                       fast)
             out = by_channel[channel_id] = (channel.topic, self.types[channel.topic],
-                                            decoders[channel.schema_id])
+                                            *decoders[channel.schema_id])
             return out
 
         with open(self.path, "rb") as f:
@@ -111,19 +112,20 @@ class McapRun:
                     try:
                         items = _read_chunk(body, on_record)
                         for channel_id, log_time, data, sequence, publish_time in items:
-                            topic, msg_type, decoder = by_channel.get(channel_id) or \
-                                known(channel_id)
+                            topic, msg_type, decoder, installed = \
+                                by_channel.get(channel_id) or known(channel_id)
                             yield RecordedMessage(topic, msg_type, log_time, data, decoder,
-                                                  sequence, publish_time)
+                                                  sequence, publish_time, installed)
                     except EndOfFile:
                         self.truncated = True
                         return
                 elif opcode == Opcode.MESSAGE:
                     channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(
                         body, 0)
-                    topic, msg_type, decoder = by_channel.get(channel_id) or known(channel_id)
+                    topic, msg_type, decoder, installed = by_channel.get(channel_id) or \
+                        known(channel_id)
                     yield RecordedMessage(topic, msg_type, log_time, bytes(body[22:]), decoder,
-                                          sequence, publish_time)
+                                          sequence, publish_time, installed)
                 else:
                     on_record(opcode, body)
 
@@ -268,15 +270,17 @@ def _read_chunk(body, on_record):
         pos = stop
 
 
-def _decoder(schema: Schema, generic: DecoderFactory, fast: FastDecoders):
-    """mcap_ros2's decoder; for a per-step stream whose schema is the installed definition,
-    the fast one, falling back to mcap_ros2's on bytes it does not parse whole."""
+def _decoder(schema: Schema, generic: DecoderFactory, fast: FastDecoders) -> tuple:
+    """(decoder, installed): mcap_ros2's decoder; for a per-step stream whose schema is the
+    installed definition (installed: True), the fast one, falling back to mcap_ros2's on
+    bytes it does not parse whole."""
     if schema.encoding != SchemaEncoding.ROS2:
         raise McapError(f"schema {schema.name}: encoding {schema.encoding!r}, expected ros2msg")
     slow = generic.decoder_for(MessageEncoding.CDR, schema)
     quick = fast.decoder_for(schema.name)
-    if quick is None or schema.data.decode() != message_definition_or_none(schema.name):
-        return slow
+    installed = schema.data.decode() == message_definition_or_none(schema.name)
+    if quick is None or not installed:
+        return slow, installed
 
     def decode(data: bytes):
         try:
@@ -284,4 +288,4 @@ def _decoder(schema: Schema, generic: DecoderFactory, fast: FastDecoders):
         except (struct.error, IndexError, ValueError, UnicodeDecodeError):
             return slow(data)
 
-    return decode
+    return decode, installed

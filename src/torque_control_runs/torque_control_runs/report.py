@@ -104,7 +104,7 @@ def read(path: str) -> RunData:
             continue
         t = s.stamp_ns * 1e-9
         figures.add(t, s.reference[0] - s.q, s.tau)
-        series.append((t, s.q, s.reference[0], s.tau, s.estimate))
+        series.append((t, s.q, s.reference[0], s.tau, s))  # its estimate decoded if kept
     if not figures.steps:
         raise TorqueControlError(f"{path}: no command recorded")
     compute, diagnostics, counts = [], {}, {}
@@ -130,7 +130,7 @@ def read(path: str) -> RunData:
                 if "loop time max [ms]" in values:
                     compute.append((m.log_time_ns * 1e-9, float(values["loop time mean [ms]"]),
                                     float(values["loop time max [ms]"])))
-    estimates = [row[4] for row in series.rows]
+    estimates = [row[4].estimate for row in series.rows]
     known = [e for e in estimates if e is not None]
     adaptive = bool(known) and len({e.size for e in known}) == 1
     if adaptive:  # a step given out before its estimate came (the first): the next one's

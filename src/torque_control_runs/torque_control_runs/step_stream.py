@@ -28,9 +28,10 @@ import numpy as np
 
 from torque_control.errors import TorqueControlError
 
-from .cdr_decode import joint_trajectory_arrays
+from .cdr_decode import JointStateArrays, float64_array_data, joint_trajectory_arrays
 from .contract import (APPLIED_TOPIC, COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, ESTIMATES_TOPIC,
-                       EVENTS_TOPIC, REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC, stamp_ns)
+                       EVENTS_TOPIC, FLOAT_ARRAY, JOINT_STATE, REFERENCE_TOPIC, STATE_TOPIC,
+                       TRAJECTORY_TOPIC, stamp_ns)
 
 _PER_STEP = (COMMAND_TOPIC, REFERENCE_TOPIC, ERROR_TOPIC)
 LAG = 5000  # [steps] a step's late parts are waited for this long (the recorder's backlog)
@@ -55,6 +56,29 @@ def _trajectory(m):
         return m.decode()
 
 
+def _array(m) -> np.ndarray:
+    """A recorded Float64MultiArray's data: read at its offsets (`cdr_decode`) when its schema
+    is the installed one and the bytes parse whole, else decoded."""
+    if m.installed and m.type == FLOAT_ARRAY:
+        try:
+            return float64_array_data(m.data)
+        except ValueError:
+            pass
+    return np.asarray(m.decode().data, dtype=float)
+
+
+def _joint_state(m, arrays: JointStateArrays) -> tuple:
+    """(stamp [ns], names, position, velocity, effort) of a recorded JointState."""
+    if m.installed and m.type == JOINT_STATE:
+        try:
+            return arrays(m.data)
+        except ValueError:
+            pass
+    msg = m.decode()
+    return (stamp_ns(msg.header.stamp), tuple(msg.name), np.asarray(msg.position, float),
+            np.asarray(msg.velocity, float), np.asarray(msg.effort, float))
+
+
 def _changes(msg) -> dict:
     return {p.name: parameter_value(p.value)
             for p in list(msg.new_parameters) + list(msg.changed_parameters)}
@@ -72,8 +96,16 @@ class Step:
     # /parameter_events (placed by the replay), ("applied", {name: value}, None) from the
     # controller's ~/applied_parameters (exactly here)
     events: list = field(default_factory=list)
-    estimate: np.ndarray | None = None  # recorded pi^ after this step
+    estimate_message: object = None  # the recorded pi^ after this step (decoded on use)
     sequence: int = 0
+
+    @property
+    def estimate(self) -> np.ndarray | None:
+        """The recorded pi^ after this step, or None."""
+        m = self.estimate_message
+        if m is not None and not isinstance(m, np.ndarray):
+            m = self.estimate_message = _array(m)
+        return m
 
 
 @dataclass
@@ -119,8 +151,10 @@ class StepStream:
         self._state_order: deque = deque()
         self.commands: dict[int, tuple] = {}   # seq -> (tau, publish ns, events)
         self.references: dict[int, tuple] = {}  # seq -> (stamp, q_d, v_d, a_d)
-        self.errors: dict[int, np.ndarray] = {}
-        self.estimates: deque = deque()         # (publish ns, pi^)
+        self.errors: dict[int, object] = {}     # seq -> message (decoded where needed)
+        self.estimates: deque = deque()         # (publish ns, pi^ message)
+        self._state_arrays, self._reference_arrays = JointStateArrays(), JointStateArrays()
+        self._order = (None, None)              # (names, their indexes of joint_names)
         self.pending: list = []                 # events until the next command
         self.head: list = []                    # the first trajectory: before step 0
         self.applied: deque = deque()           # (stamp, changes)
@@ -136,30 +170,33 @@ class StepStream:
 
     # --- input ------------------------------------------------------------------------
     def feed(self, m):
+        """The steps this message completes (steps are given out only as the newest command
+        or reference number grows: `_ready`)."""
         topic = m.topic
         if topic == STATE_TOPIC:
             self._state(m)
-            return self._ready()
+            return ()
         if topic in _PER_STEP and self.next is not None and m.sequence < self.next:
-            return []  # the step was given out already (its parts came more than LAG late)
+            return ()  # the step was given out already (its parts came more than LAG late)
         if topic == COMMAND_TOPIC:
-            tau = np.asarray(m.decode().data, dtype=float)
-            self.commands[m.sequence] = (tau, m.publish_time_ns, self.pending)
+            self.commands[m.sequence] = (_array(m), m.publish_time_ns, self.pending)
             self.pending = []
-            self._seen(m.sequence)
-        elif topic == REFERENCE_TOPIC:
-            msg = m.decode()
-            self.references[m.sequence] = (stamp_ns(msg.header.stamp), np.asarray(msg.position),
-                                           np.asarray(msg.velocity), np.asarray(msg.effort))
+            return self._seen(m.sequence)
+        if topic == REFERENCE_TOPIC:
+            stamp, _, q_d, v_d, a_d = _joint_state(m, self._reference_arrays)
+            self.references[m.sequence] = (stamp, q_d, v_d, a_d)
             self.stats.references += 1
-            self.last_reference = max(self.last_reference, m.sequence)
-            self._seen(m.sequence)
-        elif topic == ERROR_TOPIC:
-            self.errors[m.sequence] = np.asarray(m.decode().data, dtype=float)
-        elif topic == ESTIMATES_TOPIC:
-            self.estimates.append((m.publish_time_ns, np.asarray(m.decode().data, float)))
+            if m.sequence > self.last_reference:
+                self.last_reference = m.sequence
+            return self._seen(m.sequence)
+        if topic == ERROR_TOPIC:
+            self.errors[m.sequence] = m
+            return ()
+        if topic == ESTIMATES_TOPIC:
+            self.estimates.append((m.publish_time_ns, m))
             self.estimating = True
-        elif topic == TRAJECTORY_TOPIC:
+            return ()
+        if topic == TRAJECTORY_TOPIC:
             event = ("trajectory", _trajectory(m), m.data)
             if not self.trajectory_seen and not self.emitted:
                 self.head.append(event)  # the first one reached the controller first
@@ -192,24 +229,30 @@ class StepStream:
         return out
 
     def _state(self, m) -> None:
-        msg = m.decode()
-        names = list(msg.name)
-        if not set(self.joint_names) <= set(names) or not (
-                len(msg.position) == len(msg.velocity) == len(names)):
+        stamp, names, position, velocity, _ = _joint_state(m, self._state_arrays)
+        if not len(position) == len(velocity) == len(names):
             return
-        order = [names.index(j) for j in self.joint_names]
-        stamp = stamp_ns(msg.header.stamp)
+        if names != self._order[0]:
+            self._order = (names, None if not set(self.joint_names) <= set(names) else (
+                [names.index(j) for j in self.joint_names]))
+        order = self._order[1]
+        if order is None:
+            return
         if stamp <= self.last_stamp:
             return  # a re-sent state answered already
         if stamp not in self.states:
             self._state_order.append(stamp)
-        self.states[stamp] = (np.asarray(msg.position)[order], np.asarray(msg.velocity)[order],
-                              m.data)
+        if names != self.joint_names:
+            position, velocity = position[order], velocity[order]
+        self.states[stamp] = (position, velocity, m.data)
 
-    def _seen(self, seq: int) -> None:
-        self.high = max(self.high, seq)
+    def _seen(self, seq: int):
+        if seq <= self.high:
+            return ()
+        self.high = seq
         if self.next is None:
             self.next = seq
+        return self._ready()
 
     # --- output -----------------------------------------------------------------------
     def _ready(self) -> list:
@@ -257,6 +300,7 @@ class StepStream:
             if reference is None:
                 stats.inferred += 1
         elif reference is not None and error is not None:
+            error = _array(error)
             q, v = reference[1] - error[:self.n], reference[2] - error[self.n:]
             stats.reconstructed += 1
         if trailing and q is None:
