@@ -19,6 +19,14 @@ class Decimated:
         self.seen = 0
         self.rows: list = []
 
+    def due(self) -> bool:
+        """The next row is kept (a row costly to build is built only then)."""
+        return self.seen % self.stride == 0
+
+    def skip(self) -> None:
+        """A row that would not be kept, not built."""
+        self.seen += 1
+
     def append(self, row) -> None:
         if self.seen % self.stride == 0:
             self.rows.append(row)

@@ -55,19 +55,23 @@ class Recording:
     exact_changes: bool = False     # parameter changes stamped by the controller
     period_ns: int = 1_000_000      # the plant's step (its recorded `dt`)
     stats: StreamStats | None = None  # after a pass over the steps
+    types: dict = field(default_factory=dict)  # topic -> type, after a pass
     _steps: list | None = field(default=None, repr=False)
 
-    def iter_steps(self):
-        """The steps, read from the file as they come (each pass reads it again)."""
+    def iter_steps(self, observe: Callable | None = None):
+        """The steps, read from the file as they come (each pass reads it again);
+        `observe(message)` is called with every message of the pass (the report)."""
         run = McapRun(self.path, stream=True)
         stream = StepStream(self.model.joint_names, self.snapshot_ns, self.exact_changes)
         try:
             for m in run.iter_messages():
+                if observe is not None:
+                    observe(m)
                 yield from stream.feed(m)
             yield from stream.finish()
         except TorqueControlError as exc:
             raise TorqueControlError(f"{self.path}: {exc}") from None
-        self.truncated, self.stats = run.truncated, stream.stats
+        self.truncated, self.stats, self.types = run.truncated, stream.stats, run.types
 
     @property
     def steps(self) -> list[Step]:
@@ -211,7 +215,9 @@ class ReplayResult:
         self.sum_squares = np.zeros(n)       # of tau - tau_recorded over the exact steps
         self._series = Decimated()           # (t, tau, tau_recorded, law state)
 
-    def add(self, step: Step, tau: np.ndarray, desired: tuple, law_state: dict) -> None:
+    def add(self, step: Step, tau: np.ndarray, desired: tuple, law_state) -> None:
+        """One replayed step; `law_state()` gives the law's signals, asked for only where
+        the plot series keeps the step."""
         t = step.stamp_ns * 1e-9
         segment = self.segments[-1]
         segment.steps += 1
@@ -236,8 +242,10 @@ class ReplayResult:
             if worst > self.worst[0]:
                 j = int(np.argmax(diff))
                 self.worst = (worst, t, j, float(tau[j]), float(step.tau[j]))
-        if self.keep:
-            self._series.append((t, tau, step.tau, law_state))
+        if self.keep and self._series.due():
+            self._series.append((t, tau, step.tau, law_state()))
+        elif self.keep:
+            self._series.skip()
 
     @property
     def deviation(self) -> np.ndarray:
@@ -319,19 +327,22 @@ def _acts_on_torque(values: dict) -> bool:
 
 def replay(recording: Recording, overrides: dict | None = None,
            progress: Callable[[int, int], None] | None = None,
-           tolerance: float = DEFAULT_TOLERANCE, keep: bool = True) -> ReplayResult:
+           tolerance: float = DEFAULT_TOLERANCE, keep: bool = True,
+           steps=None) -> ReplayResult:
     """Replay every recorded step; `overrides` (parameter values) are a what-if: they replace
     the recorded start values, recorded changes of the same parameters are ignored, the
     others applied where the plain replay places them. `keep`: hold the per-step series
-    (plots); without it memory is flat in the recording's length."""
+    (plots); without it memory is flat in the recording's length. `steps`: the recording's
+    steps as another pass gives them (the report's), for a recording whose changes the
+    controller stamped (one streaming pass)."""
     overrides = dict(overrides or {})
     parameters = dict(recording.parameters, **overrides)
     if parameters.get("controller_type") not in law_names():
         raise TorqueControlError(f"unknown controller {parameters.get('controller_type')!r}; "
                                  f"valid names: {', '.join(law_names())}")
     if recording.exact_changes:  # placed by the controller: one streaming pass
-        return _run(recording, recording.iter_steps(), parameters, [], None, progress,
-                    tolerance, keep, overrides)[0]
+        return _run(recording, recording.iter_steps() if steps is None else steps,
+                    parameters, [], None, progress, tolerance, keep, overrides)[0]
     steps = recording.steps
     changes = [_Change(k, payload) for k, step in enumerate(steps)
                for kind, payload, _ in step.events if kind == "parameters"]
@@ -463,7 +474,7 @@ def _run(recording: Recording, steps, parameters: dict, changes: list[_Change],
             located.append(k)
             pending.pop(0)
         tau, desired = computed or _compute(controller, step)
-        result.add(step, tau, desired, controller.law_state() if keep else {})
+        result.add(step, tau, desired, controller.law_state)
         if progress is not None and (k + 1) % every == 0:
             progress(k + 1, total)
     located += [c.step for c in pending]  # recorded after the last command

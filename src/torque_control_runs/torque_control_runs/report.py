@@ -9,6 +9,7 @@ time in saturation, dropped / bad messages, solver fallbacks and the run's descr
 from __future__ import annotations
 
 import os
+import struct
 from dataclasses import dataclass
 
 import matplotlib
@@ -56,7 +57,9 @@ PERIOD_BINS_MS = np.logspace(-3, 4, 141)  # intervals between received states [m
 
 
 class _Figures:
-    """Exact tracking figures, accumulated step by step."""
+    """Exact tracking figures, accumulated in blocks of BLOCK steps (numpy over a block)."""
+
+    BLOCK = 4096
 
     def __init__(self, n: int, limits: np.ndarray):
         self.limits = limits
@@ -69,22 +72,34 @@ class _Figures:
         self.sum_norm2 = 0.0
         self.max_norm = 0.0
         self.first_t = self.last_t = None
+        self._e, self._tau = [], []
 
     def add(self, t: float, e: np.ndarray, tau: np.ndarray) -> None:
         self.steps += 1
         self.first_t = t if self.first_t is None else self.first_t
         self.last_t = t
-        self.sum_e2 += e ** 2
-        self.max_e = np.maximum(self.max_e, np.abs(e))
-        self.max_tau = np.maximum(self.max_tau, np.abs(tau))
+        self._e.append(e)
+        self._tau.append(tau)
+        if len(self._e) >= self.BLOCK:
+            self._flush()
+
+    def _flush(self) -> None:
+        if not self._e:
+            return
+        e, tau = np.array(self._e), np.array(self._tau)
+        self._e, self._tau = [], []
+        self.sum_e2 += np.sum(e ** 2, axis=0)
+        self.max_e = np.maximum(self.max_e, np.max(np.abs(e), axis=0))
+        self.max_tau = np.maximum(self.max_tau, np.max(np.abs(tau), axis=0))
         sat = np.abs(tau) >= self.limits - _SATURATION_TOL
-        self.saturated += sat
-        self.any_saturated += bool(np.any(sat))
-        norm2 = float(e @ e)
-        self.sum_norm2 += norm2
-        self.max_norm = max(self.max_norm, norm2 ** 0.5)
+        self.saturated += np.sum(sat, axis=0)
+        self.any_saturated += int(np.count_nonzero(np.any(sat, axis=1)))
+        norm2 = np.einsum("ij,ij->i", e, e)
+        self.sum_norm2 += float(np.sum(norm2))
+        self.max_norm = max(self.max_norm, float(np.max(norm2)) ** 0.5)
 
     def summary(self) -> dict:
+        self._flush()
         k = max(self.steps, 1)
         return {"steps": self.steps, "rms_e": np.sqrt(self.sum_e2 / k), "max_e": self.max_e,
                 "max_tau": self.max_tau, "saturated": self.saturated,
@@ -93,43 +108,100 @@ class _Figures:
                 "last_t": self.last_t or 0.0}
 
 
-def read(path: str) -> RunData:
+class _Messages:
+    """What the report takes from the messages themselves (states as received, the
+    controller's diagnostics, counts), fed each message of the same pass."""
+
+    def __init__(self, nominal_ns: int):
+        self.nominal = nominal_ns
+        self.counts: dict = {}
+        self.compute, self.diagnostics = [], {}
+        self.states = Decimated()
+        self.periods = np.zeros(PERIOD_BINS_MS.size - 1, dtype=int)
+        self.previous = None  # (stamp, log time) of the last state
+        self.missed = 0
+        self.gaps_ms: list = []
+
+    def __call__(self, m) -> None:
+        counts = self.counts
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+        if m.topic == STATE_TOPIC:
+            stamp = _state_stamp(m)
+            previous = self.previous
+            if previous is not None and stamp <= previous[0]:
+                return  # a re-sent state
+            if previous is not None:
+                self.missed += max(int(round((stamp - previous[0]) / self.nominal)) - 1, 0)
+                self.gaps_ms.append((m.log_time_ns - previous[1]) * 1e-6)
+                if len(self.gaps_ms) >= 10000:
+                    self._histogram()
+            self.previous = (stamp, m.log_time_ns)
+            self.states.append((stamp, m.log_time_ns))
+        elif m.topic == DIAGNOSTICS_TOPIC:
+            for status in m.decode().status:
+                values = {kv.key: kv.value for kv in status.values}
+                self.diagnostics.update(values)
+                if "loop time max [ms]" in values:
+                    self.compute.append((m.log_time_ns * 1e-9,
+                                         float(values["loop time mean [ms]"]),
+                                         float(values["loop time max [ms]"])))
+
+    def _histogram(self) -> None:
+        self.periods += np.histogram(self.gaps_ms, PERIOD_BINS_MS)[0]
+        self.gaps_ms = []
+
+    def done(self):
+        self._histogram()
+        return self
+
+
+def _state_stamp(m) -> int:
+    """A recorded state's stamp [ns] (its first 8 bytes after the CDR header)."""
+    if m.installed and len(m.data) >= 12 and m.data[:2] in (b"\x00\x01", b"\x00\x03"):
+        sec, nanosec = struct.unpack_from("<iI", m.data, 4)
+        return sec * 1_000_000_000 + nanosec
+    return stamp_ns(m.decode().header.stamp)
+
+
+def read(path: str, replay: bool = False):
+    """The run's figures and plot series in one pass over the file; with `replay`, the
+    offline replay of the same steps in that pass too: (RunData, ReplayResult or None)."""
     recording = offline_replay.load(path, strict=False)
     run = McapRun(path, stream=True)
     n = recording.model.n
     limits = offline_replay.torque_limits(recording.parameters, recording.model)
     figures, series = _Figures(n, limits), Decimated()
-    for s in recording.iter_steps():  # lost parts: located by the replay, not plotted
-        if s.q is None or s.tau is None or s.reference is None:
-            continue
-        t = s.stamp_ns * 1e-9
-        figures.add(t, s.reference[0] - s.q, s.tau)
-        series.append((t, s.q, s.reference[0], s.tau, s))  # its estimate decoded if kept
+    messages = _Messages(recording.period_ns)
+
+    def steps(source):
+        for s in source:  # lost parts: located by the replay, not plotted
+            if s.q is not None and s.tau is not None and s.reference is not None:
+                t = s.stamp_ns * 1e-9
+                figures.add(t, s.reference[0] - s.q, s.tau)
+                series.append((t, s.q, s.reference[0], s.tau, s))  # estimate decoded if kept
+            yield s
+
+    result = None
+    if replay and recording.exact_changes:  # the replay streams: the same pass
+        stream = steps(recording.iter_steps(observe=messages))
+        try:
+            result = offline_replay.replay(recording, steps=stream)
+        except TorqueControlError:
+            result = None
+        for _ in stream:  # what the replay did not get to
+            pass
+    else:
+        for _ in steps(recording.iter_steps(observe=messages)):
+            pass
+        if replay:
+            try:
+                result = offline_replay.replay(recording)
+            except TorqueControlError:
+                result = None
+    run.truncated = recording.truncated
     if not figures.steps:
         raise TorqueControlError(f"{path}: no command recorded")
-    compute, diagnostics, counts = [], {}, {}
-    states, periods = Decimated(), np.zeros(PERIOD_BINS_MS.size - 1, dtype=int)
-    previous = None  # (stamp, log time) of the last state
-    missed, nominal = 0, recording.period_ns
-    for m in run.iter_messages():
-        counts[m.topic] = counts.get(m.topic, 0) + 1
-        if m.topic == STATE_TOPIC:
-            stamp = stamp_ns(m.decode().header.stamp)
-            if previous is not None and stamp <= previous[0]:
-                continue  # a re-sent state
-            if previous is not None:
-                missed += max(int(round((stamp - previous[0]) / nominal)) - 1, 0)
-                gap_ms = (m.log_time_ns - previous[1]) * 1e-6
-                periods += np.histogram([gap_ms], PERIOD_BINS_MS)[0]
-            previous = (stamp, m.log_time_ns)
-            states.append((stamp, m.log_time_ns))
-        elif m.topic == DIAGNOSTICS_TOPIC:
-            for status in m.decode().status:
-                values = {kv.key: kv.value for kv in status.values}
-                diagnostics.update(values)
-                if "loop time max [ms]" in values:
-                    compute.append((m.log_time_ns * 1e-9, float(values["loop time mean [ms]"]),
-                                    float(values["loop time max [ms]"])))
+    messages.done()
     estimates = [row[4].estimate for row in series.rows]
     known = [e for e in estimates if e is not None]
     adaptive = bool(known) and len({e.size for e in known}) == 1
@@ -137,13 +209,15 @@ def read(path: str) -> RunData:
         fill = known[0]
         for k in range(len(estimates)):
             fill = estimates[k] = estimates[k] if estimates[k] is not None else fill
-    return RunData(recording, run, series.column(0), series.column(1, n),
+    data = RunData(recording, run, series.column(0), series.column(1, n),
                    series.column(2, n), series.column(3, n),
                    np.array(estimates) if adaptive else np.zeros((0, 0)), limits,
-                   np.array([r[0] for r in states.rows], dtype=np.int64),
-                   np.array([r[1] for r in states.rows], dtype=np.int64), periods,
-                   np.array(compute).reshape(-1, 3), diagnostics, missed,
-                   {**{t: 0 for t in run.types}, **counts}, figures.summary())
+                   np.array([r[0] for r in messages.states.rows], dtype=np.int64),
+                   np.array([r[1] for r in messages.states.rows], dtype=np.int64),
+                   messages.periods, np.array(messages.compute).reshape(-1, 3),
+                   messages.diagnostics, messages.missed,
+                   {**{t: 0 for t in recording.types}, **messages.counts}, figures.summary())
+    return data, result
 
 
 # --- plots ------------------------------------------------------------------------------
@@ -362,11 +436,7 @@ def summary(data: RunData, result, plots: list[str]) -> str:
 def write_report(path: str, out_dir: str) -> str:
     """Write the PNGs and `summary.md` into out_dir; return the summary's path."""
     os.makedirs(out_dir, exist_ok=True)
-    data = read(path)
-    try:
-        result = offline_replay.replay(data.recording)
-    except TorqueControlError:
-        result = None
+    data, result = read(path, replay=True)
     plots = [plot_tracking(data, out_dir), plot_error(data, out_dir),
              plot_torques(data, out_dir), plot_estimates(data, out_dir),
              plot_law_signals(data, result, out_dir),
