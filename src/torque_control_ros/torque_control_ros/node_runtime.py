@@ -155,6 +155,7 @@ def run(node_factory, args=None, work=None, stop_on: type[Exception] | None = No
         print(f"[ERROR] {exc}", file=sys.stderr, flush=True)
         code = STOPPED_BY_NODE
     finally:
+        StopFlag.install()  # a second signal (launch forwards Ctrl-C) cannot cut the close
         if node is not None:
             if code == 0 and executor is not None and hasattr(node, "drain"):
                 node.drain(executor)

@@ -217,21 +217,27 @@ class Recorder(Node):
     def _drain(self) -> None:
         """Take what else waits in the subscriptions' queues, one message per topic a
         round, without a trip through the executor's wait set (measured: ~80 us of wait-set
-        work per message against a few us to take and write one). Bounded, so the timers
-        still run under a sustained stream."""
+        work per message against a few us to take and write one); a topic found empty is
+        not tried again in the same drain (most topics are quiet most of the time). Bounded,
+        so the timers still run under a sustained stream."""
+        busy = list(self._raw_subscriptions)
         for _ in range(_DRAIN_ROUNDS):
-            took = False
-            for topic, msg_type, subscription in self._raw_subscriptions:
+            empty = []
+            for entry in busy:
+                topic, msg_type, subscription = entry
                 try:
                     with subscription.handle:
                         taken = subscription.handle.take_message(subscription.msg_type, True)
                 except InvalidHandle:
-                    continue
-                if taken is not None:
+                    taken = None
+                if taken is None:  # not asked again in this drain: the next one takes it
+                    empty.append(entry)
+                else:
                     self._write(topic, msg_type, taken[0], taken[1])
-                    took = True
-            if not took:
+            if len(empty) == len(busy):
                 return
+            if empty:
+                busy = [entry for entry in busy if entry not in empty]
 
     def _declare(self, topic: str, msg_type: str) -> None:
         publishers = [p for p in self.get_publishers_info_by_topic(topic)

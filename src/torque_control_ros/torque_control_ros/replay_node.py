@@ -38,7 +38,7 @@ from torque_control.errors import TorqueControlError
 from trajectory_msgs.msg import JointTrajectory
 
 from torque_control_runs import contract, offline_replay, run_info
-from torque_control_runs.cli_args import load_checked
+from torque_control_runs.cli_args import load_checked, reading
 from torque_control_runs.mcap_writer import McapRunWriter
 
 from . import node_runtime
@@ -223,8 +223,13 @@ def main(args=None) -> int:
         return 2
 
     def work(node, executor) -> int:
-        print(f"replay: {argv[0]}: {len(node.recording.steps)} steps; waiting for "
-              f"{node.controller}", flush=True)
+        try:  # the steps stream from the file: what it cannot parse is one line, exit 2
+            with reading(argv[0]):
+                steps = len(node.recording.steps)
+        except TorqueControlError as exc:
+            print(f"[ERROR] {exc}", file=sys.stderr)
+            return 2
+        print(f"replay: {argv[0]}: {steps} steps; waiting for {node.controller}", flush=True)
         try:
             node.wait_for_controller(executor)
             node.open_output()

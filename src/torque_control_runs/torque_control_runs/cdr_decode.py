@@ -149,16 +149,19 @@ def _doubles_at(data: bytes, pos: int) -> tuple[np.ndarray, int]:
     return np.frombuffer(data, "<f8", n, pos).copy(), end
 
 
-def float64_array_data(data: bytes) -> np.ndarray:
-    """A Float64MultiArray's `data` (the layout skipped); ValueError where the bytes do not
-    parse whole."""
+def float64_array_data(data: bytes, label_prefix: bytes = b"") -> tuple:
+    """A Float64MultiArray's (`data`, the rest of the last dim label that starts with
+    `label_prefix` or None); ValueError where the bytes do not parse whole."""
     if data[:2] not in _LITTLE_ENDIAN_CDR:
         raise ValueError("not little-endian CDR")
+    label = None
     try:
         (dims,) = _U32.unpack_from(data, 4)
         pos = 8
         for _ in range(dims):
             (n,) = _U32.unpack_from(data, pos)
+            if label_prefix and data.startswith(label_prefix, pos + 4):
+                label = data[pos + 4 + len(label_prefix):pos + 3 + n]
             pos += 4 + n
             pos += -(pos - 4) % 4 + 8  # size, stride
         values, end = _doubles_at(data, pos + 4)  # after data_offset
@@ -166,7 +169,7 @@ def float64_array_data(data: bytes) -> np.ndarray:
         raise ValueError("short array") from None
     if len(data) - end >= 4:
         raise ValueError("bytes left")
-    return values
+    return values, label
 
 
 class JointStateArrays:

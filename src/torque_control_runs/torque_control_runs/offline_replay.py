@@ -56,13 +56,20 @@ class Recording:
     period_ns: int = 1_000_000      # the plant's step (its recorded `dt`)
     stats: StreamStats | None = None  # after a pass over the steps
     types: dict = field(default_factory=dict)  # topic -> type, after a pass
+
+    @property
+    def aux_period(self) -> int:
+        """Steps between two auxiliary publishes (the controller's `state_publish_period`)."""
+        period = self.parameters.get("state_publish_period", 1)
+        return period if isinstance(period, int) and period > 1 else 1
     _steps: list | None = field(default=None, repr=False)
 
     def iter_steps(self, observe: Callable | None = None):
         """The steps, read from the file as they come (each pass reads it again);
         `observe(message)` is called with every message of the pass (the report)."""
         run = McapRun(self.path, stream=True)
-        stream = StepStream(self.model.joint_names, self.snapshot_ns, self.exact_changes)
+        stream = StepStream(self.model.joint_names, self.snapshot_ns, self.exact_changes,
+                            aux_period=self.aux_period)
         try:
             for m in run.iter_messages():
                 if observe is not None:

@@ -29,9 +29,10 @@ import numpy as np
 from torque_control.errors import TorqueControlError
 
 from .cdr_decode import JointStateArrays, float64_array_data, joint_trajectory_arrays
-from .contract import (APPLIED_TOPIC, COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, ESTIMATES_TOPIC,
-                       EVENTS_TOPIC, FLOAT_ARRAY, JOINT_STATE, REFERENCE_TOPIC, STATE_TOPIC,
-                       TRAJECTORY_TOPIC, stamp_ns)
+from .contract import (APPLIED_TOPIC, COMMAND_STATE_LABEL, COMMAND_TOPIC, CONTROLLER,
+                       ERROR_TOPIC, ESTIMATES_TOPIC, EVENTS_TOPIC, FLOAT_ARRAY, JOINT_STATE,
+                       REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC, answered_state_ns,
+                       stamp_ns)
 
 _PER_STEP = (COMMAND_TOPIC, REFERENCE_TOPIC, ERROR_TOPIC)
 LAG = 5000  # [steps] a step's late parts are waited for this long (the recorder's backlog)
@@ -61,10 +62,26 @@ def _array(m) -> np.ndarray:
     is the installed one and the bytes parse whole, else decoded."""
     if m.installed and m.type == FLOAT_ARRAY:
         try:
-            return float64_array_data(m.data)
+            return float64_array_data(m.data)[0]
         except ValueError:
             pass
     return np.asarray(m.decode().data, dtype=float)
+
+
+_LABEL = COMMAND_STATE_LABEL.encode()
+
+
+def _command(m) -> tuple[np.ndarray, int | None]:
+    """A recorded command's torques and the stamp [ns] of the state it answers (its layout's
+    `state_ns:` label; None without one)."""
+    if m.installed and m.type == FLOAT_ARRAY:
+        try:
+            data, label = float64_array_data(m.data, _LABEL)
+            return data, (int(label) if label and label.isdigit() else None)
+        except ValueError:
+            pass
+    msg = m.decode()
+    return np.asarray(msg.data, dtype=float), answered_state_ns(msg.layout)
 
 
 def _joint_state(m, arrays: JointStateArrays) -> tuple:
@@ -140,7 +157,14 @@ class StreamStats:
 class StepStream:
     """Feed messages in file order (`feed`), then `finish`; both yield ready Steps."""
 
-    def __init__(self, joint_names, snapshot_ns: int, exact_changes: bool, lag: int = LAG):
+    def __init__(self, joint_names, snapshot_ns: int, exact_changes: bool, lag: int = LAG,
+                 aux_period: int = 1):
+        # the auxiliary topics (reference, tracking error, estimates) every aux_period-th
+        # step only (the controller's `state_publish_period`): their numbers are not the
+        # steps'; a step is the command's, its state the one its label names, its reference
+        # the one stamped with that state (if published at that step)
+        self.decimated = aux_period > 1
+        self.by_stamp: dict[int, tuple] = {}  # decimated: state stamp -> reference, its seq
         self.joint_names = tuple(joint_names)
         self.n = len(self.joint_names)
         self.snapshot_ns = snapshot_ns
@@ -179,9 +203,15 @@ class StepStream:
         if topic in _PER_STEP and self.next is not None and m.sequence < self.next:
             return ()  # the step was given out already (its parts came more than LAG late)
         if topic == COMMAND_TOPIC:
-            self.commands[m.sequence] = (_array(m), m.publish_time_ns, self.pending)
+            tau, answered = _command(m) if self.decimated else (_array(m), None)
+            self.commands[m.sequence] = (tau, m.publish_time_ns, self.pending, answered)
             self.pending = []
             return self._seen(m.sequence)
+        if topic == REFERENCE_TOPIC and self.decimated:
+            stamp, _, q_d, v_d, a_d = _joint_state(m, self._reference_arrays)
+            self.by_stamp[stamp] = ((stamp, q_d, v_d, a_d), m.sequence)
+            self.stats.references += 1
+            return ()
         if topic == REFERENCE_TOPIC:
             stamp, _, q_d, v_d, a_d = _joint_state(m, self._reference_arrays)
             self.references[m.sequence] = (stamp, q_d, v_d, a_d)
@@ -220,6 +250,9 @@ class StepStream:
         out = []
         while self.next is not None and self.next <= self.high:
             trailing = self.next > self.last_reference and self.next in self.commands
+            if self.decimated:  # a command at the stop whose state was not recorded
+                command = self.commands.get(self.next)
+                trailing = command is not None and command[3] not in self.states
             step = self._emit(self.next, trailing)
             if step is not None:
                 out.append(step)
@@ -280,11 +313,37 @@ class StepStream:
 
     def _emit(self, seq: int, trailing: bool) -> Step | None:
         command = self.commands.pop(seq, None)
+        if self.decimated:
+            return self._emit_decimated(seq, command, trailing)
         reference = self.references.pop(seq, None)
         error = self.errors.pop(seq, None)
         if command is None and reference is None and error is None:
             return None  # not a step of this controller (numbering starts elsewhere)
         stamp = reference[0] if reference else self._stamp_between(seq)
+        return self._step(seq, command, reference, error, stamp, trailing, True)
+
+    def _emit_decimated(self, seq: int, command, trailing: bool) -> Step | None:
+        if command is None:  # lost: its state is the one recorded before the next's
+            following = self.commands.get(seq + 1)
+            stamp = self._stamp_before(following[3] if following else None)
+        elif command[3] is not None:
+            stamp = command[3]
+        else:  # a command without the label (sim --record): the next state's
+            stamp = next((s for s in self._state_order if s > self.last_stamp and
+                          s in self.states), None)
+        reference = error = None
+        if stamp is not None and stamp in self.by_stamp:
+            reference, aux = self.by_stamp.pop(stamp)
+            error = self.errors.pop(aux, None)
+        return self._step(seq, command, reference, error, stamp, trailing, False)
+
+    def _stamp_before(self, upper: int | None) -> int | None:
+        inside = [s for s in self._state_order if s > self.last_stamp and
+                  (upper is None or s < upper) and s in self.states]
+        return inside[0] if len(inside) == 1 else None
+
+    def _step(self, seq, command, reference, error, stamp, trailing: bool,
+              references_every_step: bool) -> Step | None:
         t = stamp * 1e-9 if stamp is not None else None
         stats = self.stats
         if trailing:
@@ -292,12 +351,12 @@ class StepStream:
         elif command is None:
             stats.losses.append(Loss(COMMAND_TOPIC, seq, t, "command lost: the step is "
                                      "replayed, not compared"))
-        if reference is None and not trailing:
+        if reference is None and not trailing and references_every_step:
             stats.losses.append(Loss(REFERENCE_TOPIC, seq, t, "reference lost"))
         q = v = data = None
         if stamp is not None and stamp in self.states:
             q, v, data = self.states[stamp]
-            if reference is None:
+            if reference is None and references_every_step:
                 stats.inferred += 1
         elif reference is not None and error is not None:
             error = _array(error)
@@ -337,4 +396,6 @@ class StepStream:
     def _forget_states(self) -> None:
         order, states = self._state_order, self.states
         while order and order[0] <= self.last_stamp:
-            states.pop(order.popleft(), None)
+            stamp = order.popleft()
+            states.pop(stamp, None)
+            self.by_stamp.pop(stamp, None)

@@ -1,0 +1,202 @@
+"""The recording benchmarks (docs/benchmarks.md sections 4, 5 and 7): the recorder's CPU per
+message and its losses at 1 kHz on every default per-step topic, the replay's speed and the
+report's time on the real-time run's recording, and the peak memory of replay and report on
+a 1 h recording (synthetic, written by the ROS-free writer: `long_run`).
+
+The recorder runs as its own process (the node executable) against `python -m
+torque_control_ros.bench.recording publish SECONDS`, which publishes what the controller and
+the plant publish per step (state, command, reference, tracking error, 70 estimates) and
+diagnostics at 1 Hz, serialized once per step (`cdr_encode`), at 1 kHz; the recorder's CPU
+time is read from /proc over the publishing only (its start-up is not counted).
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+RECORDER_TARGET_US = 20.0     # [us] CPU per message
+REPLAY_TARGET = 20.0          # [x real time]
+REPORT_TARGET_S = 10.0        # [s] wall, a 60 s run
+MEMORY_LIMIT_MB = 300.0       # the 60 s figure of issue 10 (test/replay/test_memory.py)
+N_JOINTS, N_ESTIMATES = 7, 70
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a live process [s] (/proc/<pid>/stat)."""
+    with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def lost_messages(path: str) -> dict:
+    """Per single-publisher topic of a recording: published (the publisher's last DDS
+    sequence number: they count from 1) minus written. /parameter_events (every node
+    publishes there) and latched topics are not counted."""
+    from torque_control_runs.contract import EVENTS_TOPIC, LATCHED_TOPICS
+    from torque_control_runs.mcap_reader import McapRun
+
+    last, written = {}, {}
+    for m in McapRun(path, stream=True).iter_messages():
+        if m.topic == EVENTS_TOPIC or m.topic in LATCHED_TOPICS or m.topic.startswith("/tf"):
+            continue
+        written[m.topic] = written.get(m.topic, 0) + 1
+        last[m.topic] = max(last.get(m.topic, 0), m.sequence)
+    return {t: {"published": last[t], "written": written[t], "lost": last[t] - written[t]}
+            for t in sorted(written)}
+
+
+# --- the recorder at 1 kHz ----------------------------------------------------------------
+def publish(seconds: float, rate: float = 1000.0) -> None:
+    """The per-step topics at `rate` for `seconds` once the recorder subscribes to them all;
+    prints `published <topic> <count>` lines (what the recorder must have written)."""
+    import numpy as np
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from torque_control_runs import cdr_encode
+    from torque_control_runs.contract import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, ERROR_TOPIC,
+                                              ESTIMATES_TOPIC, REFERENCE_TOPIC, STATE_TOPIC,
+                                              command_label, split_ns)
+
+    from torque_control_ros.node_runtime import PUBLISH_QOS
+
+    rclpy.init()
+    node = rclpy.create_node("bench_publisher")
+    types = {STATE_TOPIC: JointState, COMMAND_TOPIC: Float64MultiArray,
+             REFERENCE_TOPIC: JointState, ERROR_TOPIC: Float64MultiArray,
+             ESTIMATES_TOPIC: Float64MultiArray, DIAGNOSTICS_TOPIC: DiagnosticArray}
+    pubs = {t: node.create_publisher(cls, t, PUBLISH_QOS) for t, cls in types.items()}
+    published = dict.fromkeys(types, 0)
+    names = [f"joint_{i}" for i in range(N_JOINTS)]
+    diagnostics = bytes(serialize_message(DiagnosticArray()))
+    try:
+        while any(p.get_subscription_count() == 0 for p in pubs.values()):
+            rclpy.spin_once(node, timeout_sec=0.05)
+        time.sleep(1.0)  # matching settles on both sides
+        print("publishing", flush=True)
+        start, steps = time.monotonic(), int(round(seconds * rate))
+        for k in range(steps):
+            ns = k * 1_000_000
+            sec, nanosec = split_ns(ns)
+            header = {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": ""}
+            q = np.full(N_JOINTS, 1e-3 * (k % 1000))
+            state = {"header": header, "name": names, "position": q, "velocity": q,
+                     "effort": q}
+            out = {STATE_TOPIC: cdr_encode.joint_state(state),
+                   REFERENCE_TOPIC: cdr_encode.joint_state(state),
+                   COMMAND_TOPIC: cdr_encode.float64_multi_array(
+                       {"layout": {"dim": [{"label": command_label(ns), "size": N_JOINTS,
+                                            "stride": N_JOINTS}]}, "data": q}),
+                   ERROR_TOPIC: cdr_encode.float64_multi_array({"data": np.tile(q, 2)}),
+                   ESTIMATES_TOPIC: cdr_encode.float64_multi_array(
+                       {"data": np.tile(q, N_ESTIMATES // N_JOINTS)})}
+            if k % 1000 == 0:
+                out[DIAGNOSTICS_TOPIC] = diagnostics
+            for topic, data in out.items():
+                pubs[topic].publish(data)
+                published[topic] += 1
+            delay = start + (k + 1) / rate - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        for publisher in pubs.values():  # every sample acknowledged before the exit
+            publisher.wait_for_all_acked()
+        for topic, n in published.items():
+            print(f"published {topic} {n}", flush=True)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def recorder_run(domain_id: int, seconds: float) -> dict:
+    """The recorder node against `publish`: CPU per message over the publishing, published
+    vs written per topic."""
+    from .ros_loops import _exe
+    from .transport import ros_env, stop
+
+    env = ros_env(domain_id)
+    folder = tempfile.mkdtemp()
+    path = os.path.join(folder, "recorder.mcap")
+    log = open(os.path.join(folder, "recorder.log"), "w")
+    recorder = subprocess.Popen([_exe("recorder"), "--ros-args", "-p", f"output:={path}"],
+                                env=env, stdout=log, stderr=subprocess.STDOUT)
+    publisher = subprocess.Popen([sys.executable, "-m", __name__, "publish", str(seconds)],
+                                 env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert publisher.stdout.readline().strip() == "publishing"
+        cpu0 = cpu_seconds(recorder.pid)
+        out, _ = publisher.communicate(timeout=seconds + 120)
+        cpu1 = cpu_seconds(recorder.pid)
+    finally:
+        if publisher.poll() is None:
+            publisher.kill()
+        stop(recorder, timeout=30.0)
+        log.close()
+    published = {line.split()[1]: int(line.split()[2]) for line in out.splitlines()
+                 if line.startswith("published ")}
+    from torque_control_runs.mcap_reader import McapRun
+
+    run = McapRun(path, stream=True)
+    written = run.counts()
+    total = sum(published.values())
+    lost = {t: n - written.get(t, 0) for t, n in published.items()}
+    shutil.rmtree(folder, ignore_errors=True)
+    return {"seconds": seconds, "messages": total, "cpu_s": cpu1 - cpu0,
+            "cpu_us_per_message": 1e6 * (cpu1 - cpu0) / max(total, 1),
+            "lost": sum(lost.values()), "lost_per_topic": lost,
+            "recorder_exit_code": recorder.returncode, "truncated": run.truncated}
+
+
+# --- replay and report --------------------------------------------------------------------
+def timed(*cmd) -> dict:
+    """Wall time, CPU time and peak RSS of one command in a process of its own."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return {"wall_s": wall, "cpu_s": (after.ru_utime - before.ru_utime)
+            + (after.ru_stime - before.ru_stime), "peak_rss_mb": after.ru_maxrss / 1024,
+            "exit_code": result.returncode, "stderr": result.stderr[-500:]}
+
+
+def replay_and_report(path: str, sim_seconds: float) -> dict:
+    from .ros_loops import _exe
+
+    replay = timed(_exe("torque-control"), "replay", path)
+    report = timed(_exe("torque-control"), "report", path, "--out",
+                   tempfile.mkdtemp(prefix="bench_report_"))
+    return {"sim_seconds": sim_seconds, "replay": replay, "report": report,
+            "replay_times_real_time": sim_seconds / replay["wall_s"],
+            "replay_times_real_time_cpu": sim_seconds / max(replay["cpu_s"], 1e-9)}
+
+
+def long_run(seconds: float, law: str = "pd_gravity") -> dict:
+    """Peak RSS of replay and report on a `seconds` long recording (`synthetic.write`)."""
+    from torque_control_runs.synthetic import write
+
+    folder = tempfile.mkdtemp(prefix="bench_long_")
+    path = os.path.join(folder, "long.mcap")
+    t0 = time.perf_counter()
+    write(path, seconds, law)
+    written = time.perf_counter() - t0
+    out = replay_and_report(path, seconds)
+    out.update(law=law, write_s=written, file_mb=os.path.getsize(path) / 2**20)
+    shutil.rmtree(folder, ignore_errors=True)
+    return out
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "publish":
+        publish(float(sys.argv[2]))
+    else:
+        print("usage: python -m torque_control_ros.bench.recording publish SECONDS",
+              file=sys.stderr)
+        sys.exit(2)
