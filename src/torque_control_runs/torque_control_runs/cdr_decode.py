@@ -203,69 +203,6 @@ class JointStateArrays:
         return sec * 1_000_000_000 + nanosec, self._names, position, velocity, effort
 
 
-class _TrajectoryPoints:
-    """JointTrajectory points held as (N, n) arrays (a 60 s trajectory sampled at 1 kHz is
-    60 000 points); iterating gives each point as an object with the message's field names,
-    made on the fly."""
-
-    def __init__(self, fields: dict, sec, nanosec):
-        self._fields, self._sec, self._nanosec = fields, sec, nanosec
-
-    def __len__(self) -> int:
-        return len(self._sec)
-
-    def arrays(self) -> tuple:
-        """(times [s], positions, velocities, accelerations): (N,) and (N, n) arrays."""
-        f = self._fields
-        # the controller node's time of a point: stamp_ns(time_from_start) * 1e-9, exactly
-        return ((self._sec * 1_000_000_000 + self._nanosec) * 1e-9, f["positions"],
-                f["velocities"], f["accelerations"])
-
-    def __iter__(self):
-        f = self._fields
-        for k in range(len(self._sec)):
-            yield SimpleNamespace(positions=f["positions"][k], velocities=f["velocities"][k],
-                                  accelerations=f["accelerations"][k], effort=f["effort"][k],
-                                  time_from_start=Time(sec=int(self._sec[k]),
-                                                       nanosec=int(self._nanosec[k])))
-
-
-def joint_trajectory_arrays(data: bytes) -> SimpleNamespace:
-    """trajectory_msgs/JointTrajectory with its points as arrays (`_TrajectoryPoints`);
-    raises ValueError where a field's length varies between points (ragged) or the bytes do
-    not parse whole: the caller then decodes it the general way."""
-
-    cdr = _Cdr(data)
-    header = _header(cdr)
-    names = [cdr.string() for _ in range(cdr.u32())]
-    count = cdr.u32()
-    fields = {k: [] for k in ("positions", "velocities", "accelerations", "effort")}
-    sec, nanosec = np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64)
-    for k in range(count):
-        for rows in fields.values():
-            n = cdr.u32()
-            if n:
-                cdr.pos += -(cdr.pos - 4) % 8
-            if cdr.pos + 8 * n > len(data):
-                raise ValueError("short array")
-            rows.append((cdr.pos, n))
-            cdr.pos += 8 * n
-        cdr.pos += -(cdr.pos - 4) % 4
-        sec[k], nanosec[k] = _STAMP.unpack_from(data, cdr.pos)
-        cdr.pos += 8
-    cdr.done()
-    arrays = {}
-    for name, rows in fields.items():
-        widths = {n for _, n in rows}
-        if len(widths) > 1:
-            raise ValueError(f"ragged {name}")
-        width = widths.pop() if widths else 0
-        arrays[name] = np.array([np.frombuffer(data, "<f8", width, pos) for pos, _ in rows]
-                                ).reshape(count, width)
-    return SimpleNamespace(header=header, joint_names=names,
-                           points=_TrajectoryPoints(arrays, sec, nanosec))
-
-
 # --- trajectory_msgs/JointTrajectory as arrays ------------------------------------------
 _POINT_FIELDS = ("positions", "velocities", "accelerations", "effort")
 
@@ -292,7 +229,8 @@ def _point_layout(cdr: _Cdr) -> tuple[list, int, int]:
 
 
 def trajectory_point_arrays(data: bytes, check_count=None):
-    """See `_trajectory_point_arrays`; bytes cut short raise ValueError."""
+    """The one JointTrajectory reader (the controller's intake and the replays): see
+    `_trajectory_point_arrays`; bytes cut short raise ValueError."""
     try:
         return _trajectory_point_arrays(data, check_count)
     except (struct.error, IndexError, UnicodeDecodeError) as exc:

@@ -2,8 +2,9 @@
 `ros2msg` schemas (the full .msg text with its dependencies in the `====` / `MSG: pkg/Type`
 format), `cdr` messages, the offered QoS of each topic in the channel metadata
 (`offered_qos_profiles`, rosbag2 metadata version 9), a `rosbag2` metadata record
-(`serialized_metadata`), chunked and compressed (`chunk_writer`). Messages are written either as received CDR bytes
-(the recorder node) or encoded from plain objects (the ROS-free harness, `cdr_encode`).
+(`serialized_metadata`), chunked and compressed (`chunk_writer`). Messages are written
+either as received CDR bytes (the recorder node) or encoded from plain objects (the ROS-free
+harness, `cdr_encode`).
 """
 
 from __future__ import annotations

@@ -32,7 +32,7 @@ from torque_control.trajectories import SampledTrajectory, from_points
 
 from . import run_info
 from .decimate import Decimated
-from .contract import CONTROLLER, stamp_ns
+from .contract import CONTROLLER, NS, stamp_ns
 from .mcap_reader import McapRun
 from .step_stream import Step, StepStream, StreamStats  # noqa: F401 (Step: the API)
 
@@ -155,18 +155,19 @@ def load(path: str, strict: bool = True) -> Recording:
 def _trajectory(msg, model: RobotModel) -> tuple[SampledTrajectory, int] | None:
     """The trajectory as the controller node reads it (`trajectories.from_points`); None
     where the node rejects it."""
-    points = msg.points
-    if hasattr(points, "arrays"):  # held as arrays (`cdr_decode.joint_trajectory_arrays`)
-        fields = points.arrays()
-    else:
-        fields = ([stamp_ns(p.time_from_start) * 1e-9 for p in points],
+    if isinstance(msg, tuple):  # read as arrays (`cdr_decode.trajectory_point_arrays`)
+        (sec, nanosec), names, *fields = msg
+        start = sec * NS + nanosec
+    else:  # decoded (a schema other than the installed one)
+        points, names, start = msg.points, msg.joint_names, stamp_ns(msg.header.stamp)
+        fields = ([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in points],
                   [p.positions for p in points], [p.velocities for p in points],
                   [p.accelerations for p in points])
     try:
-        trajectory = from_points(msg.joint_names, *fields, model.joint_names, model.limits)
+        trajectory = from_points(names, *fields, model.joint_names, model.limits)
     except TorqueControlError:
         return None
-    return trajectory, stamp_ns(msg.header.stamp)
+    return trajectory, start
 
 
 def torque_limits(parameters: dict, model: RobotModel) -> np.ndarray:

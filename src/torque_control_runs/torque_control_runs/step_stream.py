@@ -20,7 +20,6 @@ so a replay of any length holds a few thousand steps.
 
 from __future__ import annotations
 
-import struct
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -28,7 +27,7 @@ import numpy as np
 
 from torque_control.errors import TorqueControlError
 
-from .cdr_decode import JointStateArrays, float64_array_data, joint_trajectory_arrays
+from .cdr_decode import JointStateArrays, float64_array_data, trajectory_point_arrays
 from .contract import (APPLIED_TOPIC, COMMAND_STATE_LABEL, COMMAND_TOPIC, CONTROLLER,
                        ERROR_TOPIC, ESTIMATES_TOPIC, EVENTS_TOPIC, FLOAT_ARRAY, JOINT_STATE,
                        REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC, answered_state_ns,
@@ -50,11 +49,14 @@ def parameter_value(parameter_value):
 
 
 def _trajectory(m):
-    """The trajectory with its points as arrays (long ones stay small), else decoded."""
-    try:
-        return joint_trajectory_arrays(m.data)
-    except (ValueError, IndexError, struct.error, UnicodeDecodeError):
-        return m.decode()
+    """The trajectory as the controller node reads it (`cdr_decode.trajectory_point_arrays`:
+    (stamp, joint names, times, positions, velocities, accelerations)), else decoded."""
+    if m.installed:
+        try:
+            return trajectory_point_arrays(m.data)
+        except ValueError:
+            pass
+    return m.decode()
 
 
 def _array(m) -> np.ndarray:
