@@ -60,6 +60,7 @@ DRAIN_LIMIT = 6.0  # [s] longest drain after a stop (publishers that keep runnin
 EXIT_DISK_FULL = 3
 _BATCH_WAIT = 0.005  # [s] after a first message, then take what came meanwhile in one go
 _DRAIN_ROUNDS = 200  # most rounds of taking one message per topic in one callback
+_STAY = 0.1  # [s] longest stay in one callback while the streams flow
 
 
 def _message_class(msg_type: str):
@@ -145,7 +146,7 @@ class Recorder(Node):
                 self._subscribe(topic, msg_type, QoSProfile(
                     depth=_DEPTH, durability=DurabilityPolicy.TRANSIENT_LOCAL
                     if topic in contract.LATCHED_TOPICS else DurabilityPolicy.VOLATILE))
-        self.create_timer(0.05, self._discover)
+        self._discovery = self.create_timer(0.05, self._discover)
         self.get_logger().info(f"recording {len(self.wanted)} topics into {output}")
 
     # --- topics ----------------------------------------------------------------------
@@ -161,8 +162,15 @@ class Recorder(Node):
         def on_message(data: bytes, info: dict) -> None:
             self._now = self._clock_ns()
             self._write(recorded, msg_type, data, info)
-            time.sleep(_BATCH_WAIT)  # let the next messages come in, then take them in one go
-            self._drain()
+            # While the streams flow, stay here: let the next messages come in, take them in
+            # one go, again (a trip through the executor's wait set costs more than the
+            # messages of a batch); back to the executor once they pause, or after _STAY
+            # (its timers and the stop flag)
+            deadline = time.monotonic() + _STAY
+            while True:
+                time.sleep(_BATCH_WAIT)
+                if not self._drain() or time.monotonic() > deadline:
+                    return
 
         subscription = self.create_subscription(
             _message_class(msg_type), topic, on_message, qos, raw=True)
@@ -214,13 +222,13 @@ class Recorder(Node):
             return time.time_ns
         return lambda: clock.now().nanoseconds
 
-    def _drain(self) -> None:
+    def _drain(self) -> int:
         """Take what else waits in the subscriptions' queues, one message per topic a
         round, without a trip through the executor's wait set (measured: ~80 us of wait-set
         work per message against a few us to take and write one); a topic found empty is
         not tried again in the same drain (most topics are quiet most of the time). Bounded,
         so the timers still run under a sustained stream."""
-        busy = list(self._raw_subscriptions)
+        busy, taken_total = list(self._raw_subscriptions), 0
         for _ in range(_DRAIN_ROUNDS):
             empty = []
             for entry in busy:
@@ -234,10 +242,12 @@ class Recorder(Node):
                     empty.append(entry)
                 else:
                     self._write(topic, msg_type, taken[0], taken[1])
+                    taken_total += 1
             if len(empty) == len(busy):
-                return
+                return taken_total
             if empty:
                 busy = [entry for entry in busy if entry not in empty]
+        return taken_total
 
     def _declare(self, topic: str, msg_type: str) -> None:
         publishers = [p for p in self.get_publishers_info_by_topic(topic)
@@ -248,7 +258,8 @@ class Recorder(Node):
     def _discover(self) -> None:
         if len(self._subscriptions_by_topic) == len(self.wanted) and not (
                 self.described or self._param_clients):
-            return  # everything found: no more graph queries
+            self._discovery.cancel()  # everything found: no more graph queries, no wakes
+            return
         graph = dict(self.get_topic_names_and_types())
         for topic, msg_type in self.wanted.items():
             if topic in self._subscriptions_by_topic or topic not in graph:

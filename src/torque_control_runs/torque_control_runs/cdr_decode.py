@@ -187,6 +187,9 @@ class JointStateArrays:
             sec, nanosec = _STAMP.unpack_from(data, 4)
             if self._names is not None and data.startswith(self._block, 12):
                 pos = 12 + len(self._block)
+                fixed = self._fixed(data, pos)
+                if fixed is not None:
+                    return (sec * 1_000_000_000 + nanosec, self._names, *fixed)
             else:
                 cdr = _Cdr(data)
                 cdr.pos = 12
@@ -201,6 +204,23 @@ class JointStateArrays:
         if len(data) - pos >= 4:
             raise ValueError("bytes left")
         return sec * 1_000_000_000 + nanosec, self._names, position, velocity, effort
+
+    def _fixed(self, data: bytes, pos: int):
+        """position, velocity, effort all of n = len(names) values (the common case): after
+        the 8-aligned position data, each next count and its padding fill 8 bytes, so the
+        three are one float64 block read at once; None otherwise."""
+        n = len(self._names)
+        pos += -(pos - 4) % 4
+        if not n or _U32.unpack_from(data, pos)[0] != n:
+            return None
+        start = pos + 4 + (-(pos + 4 - 4) % 8)
+        end = start + 8 * (3 * n + 2)
+        if end > len(data) or len(data) - end >= 4 or not (
+                _U32.unpack_from(data, start + 8 * n)[0] == n
+                == _U32.unpack_from(data, start + 8 * (2 * n + 1))[0]):
+            return None
+        block = np.frombuffer(data, "<f8", 3 * n + 2, start).copy()
+        return block[:n], block[n + 1:2 * n + 1], block[2 * n + 2:]
 
 
 # --- trajectory_msgs/JointTrajectory as arrays ------------------------------------------

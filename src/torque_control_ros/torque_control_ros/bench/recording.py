@@ -193,6 +193,100 @@ def long_run(seconds: float, law: str = "pd_gravity") -> dict:
     return out
 
 
+def decode_seconds(path: str) -> float:
+    """CPU time [s] of one pass over a recording's steps without the controller (the
+    replay's floor: read, decompress, decode, pair)."""
+    from torque_control_runs import offline_replay
+
+    start = time.process_time()
+    for _ in offline_replay.load(path).iter_steps():
+        pass
+    return time.process_time() - start
+
+
+def _met(ok: bool) -> str:
+    return "yes" if ok else "**no**"
+
+
+def sections(domain_id: int, realtime_path: str, realtime_seconds: float, args,
+             progress=print) -> dict:
+    """Sections 4 (recorder) and 5 (replay, report, memory) of docs/benchmarks.md."""
+    out = {}
+    sections = set(args.only)
+    if "recorder" in sections:
+        seconds = getattr(args, "recorder_seconds", 60.0)
+        progress(f"bench: recorder at 1 kHz for {seconds:.0f} s")
+        rec = recorder_run(domain_id, seconds)
+        in_run = lost_messages(realtime_path) if os.path.exists(realtime_path) else {}
+        lost_in_run = sum(t["lost"] for t in in_run.values())
+        size = os.path.getsize(realtime_path) / realtime_seconds if in_run else float("nan")
+        out["recorder"] = {
+            "title": "4. Recorder at 1 kHz, every default per-step topic",
+            "text": [f"The recorder node against a publisher of the controller's and the "
+                     f"plant's per-step topics (state, command, reference, tracking error, "
+                     f"{N_ESTIMATES} estimates; diagnostics at 1 Hz) for {seconds:.0f} s: "
+                     f"{rec['messages']} messages; recorder CPU {rec['cpu_s']:.1f} s over the "
+                     "publishing (read from /proc; its start-up not counted). In the real-time "
+                     f"run of section 3: {sum(t['written'] for t in in_run.values())} messages "
+                     f"written, {lost_in_run} lost (the publishers' last DDS sequence number vs "
+                     f"written, per topic), {size / 1024:.0f} KiB per second of run.", ""],
+            "header": ["figure", "measured", "target", "met"],
+            "rows": [["CPU per message [us]", f"{rec['cpu_us_per_message']:.1f}",
+                      f"<= {RECORDER_TARGET_US:g}",
+                      _met(rec["cpu_us_per_message"] <= RECORDER_TARGET_US)],
+                     ["lost (published - written), 1 kHz run", str(rec["lost"]), "0",
+                      _met(rec["lost"] == 0)],
+                     ["lost in the real-time run", str(lost_in_run), "0",
+                      _met(lost_in_run == 0)]],
+            "raw": {"bench": rec, "realtime_run": in_run}}
+    if "replay" in sections:
+        rows, raw = [], {}
+        progress("bench: replay and report of the real-time run")
+        live = replay_and_report(realtime_path, realtime_seconds)
+        live["decode_cpu_s"] = decode_seconds(realtime_path)
+        folder = tempfile.mkdtemp(prefix="bench_replay_")
+        sixty = os.path.join(folder, "synthetic60.mcap")
+        from torque_control_runs.synthetic import write
+
+        progress("bench: replay and report of a 60 s run (synthetic, passivity_adaptive)")
+        write(sixty, 60.0, "passivity_adaptive")
+        synthetic = replay_and_report(sixty, 60.0)
+        synthetic["decode_cpu_s"] = decode_seconds(sixty)
+        shutil.rmtree(folder, ignore_errors=True)
+        for name, r in (("real-time run (QP on)", live), ("60 s synthetic", synthetic)):
+            rows.append([f"replay, {name} [x real time]",
+                         f"{r['replay_times_real_time']:.1f} (CPU: "
+                         f"{r['replay_times_real_time_cpu']:.1f}; reading alone "
+                         f"{r['sim_seconds'] / max(r['decode_cpu_s'], 1e-9):.0f})",
+                         f">= {REPLAY_TARGET:g}",
+                         _met(r["replay_times_real_time"] >= REPLAY_TARGET)])
+            rows.append([f"report, {name} [s]", f"{r['report']['wall_s']:.1f} (CPU "
+                         f"{r['report']['cpu_s']:.1f})", f"< {REPORT_TARGET_S:g}",
+                         _met(r["report"]["wall_s"] < REPORT_TARGET_S)])
+        raw.update(realtime_run=live, synthetic_60s=synthetic)
+        long_seconds = getattr(args, "long_seconds", 3600.0)
+        if long_seconds > 0:
+            progress(f"bench: peak memory of replay and report on a {long_seconds:.0f} s run")
+            long = long_run(long_seconds)
+            raw["long"] = long
+            for command in ("replay", "report"):
+                rows.append([f"{command} peak RSS, {long_seconds / 3600:g} h run [MB]",
+                             f"{long[command]['peak_rss_mb']:.0f}",
+                             f"flat (< {MEMORY_LIMIT_MB:g})",
+                             _met(long[command]["peak_rss_mb"] < MEMORY_LIMIT_MB)])
+        out["replay"] = {
+            "title": "5. Replay, report, memory",
+            "text": ["`torque-control replay` and `report` of the real-time run's recording, "
+                     "and of a 60 s passivity_adaptive recording written by the ROS-free "
+                     "writer (`torque_control_runs.synthetic`: the controller answering "
+                     "states along the standard motion; no QP). Wall time (the machine is "
+                     "shared), CPU time, and the CPU time of reading the steps alone (the "
+                     "replay's floor without the controller). Peak RSS of the commands on a "
+                     "long synthetic pd_gravity recording (issue 10 item 8).", ""],
+            "header": ["figure", "measured", "target", "met"], "rows": rows, "raw": raw}
+    return out
+
+
 if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "publish":
         publish(float(sys.argv[2]))

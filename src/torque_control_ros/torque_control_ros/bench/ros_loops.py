@@ -157,24 +157,6 @@ def realtime(domain_id: int, seconds: float, record_path: str) -> dict:
             "rss_mib": rss, "exit_codes": codes}
 
 
-def recorder_figures(path: str, sim_seconds: float) -> dict:
-    from torque_control_runs.mcap_reader import McapRun
-
-    run = McapRun(path)
-    counts = run.counts()
-    return {"messages": int(sum(counts.values())), "counts": counts,
-            "bytes_per_sim_second": os.path.getsize(path) / sim_seconds}
-
-
-def replay_speed(path: str, sim_seconds: float) -> dict:
-    t0 = time.perf_counter()
-    result = subprocess.run([_exe("torque-control"), "replay", path], capture_output=True,
-                            text=True)
-    wall = time.perf_counter() - t0
-    return {"wall_s": wall, "times_real_time": sim_seconds / wall,
-            "exit_code": result.returncode}
-
-
 def run(sections, args, progress=print) -> dict:
     domain = 60 + os.getpid() % 30
     out = {}
@@ -209,17 +191,9 @@ def run(sections, args, progress=print) -> dict:
                      f"States received {rt['states']} of {rt['expected_states']}; deadline "
                      f"misses {rt['miss_percent']:.2f} % (target < 1 %); period jitter p99 "
                      f"{rt['jitter_p99_us']:.0f} us.", ""]}
-        rec = recorder_figures(path, seconds + 4.0)
-        out["recorder"] = {
-            "title": "4. Recorder at 1 kHz, all default topics",
-            "text": [f"{rec['messages']} messages written; per topic: " +
-                     ", ".join(f"`{k}` {v}" for k, v in sorted(rec["counts"].items())) +
-                     f". File size {rec['bytes_per_sim_second'] / 1024:.0f} KiB per simulated "
-                     "second.", ""]}
-        rep = replay_speed(path, seconds)
-        out["replay"] = {"title": "5. Replay speed (`torque-control replay`)",
-                         "text": [f"{rep['times_real_time']:.1f}x real time "
-                                  f"({rep['wall_s']:.1f} s wall; target >= 20x).", ""]}
+        from . import recording
+
+        out.update(recording.sections(domain, path, seconds, args, progress))
         out["memory"] = {"title": "6. Peak memory (RSS) per node",
                          "header": ["node", "peak RSS [MiB]"],
                          "rows": [[k, f"{v:.0f}"] for k, v in sorted(rt["rss_mib"].items())]}

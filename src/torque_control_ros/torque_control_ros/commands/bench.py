@@ -21,6 +21,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--realtime-seconds", type=number(0.0, 3600.0, False, "s"),
                         default=30.0,
                         help="length of the real-time run (default: %(default)s)")
+    parser.add_argument("--recorder-seconds", type=number(0.0, 3600.0, False, "s"),
+                        default=60.0, help="length of the recorder run (default: %(default)s)")
+    parser.add_argument("--long-seconds", type=number(0.0, 24 * 3600.0, True, "s"),
+                        default=3600.0, help="length of the recording whose replay and report "
+                        "peak memory is measured; 0: not measured (default: %(default)s)")
 
 
 def run(args) -> int:
