@@ -8,6 +8,8 @@ SIGINT and SIGTERM only raise a stop flag; the spin loop checks it between callb
 least every `STOP_POLL` s while idle), so a signal never lands inside a callback half way
 through a publish, and the process ends with 0 and no traceback. (rclpy's own handler
 shuts the context down at once, which makes a running callback's next publish fail.)
+A second signal while the node stops (a terminal's Ctrl-C and launch's forwarded one) only
+raises the flag again: the drain and the close run to the end, and the exit code stays.
 A configuration error (`TorqueControlError`, or a parameter of the wrong type) is printed
 on one line and exits with 2.
 
@@ -163,4 +165,6 @@ def run(node_factory, args=None, work=None, stop_on: type[Exception] | None = No
             getattr(node, "close", lambda: None)()
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig in (signal.SIGINT, signal.SIGTERM):  # the process ends with `code`: a late
+            signal.signal(sig, signal.SIG_IGN)        # signal (Python's exit resets handlers)
     return code
