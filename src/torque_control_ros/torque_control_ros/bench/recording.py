@@ -12,8 +12,8 @@ time is read from /proc over the publishing only (its start-up is not counted).
 
 from __future__ import annotations
 
+import json
 import os
-import resource
 import shutil
 import subprocess
 import sys
@@ -41,14 +41,17 @@ def lost_messages(path: str) -> dict:
     from torque_control_runs.contract import EVENTS_TOPIC, LATCHED_TOPICS
     from torque_control_runs.mcap_reader import McapRun
 
-    last, written = {}, {}
+    last, written, first_zero = {}, {}, set()
     for m in McapRun(path, stream=True).iter_messages():
         if m.topic == EVENTS_TOPIC or m.topic in LATCHED_TOPICS or m.topic.startswith("/tf"):
             continue
         written[m.topic] = written.get(m.topic, 0) + 1
         last[m.topic] = max(last.get(m.topic, 0), m.sequence)
-    return {t: {"published": last[t], "written": written[t], "lost": last[t] - written[t]}
-            for t in sorted(written)}
+        if m.sequence == 0:
+            first_zero.add(m.topic)
+    # a DDS publisher numbers from 1; `sim --record` files from 0 (their count)
+    return {t: {"published": last[t] + (t in first_zero), "written": written[t],
+                "lost": last[t] + (t in first_zero) - written[t]} for t in sorted(written)}
 
 
 # --- the recorder at 1 kHz ----------------------------------------------------------------
@@ -155,16 +158,22 @@ def recorder_run(domain_id: int, seconds: float) -> dict:
 
 
 # --- replay and report --------------------------------------------------------------------
+# One command in a process of its own, measured from a fresh parent (RUSAGE_CHILDREN holds
+# the largest child's peak: the parent must have no other children)
+_MEASURE = ("import json, resource, subprocess, sys, time; t = time.perf_counter(); "
+            "r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, "
+            "stderr=subprocess.PIPE, text=True); w = time.perf_counter() - t; "
+            "u = resource.getrusage(resource.RUSAGE_CHILDREN); "
+            "print(json.dumps({'wall_s': w, 'cpu_s': u.ru_utime + u.ru_stime, "
+            "'peak_rss_mb': u.ru_maxrss / 1024, 'exit_code': r.returncode, "
+            "'stderr': r.stderr[-500:]}))")
+
+
 def timed(*cmd) -> dict:
     """Wall time, CPU time and peak RSS of one command in a process of its own."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    result = subprocess.run(cmd, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return {"wall_s": wall, "cpu_s": (after.ru_utime - before.ru_utime)
-            + (after.ru_stime - before.ru_stime), "peak_rss_mb": after.ru_maxrss / 1024,
-            "exit_code": result.returncode, "stderr": result.stderr[-500:]}
+    out = subprocess.run([sys.executable, "-c", _MEASURE, *cmd], capture_output=True,
+                         text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def replay_and_report(path: str, sim_seconds: float) -> dict:
@@ -202,6 +211,10 @@ def decode_seconds(path: str) -> float:
     for _ in offline_replay.load(path).iter_steps():
         pass
     return time.process_time() - start
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds / 3600:g} h" if seconds >= 3600 else f"{seconds:g} s"
 
 
 def _met(ok: bool) -> str:
@@ -270,7 +283,7 @@ def sections(domain_id: int, realtime_path: str, realtime_seconds: float, args,
             long = long_run(long_seconds)
             raw["long"] = long
             for command in ("replay", "report"):
-                rows.append([f"{command} peak RSS, {long_seconds / 3600:g} h run [MB]",
+                rows.append([f"{command} peak RSS, {_duration(long_seconds)} run [MB]",
                              f"{long[command]['peak_rss_mb']:.0f}",
                              f"flat (< {MEMORY_LIMIT_MB:g})",
                              _met(long[command]["peak_rss_mb"] < MEMORY_LIMIT_MB)])
