@@ -89,7 +89,8 @@ def test_the_cdr_reader_gives_the_points_rclpy_gives(count, width, with_rates, r
     assert stamp == (3, 5) and names == list(msg.joint_names)
     assert isinstance(q, np.ndarray) == (ragged_at is None and count > 1)
     for k, point in enumerate(msg.points):
-        assert times[k] == point.time_from_start.sec + point.time_from_start.nanosec * 1e-9
+        assert times[k] == (point.time_from_start.sec * 10**9
+                            + point.time_from_start.nanosec) * 1e-9
         for got, want in ((q, point.positions), (v, point.velocities),
                           (a, point.accelerations)):
             assert_array_equal(np.asarray(got[k]), np.asarray(want))

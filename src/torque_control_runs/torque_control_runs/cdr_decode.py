@@ -39,6 +39,8 @@ class Float64MultiArray(SimpleNamespace):
 
 
 _U32 = struct.Struct("<I")
+# A point's time [s] is stamp_ns(time_from_start) * 1e-9 (`contract.stamp_ns`), everywhere
+_NS = 1_000_000_000
 _STAMP = struct.Struct("<iI")
 _LITTLE_ENDIAN_CDR = (b"\x00\x01", b"\x00\x03")
 
@@ -322,7 +324,7 @@ def _trajectory_point_arrays(data: bytes, check_count=None):
             return _sequential_points(data, header, names, count, first)
         column_rows[0] = first_row
         arrays[name] = column_rows
-    times = merged("sec", np.int64) + merged("nanosec", np.int64) * 1e-9
+    times = (merged("sec", np.int64) * _NS + merged("nanosec", np.int64)) * 1e-9
     times[0] = head_values[2][0]
     return ((header.stamp.sec, header.stamp.nanosec), names, times, arrays["positions"],
             arrays["velocities"], arrays["accelerations"])
@@ -340,6 +342,6 @@ def _sequential_points(data, header, names, count, first):
         cdr.pos += -(cdr.pos - 4) % 4
         sec, nanosec = _STAMP.unpack_from(data, cdr.pos)
         cdr.pos += 8
-        times[k] = sec + nanosec * 1e-9
+        times[k] = (sec * _NS + nanosec) * 1e-9
     return ((header.stamp.sec, header.stamp.nanosec), names, times, columns["positions"],
             columns["velocities"], columns["accelerations"])

@@ -160,7 +160,7 @@ def _trajectory(msg, model: RobotModel) -> tuple[SampledTrajectory, int] | None:
         start = sec * NS + nanosec
     else:  # decoded (a schema other than the installed one)
         points, names, start = msg.points, msg.joint_names, stamp_ns(msg.header.stamp)
-        fields = ([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in points],
+        fields = ([stamp_ns(p.time_from_start) * 1e-9 for p in points],
                   [p.positions for p in points], [p.velocities for p in points],
                   [p.accelerations for p in points])
     try:
@@ -210,50 +210,93 @@ class ReplayResult:
     series (t, tau, tau_recorded, signals) for plots, `decimate.Decimated` (every step of a
     run of up to PLOT_POINTS steps, evenly thinned beyond)."""
 
+    BLOCK = 4096  # steps compared at once (numpy over a block, in step order)
+
     def __init__(self, joint_names, keep: bool, tolerance: float | None):
         n = len(joint_names)
         self.joint_names = tuple(joint_names)
         self.keep, self.tolerance = keep, tolerance
-        self.exact_deviation = np.zeros(n)   # max over the exactly replayed segments
-        self.reference_deviation = np.zeros(n)
-        self.compared = self.over = self.uncompared = 0
-        self.first_over_t = None
-        self.worst = (0.0, 0.0, 0, 0.0, 0.0)  # |diff|, t, joint, replayed, recorded
+        self._exact_deviation = np.zeros(n)   # max over the exactly replayed segments
+        self._reference_deviation = np.zeros(n)
+        self._compared = self._over = 0
+        self.uncompared = 0
+        self._first_over_t = None
+        self._worst = (0.0, 0.0, 0, 0.0, 0.0)  # |diff|, t, joint, replayed, recorded
         self.segments: list[Segment] = []
-        self.sum_squares = np.zeros(n)       # of tau - tau_recorded over the exact steps
-        self._series = Decimated()           # (t, tau, tau_recorded, law state)
+        self._sum_squares = np.zeros(n)       # of tau - tau_recorded over the exact steps
+        self._series = Decimated()            # (t, tau, tau_recorded, law state)
+        self._rows: list = []                 # (t, tau, recorded, segment, exact) to compare
+        self._references: list = []           # q_d replayed - recorded, to take the max of
 
     def add(self, step: Step, tau: np.ndarray, desired: tuple, law_state) -> None:
         """One replayed step; `law_state()` gives the law's signals, asked for only where
-        the plot series keeps the step."""
+        the plot series keeps the step. The comparison runs per block (`_flush`)."""
         t = step.stamp_ns * 1e-9
+        tau = np.array(tau)  # a law may hand out its own buffer, reused at the next step
         segment = self.segments[-1]
         segment.steps += 1
         segment.end_t = t
         if step.reference is not None:
-            self.reference_deviation = np.maximum(self.reference_deviation,
-                                                  np.abs(desired[0] - step.reference[0]))
+            self._references.append(desired[0] - step.reference[0])
         if step.tau is None:
             self.uncompared += 1
             return
-        diff = np.abs(tau - step.tau)
-        worst = float(np.max(diff))
-        segment.deviation = max(segment.deviation, worst)
-        if segment.exact:
-            self.compared += 1
-            self.exact_deviation = np.maximum(self.exact_deviation, diff)
-            self.sum_squares += diff ** 2
-            if self.tolerance is not None and worst > self.tolerance:
-                self.over += 1
-                if self.first_over_t is None:
-                    self.first_over_t = t
-            if worst > self.worst[0]:
-                j = int(np.argmax(diff))
-                self.worst = (worst, t, j, float(tau[j]), float(step.tau[j]))
+        self._rows.append((t, tau, step.tau, segment, segment.exact))
+        if len(self._rows) >= self.BLOCK:
+            self._flush()
         if self.keep and self._series.due():
             self._series.append((t, tau, step.tau, law_state()))
         elif self.keep:
             self._series.skip()
+
+    def _flush(self) -> None:
+        if self._references:
+            self._reference_deviation = np.maximum(
+                self._reference_deviation, np.max(np.abs(np.array(self._references)), axis=0))
+            self._references = []
+        rows, self._rows = self._rows, []
+        start = 0
+        while start < len(rows):  # runs of one segment and exactness, in step order
+            segment, exact = rows[start][3], rows[start][4]
+            end = start
+            while end < len(rows) and rows[end][3] is segment and rows[end][4] == exact:
+                end += 1
+            self._compare(rows[start:end], segment, exact)
+            start = end
+
+    def _compare(self, rows: list, segment: "Segment", exact: bool) -> None:
+        t = np.array([r[0] for r in rows])
+        tau, recorded = np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
+        diff = np.abs(tau - recorded)
+        worst = np.max(diff, axis=1)
+        segment.deviation = max(segment.deviation, float(np.max(worst)))
+        if not exact:
+            return
+        self._compared += len(rows)
+        self._exact_deviation = np.maximum(self._exact_deviation, np.max(diff, axis=0))
+        self._sum_squares += np.sum(diff ** 2, axis=0)
+        if self.tolerance is not None:
+            over = worst > self.tolerance
+            self._over += int(np.count_nonzero(over))
+            if self._first_over_t is None and over.any():
+                self._first_over_t = float(t[np.argmax(over)])
+        k = int(np.argmax(worst))  # the first of equal maxima, as step by step
+        if worst[k] > self._worst[0]:
+            j = int(np.argmax(diff[k]))
+            self._worst = (float(worst[k]), float(t[k]), j, float(tau[k, j]),
+                           float(recorded[k, j]))
+
+    def _flushed(self, name: str):
+        self._flush()
+        return getattr(self, name)
+
+    compared = property(lambda self: self._flushed("_compared"))
+    over = property(lambda self: self._flushed("_over"))
+    first_over_t = property(lambda self: self._flushed("_first_over_t"))
+    worst = property(lambda self: self._flushed("_worst"))
+    exact_deviation = property(lambda self: self._flushed("_exact_deviation"))
+    reference_deviation = property(lambda self: self._flushed("_reference_deviation"))
+    sum_squares = property(lambda self: self._flushed("_sum_squares"))
 
     @property
     def deviation(self) -> np.ndarray:
@@ -486,6 +529,7 @@ def _run(recording: Recording, steps, parameters: dict, changes: list[_Change],
         if progress is not None and (k + 1) % every == 0:
             progress(k + 1, total)
     located += [c.step for c in pending]  # recorded after the last command
+    result._flush()  # every segment's deviation complete
     return result, located
 
 
