@@ -234,7 +234,11 @@ def _per_joint_figure(data: RunData, title: str):
 
 def _save(fig, out_dir: str, name: str) -> str:
     path = os.path.join(out_dir, name)
-    fig.tight_layout()
+    # fixed margins: matplotlib's tight_layout draws every figure twice (a third of the
+    # report's plotting time); the labels here are short and of known size
+    height = fig.get_figheight()
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.7 / height, top=1 - 0.7 / height,
+                        hspace=0.45)
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
