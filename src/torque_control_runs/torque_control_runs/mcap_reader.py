@@ -16,7 +16,8 @@ from typing import Any
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Metadata, MetadataIndex, Schema
+from mcap.records import Channel, Chunk, Metadata, MetadataIndex, Schema
+from mcap.stream_reader import CRCValidationError
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap_ros2.decoder import DecoderFactory
 
@@ -235,8 +236,10 @@ def _decompressed(body) -> bytes:
         raise McapError(f"chunk compression {compression!r} is not supported")
     if len(data) != size:
         raise McapError(f"chunk: {len(data)} bytes decompressed, {size} announced")
-    if crc and zlib.crc32(data) != crc:
-        raise McapError("chunk CRC mismatch: the chunk is damaged")
+    if crc and zlib.crc32(data) != crc:  # mcap's own error, as its reader raises it
+        raise CRCValidationError(crc, zlib.crc32(data), Chunk(
+            compression=compression, data=b"", message_start_time=0, message_end_time=0,
+            uncompressed_crc=crc, uncompressed_size=size))
     return data
 
 
