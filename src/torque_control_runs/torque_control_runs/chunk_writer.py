@@ -27,14 +27,13 @@ _RECORD = struct.Struct("<BQ")
 
 
 def _compressor(compression: str):
-    if compression == "zstd":
-        import zstandard
+    """The compressor mcap's Writer uses (its optional dependencies, as it imports them)."""
+    from mcap import writer as mcap_writer
 
-        return zstandard.ZstdCompressor().compress
-    if compression == "lz4":
-        import lz4.frame
-
-        return lz4.frame.compress
+    if compression == "zstd" and mcap_writer.zstandard is not None:
+        return mcap_writer.zstandard.ZstdCompressor().compress
+    if compression == "lz4" and mcap_writer.lz4 is not None:
+        return mcap_writer.lz4.frame.compress
     if compression == "":
         return bytes
     raise ValueError(f"compression: unknown {compression!r}; use zstd, lz4 or none")

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import struct
-import zlib
 from dataclasses import dataclass
 from io import BytesIO
 from typing import Any
@@ -17,7 +16,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Metadata, MetadataIndex, Schema
-from mcap.stream_reader import CRCValidationError
+from mcap.stream_reader import get_chunk_data_stream
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap_ros2.decoder import DecoderFactory
 
@@ -217,8 +216,9 @@ def _summary_metadata(f, metadata: dict) -> bool:
 
 
 def _decompressed(body) -> bytes:
-    """A chunk record's records, decompressed and checked against its CRC."""
-    _, _, size, crc, name_length = _CHUNK_HEAD.unpack_from(body, 0)
+    """A chunk record's records, decompressed and checked against its CRC by mcap
+    (`get_chunk_data_stream`, its CRCValidationError)."""
+    start, end, size, crc, name_length = _CHUNK_HEAD.unpack_from(body, 0)
     at = _CHUNK_HEAD.size
     compression = bytes(body[at:at + name_length]).decode()
     at += name_length
@@ -226,27 +226,13 @@ def _decompressed(body) -> bytes:
     data = body[at + 8:at + 8 + length]
     if len(data) < length:
         raise EndOfFile()
-    if compression == "zstd":
-        data = _zstd().decompress(data, max_output_size=size)
-    elif compression == "lz4":
-        import lz4.frame
-
-        data = lz4.frame.decompress(data)
-    elif compression:
-        raise McapError(f"chunk compression {compression!r} is not supported")
-    if len(data) != size:
-        raise McapError(f"chunk: {len(data)} bytes decompressed, {size} announced")
-    if crc and zlib.crc32(data) != crc:  # mcap's own error, as its reader raises it
-        raise CRCValidationError(crc, zlib.crc32(data), Chunk(
-            compression=compression, data=b"", message_start_time=0, message_end_time=0,
-            uncompressed_crc=crc, uncompressed_size=size))
-    return data
-
-
-def _zstd():
-    import zstandard
-
-    return zstandard.ZstdDecompressor()
+    chunk = Chunk(compression=compression, data=data, message_start_time=start,
+                  message_end_time=end, uncompressed_crc=crc, uncompressed_size=size)
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    out = stream.read(size)
+    if len(out) != size:
+        raise McapError(f"chunk: {len(out)} bytes decompressed, {size} announced")
+    return out
 
 
 def _read_chunk(body, on_record):
