@@ -39,6 +39,8 @@ class Float64MultiArray(SimpleNamespace):
 
 
 _U32 = struct.Struct("<I")
+# A point's time [s] is stamp_ns(time_from_start) * 1e-9 (`contract.stamp_ns`), everywhere
+_NS = 1_000_000_000
 _STAMP = struct.Struct("<iI")
 _LITTLE_ENDIAN_CDR = (b"\x00\x01", b"\x00\x03")
 
@@ -135,67 +137,92 @@ class FastDecoders:
         return self._decoders.get(normalize_type(msg_type, ""))
 
 
-class _TrajectoryPoints:
-    """JointTrajectory points held as (N, n) arrays (a 60 s trajectory sampled at 1 kHz is
-    60 000 points); iterating gives each point as an object with the message's field names,
-    made on the fly."""
-
-    def __init__(self, fields: dict, sec, nanosec):
-        self._fields, self._sec, self._nanosec = fields, sec, nanosec
-
-    def __len__(self) -> int:
-        return len(self._sec)
-
-    def arrays(self) -> tuple:
-        """(times [s], positions, velocities, accelerations): (N,) and (N, n) arrays."""
-        f = self._fields
-        # the controller node's time of a point: stamp_ns(time_from_start) * 1e-9, exactly
-        return ((self._sec * 1_000_000_000 + self._nanosec) * 1e-9, f["positions"],
-                f["velocities"], f["accelerations"])
-
-    def __iter__(self):
-        f = self._fields
-        for k in range(len(self._sec)):
-            yield SimpleNamespace(positions=f["positions"][k], velocities=f["velocities"][k],
-                                  accelerations=f["accelerations"][k], effort=f["effort"][k],
-                                  time_from_start=Time(sec=int(self._sec[k]),
-                                                       nanosec=int(self._nanosec[k])))
+# --- per-step streams as numpy arrays (the replays: no message objects) ------------------
+def _doubles_at(data: bytes, pos: int) -> tuple[np.ndarray, int]:
+    """The float64 sequence whose count is at `pos` (unaligned), as a new array; its end."""
+    pos += -(pos - 4) % 4
+    (n,) = _U32.unpack_from(data, pos)
+    pos += 4
+    if n:
+        pos += -(pos - 4) % 8
+    end = pos + 8 * n
+    if end > len(data):
+        raise ValueError("short array")
+    return np.frombuffer(data, "<f8", n, pos).copy(), end
 
 
-def joint_trajectory_arrays(data: bytes) -> SimpleNamespace:
-    """trajectory_msgs/JointTrajectory with its points as arrays (`_TrajectoryPoints`);
-    raises ValueError where a field's length varies between points (ragged) or the bytes do
-    not parse whole: the caller then decodes it the general way."""
+def float64_array_data(data: bytes, label_prefix: bytes = b"") -> tuple:
+    """A Float64MultiArray's (`data`, the rest of the last dim label that starts with
+    `label_prefix` or None); ValueError where the bytes do not parse whole."""
+    if data[:2] not in _LITTLE_ENDIAN_CDR:
+        raise ValueError("not little-endian CDR")
+    label = None
+    try:
+        (dims,) = _U32.unpack_from(data, 4)
+        pos = 8
+        for _ in range(dims):
+            (n,) = _U32.unpack_from(data, pos)
+            if label_prefix and data.startswith(label_prefix, pos + 4):
+                label = data[pos + 4 + len(label_prefix):pos + 3 + n]
+            pos += 4 + n
+            pos += -(pos - 4) % 4 + 8  # size, stride
+        values, end = _doubles_at(data, pos + 4)  # after data_offset
+    except struct.error:
+        raise ValueError("short array") from None
+    if len(data) - end >= 4:
+        raise ValueError("bytes left")
+    return values, label
 
-    cdr = _Cdr(data)
-    header = _header(cdr)
-    names = [cdr.string() for _ in range(cdr.u32())]
-    count = cdr.u32()
-    fields = {k: [] for k in ("positions", "velocities", "accelerations", "effort")}
-    sec, nanosec = np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64)
-    for k in range(count):
-        for rows in fields.values():
-            n = cdr.u32()
-            if n:
-                cdr.pos += -(cdr.pos - 4) % 8
-            if cdr.pos + 8 * n > len(data):
-                raise ValueError("short array")
-            rows.append((cdr.pos, n))
-            cdr.pos += 8 * n
-        cdr.pos += -(cdr.pos - 4) % 4
-        sec[k], nanosec[k] = _STAMP.unpack_from(data, cdr.pos)
-        cdr.pos += 8
-    cdr.done()
-    arrays = {}
-    for name, rows in fields.items():
-        widths = {n for _, n in rows}
-        if len(widths) > 1:
-            raise ValueError(f"ragged {name}")
-        width = widths.pop() if widths else 0
-        arrays[name] = np.array([np.frombuffer(data, "<f8", width, pos) for pos, _ in rows]
-                                ).reshape(count, width)
-    return SimpleNamespace(header=header, joint_names=names,
-                           points=_TrajectoryPoints(arrays, sec, nanosec))
+
+class JointStateArrays:
+    """A JointState's (stamp [ns], names, position, velocity, effort) as arrays; the frame_id
+    and names of the last message are kept (a stream sends the same joints every step)."""
+
+    def __init__(self):
+        self._block = b""
+        self._names = None
+
+    def __call__(self, data: bytes) -> tuple:
+        if data[:2] not in _LITTLE_ENDIAN_CDR:
+            raise ValueError("not little-endian CDR")
+        try:
+            sec, nanosec = _STAMP.unpack_from(data, 4)
+            if self._names is not None and data.startswith(self._block, 12):
+                pos = 12 + len(self._block)
+                fixed = self._fixed(data, pos)
+                if fixed is not None:
+                    return (sec * 1_000_000_000 + nanosec, self._names, *fixed)
+            else:
+                cdr = _Cdr(data)
+                cdr.pos = 12
+                cdr.string()
+                names = tuple(cdr.string() for _ in range(cdr.u32()))
+                self._block, self._names, pos = data[12:cdr.pos], names, cdr.pos
+            position, pos = _doubles_at(data, pos)
+            velocity, pos = _doubles_at(data, pos)
+            effort, pos = _doubles_at(data, pos)
+        except struct.error:
+            raise ValueError("short message") from None
+        if len(data) - pos >= 4:
+            raise ValueError("bytes left")
+        return sec * 1_000_000_000 + nanosec, self._names, position, velocity, effort
+
+    def _fixed(self, data: bytes, pos: int):
+        """position, velocity, effort all of n = len(names) values (the common case): after
+        the 8-aligned position data, each next count and its padding fill 8 bytes, so the
+        three are one float64 block read at once; None otherwise."""
+        n = len(self._names)
+        pos += -(pos - 4) % 4
+        if not n or _U32.unpack_from(data, pos)[0] != n:
+            return None
+        start = pos + 4 + (-(pos + 4 - 4) % 8)
+        end = start + 8 * (3 * n + 2)
+        if end > len(data) or len(data) - end >= 4 or not (
+                _U32.unpack_from(data, start + 8 * n)[0] == n
+                == _U32.unpack_from(data, start + 8 * (2 * n + 1))[0]):
+            return None
+        block = np.frombuffer(data, "<f8", 3 * n + 2, start).copy()
+        return block[:n], block[n + 1:2 * n + 1], block[2 * n + 2:]
 
 
 # --- trajectory_msgs/JointTrajectory as arrays ------------------------------------------
@@ -224,7 +251,8 @@ def _point_layout(cdr: _Cdr) -> tuple[list, int, int]:
 
 
 def trajectory_point_arrays(data: bytes, check_count=None):
-    """See `_trajectory_point_arrays`; bytes cut short raise ValueError."""
+    """The one JointTrajectory reader (the controller's intake and the replays): see
+    `_trajectory_point_arrays`; bytes cut short raise ValueError."""
     try:
         return _trajectory_point_arrays(data, check_count)
     except (struct.error, IndexError, UnicodeDecodeError) as exc:
@@ -296,7 +324,7 @@ def _trajectory_point_arrays(data: bytes, check_count=None):
             return _sequential_points(data, header, names, count, first)
         column_rows[0] = first_row
         arrays[name] = column_rows
-    times = merged("sec", np.int64) + merged("nanosec", np.int64) * 1e-9
+    times = (merged("sec", np.int64) * _NS + merged("nanosec", np.int64)) * 1e-9
     times[0] = head_values[2][0]
     return ((header.stamp.sec, header.stamp.nanosec), names, times, arrays["positions"],
             arrays["velocities"], arrays["accelerations"])
@@ -314,6 +342,6 @@ def _sequential_points(data, header, names, count, first):
         cdr.pos += -(cdr.pos - 4) % 4
         sec, nanosec = _STAMP.unpack_from(data, cdr.pos)
         cdr.pos += 8
-        times[k] = sec + nanosec * 1e-9
+        times[k] = (sec * _NS + nanosec) * 1e-9
     return ((header.stamp.sec, header.stamp.nanosec), names, times, columns["positions"],
             columns["velocities"], columns["accelerations"])

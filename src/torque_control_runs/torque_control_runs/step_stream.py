@@ -20,7 +20,6 @@ so a replay of any length holds a few thousand steps.
 
 from __future__ import annotations
 
-import struct
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -28,9 +27,11 @@ import numpy as np
 
 from torque_control.errors import TorqueControlError
 
-from .cdr_decode import joint_trajectory_arrays
-from .contract import (APPLIED_TOPIC, COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, ESTIMATES_TOPIC,
-                       EVENTS_TOPIC, REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC, stamp_ns)
+from .cdr_decode import JointStateArrays, float64_array_data, trajectory_point_arrays
+from .contract import (APPLIED_TOPIC, COMMAND_STATE_LABEL, COMMAND_TOPIC, CONTROLLER,
+                       ERROR_TOPIC, ESTIMATES_TOPIC, EVENTS_TOPIC, FLOAT_ARRAY, JOINT_STATE,
+                       REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC, answered_state_ns,
+                       stamp_ns)
 
 _PER_STEP = (COMMAND_TOPIC, REFERENCE_TOPIC, ERROR_TOPIC)
 LAG = 5000  # [steps] a step's late parts are waited for this long (the recorder's backlog)
@@ -48,11 +49,53 @@ def parameter_value(parameter_value):
 
 
 def _trajectory(m):
-    """The trajectory with its points as arrays (long ones stay small), else decoded."""
-    try:
-        return joint_trajectory_arrays(m.data)
-    except (ValueError, IndexError, struct.error, UnicodeDecodeError):
-        return m.decode()
+    """The trajectory as the controller node reads it (`cdr_decode.trajectory_point_arrays`:
+    (stamp, joint names, times, positions, velocities, accelerations)), else decoded."""
+    if m.installed:
+        try:
+            return trajectory_point_arrays(m.data)
+        except ValueError:
+            pass
+    return m.decode()
+
+
+def _array(m) -> np.ndarray:
+    """A recorded Float64MultiArray's data: read at its offsets (`cdr_decode`) when its schema
+    is the installed one and the bytes parse whole, else decoded."""
+    if m.installed and m.type == FLOAT_ARRAY:
+        try:
+            return float64_array_data(m.data)[0]
+        except ValueError:
+            pass
+    return np.asarray(m.decode().data, dtype=float)
+
+
+_LABEL = COMMAND_STATE_LABEL.encode()
+
+
+def _command(m) -> tuple[np.ndarray, int | None]:
+    """A recorded command's torques and the stamp [ns] of the state it answers (its layout's
+    `state_ns:` label; None without one)."""
+    if m.installed and m.type == FLOAT_ARRAY:
+        try:
+            data, label = float64_array_data(m.data, _LABEL)
+            return data, (int(label) if label and label.isdigit() else None)
+        except ValueError:
+            pass
+    msg = m.decode()
+    return np.asarray(msg.data, dtype=float), answered_state_ns(msg.layout)
+
+
+def _joint_state(m, arrays: JointStateArrays) -> tuple:
+    """(stamp [ns], names, position, velocity, effort) of a recorded JointState."""
+    if m.installed and m.type == JOINT_STATE:
+        try:
+            return arrays(m.data)
+        except ValueError:
+            pass
+    msg = m.decode()
+    return (stamp_ns(msg.header.stamp), tuple(msg.name), np.asarray(msg.position, float),
+            np.asarray(msg.velocity, float), np.asarray(msg.effort, float))
 
 
 def _changes(msg) -> dict:
@@ -72,8 +115,16 @@ class Step:
     # /parameter_events (placed by the replay), ("applied", {name: value}, None) from the
     # controller's ~/applied_parameters (exactly here)
     events: list = field(default_factory=list)
-    estimate: np.ndarray | None = None  # recorded pi^ after this step
+    estimate_message: object = None  # the recorded pi^ after this step (decoded on use)
     sequence: int = 0
+
+    @property
+    def estimate(self) -> np.ndarray | None:
+        """The recorded pi^ after this step, or None."""
+        m = self.estimate_message
+        if m is not None and not isinstance(m, np.ndarray):
+            m = self.estimate_message = _array(m)
+        return m
 
 
 @dataclass
@@ -108,7 +159,14 @@ class StreamStats:
 class StepStream:
     """Feed messages in file order (`feed`), then `finish`; both yield ready Steps."""
 
-    def __init__(self, joint_names, snapshot_ns: int, exact_changes: bool, lag: int = LAG):
+    def __init__(self, joint_names, snapshot_ns: int, exact_changes: bool, lag: int = LAG,
+                 aux_period: int = 1):
+        # the auxiliary topics (reference, tracking error, estimates) every aux_period-th
+        # step only (the controller's `state_publish_period`): their numbers are not the
+        # steps'; a step is the command's, its state the one its label names, its reference
+        # the one stamped with that state (if published at that step)
+        self.decimated = aux_period > 1
+        self.by_stamp: dict[int, tuple] = {}  # decimated: state stamp -> reference, its seq
         self.joint_names = tuple(joint_names)
         self.n = len(self.joint_names)
         self.snapshot_ns = snapshot_ns
@@ -119,8 +177,10 @@ class StepStream:
         self._state_order: deque = deque()
         self.commands: dict[int, tuple] = {}   # seq -> (tau, publish ns, events)
         self.references: dict[int, tuple] = {}  # seq -> (stamp, q_d, v_d, a_d)
-        self.errors: dict[int, np.ndarray] = {}
-        self.estimates: deque = deque()         # (publish ns, pi^)
+        self.errors: dict[int, object] = {}     # seq -> message (decoded where needed)
+        self.estimates: deque = deque()         # (publish ns, pi^ message)
+        self._state_arrays, self._reference_arrays = JointStateArrays(), JointStateArrays()
+        self._order = (None, None)              # (names, their indexes of joint_names)
         self.pending: list = []                 # events until the next command
         self.head: list = []                    # the first trajectory: before step 0
         self.applied: deque = deque()           # (stamp, changes)
@@ -136,30 +196,39 @@ class StepStream:
 
     # --- input ------------------------------------------------------------------------
     def feed(self, m):
+        """The steps this message completes (steps are given out only as the newest command
+        or reference number grows: `_ready`)."""
         topic = m.topic
         if topic == STATE_TOPIC:
             self._state(m)
-            return self._ready()
+            return ()
         if topic in _PER_STEP and self.next is not None and m.sequence < self.next:
-            return []  # the step was given out already (its parts came more than LAG late)
+            return ()  # the step was given out already (its parts came more than LAG late)
         if topic == COMMAND_TOPIC:
-            tau = np.asarray(m.decode().data, dtype=float)
-            self.commands[m.sequence] = (tau, m.publish_time_ns, self.pending)
+            tau, answered = _command(m) if self.decimated else (_array(m), None)
+            self.commands[m.sequence] = (tau, m.publish_time_ns, self.pending, answered)
             self.pending = []
-            self._seen(m.sequence)
-        elif topic == REFERENCE_TOPIC:
-            msg = m.decode()
-            self.references[m.sequence] = (stamp_ns(msg.header.stamp), np.asarray(msg.position),
-                                           np.asarray(msg.velocity), np.asarray(msg.effort))
+            return self._seen(m.sequence)
+        if topic == REFERENCE_TOPIC and self.decimated:
+            stamp, _, q_d, v_d, a_d = _joint_state(m, self._reference_arrays)
+            self.by_stamp[stamp] = ((stamp, q_d, v_d, a_d), m.sequence)
             self.stats.references += 1
-            self.last_reference = max(self.last_reference, m.sequence)
-            self._seen(m.sequence)
-        elif topic == ERROR_TOPIC:
-            self.errors[m.sequence] = np.asarray(m.decode().data, dtype=float)
-        elif topic == ESTIMATES_TOPIC:
-            self.estimates.append((m.publish_time_ns, np.asarray(m.decode().data, float)))
+            return ()
+        if topic == REFERENCE_TOPIC:
+            stamp, _, q_d, v_d, a_d = _joint_state(m, self._reference_arrays)
+            self.references[m.sequence] = (stamp, q_d, v_d, a_d)
+            self.stats.references += 1
+            if m.sequence > self.last_reference:
+                self.last_reference = m.sequence
+            return self._seen(m.sequence)
+        if topic == ERROR_TOPIC:
+            self.errors[m.sequence] = m
+            return ()
+        if topic == ESTIMATES_TOPIC:
+            self.estimates.append((m.publish_time_ns, m))
             self.estimating = True
-        elif topic == TRAJECTORY_TOPIC:
+            return ()
+        if topic == TRAJECTORY_TOPIC:
             event = ("trajectory", _trajectory(m), m.data)
             if not self.trajectory_seen and not self.emitted:
                 self.head.append(event)  # the first one reached the controller first
@@ -183,6 +252,9 @@ class StepStream:
         out = []
         while self.next is not None and self.next <= self.high:
             trailing = self.next > self.last_reference and self.next in self.commands
+            if self.decimated:  # a command at the stop whose state was not recorded
+                command = self.commands.get(self.next)
+                trailing = command is not None and command[3] not in self.states
             step = self._emit(self.next, trailing)
             if step is not None:
                 out.append(step)
@@ -192,24 +264,30 @@ class StepStream:
         return out
 
     def _state(self, m) -> None:
-        msg = m.decode()
-        names = list(msg.name)
-        if not set(self.joint_names) <= set(names) or not (
-                len(msg.position) == len(msg.velocity) == len(names)):
+        stamp, names, position, velocity, _ = _joint_state(m, self._state_arrays)
+        if not len(position) == len(velocity) == len(names):
             return
-        order = [names.index(j) for j in self.joint_names]
-        stamp = stamp_ns(msg.header.stamp)
+        if names != self._order[0]:
+            self._order = (names, None if not set(self.joint_names) <= set(names) else (
+                [names.index(j) for j in self.joint_names]))
+        order = self._order[1]
+        if order is None:
+            return
         if stamp <= self.last_stamp:
             return  # a re-sent state answered already
         if stamp not in self.states:
             self._state_order.append(stamp)
-        self.states[stamp] = (np.asarray(msg.position)[order], np.asarray(msg.velocity)[order],
-                              m.data)
+        if names != self.joint_names:
+            position, velocity = position[order], velocity[order]
+        self.states[stamp] = (position, velocity, m.data)
 
-    def _seen(self, seq: int) -> None:
-        self.high = max(self.high, seq)
+    def _seen(self, seq: int):
+        if seq <= self.high:
+            return ()
+        self.high = seq
         if self.next is None:
             self.next = seq
+        return self._ready()
 
     # --- output -----------------------------------------------------------------------
     def _ready(self) -> list:
@@ -237,11 +315,37 @@ class StepStream:
 
     def _emit(self, seq: int, trailing: bool) -> Step | None:
         command = self.commands.pop(seq, None)
+        if self.decimated:
+            return self._emit_decimated(seq, command, trailing)
         reference = self.references.pop(seq, None)
         error = self.errors.pop(seq, None)
         if command is None and reference is None and error is None:
             return None  # not a step of this controller (numbering starts elsewhere)
         stamp = reference[0] if reference else self._stamp_between(seq)
+        return self._step(seq, command, reference, error, stamp, trailing, True)
+
+    def _emit_decimated(self, seq: int, command, trailing: bool) -> Step | None:
+        if command is None:  # lost: its state is the one recorded before the next's
+            following = self.commands.get(seq + 1)
+            stamp = self._stamp_before(following[3] if following else None)
+        elif command[3] is not None:
+            stamp = command[3]
+        else:  # a command without the label (sim --record): the next state's
+            stamp = next((s for s in self._state_order if s > self.last_stamp and
+                          s in self.states), None)
+        reference = error = None
+        if stamp is not None and stamp in self.by_stamp:
+            reference, aux = self.by_stamp.pop(stamp)
+            error = self.errors.pop(aux, None)
+        return self._step(seq, command, reference, error, stamp, trailing, False)
+
+    def _stamp_before(self, upper: int | None) -> int | None:
+        inside = [s for s in self._state_order if s > self.last_stamp and
+                  (upper is None or s < upper) and s in self.states]
+        return inside[0] if len(inside) == 1 else None
+
+    def _step(self, seq, command, reference, error, stamp, trailing: bool,
+              references_every_step: bool) -> Step | None:
         t = stamp * 1e-9 if stamp is not None else None
         stats = self.stats
         if trailing:
@@ -249,14 +353,15 @@ class StepStream:
         elif command is None:
             stats.losses.append(Loss(COMMAND_TOPIC, seq, t, "command lost: the step is "
                                      "replayed, not compared"))
-        if reference is None and not trailing:
+        if reference is None and not trailing and references_every_step:
             stats.losses.append(Loss(REFERENCE_TOPIC, seq, t, "reference lost"))
         q = v = data = None
         if stamp is not None and stamp in self.states:
             q, v, data = self.states[stamp]
-            if reference is None:
+            if reference is None and references_every_step:
                 stats.inferred += 1
         elif reference is not None and error is not None:
+            error = _array(error)
             q, v = reference[1] - error[:self.n], reference[2] - error[self.n:]
             stats.reconstructed += 1
         if trailing and q is None:
@@ -293,4 +398,6 @@ class StepStream:
     def _forget_states(self) -> None:
         order, states = self._state_order, self.states
         while order and order[0] <= self.last_stamp:
-            states.pop(order.popleft(), None)
+            stamp = order.popleft()
+            states.pop(stamp, None)
+            self.by_stamp.pop(stamp, None)
