@@ -55,7 +55,7 @@ import traceback
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import ParameterEvent, SetParametersResult
+from rcl_interfaces.msg import IntegerRange, ParameterEvent, SetParametersResult
 from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
@@ -71,7 +71,7 @@ from torque_control.trajectories import DEFAULT_MAX_POINTS
 from torque_control_runs import array_layouts, contract
 from trajectory_msgs.msg import JointTrajectory
 
-from . import node_runtime
+from . import node_runtime, scheduling
 from .controller_status import ControllerStatus
 from .conversions import (JointStateReader, command_order, float64_field, float_array,
                           joint_state, set_stamp)
@@ -101,6 +101,12 @@ class ControllerNode(LifecycleNode):
         self._await_recorder = self.declare_parameter("wait_for_recorder", False, describe(
             "answer no state before the recorder is matched on the per-step topics",
             read_only=True)).value
+        self.state_publish_period = declare(self, [("state_publish_period", 1, describe(
+            "publish ~/reference, ~/tracking_error and ~/parameter_estimates every this many "
+            "answered states (1: every one; the command goes out every state, first)",
+            read_only=True, integer_range=[IntegerRange(from_value=1, to_value=1_000_000,
+                                                        step=1)]))])["state_publish_period"]
+        self.scheduling = scheduling.declare(self)
         declare(self, self._topic_parameters())
         declare(self, self._live_parameters())
         self.robot_defaults = RobotDefaults(self)
@@ -171,6 +177,7 @@ class ControllerNode(LifecycleNode):
         self.reader = JointStateReader(self.model.joint_names)
         self.status = ControllerStatus(self.get_parameter("robot").value)
         self.answered_ns = None      # stamp of the last state answered
+        self.answered = 0            # states answered (the auxiliary topics' decimation)
         self.last_state_wall = None  # monotonic time of the last good state
         self.state_lost = False
 
@@ -396,6 +403,11 @@ class ControllerNode(LifecycleNode):
         except StateRejected as exc:
             self.status.count_drop(str(exc), implausible=True)
             return
+        # The critical path first: the command, then everything else (auxiliary topics)
+        self._command_msg.data = float64_field(tau[self.command_order])  # its joint order
+        self._command_dim.label = contract.command_label(ns)
+        self.command_pub.publish(self._command_msg)
+        self.answered_ns = ns
         if self._applied:  # the changes acted from this state on: say so, with its stamp
             event = ParameterEvent(node=self.get_fully_qualified_name(),
                                    changed_parameters=self._applied)
@@ -403,10 +415,14 @@ class ControllerNode(LifecycleNode):
             self.applied_pub.publish(event)
             self._applied = []
         self._state_arrived()
-        self._command_msg.data = float64_field(tau[self.command_order])  # its joint order
-        self._command_dim.label = contract.command_label(ns)
-        self.command_pub.publish(self._command_msg)
-        self.answered_ns = ns
+        if self.answered % self.state_publish_period == 0:
+            self._publish_auxiliary(ns)
+        self.answered += 1
+        self.status.count_step(time.perf_counter() - start, controller.saturated)
+
+    def _publish_auxiliary(self, ns: int) -> None:
+        """~/reference (stamped with the state), ~/tracking_error, ~/parameter_estimates."""
+        controller = self.controller
         reference = self._reference_msg
         set_stamp(reference.header.stamp, ns)
         q_d, v_d, a_d = controller.reference
@@ -419,7 +435,6 @@ class ControllerNode(LifecycleNode):
         if pi_hat is not None:
             self._estimate_msg.data = float64_field(pi_hat)
             self.estimate_pub.publish(self._estimate_msg)
-        self.status.count_step(time.perf_counter() - start, controller.saturated)
 
     def _state_arrived(self) -> None:
         self.last_state_wall = time.monotonic()
@@ -499,6 +514,7 @@ class ControllerNode(LifecycleNode):
                   **controller.switch.law.describe(),
                   "torque_qp": controller.settings.qp_enabled,
                   "skipped states (total)": self.skipped.total,
+                  "scheduling": self.scheduling,
                   "solver fallbacks": qp.fallbacks if qp else 0,
                   "active torque limits": qp.active_limits if qp else 0}
         self.diagnostics_pub.publish(self.status.build(
@@ -515,4 +531,4 @@ class ControllerNode(LifecycleNode):
 
 
 def main(args=None) -> int:
-    return node_runtime.run(ControllerNode, args)
+    return node_runtime.run(ControllerNode, args, scheduled="controller")

@@ -120,14 +120,24 @@ def flush(node, timeout: float = FLUSH_TIMEOUT) -> bool:
 STOPPED_BY_NODE = 3  # `run`'s code when the node ended itself with a `stop_on` exception
 
 
-def run(node_factory, args=None, work=None, stop_on: type[Exception] | None = None) -> int:
+def run(node_factory, args=None, work=None, stop_on: type[Exception] | None = None,
+        scheduled: str | None = None) -> int:
     """Create the node, spin it on its executor (`node.executor_name`) until a signal, or
     run `work(node, executor) -> exit code`; clean up and return the exit code (0 after a
     signal, 130 when it cut `work` short; 2 on a configuration error; STOPPED_BY_NODE when a
     callback raised `stop_on`, whose message is printed on one line). The node's `close()`,
-    if it has one, runs before it is destroyed."""
+    if it has one, runs before it is destroyed. With `scheduled` (the node's name) its
+    `scheduling.*` parameters are applied before rclpy.init (`scheduling`)."""
     stop = StopFlag.install(interrupt=work is not None)
     argv = sys.argv if args is None else args
+    if scheduled:
+        from . import scheduling  # before rclpy.init: DDS threads inherit the policy
+
+        try:
+            scheduling.apply_from_args(scheduled, argv)
+        except TorqueControlError as exc:
+            print(f"[ERROR] {exc}", file=sys.stderr)
+            return 2
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:  # e.g. a params file rcl cannot parse

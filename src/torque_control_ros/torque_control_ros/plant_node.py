@@ -32,6 +32,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -44,7 +45,7 @@ from torque_control_sim.plant import PyBulletPlant
 from torque_control_runs import contract
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
-from . import node_runtime
+from . import node_runtime, plant_status, scheduling
 from .conversions import float64_field, joint_state, read_command, set_stamp
 from .params import declare, declare_robot, describe
 from .robot_state import RobotStatePublisher
@@ -52,12 +53,14 @@ from .robot_state import RobotStatePublisher
 MODES = ("realtime", "lockstep")
 LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
 MAX_CATCH_UP = 20  # realtime: most steps taken at once to catch up with the wall clock
+STATUS_PERIOD = 1.0  # [s] wall, /diagnostics
 
 
 class PlantNode(Node):
     def __init__(self):
         super().__init__("plant")
         self.executor_name = node_runtime.declare_executor(self)
+        self.scheduling = scheduling.declare(self)  # applied before rclpy.init
         model = declare_robot(self)
         p = self._declare(model)
         if p["mode"] not in MODES:
@@ -102,9 +105,13 @@ class PlantNode(Node):
             self.create_timer(LOCKSTEP_RESEND_PERIOD / 2, self.resend_if_unanswered)
         else:
             self.dt = p["dt"]
-            self.steps_due_from = time.monotonic()  # the wall-clock schedule: step k at + k dt
+            self.steps_due_from = None  # the wall-clock schedule: step k at + k dt
             self.steps_taken = 0
+            self.schedule = plant_status.Schedule(self.dt)  # measured by the plant itself
             self.create_timer(p["dt"], self.realtime_tick)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC,
+                                                     10)
+        self.create_timer(STATUS_PERIOD, self.publish_status)
         self.get_logger().info(
             f"{self.get_parameter('robot').value} ({self.n} joints), scenario "
             f"{p['scenario']}, dt {p['dt']} s, {p['mode']}, commands on {p['command_topic']}")
@@ -179,15 +186,23 @@ class PlantNode(Node):
         """The steps due by now on the wall-clock schedule: one, or after a late wake-up
         the ones missed (at most MAX_CATCH_UP; further behind, the schedule restarts), so
         sim time keeps up with wall time instead of losing the late steps."""
-        # step k is due at steps_due_from + k dt (the timer's own schedule, a little later)
-        due = int((time.monotonic() - self.steps_due_from) / self.dt + 0.05) - self.steps_taken
-        if due > MAX_CATCH_UP:
-            self.steps_due_from += (due - 1) * self.dt
+        # Step k is due at steps_due_from + k dt. The schedule's phase is the timer's: its
+        # earliest tick (a tick before the next step's due time moves the schedule there),
+        # so a step's lateness is its tick's jitter plus the steps before it.
+        now = time.monotonic()
+        if self.steps_due_from is None or now < self.steps_due_from + self.steps_taken * self.dt:
+            self.steps_due_from = now - self.steps_taken * self.dt
+        due = int((now - self.steps_due_from) / self.dt) + 1 - self.steps_taken
+        if due > MAX_CATCH_UP:  # too far behind: restart the schedule at this tick
+            self.schedule.restart(due - 1)
+            self.steps_due_from = now - self.steps_taken * self.dt
             due = 1
-        due = max(due, 1)  # a tick always steps (as the plain timer did)
         for _ in range(due):
+            due_at = self.steps_due_from + self.steps_taken * self.dt
             self.steps_taken += 1
             self.realtime_step()
+            self.schedule.step(now - due_at, time.monotonic() - due_at)
+            now = time.monotonic()
 
     def realtime_step(self) -> None:
         self.counts["steps"] += 1
@@ -246,17 +261,39 @@ class PlantNode(Node):
     def publish_state(self) -> None:
         t, q, v = self.plant.state()
         ns = self.state_ns = contract.seconds_to_ns(t)
-        # One message of each, refilled every step (see `float64_field`).
-        set_stamp(self._clock_msg.clock, ns)
-        self.clock_pub.publish(self._clock_msg)
+        # One message of each, refilled every step (see `float64_field`). /joint_states
+        # first: it is the critical path (the controller answers it); the rest after.
         msg = self._state_msg
         set_stamp(msg.header.stamp, ns)
         msg.position = float64_field(q)
         msg.velocity = float64_field(v)
         msg.effort = float64_field(self.plant.applied_torque)
         self.state_pub.publish(msg)
-        self.robot_state.publish(ns, q)
         self.last_publish = time.monotonic()
+        set_stamp(self._clock_msg.clock, ns)
+        self.clock_pub.publish(self._clock_msg)
+        self.robot_state.publish(ns, q)
+
+    def publish_status(self) -> None:
+        """The 1 Hz /diagnostics: steps, holds, and in realtime the measured schedule."""
+        c = self.counts
+        values = {"mode": "lockstep" if self.lockstep else "realtime",
+                  "scheduling": self.scheduling, "sim time [s]": f"{self.state_ns * 1e-9:.3f}",
+                  **{f"{k} (total)": v for k, v in c.items()}}
+        level, message = DiagnosticStatus.OK, "stepping"
+        if not self.lockstep:
+            schedule, bad = self.schedule.values()
+            values["steps on the schedule (total)"] = self.schedule.steps
+            values.update(schedule)
+            if bad:
+                level, message = DiagnosticStatus.WARN, (
+                    f"deadline misses: {schedule['deadline misses (period)']} in the last "
+                    f"{STATUS_PERIOD:g} s")
+            if self.holding:
+                level, message = DiagnosticStatus.WARN, "holding: no command"
+        self.diagnostics_pub.publish(plant_status.status(
+            self.get_clock().now().to_msg(), self.get_parameter("robot").value, message, level,
+            values))
 
     def destroy_node(self):
         c = self.counts
@@ -264,7 +301,10 @@ class PlantNode(Node):
             self.get_logger().info(
                 f"realtime: {c['steps']} steps, {c['applied']} with a command, {c['stale']} "
                 f"held (command older than command_max_age), {c['timeout']} held (no "
-                "command)")
+                f"command); deadline misses {self.schedule.misses} "
+                f"({self.schedule.miss_percent():.3f} %), start lateness p99 "
+                f"{self.schedule.run.percentile_us(99):.0f} us, max "
+                f"{self.schedule.run.max * 1e6:.0f} us; {self.scheduling}")
         elif c["dropped"]:
             self.get_logger().info(f"lockstep: {c['dropped']} commands for another state "
                                    "dropped")
@@ -273,4 +313,4 @@ class PlantNode(Node):
 
 
 def main(args=None) -> int:
-    return node_runtime.run(PlantNode, args)
+    return node_runtime.run(PlantNode, args, scheduled="plant")
