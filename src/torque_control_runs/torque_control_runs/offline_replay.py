@@ -60,7 +60,8 @@ class Recording:
     def iter_steps(self):
         """The steps, read from the file as they come (each pass reads it again)."""
         run = McapRun(self.path, stream=True)
-        stream = StepStream(self.model.joint_names, self.snapshot_ns, self.exact_changes)
+        stream = StepStream(self.model.joint_names, self.snapshot_ns, self.exact_changes,
+                            aux_period=self.parameters.get("state_publish_period", 1))
         try:
             for m in run.iter_messages():
                 yield from stream.feed(m)

@@ -14,6 +14,11 @@ one state recorded between its neighbours' stamps. A step with no state at all i
 reference the recorder did not get at the end of the file (the stop) is a trailing unpaired
 command: reported, and replayed when its state is recorded.
 
+With the controller's `state_publish_period` k > 1 (`aux_period`) the reference, tracking
+error and estimates come every k-th step only: then each command's own label names the
+state it answers (`contract.answered_state_ns`), and a reference (and the tracking error of
+the same number) joins the command of its stamp; steps without one have no reference.
+
 Memory is bounded: a step is given out `LAG` steps after it (with what arrived by then),
 so a replay of any length holds a few thousand steps.
 """
@@ -30,7 +35,8 @@ from torque_control.errors import TorqueControlError
 
 from .cdr_decode import joint_trajectory_arrays
 from .contract import (APPLIED_TOPIC, COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, ESTIMATES_TOPIC,
-                       EVENTS_TOPIC, REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC, stamp_ns)
+                       EVENTS_TOPIC, REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC,
+                       answered_state_ns, stamp_ns)
 
 _PER_STEP = (COMMAND_TOPIC, REFERENCE_TOPIC, ERROR_TOPIC)
 LAG = 5000  # [steps] a step's late parts are waited for this long (the recorder's backlog)
@@ -108,7 +114,8 @@ class StreamStats:
 class StepStream:
     """Feed messages in file order (`feed`), then `finish`; both yield ready Steps."""
 
-    def __init__(self, joint_names, snapshot_ns: int, exact_changes: bool, lag: int = LAG):
+    def __init__(self, joint_names, snapshot_ns: int, exact_changes: bool, lag: int = LAG,
+                 aux_period: int = 1):
         self.joint_names = tuple(joint_names)
         self.n = len(self.joint_names)
         self.snapshot_ns = snapshot_ns
@@ -133,6 +140,13 @@ class StepStream:
         self.period = 0
         self.emitted = 0
         self.previous_hole = False
+        # decimated auxiliary topics: pairing by the commands' labels (see the docstring)
+        self.decimated = aux_period > 1
+        self.command_of_stamp: dict[int, int] = {}   # state stamp -> command seq
+        self.stamp_of_command: dict[int, int] = {}   # command seq -> state stamp
+        self.early: dict[int, tuple] = {}            # stamp -> reference (+ its seq) first
+        self.reference_stamps: dict[int, int] = {}   # reference seq -> stamp
+        self.early_errors: dict[int, np.ndarray] = {}  # reference seq -> error, first
 
     # --- input ------------------------------------------------------------------------
     def feed(self, m):
@@ -142,11 +156,16 @@ class StepStream:
             return self._ready()
         if topic in _PER_STEP and self.next is not None and m.sequence < self.next:
             return []  # the step was given out already (its parts came more than LAG late)
-        if topic == COMMAND_TOPIC:
-            tau = np.asarray(m.decode().data, dtype=float)
+        if self.decimated and topic in (REFERENCE_TOPIC, ERROR_TOPIC):
+            self._decimated_part(m)
+        elif topic == COMMAND_TOPIC:
+            msg = m.decode()
+            tau = np.asarray(msg.data, dtype=float)
             self.commands[m.sequence] = (tau, m.publish_time_ns, self.pending)
             self.pending = []
             self._seen(m.sequence)
+            if self.decimated:
+                self._labelled(m.sequence, answered_state_ns(msg.layout))
         elif topic == REFERENCE_TOPIC:
             msg = m.decode()
             self.references[m.sequence] = (stamp_ns(msg.header.stamp), np.asarray(msg.position),
@@ -176,13 +195,56 @@ class StepStream:
                 self.pending.append(("parameters", _changes(msg), None))
         return self._ready()
 
+    def _labelled(self, seq: int, stamp: int | None) -> None:
+        """A command of a decimated run: its step is its label's state; a reference or an
+        error that came before it joins it now."""
+        if stamp is None:
+            return
+        self.command_of_stamp[stamp] = seq
+        self.stamp_of_command[seq] = stamp
+        early = self.early.pop(stamp, None)
+        if early is not None:
+            self.references[seq] = early[1]
+            self.last_reference = max(self.last_reference, seq)
+            error = self.early_errors.pop(early[0], None)
+            if error is not None:
+                self.errors[seq] = error
+
+    def _decimated_part(self, m) -> None:
+        """A reference (stamped) or tracking error (numbered like the references) of a
+        decimated run, keyed by the command of the same state."""
+        if m.topic == REFERENCE_TOPIC:
+            msg = m.decode()
+            stamp = stamp_ns(msg.header.stamp)
+            reference = (stamp, np.asarray(msg.position), np.asarray(msg.velocity),
+                         np.asarray(msg.effort))
+            self.stats.references += 1
+            self.reference_stamps[m.sequence] = stamp
+            seq = self.command_of_stamp.get(stamp)
+            if seq is None:
+                self.early[stamp] = (m.sequence, reference)
+                return
+            self.references[seq] = reference
+            self.last_reference = max(self.last_reference, seq)
+            error = self.early_errors.pop(m.sequence, None)
+            if error is not None:
+                self.errors[seq] = error
+            return
+        error = np.asarray(m.decode().data, dtype=float)
+        seq = self.command_of_stamp.get(self.reference_stamps.get(m.sequence))
+        if seq is None:
+            self.early_errors[m.sequence] = error
+        else:
+            self.errors[seq] = error
+
     def finish(self):
         if not self.stats.references:
             raise TorqueControlError(f"no {REFERENCE_TOPIC} recorded; cannot tell which "
                                      "state each command answers")
         out = []
         while self.next is not None and self.next <= self.high:
-            trailing = self.next > self.last_reference and self.next in self.commands
+            trailing = (self.next > self.last_reference and self.next in self.commands
+                        and self.next not in self.stamp_of_command)  # labelled: its state
             step = self._emit(self.next, trailing)
             if step is not None:
                 out.append(step)
@@ -241,7 +303,11 @@ class StepStream:
         error = self.errors.pop(seq, None)
         if command is None and reference is None and error is None:
             return None  # not a step of this controller (numbering starts elsewhere)
-        stamp = reference[0] if reference else self._stamp_between(seq)
+        labelled = self.stamp_of_command.pop(seq, None) if self.decimated else None
+        if labelled is not None:
+            self.command_of_stamp.pop(labelled, None)
+        stamp = reference[0] if reference else (
+            labelled if labelled is not None else self._stamp_between(seq))
         t = stamp * 1e-9 if stamp is not None else None
         stats = self.stats
         if trailing:
@@ -249,12 +315,12 @@ class StepStream:
         elif command is None:
             stats.losses.append(Loss(COMMAND_TOPIC, seq, t, "command lost: the step is "
                                      "replayed, not compared"))
-        if reference is None and not trailing:
+        if reference is None and not trailing and labelled is None:
             stats.losses.append(Loss(REFERENCE_TOPIC, seq, t, "reference lost"))
         q = v = data = None
         if stamp is not None and stamp in self.states:
             q, v, data = self.states[stamp]
-            if reference is None:
+            if reference is None and labelled is None:
                 stats.inferred += 1
         elif reference is not None and error is not None:
             q, v = reference[1] - error[:self.n], reference[2] - error[self.n:]
