@@ -72,6 +72,7 @@ from torque_control_runs import array_layouts, contract
 from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime, scheduling
+from .plant_status import CriticalPath
 from .controller_status import ControllerStatus
 from .conversions import (JointStateReader, command_order, float64_field, float_array,
                           joint_state, set_stamp)
@@ -178,6 +179,7 @@ class ControllerNode(LifecycleNode):
         self.status = ControllerStatus(self.get_parameter("robot").value)
         self.answered_ns = None      # stamp of the last state answered
         self.answered = 0            # states answered (the auxiliary topics' decimation)
+        self.critical = CriticalPath()  # state in -> command out, per status period
         self.last_state_wall = None  # monotonic time of the last good state
         self.state_lost = False
 
@@ -380,7 +382,7 @@ class ControllerNode(LifecycleNode):
     def on_joint_state(self, msg: JointState) -> None:
         if not self.active:
             return  # inactive: not commanding
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         ns = contract.stamp_ns(msg.header.stamp)
         if ns == self.answered_ns:
             return  # a re-sent state that was answered already
@@ -407,6 +409,7 @@ class ControllerNode(LifecycleNode):
         self._command_msg.data = float64_field(tau[self.command_order])  # its joint order
         self._command_dim.label = contract.command_label(ns)
         self.command_pub.publish(self._command_msg)
+        self.critical.add(time.perf_counter() - start, time.thread_time() - start_cpu)
         self.answered_ns = ns
         if self._applied:  # the changes acted from this state on: say so, with its stamp
             event = ParameterEvent(node=self.get_fully_qualified_name(),
@@ -515,6 +518,8 @@ class ControllerNode(LifecycleNode):
                   "torque_qp": controller.settings.qp_enabled,
                   "skipped states (total)": self.skipped.total,
                   "scheduling": self.scheduling,
+                  "state_publish_period": self.state_publish_period,
+                  **self.critical.values(),
                   "solver fallbacks": qp.fallbacks if qp else 0,
                   "active torque limits": qp.active_limits if qp else 0}
         self.diagnostics_pub.publish(self.status.build(

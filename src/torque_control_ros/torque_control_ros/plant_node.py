@@ -100,7 +100,10 @@ class PlantNode(Node):
         self.holding = False           # watchdog engaged (no command for command_timeout)
         self.held = None               # why the last step held: None, "stale", "timeout"
         self.counts = {"steps": 0, "applied": 0, "stale": 0, "timeout": 0, "dropped": 0}
-        self.last_publish = time.monotonic()
+        self.lockstep_steps = 0
+        self._command_in = None  # when the command being stepped came (lockstep)
+        self.critical = plant_status.CriticalPath()
+        self.last_publish = time.perf_counter()
         if self.lockstep:
             self.create_timer(LOCKSTEP_RESEND_PERIOD / 2, self.resend_if_unanswered)
         else:
@@ -162,6 +165,7 @@ class PlantNode(Node):
 
     # --- stepping -----------------------------------------------------------------------
     def on_command(self, msg: Float64MultiArray) -> None:
+        self._command_in = time.perf_counter(), time.thread_time()
         try:
             tau = read_command(msg, self.n)
         except TorqueControlError as exc:
@@ -180,7 +184,10 @@ class PlantNode(Node):
             self.holding = False
             self.get_logger().info("commands are back: watchdog hold released")
         if self.lockstep and not self.waiting_for:  # no step before the first state is out
+            self.lockstep_steps += 1
             self.step(tau)
+            self.critical.add(self.last_publish - self._command_in[0],
+                              self.last_publish_cpu - self._command_in[1])
 
     def realtime_tick(self) -> None:
         """The steps due by now on the wall-clock schedule: one, or after a late wake-up
@@ -251,7 +258,7 @@ class PlantNode(Node):
                 return
             self.waiting_for = 0
             self.publish_state()
-        elif time.monotonic() - self.last_publish >= LOCKSTEP_RESEND_PERIOD:
+        elif time.perf_counter() - self.last_publish >= LOCKSTEP_RESEND_PERIOD:
             self.publish_state()
 
     def step(self, tau: np.ndarray) -> None:
@@ -269,7 +276,7 @@ class PlantNode(Node):
         msg.velocity = float64_field(v)
         msg.effort = float64_field(self.plant.applied_torque)
         self.state_pub.publish(msg)
-        self.last_publish = time.monotonic()
+        self.last_publish, self.last_publish_cpu = time.perf_counter(), time.thread_time()
         set_stamp(self._clock_msg.clock, ns)
         self.clock_pub.publish(self._clock_msg)
         self.robot_state.publish(ns, q)
@@ -281,7 +288,10 @@ class PlantNode(Node):
                   "scheduling": self.scheduling, "sim time [s]": f"{self.state_ns * 1e-9:.3f}",
                   **{f"{k} (total)": v for k, v in c.items()}}
         level, message = DiagnosticStatus.OK, "stepping"
-        if not self.lockstep:
+        if self.lockstep:
+            values["lockstep steps (total)"] = self.lockstep_steps
+            values.update(self.critical.values())
+        else:
             schedule, bad = self.schedule.values()
             values["steps on the schedule (total)"] = self.schedule.steps
             values.update(schedule)

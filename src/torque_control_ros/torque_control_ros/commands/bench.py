@@ -19,7 +19,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--steps", type=integer(1, 10_000_000), default=10_000,
                         help="control steps timed per law and QP variant (default: %(default)s)")
     parser.add_argument("--realtime-seconds", type=number(0.0, 3600.0, False, "s"),
-                        default=30.0,
+                        default=60.0,
                         help="length of the real-time run (default: %(default)s)")
 
 
