@@ -4,12 +4,15 @@ item 4): plant (realtime, 1 kHz, the shipped run: iiwa, payload), trajectory and
 `TORQUE_CONTROL_HOG_SECONDS` (default 10 s in the suite; 30 s for docs/reliability.md).
 
 Before: 5-6 rad error, commands up to 1.3e5 N m for ~5 s, 68-89 % of states answered.
-Asserted: every command names the state it answers, every command and every applied
-torque within the torque limits, the plant keeps stepping and every node ends cleanly.
-Printed: the figures (misses, holds, max error, how far outside the motion's range, the
-error after the hog). NOT met yet on the shared 2-core machine (issue 10, item 4): the
-loop does not track even before the hog (1-2.8 rad), so no error bound is asserted; the
-bounds it should meet are ENVELOPE_MARGIN and RECOVERED_ERROR.
+Where the OS allows SCHED_FIFO (`scheduling.fifo_available`), the plant and the controller
+run under it (`scheduling.fifo_priority`: 80 and 70): the hog, a normal process, cannot
+starve them, and "no divergence" is asserted: the arm never further than ENVELOPE_MARGIN
+outside the motion's range, and within RECOVERED_ERROR of it over the last 2 s of the
+RECOVERY after the hog. Everywhere (normal scheduling too) the safety half is asserted:
+every command names the state it answers, every command and every applied torque within
+the torque limits, the plant keeps stepping and every node ends cleanly. Printed: the
+figures (misses, holds, max error, how far outside the motion's range, the error after the
+hog, the plant's own deadline misses).
 """
 
 import json
@@ -20,12 +23,18 @@ import time
 
 import numpy as np
 from ros_testing import STARTUP_TIMEOUT, start_loop, stamp_ns
+from diagnostic_msgs.msg import DiagnosticArray
+from torque_control_ros.plant_status import STATUS_NAME as PLANT_STATUS
+from torque_control_ros.scheduling import fifo_available
 from torque_control_runs import contract
 from torque_control_sim.scenarios import build_scenario
 
 SECONDS = float(os.environ.get("TORQUE_CONTROL_HOG_SECONDS", "10"))
 HOGS = 2  # busy loops: one per core of the 2-core machine
-WARMUP, RECOVERY = 2.0, 6.0  # [s] wall before the hog, after it
+# [s] wall before the hog, after it. The law's own start transient on this scenario (the
+# ROS-free harness, no load: max |e| 1.6 rad in the first second, 0.11 rad at 2-5 s, < 0.05
+# rad from 5 s on; the arm 0.54 rad outside the motion's range) is over before the hog.
+WARMUP, RECOVERY = 6.0, 6.0
 # Held most of the time the arm lags the motion by up to its whole range; diverging (5-6
 # rad) it leaves the range. Asserted: never further than this outside the range of the
 # motion, and tracking again within RECOVERED_ERROR once the hog ends.
@@ -33,67 +42,102 @@ ENVELOPE_MARGIN = 0.1  # [rad]
 RECOVERED_ERROR = 0.05  # [rad]
 PLANT = json.loads(os.environ.get("TORQUE_CONTROL_HOG_PLANT", "{}"))  # experiments
 LIMITS = build_scenario("payload", "iiwa").torque_limits
+FIFO = fifo_available()
+PLANT_PRIORITY, CONTROLLER_PRIORITY = 80, 70  # as the bench's real-time run
 
 
 def start_hogs() -> list:
     return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(HOGS)]
 
 
-def errors_between(loop, states, start_ns, t0, t1):
-    """(stamps [s], e = q - q_d per plant state with t0 <= t < t1 on the trajectory clock)."""
-    picked = [m for m in states if t0 <= (stamp_ns(m) - start_ns) * 1e-9 < t1]
-    times = np.array([(stamp_ns(m) - start_ns) * 1e-9 for m in picked])
-    return times, np.array([np.array(m.position) - loop.trajectory.sample(t)[0]
-                            for m, t in zip(picked, times)]).reshape(-1, 7)
+def settled(inbox, quiet: float = 2.0, longest: float = 120.0) -> None:
+    """Wait until `inbox` has taken no message for `quiet` s: the probe, a normal process
+    beside two SCHED_FIFO ones and the hogs, drains its backlog after the run."""
+    deadline, count, since = time.monotonic() + longest, -1, time.monotonic()
+    while time.monotonic() < deadline:
+        if len(inbox) != count:
+            count, since = len(inbox), time.monotonic()
+        elif time.monotonic() - since > quiet:
+            return
+        time.sleep(0.2)
+
+
+def sim_at(statuses, wall: float) -> int:
+    """The plant's sim time [ns] at wall time `wall` (its 1 Hz /diagnostics: header stamp =
+    wall clock, "sim time [s]"), interpolated: the probe's own reception lags under load."""
+    rows = sorted((contract.stamp_ns(m.header.stamp) * 1e-9, float(kv.value))
+                  for m in statuses for st in m.status if st.name == PLANT_STATUS
+                  for kv in st.values if kv.key == "sim time [s]")
+    walls, sims = np.array(rows).reshape(-1, 2).T
+    return int(np.interp(wall, walls, sims) * 1e9)
+
+
+def tracking(states, references):
+    """(stamps [ns], q, e = q - q_d) of every received state whose reference (the
+    controller's q_d for that very state) was received too: no time origin to guess."""
+    desired = {stamp_ns(r): np.array(r.position) for r in references}
+    picked = [m for m in states if stamp_ns(m) in desired]
+    stamps = np.array([stamp_ns(m) for m in picked], dtype=np.int64)
+    q = np.array([m.position for m in picked]).reshape(-1, 7)
+    return stamps, q, q - np.array([desired[t] for t in stamps]).reshape(-1, 7)
 
 
 def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, probe):
+    fifo = ({"scheduling.fifo_priority": PLANT_PRIORITY},
+            {"scheduling.fifo_priority": CONTROLLER_PRIORITY}) if FIFO else ({}, {})
     loop = start_loop(node_processes, probe,
-                      {"controller_type": "passivity_adaptive", "scenario": "payload"},
-                      plant={"mode": "realtime", **PLANT},
+                      {"controller_type": "passivity_adaptive", "scenario": "payload",
+                       **fifo[1]},
+                      plant={"mode": "realtime", **fifo[0], **PLANT},
                       trajectory={"robot": "iiwa", "duration": 3 * SECONDS + 60.0})
+    statuses = probe.collect(DiagnosticArray, "/diagnostics", 100)
     probe.wait_for(lambda: loop.references, STARTUP_TIMEOUT, "the first answer")
     time.sleep(WARMUP)
-    marks = [len(loop.states)]
+    walls = [time.time()]  # the hog's start and end, wall clock
     hogs = start_hogs()
     try:
         start = time.monotonic()
         while time.monotonic() - start < SECONDS:
             time.sleep(0.1)
             assert all(p.poll() is None for p in loop.processes())
-        marks.append(len(loop.states))
+        walls.append(time.time())
     finally:
         for hog in hogs:
             hog.kill()
             hog.wait()
     time.sleep(RECOVERY)
     codes = [node_processes.stop(p) for p in loop.processes()]
+    for inbox in (loop.states, loop.references, loop.commands):
+        settled(inbox)
     loop.close()
+    statuses.close()
     assert codes == [0, 0, 0], [node_processes.log(p)[-2000:] for p in loop.processes()]
 
-    start_ns = stamp_ns(loop.references[0])  # the trajectory starts at the first answer
     states = list(loop.states)
-    clock = [(stamp_ns(states[k]) - start_ns) * 1e-9 for k in marks]  # hog on, off
-    _, before = errors_between(loop, states, start_ns, 0.0, clock[0])
-    _, errors = errors_between(loop, states, start_ns, clock[0], clock[1])
-    times, after = errors_between(loop, states, start_ns, clock[1], np.inf)
-    recovered = after[times > times[-1] - 2.0]  # the last 2 s
-    hog_states = states[marks[0]:marks[1]]
+    hog_from, hog_to = (sim_at(statuses, w) for w in walls)  # sim time, hog on and off
+    hog_states = [m for m in states if hog_from <= stamp_ns(m) < hog_to]
+    stamps, q, errors = tracking(states, loop.references)
+    after = stamps >= hog_from
+    end = stamps[-1]
+    recovered = errors[stamps > end - 2_000_000_000]  # the last 2 s (RECOVERY after)
+    during = errors[after & (stamps <= end - 2_000_000_000)]
+    before = errors[~after]
     commands = np.array([m.data for m in loop.commands])
     applied = np.array([m.effort for m in states])
     answered = {contract.answered_state_ns(m.layout) for m in loop.commands}
     answered_in_hog = sum(stamp_ns(m) in answered for m in hog_states)
-    sim_seconds = clock[1] - clock[0]
+    sim_seconds = (hog_to - hog_from) * 1e-9
     plant_log = node_processes.log(loop.plant)
     totals = plant_log[plant_log.rfind("realtime: "):].splitlines()[0]
-    q_d = np.array([loop.trajectory.sample(t)[0] for t in np.arange(0.0, times[-1], 0.01)])
-    q = np.array([m.position for m in hog_states])
-    outside = np.max(np.maximum(q - q_d.max(axis=0), q_d.min(axis=0) - q))
-    print(f"\nrealtime, {HOGS} busy loops for {SECONDS:g} s wall: {len(hog_states)} plant "
-          f"states over {sim_seconds:.2f} s sim, {answered_in_hog} answered "
-          f"({100 * answered_in_hog / len(hog_states):.1f} %, misses "
-          f"{len(hog_states) - answered_in_hog}); max |e| {np.max(np.abs(errors)):.4f} rad "
-          f"(RMS {np.sqrt(np.mean(errors ** 2)):.4f}; before the hog "
+    q_d = np.array([loop.trajectory.sample(t)[0]
+                    for t in np.arange(0.0, loop.trajectory.duration, 0.01)])
+    outside = np.max(np.maximum(q[after] - q_d.max(axis=0), q_d.min(axis=0) - q[after]))
+    print(f"\nrealtime ({'SCHED_FIFO' if FIFO else 'normal scheduling'}), {HOGS} busy loops "
+          f"for {SECONDS:g} s wall = {sim_seconds:.2f} s sim: {len(hog_states)} plant states "
+          f"received, {answered_in_hog} answered "
+          f"({100 * answered_in_hog / max(len(hog_states), 1):.1f} %); max |e| "
+          f"{np.max(np.abs(during)):.4f} rad from the hog's start to 2 s before the end (RMS "
+          f"{np.sqrt(np.mean(during ** 2)):.4f}; before the hog "
           f"{np.max(np.abs(before)):.4f}); furthest outside the motion's range "
           f"{outside:.4f} rad; {RECOVERY:g} s after it max |e| over the last 2 s "
           f"{np.max(np.abs(recovered)):.4f} rad; plant, whole run: {totals}; max |tau| "
@@ -106,3 +150,7 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
     assert np.all(np.abs(commands) <= LIMITS + 1e-9)
     assert np.all(np.abs(applied) <= LIMITS + 1e-9)
     assert sim_seconds > 0.1 * SECONDS  # the plant kept stepping
+    if FIFO:  # no divergence: the hog cannot starve the loop
+        assert "SCHED_FIFO" in plant_log and "refused" not in plant_log, plant_log[-2000:]
+        assert outside < ENVELOPE_MARGIN, f"{outside:.3f} rad outside the motion's range"
+        assert np.max(np.abs(recovered)) < RECOVERED_ERROR, np.max(np.abs(recovered))

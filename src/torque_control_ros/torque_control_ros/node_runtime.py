@@ -19,6 +19,7 @@ destroyed (a process that exits at once takes its unsent samples with it).
 
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import time
@@ -150,6 +151,10 @@ def run(node_factory, args=None, work=None, stop_on: type[Exception] | None = No
         param_check.check_overrides(node, argv)  # a typo in its params file: exit 2
         executor = EXECUTORS[node.executor_name]()
         executor.add_node(node)
+        # What start-up built lives as long as the process: out of the collector's reach, so
+        # a full collection does not walk it (a pause of milliseconds inside a loop step)
+        gc.collect()
+        gc.freeze()
         if work is not None:
             code = work(node, executor)
         while work is None and not stop.raised:  # one callback (or timeout) a turn

@@ -10,7 +10,8 @@ Modes:
 - `realtime`: one step every `dt` of wall time with the latest command (zero-order hold) if
   it is fresh: a command that names the state it answers (`contract.command_label`) is
   applied while that state is at most `command_max_age` (sim time) older than the one the
-  step starts from; a command without the name while it is at most `command_timeout` (wall)
+  tick starts from (the steps a late tick takes at once to catch up with the wall clock
+  are one stretch the controller cannot answer in between: they keep the tick's command); a command without the name while it is at most `command_timeout` (wall)
   old. Otherwise the step holds (below): a late answer is never applied late.
 - `lockstep`: one step per command answering the latest state, as fast as the loop goes;
   the run is deterministic. A command naming another state is dropped (counted, warned).
@@ -52,7 +53,6 @@ from .robot_state import RobotStatePublisher
 
 MODES = ("realtime", "lockstep")
 LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
-MAX_CATCH_UP = 20  # realtime: most steps taken at once to catch up with the wall clock
 STATUS_PERIOD = 1.0  # [s] wall, /diagnostics
 
 
@@ -78,11 +78,17 @@ class PlantNode(Node):
         self.hold = Hold(self.nominal, p["hold_stiffness"], p["hold_damping"], p["dt"],
                          self.plant.torque_limits)
         self.command_timeout = p["command_timeout"]
+        self.max_catch_up = p["max_catch_up"]
+        if isinstance(self.max_catch_up, bool) or not isinstance(self.max_catch_up, int) or \
+                self.max_catch_up < 1:
+            raise TorqueControlError(f"max_catch_up: expected an integer >= 1, got "
+                                     f"{self.max_catch_up!r}")
         self.command_max_age_ns = contract.seconds_to_ns(p["command_max_age"])
         self.lockstep = p["mode"] == "lockstep"
         self.plant.reset(joint_vector("initial_positions", p["initial_positions"], self.n),
                          joint_vector("initial_velocities", p["initial_velocities"], self.n))
         self.state_ns = contract.seconds_to_ns(self.plant.state()[0])  # the latest state's
+        self.tick_state_ns = self.state_ns  # realtime: the state the current tick started from
 
         self._state_msg = joint_state(self.joint_names, 0, np.zeros(self.n), np.zeros(self.n),
                                       np.zeros(self.n))
@@ -139,7 +145,7 @@ class PlantNode(Node):
             ("command_timeout", 0.05, describe(
                 "no command for this long [s] (wall) -> hold: gravity compensation + damping",
                 lower=1e-3, upper=10.0, **ro)),
-            ("command_max_age", 0.002, describe(
+            ("command_max_age", 0.02, describe(
                 "realtime: a command answering a state older than this (sim time) [s] than "
                 "the step's is not applied: the step holds", lower=0.0, upper=10.0, **ro)),
             ("hold_stiffness", DEFAULT_STIFFNESS, describe(
@@ -149,6 +155,10 @@ class PlantNode(Node):
             ("hold_damping", DEFAULT_DAMPING, describe(
                 "hold: the velocity gain [1/s] (see hold_stiffness); the hold's sampled loop "
                 "must be stable at dt", lower=0.0, upper=1e4, **ro)),
+            ("max_catch_up", 20, describe(
+                "realtime: most steps a late tick takes at once to catch up with the wall "
+                "clock (open loop: the controller cannot answer in between); further behind, "
+                "the schedule restarts and sim time falls behind wall time", **ro)),
             ("wait_for_subscribers", 1, describe(
                 "lockstep: the first state goes out once /joint_states has this many matched "
                 "subscriptions (the controller, and a recorder that should see every step)",
@@ -191,7 +201,7 @@ class PlantNode(Node):
 
     def realtime_tick(self) -> None:
         """The steps due by now on the wall-clock schedule: one, or after a late wake-up
-        the ones missed (at most MAX_CATCH_UP; further behind, the schedule restarts), so
+        the ones missed (at most `max_catch_up`; further behind, the schedule restarts), so
         sim time keeps up with wall time instead of losing the late steps."""
         # Step k is due at steps_due_from + k dt. The schedule's phase is the timer's: its
         # earliest tick (a tick before the next step's due time moves the schedule there),
@@ -200,10 +210,13 @@ class PlantNode(Node):
         if self.steps_due_from is None or now < self.steps_due_from + self.steps_taken * self.dt:
             self.steps_due_from = now - self.steps_taken * self.dt
         due = int((now - self.steps_due_from) / self.dt) + 1 - self.steps_taken
-        if due > MAX_CATCH_UP:  # too far behind: restart the schedule at this tick
+        if due > self.max_catch_up:  # too far behind: restart the schedule at this tick
             self.schedule.restart(due - 1)
             self.steps_due_from = now - self.steps_taken * self.dt
             due = 1
+        # Catch-up steps follow each other at once: the controller cannot answer the states
+        # between them, so a command's age is taken against the state this tick started from
+        self.tick_state_ns = self.state_ns
         for _ in range(due):
             due_at = self.steps_due_from + self.steps_taken * self.dt
             self.steps_taken += 1
@@ -243,7 +256,7 @@ class PlantNode(Node):
         if time.monotonic() - self.command_time > self.command_timeout:
             return "timeout"
         if self.command_state_ns is not None and not (
-                0 <= self.state_ns - self.command_state_ns <= self.command_max_age_ns):
+                0 <= self.tick_state_ns - self.command_state_ns <= self.command_max_age_ns):
             return "stale"
         return None
 
