@@ -6,9 +6,12 @@ item 4): plant (realtime, 1 kHz, the shipped run: iiwa, payload), trajectory and
 Before: 5-6 rad error, commands up to 1.3e5 N m for ~5 s, 68-89 % of states answered.
 Where the OS allows SCHED_FIFO (`scheduling.fifo_available`), the plant and the controller
 run under it (`scheduling.fifo_priority`: 80 and 70): the hog, a normal process, cannot
-starve them, and "no divergence" is asserted: the arm never further than ENVELOPE_MARGIN
-outside the motion's range, and within RECOVERED_ERROR of it over the last 2 s of the
-RECOVERY after the hog. Everywhere (normal scheduling too) the safety half is asserted:
+starve them, and "no divergence" is asserted: from the hog's start on the arm is never
+further than ENVELOPE_MARGIN outside the motion's range, and over the last 2 s of the
+RECOVERY after the hog |e| is under RECOVERED_ERROR or, where the law itself tracks worse
+at that phase of the motion, no worse than 1.1 x its error over the 2 s before the hog
+(passivity_adaptive on the payload, unloaded, in the ROS-free harness: 0.028-0.044 rad on
+joint 7 from 10 s on; the realtime loop's answers come one step late at times). Everywhere (normal scheduling too) the safety half is asserted:
 every command names the state it answers, every command and every applied torque within
 the torque limits, the plant keeps stepping and every node ends cleanly. Printed: the
 figures (misses, holds, max error, how far outside the motion's range, the error after the
@@ -122,6 +125,10 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
     recovered = errors[stamps > end - 2_000_000_000]  # the last 2 s (RECOVERY after)
     during = errors[after & (stamps <= end - 2_000_000_000)]
     before = errors[~after]
+    steady = errors[~after & (stamps >= hog_from - 2_000_000_000)]  # the 2 s before the hog
+    # back under RECOVERED_ERROR, or (at a phase of the motion where the law itself, unloaded,
+    # tracks worse) no worse than in the 2 s before the hog
+    recovery_bound = max(RECOVERED_ERROR, 1.1 * np.max(np.abs(steady)))
     commands = np.array([m.data for m in loop.commands])
     applied = np.array([m.effort for m in states])
     answered = {contract.answered_state_ns(m.layout) for m in loop.commands}
@@ -138,19 +145,22 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
           f"({100 * answered_in_hog / max(len(hog_states), 1):.1f} %); max |e| "
           f"{np.max(np.abs(during)):.4f} rad from the hog's start to 2 s before the end (RMS "
           f"{np.sqrt(np.mean(during ** 2)):.4f}; before the hog "
-          f"{np.max(np.abs(before)):.4f}); furthest outside the motion's range "
+          f"{np.max(np.abs(before)):.4f}, over its last 2 s {np.max(np.abs(steady)):.4f}); "
+          f"furthest outside the motion's range "
           f"{outside:.4f} rad; {RECOVERY:g} s after it max |e| over the last 2 s "
-          f"{np.max(np.abs(recovered)):.4f} rad; plant, whole run: {totals}; max |tau| "
+          f"{np.max(np.abs(recovered)):.4f} rad (per joint "
+          f"{np.round(np.max(np.abs(recovered), axis=0), 4).tolist()}); plant, whole run: {totals}; max |tau| "
           f"commanded {np.max(np.abs(commands)):.1f} N m, applied "
           f"{np.max(np.abs(applied)):.1f} N m")
     assert None not in answered  # every command names the state it answers
     print(f"bounds met: outside the range < {ENVELOPE_MARGIN} rad: "
           f"{outside < ENVELOPE_MARGIN}; recovered < {RECOVERED_ERROR} rad: "
-          f"{np.max(np.abs(recovered)) < RECOVERED_ERROR}")
+          f"{np.max(np.abs(recovered)) < RECOVERED_ERROR}; recovered < {recovery_bound:.4f} "
+          f"rad: {np.max(np.abs(recovered)) < recovery_bound}")
     assert np.all(np.abs(commands) <= LIMITS + 1e-9)
     assert np.all(np.abs(applied) <= LIMITS + 1e-9)
     assert sim_seconds > 0.1 * SECONDS  # the plant kept stepping
     if FIFO:  # no divergence: the hog cannot starve the loop
         assert "SCHED_FIFO" in plant_log and "refused" not in plant_log, plant_log[-2000:]
         assert outside < ENVELOPE_MARGIN, f"{outside:.3f} rad outside the motion's range"
-        assert np.max(np.abs(recovered)) < RECOVERED_ERROR, np.max(np.abs(recovered))
+        assert np.max(np.abs(recovered)) < recovery_bound, np.max(np.abs(recovered))
