@@ -13,7 +13,11 @@ at the state's stamp, run the law (`controller_type`) and the optional torque QP
   effort = a_d [rad/s^2], the desired acceleration; same stamp as the state),
 - `~/tracking_error` (Float64MultiArray: e = q_d - q then ed = v_d - v),
 - `~/parameter_estimates` (Float64MultiArray: pi^) while the law is adaptive,
-and at 1 Hz a `diagnostic_msgs/DiagnosticArray` on `/diagnostics`.
+and at 1 Hz a `diagnostic_msgs/DiagnosticArray` on `/diagnostics` (with the critical path:
+state in -> command published, wall and CPU). The command goes out first, the rest after;
+`state_publish_period` k (default 1) publishes reference, tracking error and estimates every
+k-th answered state only. `scheduling.fifo_priority` / `scheduling.cpus` (`scheduling`)
+are applied before rclpy.init.
 
 Trajectories come on `~/joint_trajectory` (a joint_trajectory_controller's input); the
 controller commands nothing until it has one, then follows it from its header stamp (0: from

@@ -21,6 +21,12 @@ Modes:
   nodes are started, the recording holds the first step. While no answer comes the latest
   state is re-sent every 0.05 s (same stamp; the controller answers a stamp once), so a
   controller that gets its trajectory late still gets a state.
+The realtime plant measures its own schedule (`plant_status`: deadline misses, start
+lateness against its 1 ms grid) and publishes it with its counts on `/diagnostics` at 1 Hz;
+in lockstep the status carries its critical path (command in -> next state published).
+`/joint_states` is published first, then `/clock` and the robot state (off the critical
+path). `scheduling.fifo_priority` / `scheduling.cpus` (`scheduling`) are applied before
+rclpy.init.
 Hold (realtime): `torque_control.hold` with the nominal model (the driver does not know a
 payload): tau = g(q) + M(q) (hold_stiffness (q_h - q) - hold_damping v) around the position
 q_h where the hold started, its feedback scaled within the torque limits. Without any

@@ -41,6 +41,8 @@ class Lateness:
         if not self.n:
             return 0.0
         k = int(np.searchsorted(np.cumsum(self.counts), np.ceil(self.n * p / 100.0)))
+        if k >= BINS - 1:  # the overflow bin: its upper edge is the maximum
+            return self.max * 1e6
         return min((k + 1) * BIN_US, self.max * 1e6)
 
     def reset(self) -> None:

@@ -7,7 +7,9 @@ Parameters (read only, of the plant and the controller):
   or a list of integers); "" (default) every CPU.
 They are applied in `node_runtime.run` BEFORE `rclpy.init` (`apply_from_args`, from the
 same command line: `-p name:=value` and the node's sections of its `--params-file`s), so
-every thread rcl and the DDS middleware start later inherits them. Where the OS refuses,
+every thread rcl and the DDS middleware start later inherits them (threads an import
+started before, such as a BLAS library's idle workers, keep normal scheduling: they may
+spin while they wait, which a SCHED_FIFO thread must never do). Where the OS refuses,
 the process says so on one line and goes on with normal scheduling (a run on a machine
 without the privilege still runs; /diagnostics and the log say what it got).
 
