@@ -11,8 +11,8 @@ further than ENVELOPE_MARGIN outside the motion's range, and over the last 2 s o
 RECOVERY after the hog |e| is under RECOVERED_ERROR or, where the law itself tracks worse
 at that phase of the motion, no worse than 1.1 x its error over the 2 s before the hog
 (passivity_adaptive on the payload, unloaded, in the ROS-free harness: 0.028-0.044 rad on
-joint 7 from 10 s on; the realtime loop's answers come one step late at times). Everywhere (normal scheduling too) the safety half is asserted:
-every command names the state it answers, every command and every applied torque within
+joint 7 from 10 s on; the realtime loop's answers come one step late at times).
+Everywhere (normal scheduling too) the safety half is asserted: every command names the state it answers, every command and every applied torque within
 the torque limits, the plant keeps stepping and every node ends cleanly. Printed: the
 figures (misses, holds, max error, how far outside the motion's range, the error after the
 hog, the plant's own deadline misses).
@@ -149,7 +149,8 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
           f"furthest outside the motion's range "
           f"{outside:.4f} rad; {RECOVERY:g} s after it max |e| over the last 2 s "
           f"{np.max(np.abs(recovered)):.4f} rad (per joint "
-          f"{np.round(np.max(np.abs(recovered), axis=0), 4).tolist()}); plant, whole run: {totals}; max |tau| "
+          f"{np.round(np.max(np.abs(recovered), axis=0), 4).tolist()}); plant, whole run: "
+          f"{totals}; max |tau| "
           f"commanded {np.max(np.abs(commands)):.1f} N m, applied "
           f"{np.max(np.abs(applied)):.1f} N m")
     assert None not in answered  # every command names the state it answers

@@ -11,8 +11,11 @@ Modes:
   it is fresh: a command that names the state it answers (`contract.command_label`) is
   applied while that state is at most `command_max_age` (sim time) older than the one the
   tick starts from (the steps a late tick takes at once to catch up with the wall clock
-  are one stretch the controller cannot answer in between: they keep the tick's command); a command without the name while it is at most `command_timeout` (wall)
-  old. Otherwise the step holds (below): a late answer is never applied late.
+  are one stretch the controller cannot answer in between: they keep the tick's command;
+  at most `max_catch_up` of them, further behind the schedule restarts); a command without
+  the name while it is at most `command_timeout` (wall) old. Otherwise the step holds
+  (below). `command_max_age` (default 0.02 s) is long enough for an answer a few steps
+  late: a stiff hold between two late answers kicks the arm (docs/reliability.md).
 - `lockstep`: one step per command answering the latest state, as fast as the loop goes;
   the run is deterministic. A command naming another state is dropped (counted, warned).
   It starts once `wait_for_subscribers` subscriptions of /joint_states (every one the graph
