@@ -12,10 +12,11 @@ RECOVERY after the hog |e| is under RECOVERED_ERROR or, where the law itself tra
 at that phase of the motion, no worse than 1.1 x its error over the 2 s before the hog
 (passivity_adaptive on the payload, unloaded, in the ROS-free harness: 0.028-0.044 rad on
 joint 7 from 10 s on; the realtime loop's answers come one step late at times).
-Everywhere (normal scheduling too) the safety half is asserted: every command names the state it answers, every command and every applied torque within
-the torque limits, the plant keeps stepping and every node ends cleanly. Printed: the
-figures (misses, holds, max error, how far outside the motion's range, the error after the
-hog, the plant's own deadline misses).
+Everywhere (normal scheduling too) the safety half is asserted: every command names the
+state it answers, every command and every applied torque within the torque limits, the
+plant keeps stepping and every node ends cleanly. Printed: the figures (misses, holds, max
+error, how far outside the motion's range, the error after the hog, the plant's own
+deadline misses).
 """
 
 import json
