@@ -46,7 +46,8 @@ ENVELOPE_MARGIN = 0.1  # [rad]
 RECOVERED_ERROR = 0.05  # [rad]
 PLANT = json.loads(os.environ.get("TORQUE_CONTROL_HOG_PLANT", "{}"))  # experiments
 LIMITS = build_scenario("payload", "iiwa").torque_limits
-FIFO = fifo_available()
+# TORQUE_CONTROL_HOG_FIFO=0: normal scheduling even where SCHED_FIFO is allowed (figures)
+FIFO = os.environ.get("TORQUE_CONTROL_HOG_FIFO", "1") != "0" and fifo_available()
 PLANT_PRIORITY, CONTROLLER_PRIORITY = 80, 70  # as the bench's real-time run
 
 
