@@ -77,6 +77,11 @@ def sim_at(statuses, wall: float) -> int:
     return int(np.interp(wall, walls, sims) * 1e9)
 
 
+def peak(errors) -> float:
+    """max |e| of a window; nan where the probe received none of its states."""
+    return float(np.max(np.abs(errors))) if np.size(errors) else float("nan")
+
+
 def tracking(states, references):
     """(stamps [ns], q, e = q - q_d) of every received state whose reference (the
     controller's q_d for that very state) was received too: no time origin to guess."""
@@ -130,7 +135,7 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
     steady = errors[~after & (stamps >= hog_from - 2_000_000_000)]  # the 2 s before the hog
     # back under RECOVERED_ERROR, or (at a phase of the motion where the law itself, unloaded,
     # tracks worse) no worse than in the 2 s before the hog
-    recovery_bound = max(RECOVERED_ERROR, 1.1 * np.max(np.abs(steady)))
+    recovery_bound = max(RECOVERED_ERROR, 1.1 * np.nan_to_num(peak(steady)))
     commands = np.array([m.data for m in loop.commands])
     applied = np.array([m.effort for m in states])
     answered = {contract.answered_state_ns(m.layout) for m in loop.commands}
@@ -140,30 +145,33 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
     totals = plant_log[plant_log.rfind("realtime: "):].splitlines()[0]
     q_d = np.array([loop.trajectory.sample(t)[0]
                     for t in np.arange(0.0, loop.trajectory.duration, 0.01)])
-    outside = np.max(np.maximum(q[after] - q_d.max(axis=0), q_d.min(axis=0) - q[after]))
+    outside = (np.max(np.maximum(q[after] - q_d.max(axis=0), q_d.min(axis=0) - q[after]))
+               if np.any(after) else float("nan"))
     print(f"\nrealtime ({'SCHED_FIFO' if FIFO else 'normal scheduling'}), {HOGS} busy loops "
           f"for {SECONDS:g} s wall = {sim_seconds:.2f} s sim: {len(hog_states)} plant states "
           f"received, {answered_in_hog} answered "
           f"({100 * answered_in_hog / max(len(hog_states), 1):.1f} %); max |e| "
-          f"{np.max(np.abs(during)):.4f} rad from the hog's start to 2 s before the end (RMS "
-          f"{np.sqrt(np.mean(during ** 2)):.4f}; before the hog "
-          f"{np.max(np.abs(before)):.4f}, over its last 2 s {np.max(np.abs(steady)):.4f}); "
+          f"{peak(during):.4f} rad from the hog's start to 2 s before the end (RMS "
+          f"{np.sqrt(np.mean(during ** 2)) if during.size else float('nan'):.4f}; before the hog "
+          f"{peak(before):.4f}, over its last 2 s {peak(steady):.4f}); "
           f"furthest outside the motion's range "
           f"{outside:.4f} rad; {RECOVERY:g} s after it max |e| over the last 2 s "
-          f"{np.max(np.abs(recovered)):.4f} rad (per joint "
-          f"{np.round(np.max(np.abs(recovered), axis=0), 4).tolist()}); plant, whole run: "
+          f"{peak(recovered):.4f} rad (per joint "
+          f"{np.round(np.max(np.abs(recovered), axis=0), 4).tolist() if recovered.size else '-'}"
+          f"); plant, whole run: "
           f"{totals}; max |tau| "
           f"commanded {np.max(np.abs(commands)):.1f} N m, applied "
           f"{np.max(np.abs(applied)):.1f} N m")
     assert None not in answered  # every command names the state it answers
     print(f"bounds met: outside the range < {ENVELOPE_MARGIN} rad: "
           f"{outside < ENVELOPE_MARGIN}; recovered < {RECOVERED_ERROR} rad: "
-          f"{np.max(np.abs(recovered)) < RECOVERED_ERROR}; recovered < {recovery_bound:.4f} "
-          f"rad: {np.max(np.abs(recovered)) < recovery_bound}")
+          f"{peak(recovered) < RECOVERED_ERROR}; recovered < {recovery_bound:.4f} "
+          f"rad: {peak(recovered) < recovery_bound}")
     assert np.all(np.abs(commands) <= LIMITS + 1e-9)
     assert np.all(np.abs(applied) <= LIMITS + 1e-9)
     assert sim_seconds > 0.1 * SECONDS  # the plant kept stepping
     if FIFO:  # no divergence: the hog cannot starve the loop
         assert "SCHED_FIFO" in plant_log and "refused" not in plant_log, plant_log[-2000:]
+        assert np.any(after) and recovered.size, "the probe received no state to judge by"
         assert outside < ENVELOPE_MARGIN, f"{outside:.3f} rad outside the motion's range"
-        assert np.max(np.abs(recovered)) < recovery_bound, np.max(np.abs(recovered))
+        assert peak(recovered) < recovery_bound, peak(recovered)
