@@ -10,8 +10,12 @@ Modes:
 - `realtime`: one step every `dt` of wall time with the latest command (zero-order hold) if
   it is fresh: a command that names the state it answers (`contract.command_label`) is
   applied while that state is at most `command_max_age` (sim time) older than the one the
-  step starts from; a command without the name while it is at most `command_timeout` (wall)
-  old. Otherwise the step holds (below): a late answer is never applied late.
+  tick starts from (the steps a late tick takes at once to catch up with the wall clock
+  are one stretch the controller cannot answer in between: they keep the tick's command;
+  at most `max_catch_up` of them, further behind the schedule restarts); a command without
+  the name while it is at most `command_timeout` (wall) old. Otherwise the step holds
+  (below). `command_max_age` (default 0.02 s) is long enough for an answer a few steps
+  late: a stiff hold between two late answers kicks the arm (docs/reliability.md).
 - `lockstep`: one step per command answering the latest state, as fast as the loop goes;
   the run is deterministic. A command naming another state is dropped (counted, warned).
   It starts once `wait_for_subscribers` subscriptions of /joint_states (every one the graph
@@ -20,6 +24,12 @@ Modes:
   nodes are started, the recording holds the first step. While no answer comes the latest
   state is re-sent every 0.05 s (same stamp; the controller answers a stamp once), so a
   controller that gets its trajectory late still gets a state.
+The realtime plant measures its own schedule (`plant_status`: deadline misses, start
+lateness against its 1 ms grid) and publishes it with its counts on `/diagnostics` at 1 Hz;
+in lockstep the status carries its critical path (command in -> next state published).
+`/joint_states` is published first, then `/clock` and the robot state (off the critical
+path). `scheduling.fifo_priority` / `scheduling.cpus` (`scheduling`) are applied before
+rclpy.init.
 Hold (realtime): `torque_control.hold` with the nominal model (the driver does not know a
 payload): tau = g(q) + M(q) (hold_stiffness (q_h - q) - hold_damping v) around the position
 q_h where the hold started, its feedback scaled within the torque limits. Without any
@@ -32,6 +42,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -44,20 +55,21 @@ from torque_control_sim.plant import PyBulletPlant
 from torque_control_runs import contract
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
-from . import node_runtime
+from . import node_runtime, plant_status, scheduling
 from .conversions import float64_field, joint_state, read_command, set_stamp
 from .params import declare, declare_robot, describe
 from .robot_state import RobotStatePublisher
 
 MODES = ("realtime", "lockstep")
 LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
-MAX_CATCH_UP = 20  # realtime: most steps taken at once to catch up with the wall clock
+STATUS_PERIOD = 1.0  # [s] wall, /diagnostics
 
 
 class PlantNode(Node):
     def __init__(self):
         super().__init__("plant")
         self.executor_name = node_runtime.declare_executor(self)
+        self.scheduling = scheduling.declare(self)  # applied before rclpy.init
         model = declare_robot(self)
         p = self._declare(model)
         if p["mode"] not in MODES:
@@ -75,11 +87,17 @@ class PlantNode(Node):
         self.hold = Hold(self.nominal, p["hold_stiffness"], p["hold_damping"], p["dt"],
                          self.plant.torque_limits)
         self.command_timeout = p["command_timeout"]
+        self.max_catch_up = p["max_catch_up"]
+        if isinstance(self.max_catch_up, bool) or not isinstance(self.max_catch_up, int) or \
+                self.max_catch_up < 1:
+            raise TorqueControlError(f"max_catch_up: expected an integer >= 1, got "
+                                     f"{self.max_catch_up!r}")
         self.command_max_age_ns = contract.seconds_to_ns(p["command_max_age"])
         self.lockstep = p["mode"] == "lockstep"
         self.plant.reset(joint_vector("initial_positions", p["initial_positions"], self.n),
                          joint_vector("initial_velocities", p["initial_velocities"], self.n))
         self.state_ns = contract.seconds_to_ns(self.plant.state()[0])  # the latest state's
+        self.tick_state_ns = self.state_ns  # realtime: the state the current tick started from
 
         self._state_msg = joint_state(self.joint_names, 0, np.zeros(self.n), np.zeros(self.n),
                                       np.zeros(self.n))
@@ -97,14 +115,21 @@ class PlantNode(Node):
         self.holding = False           # watchdog engaged (no command for command_timeout)
         self.held = None               # why the last step held: None, "stale", "timeout"
         self.counts = {"steps": 0, "applied": 0, "stale": 0, "timeout": 0, "dropped": 0}
-        self.last_publish = time.monotonic()
+        self.lockstep_steps = 0
+        self._command_in = None  # when the command being stepped came (lockstep)
+        self.critical = plant_status.CriticalPath()
+        self.last_publish = time.perf_counter()
         if self.lockstep:
             self.create_timer(LOCKSTEP_RESEND_PERIOD / 2, self.resend_if_unanswered)
         else:
             self.dt = p["dt"]
-            self.steps_due_from = time.monotonic()  # the wall-clock schedule: step k at + k dt
+            self.steps_due_from = None  # the wall-clock schedule: step k at + k dt
             self.steps_taken = 0
+            self.schedule = plant_status.Schedule(self.dt)  # measured by the plant itself
             self.create_timer(p["dt"], self.realtime_tick)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC,
+                                                     10)
+        self.create_timer(STATUS_PERIOD, self.publish_status)
         self.get_logger().info(
             f"{self.get_parameter('robot').value} ({self.n} joints), scenario "
             f"{p['scenario']}, dt {p['dt']} s, {p['mode']}, commands on {p['command_topic']}")
@@ -129,7 +154,7 @@ class PlantNode(Node):
             ("command_timeout", 0.05, describe(
                 "no command for this long [s] (wall) -> hold: gravity compensation + damping",
                 lower=1e-3, upper=10.0, **ro)),
-            ("command_max_age", 0.002, describe(
+            ("command_max_age", 0.02, describe(
                 "realtime: a command answering a state older than this (sim time) [s] than "
                 "the step's is not applied: the step holds", lower=0.0, upper=10.0, **ro)),
             ("hold_stiffness", DEFAULT_STIFFNESS, describe(
@@ -139,6 +164,10 @@ class PlantNode(Node):
             ("hold_damping", DEFAULT_DAMPING, describe(
                 "hold: the velocity gain [1/s] (see hold_stiffness); the hold's sampled loop "
                 "must be stable at dt", lower=0.0, upper=1e4, **ro)),
+            ("max_catch_up", 20, describe(
+                "realtime: most steps a late tick takes at once to catch up with the wall "
+                "clock (open loop: the controller cannot answer in between); further behind, "
+                "the schedule restarts and sim time falls behind wall time", **ro)),
             ("wait_for_subscribers", 1, describe(
                 "lockstep: the first state goes out once /joint_states has this many matched "
                 "subscriptions (the controller, and a recorder that should see every step)",
@@ -155,6 +184,7 @@ class PlantNode(Node):
 
     # --- stepping -----------------------------------------------------------------------
     def on_command(self, msg: Float64MultiArray) -> None:
+        self._command_in = time.perf_counter(), time.thread_time()
         try:
             tau = read_command(msg, self.n)
         except TorqueControlError as exc:
@@ -173,21 +203,35 @@ class PlantNode(Node):
             self.holding = False
             self.get_logger().info("commands are back: watchdog hold released")
         if self.lockstep and not self.waiting_for:  # no step before the first state is out
+            self.lockstep_steps += 1
             self.step(tau)
+            self.critical.add(self.last_publish - self._command_in[0],
+                              self.last_publish_cpu - self._command_in[1])
 
     def realtime_tick(self) -> None:
         """The steps due by now on the wall-clock schedule: one, or after a late wake-up
-        the ones missed (at most MAX_CATCH_UP; further behind, the schedule restarts), so
+        the ones missed (at most `max_catch_up`; further behind, the schedule restarts), so
         sim time keeps up with wall time instead of losing the late steps."""
-        # step k is due at steps_due_from + k dt (the timer's own schedule, a little later)
-        due = int((time.monotonic() - self.steps_due_from) / self.dt + 0.05) - self.steps_taken
-        if due > MAX_CATCH_UP:
-            self.steps_due_from += (due - 1) * self.dt
+        # Step k is due at steps_due_from + k dt. The schedule's phase is the timer's: its
+        # earliest tick (a tick before the next step's due time moves the schedule there),
+        # so a step's lateness is its tick's jitter plus the steps before it.
+        now = time.monotonic()
+        if self.steps_due_from is None or now < self.steps_due_from + self.steps_taken * self.dt:
+            self.steps_due_from = now - self.steps_taken * self.dt
+        due = int((now - self.steps_due_from) / self.dt) + 1 - self.steps_taken
+        if due > self.max_catch_up:  # too far behind: restart the schedule at this tick
+            self.schedule.restart(due - 1)
+            self.steps_due_from = now - self.steps_taken * self.dt
             due = 1
-        due = max(due, 1)  # a tick always steps (as the plain timer did)
+        # Catch-up steps follow each other at once: the controller cannot answer the states
+        # between them, so a command's age is taken against the state this tick started from
+        self.tick_state_ns = self.state_ns
         for _ in range(due):
+            due_at = self.steps_due_from + self.steps_taken * self.dt
             self.steps_taken += 1
             self.realtime_step()
+            self.schedule.step(now - due_at, time.monotonic() - due_at)
+            now = time.monotonic()
 
     def realtime_step(self) -> None:
         self.counts["steps"] += 1
@@ -221,7 +265,7 @@ class PlantNode(Node):
         if time.monotonic() - self.command_time > self.command_timeout:
             return "timeout"
         if self.command_state_ns is not None and not (
-                0 <= self.state_ns - self.command_state_ns <= self.command_max_age_ns):
+                0 <= self.tick_state_ns - self.command_state_ns <= self.command_max_age_ns):
             return "stale"
         return None
 
@@ -236,7 +280,7 @@ class PlantNode(Node):
                 return
             self.waiting_for = 0
             self.publish_state()
-        elif time.monotonic() - self.last_publish >= LOCKSTEP_RESEND_PERIOD:
+        elif time.perf_counter() - self.last_publish >= LOCKSTEP_RESEND_PERIOD:
             self.publish_state()
 
     def step(self, tau: np.ndarray) -> None:
@@ -246,17 +290,42 @@ class PlantNode(Node):
     def publish_state(self) -> None:
         t, q, v = self.plant.state()
         ns = self.state_ns = contract.seconds_to_ns(t)
-        # One message of each, refilled every step (see `float64_field`).
-        set_stamp(self._clock_msg.clock, ns)
-        self.clock_pub.publish(self._clock_msg)
+        # One message of each, refilled every step (see `float64_field`). /joint_states
+        # first: it is the critical path (the controller answers it); the rest after.
         msg = self._state_msg
         set_stamp(msg.header.stamp, ns)
         msg.position = float64_field(q)
         msg.velocity = float64_field(v)
         msg.effort = float64_field(self.plant.applied_torque)
         self.state_pub.publish(msg)
+        self.last_publish, self.last_publish_cpu = time.perf_counter(), time.thread_time()
+        set_stamp(self._clock_msg.clock, ns)
+        self.clock_pub.publish(self._clock_msg)
         self.robot_state.publish(ns, q)
-        self.last_publish = time.monotonic()
+
+    def publish_status(self) -> None:
+        """The 1 Hz /diagnostics: steps, holds, and in realtime the measured schedule."""
+        c = self.counts
+        values = {"mode": "lockstep" if self.lockstep else "realtime",
+                  "scheduling": self.scheduling, "sim time [s]": f"{self.state_ns * 1e-9:.3f}",
+                  **{f"{k} (total)": v for k, v in c.items()}}
+        level, message = DiagnosticStatus.OK, "stepping"
+        if self.lockstep:
+            values["lockstep steps (total)"] = self.lockstep_steps
+            values.update(self.critical.values())
+        else:
+            schedule, bad = self.schedule.values()
+            values["steps on the schedule (total)"] = self.schedule.steps
+            values.update(schedule)
+            if bad:
+                level, message = DiagnosticStatus.WARN, (
+                    f"deadline misses: {schedule['deadline misses (period)']} in the last "
+                    f"{STATUS_PERIOD:g} s")
+            if self.holding:
+                level, message = DiagnosticStatus.WARN, "holding: no command"
+        self.diagnostics_pub.publish(plant_status.status(
+            self.get_clock().now().to_msg(), self.get_parameter("robot").value, message, level,
+            values))
 
     def destroy_node(self):
         c = self.counts
@@ -264,7 +333,10 @@ class PlantNode(Node):
             self.get_logger().info(
                 f"realtime: {c['steps']} steps, {c['applied']} with a command, {c['stale']} "
                 f"held (command older than command_max_age), {c['timeout']} held (no "
-                "command)")
+                f"command); deadline misses {self.schedule.misses} "
+                f"({self.schedule.miss_percent():.3f} %), start lateness p99 "
+                f"{self.schedule.run.percentile_us(99):.0f} us, max "
+                f"{self.schedule.run.max * 1e6:.0f} us; {self.scheduling}")
         elif c["dropped"]:
             self.get_logger().info(f"lockstep: {c['dropped']} commands for another state "
                                    "dropped")
@@ -273,4 +345,4 @@ class PlantNode(Node):
 
 
 def main(args=None) -> int:
-    return node_runtime.run(PlantNode, args)
+    return node_runtime.run(PlantNode, args, scheduled="plant")
