@@ -69,6 +69,15 @@ class StateGuard:
     def restart_clock(self) -> None:
         self.last_ns, self.chain = None, None
 
+    def accept_new_clock(self, stamp_ns: int) -> bool:
+        """Let the next check of `stamp_ns` take it as the start of a new clock at once, as
+        the recovery would after `recovery_states` candidates (a replay: the recording shows
+        that the live controller answered it). False if its stamp is no clock problem."""
+        if stamp_ns < 0 or stamp_ns == self.last_ns or self._clock_problem(stamp_ns) is None:
+            return False
+        self.chain = (stamp_ns, self.recovery_states - 1)
+        return True
+
     def get_state(self) -> tuple:
         return self.last_ns, self.chain
 

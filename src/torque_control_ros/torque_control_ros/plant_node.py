@@ -32,7 +32,7 @@ path). `scheduling.fifo_priority` / `scheduling.cpus` (`scheduling`) are applied
 rclpy.init.
 Hold (realtime): `torque_control.hold` with the nominal model (the driver does not know a
 payload): tau = g(q) + M(q) (hold_stiffness (q_h - q) - hold_damping v) around the position
-q_h where the hold started, its feedback scaled within the torque limits. Without any
+q_h where the hold started, projected within the torque limits in the M^-1 metric. Without any
 command for `command_timeout` it warns once per outage; holds for stale commands are counted
 and logged at most once a second; the totals are logged at exit.
 """

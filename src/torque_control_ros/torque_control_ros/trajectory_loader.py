@@ -94,6 +94,12 @@ def _intake_main(topic: str, node_name: str, namespace: str, joint_names, limits
             conn.send(("rejected", str(exc)))
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C is the parent's to handle
+    if hasattr(os, "sched_setscheduler"):  # a SCHED_FIFO parent's policy is inherited: the
+        try:                               # seconds of reading must not take a core from it
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            os.sched_setaffinity(0, range(os.cpu_count() or 1))
+        except OSError:
+            pass
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(node_name, namespace=namespace, start_parameter_services=False)
     node.create_subscription(JointTrajectory, topic, on_raw, LATCHED_QOS, raw=True)

@@ -29,6 +29,7 @@ from torque_control.laws import gains_class, law_names
 from torque_control.model import RobotModel
 from torque_control.robots import ROBOTS
 from torque_control.trajectories import SampledTrajectory, from_points
+from torque_control.state_guard import StateRejected
 
 from . import run_info
 from .decimate import Decimated
@@ -190,7 +191,13 @@ def _set_trajectory(controller: Controller, msg) -> None:
 
 
 def _compute(controller: Controller, step: Step) -> tuple[np.ndarray, tuple]:
-    return controller.compute(step.stamp_ns, step.q, step.v), controller.reference
+    try:
+        tau = controller.compute(step.stamp_ns, step.q, step.v)
+    except StateRejected:  # answered live: the state started a new clock there (a restarted
+        if not controller.guard.accept_new_clock(step.stamp_ns):  # or paused plant)
+            raise
+        tau = controller.compute(step.stamp_ns, step.q, step.v)
+    return tau, controller.reference
 
 
 # --- the replay -------------------------------------------------------------------------

@@ -8,7 +8,10 @@ so it replays exactly; after the motion's end the trajectory holds its last poin
     python -m torque_control_runs.synthetic OUT.mcap SECONDS [LAW] [EVERY]
 
 `EVERY` > 1 writes the auxiliary topics (reference, tracking error, estimates) only every
-EVERY-th step (the controller's `state_publish_period`).
+EVERY-th step (the controller's `state_publish_period`). `clock_jump=(k, seconds)` moves
+every stamp from step k on by `seconds` (a plant restarted or paused): the states the
+controller refuses while it takes the new clock are written without a command, as a node
+records them.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import sys
 import numpy as np
 
 from torque_control.controller import Controller
+from torque_control.state_guard import StateRejected
 
 from . import array_layouts, run_info
 from .contract import (COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, ESTIMATES_TOPIC, STATE_TOPIC,
@@ -29,7 +33,7 @@ MOTION = 10.0  # [s] of the standard motion; the rest holds its last point
 
 
 def write(path: str, seconds: float, law_name: str = "pd_gravity", every: int = 1,
-          dt: float = 1e-3) -> int:
+          dt: float = 1e-3, clock_jump: tuple[int, float] | None = None) -> int:
     """Write `seconds` of 1/dt Hz steps; returns the number of steps."""
     from torque_control_sim.experiment import prepare_run
     from torque_control_sim.scenarios import build_scenario
@@ -67,14 +71,19 @@ def write(path: str, seconds: float, law_name: str = "pd_gravity", every: int = 
         sequence = 0
         for k in range(steps):
             ns = (k + 1) * int(round(dt * 1e9))
-            t = ns * 1e-9
+            t = ns * 1e-9  # the motion goes on; only the stamps jump
+            if clock_jump is not None and k >= clock_jump[0]:
+                ns += int(round(clock_jump[1] * 1e9))
             q_d, v_d, _ = trajectory.sample(t)
             q, v = q_d + offset * np.cos(0.5 * t), v_d - 0.5 * offset * np.sin(0.5 * t)
-            tau = controller.compute(ns, q, v)
             sec, nanosec = split_ns(ns)
             header = {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": ""}
             w.write(STATE_TOPIC, {"header": header, "name": names, "position": q,
                                   "velocity": v, "effort": np.zeros(model.n)}, ns)
+            try:
+                tau = controller.compute(ns, q, v)
+            except StateRejected:  # a candidate of the new clock: no answer
+                continue
             command_layout["dim"][-1]["label"] = command_label(ns)  # the state it answers
             w.write(COMMAND_TOPIC, {"layout": command_layout, "data": tau}, ns)
             if k % every:
