@@ -20,3 +20,19 @@ def test_a_run_across_a_forward_clock_jump_replays_exactly(tmp_path, law):
     ok, line = result.verdict(1e-9)
     assert ok, line
     assert [s.steps for s in result.segments] == [steps - (RECOVERY_STATES - 1)]  # no gap
+
+
+def test_a_run_across_a_clock_that_goes_back_is_refused_in_one_line(tmp_path):
+    """A plant restarted at an earlier sim time: the controller answers it (a new clock),
+    but the replay pairs commands with states by their stamps on one clock; it says so
+    instead of comparing against wrongly paired states."""
+    import shutil
+    import subprocess
+
+    path = str(tmp_path / "back.mcap")
+    synthetic.write(path, 2.0, "pd_gravity", 1, clock_jump=(1000, -0.8))
+    out = subprocess.run([shutil.which("torque-control"), "replay", path],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2, out.stdout + out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "the state clock goes back at command" in lines[0], lines

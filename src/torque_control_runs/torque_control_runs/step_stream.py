@@ -347,6 +347,13 @@ class StepStream:
     def _step(self, seq, command, reference, error, stamp, trailing: bool,
               references_every_step: bool) -> Step | None:
         t = stamp * 1e-9 if stamp is not None else None
+        if command is not None and stamp is not None and 0 <= stamp < self.last_stamp:
+            # answered, so the controller took it as a new clock; the pairing by stamps
+            # assumes one clock (a plant restarted at 0 would pair with the wrong states)
+            raise TorqueControlError(
+                f"the state clock goes back at command {seq} ({self.last_stamp * 1e-9:.6f} s "
+                f"-> {t:.6f} s: a restarted plant); replaying across a clock that goes back "
+                "is not supported: split the recording there")
         stats = self.stats
         if trailing:
             stats.trailing += 1
