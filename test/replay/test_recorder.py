@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 from process_helpers import wait_for
+from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, make_reader
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -24,8 +25,7 @@ def record_burst(processes, path, steps: int, stop_signal, stall: float = 0.0):
     recorder = processes.start("recorder", "--ros-args", "-p", f"output:={path}")
     publisher = processes.start("burst_publisher.py", str(steps))
     if stall:
-        wait_for(lambda: McapRun(path).messages if os.path.exists(path) else [], 60,
-                 "the first chunk on disk")
+        wait_for(lambda: messages_so_far(path), 60, "the first chunk on disk")
         recorder.send_signal(signal.SIGSTOP)
         time.sleep(stall)
         recorder.send_signal(signal.SIGCONT)
@@ -36,6 +36,15 @@ def record_burst(processes, path, steps: int, stop_signal, stall: float = 0.0):
     assert published["/joint_states"] == steps
     code = processes.stop(recorder, stop_signal)
     return published, code
+
+
+def messages_so_far(path) -> list:
+    """The messages of a file being written; none before its header is (the file is
+    created empty an instant before the writer's first write)."""
+    try:
+        return McapRun(path).messages if os.path.exists(path) else []
+    except McapError:
+        return []
 
 
 def stamps_ns(messages):
