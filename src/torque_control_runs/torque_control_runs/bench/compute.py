@@ -4,7 +4,9 @@ The states are those of a real closed-loop run (the `saturation` scenario, so th
 active limits) on the iiwa and on the generated 6-joint arm (`generated_arms.arm6`, with a
 prismatic joint); each law is timed over the same recorded states with a fresh instance.
 Targets, relative to one RNEA call measured on the same states in the same run: p99 <= 50x
-the RNEA p99 without the QP, <= 100x with it. ROS-free.
+the RNEA p99 without the QP, <= 100x with it. Beside the wall time each step's thread CPU
+time is taken: on a shared machine a wall p99 far above the CPU p99 is preemption, not the
+law. ROS-free.
 """
 
 from __future__ import annotations
@@ -26,9 +28,10 @@ TARGET_NO_QP, TARGET_QP = 50.0, 100.0  # p99 <= this x RNEA p99
 ARMS = ("iiwa", "arm6")
 
 
-def _percentiles(ns: np.ndarray) -> dict:
+def _percentiles(ns: np.ndarray, cpu_ns: np.ndarray) -> dict:
     us = ns / 1e3
-    return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99))}
+    return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
+            "cpu_p99_us": float(np.percentile(cpu_ns / 1e3, 99))}
 
 
 def recorded_states(steps: int, robot: str = "iiwa"):
@@ -42,13 +45,13 @@ def recorded_states(steps: int, robot: str = "iiwa"):
 
 
 def time_rnea(model, result) -> dict:
-    ns = np.empty(len(result.t), dtype=np.int64)
+    ns, cpu = np.empty((2, len(result.t)), dtype=np.int64)
     zero = np.zeros(model.n)
     for k in range(len(result.t)):
-        t0 = time.perf_counter_ns()
+        c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
         model.inverse_dynamics(result.q[k], result.v[k], zero)
-        ns[k] = time.perf_counter_ns() - t0
-    return _percentiles(ns)
+        ns[k], cpu[k] = time.perf_counter_ns() - t0, time.thread_time_ns() - c0
+    return _percentiles(ns, cpu)
 
 
 def time_law(name: str, scenario, result, variant) -> dict:
@@ -57,15 +60,15 @@ def time_law(name: str, scenario, result, variant) -> dict:
     law = run.law
     qp = None if variant is None else TorqueQP(scenario.nominal, variant[0], variant[1],
                                                -scenario.torque_limits, scenario.torque_limits)
-    ns = np.empty(len(result.t), dtype=np.int64)
+    ns, cpu = np.empty((2, len(result.t)), dtype=np.int64)
     t, q, v, q_d, v_d, a_d = result.t, result.q, result.v, result.q_d, result.v_d, result.a_d
     for k in range(len(t)):
-        t0 = time.perf_counter_ns()
+        c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
         tau = law.compute(t[k], q[k], v[k], q_d[k], v_d[k], a_d[k])
         if qp is not None:
             qp.solve(q[k], tau)
-        ns[k] = time.perf_counter_ns() - t0
-    out = _percentiles(ns)
+        ns[k], cpu[k] = time.perf_counter_ns() - t0, time.thread_time_ns() - c0
+    out = _percentiles(ns, cpu)
     if qp is not None:
         out["fallbacks"] = int(qp.fallbacks)
         out["steps_with_active_limits"] = int(qp.steps_with_active_limits)

@@ -49,11 +49,13 @@ def render(results: dict) -> str:
         rows = []
         for r in c["laws"]:
             rows.append([r["robot"], r["law"], r["qp"], f"{r['p50_us']:.1f}",
-                         f"{r['p99_us']:.1f}", f"{c['rnea'][r['robot']]['p99_us']:.1f}",
+                         f"{r['p99_us']:.1f}", f"{r.get('cpu_p99_us', float('nan')):.1f}",
+                         f"{c['rnea'][r['robot']]['p99_us']:.1f}",
                          f"{r['p99_over_rnea_p99']:.0f}x",
                          f"p99 <= {r['target_ratio']:.0f}x RNEA p99",
                          "yes" if r["met"] else "**no**"])
-        lines += _table(["arm", "law", "torque QP", "p50 [us]", "p99 [us]", "RNEA p99 [us]",
+        lines += _table(["arm", "law", "torque QP", "p50 [us]", "p99 [us]",
+                         "p99 thread CPU [us]", "RNEA p99 [us]",
                          "p99 / RNEA p99", "target", "met"], rows)
     for key in ("closed_loop", "realtime", "recorder", "replay", "memory"):
         if key in results:
@@ -62,4 +64,7 @@ def render(results: dict) -> str:
             lines += section.get("text", [])
             if section.get("rows"):
                 lines += _table(section["header"], section["rows"])
+    lines += ["Why the misses, with the profiles that show it: "
+              "[benchmarks_analysis.md](benchmarks_analysis.md) (written by hand for the run "
+              "it names).", ""]
     return "\n".join(lines) + "\n"
