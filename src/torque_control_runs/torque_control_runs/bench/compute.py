@@ -85,17 +85,23 @@ def run(steps: int = 10_000, progress=print) -> dict:
         for arm in ARMS:
             robot = arm if arm == "iiwa" else write_arm(tmp, arm)
             scenario, result = recorded_states(steps, robot)
-            rnea[arm] = time_rnea(scenario.nominal, result)
+            # RNEA timed again before each law's rows; the limit is the median of those
+            # p99s, so one disturbed pass of a 2 us call does not move every target
+            passes, arm_rows = [], []
             for name in law_names():
+                passes.append(time_rnea(scenario.nominal, result))
                 for variant in QP_VARIANTS:
                     label = "none" if variant is None else f"{variant[0]}/{variant[1]}"
-                    row = {"robot": arm, "law": name, "qp": label,
-                           **time_law(name, scenario, result, variant)}
-                    row["p99_over_rnea_p99"] = row["p99_us"] / rnea[arm]["p99_us"]
-                    row["target_ratio"] = target(label)
-                    row["met"] = bool(row["p99_over_rnea_p99"] <= row["target_ratio"])
-                    rows.append(row)
-                    progress(f"  compute {arm:5s} {name:27s} qp={label:20s} p50 "
-                             f"{row['p50_us']:7.1f} us  p99 {row['p99_us']:7.1f} us "
-                             f"({row['p99_over_rnea_p99']:.0f}x RNEA p99)")
+                    arm_rows.append({"robot": arm, "law": name, "qp": label,
+                                     **time_law(name, scenario, result, variant)})
+            rnea[arm] = {key: float(np.median([r[key] for r in passes])) for key in passes[0]}
+            rnea[arm]["p99_us_passes"] = [r["p99_us"] for r in passes]
+            for row in arm_rows:
+                row["p99_over_rnea_p99"] = row["p99_us"] / rnea[arm]["p99_us"]
+                row["target_ratio"] = target(row["qp"])
+                row["met"] = bool(row["p99_over_rnea_p99"] <= row["target_ratio"])
+                progress(f"  compute {arm:5s} {row['law']:27s} qp={row['qp']:20s} p50 "
+                         f"{row['p50_us']:7.1f} us  p99 {row['p99_us']:7.1f} us "
+                         f"({row['p99_over_rnea_p99']:.0f}x RNEA p99)")
+            rows += arm_rows
     return {"steps": steps, "rnea": rnea, "laws": rows}

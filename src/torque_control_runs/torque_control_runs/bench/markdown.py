@@ -42,7 +42,9 @@ def render(results: dict) -> str:
                   "per arm)", "",
                   "Targets: p99 <= 50x one pinocchio RNEA call's p99 without the torque QP, "
                   "<= 100x with it, the RNEA call timed on the same states in the same run:"]
-        lines += [f"- {arm}: RNEA p50 {r['p50_us']:.1f} us, p99 {r['p99_us']:.1f} us "
+        lines += [f"- {arm}: RNEA p50 {r['p50_us']:.1f} us, p99 {r['p99_us']:.1f} us (median "
+                  "of the passes before each law: "
+                  f"{', '.join(f'{p:.1f}' for p in r.get('p99_us_passes', []))} us) "
                   f"(targets: p99 <= {50 * r['p99_us']:.0f} us without QP, "
                   f"<= {100 * r['p99_us']:.0f} us with)" for arm, r in c["rnea"].items()]
         lines += [""]
