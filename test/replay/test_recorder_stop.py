@@ -11,17 +11,20 @@ import pytest
 from mcap.reader import make_reader
 from process_helpers import ROOT, wait_for
 from torque_control_runs import offline_replay
+from torque_control_runs.contract import COMMAND_TOPIC
 from torque_control_runs.mcap_reader import McapRun
 
 CONFIG = os.path.join(ROOT, "config", "sim.yaml")
-STATES = 500  # recorded before the stop: half a second of the run
+STEPS = 500  # commands recorded before the stop: half a second of the run
 
 
-def states_on_disk(path: str) -> int:
+def commands_on_disk(path: str) -> int:
+    """Commands, not states: the lockstep plant re-sends its first state every 0.05 s until
+    the controller answers (26 re-sends once under load), and only answers are compared."""
     if not os.path.exists(path):
         return 0
     try:
-        return sum(m.topic == "/joint_states"
+        return sum(m.topic == COMMAND_TOPIC
                    for m in McapRun(path, stream=True).iter_messages())
     except Exception:  # noqa: BLE001 - a chunk being written: not yet
         return 0
@@ -35,7 +38,7 @@ def test_sigint_again_while_stopping_leaves_a_finalized_file_that_replays(proces
     recorder = processes.start("recorder", *args, "-p", f"output:={path}")
     others = [processes.start(name, *args, "-p", "wait_for_recorder:=true")
               for name in ("controller", "trajectory", "plant")]
-    wait_for(lambda: states_on_disk(path) >= STATES, 180, f"{STATES} states on disk")
+    wait_for(lambda: commands_on_disk(path) >= STEPS, 180, f"{STEPS} commands on disk")
     for proc in others + [recorder]:  # Ctrl-C in the terminal reaches every node
         proc.send_signal(signal.SIGINT)
     time.sleep(0.005)
@@ -52,5 +55,5 @@ def test_sigint_again_while_stopping_leaves_a_finalized_file_that_replays(proces
         summary = make_reader(f).get_summary()
     assert summary.statistics.message_count == len(run.messages)
     result = offline_replay.replay(offline_replay.load(path), keep=False)
-    assert result.compared >= STATES
+    assert result.compared >= STEPS
     assert np.max(result.deviation) <= offline_replay.DEFAULT_TOLERANCE

@@ -35,23 +35,24 @@ def cpu_seconds(pid: int) -> float:
 
 
 def lost_messages(path: str) -> dict:
-    """Per single-publisher topic of a recording: published (the publisher's last DDS
-    sequence number: they count from 1) minus written. /parameter_events (every node
-    publishes there) and latched topics are not counted."""
-    from torque_control_runs.contract import EVENTS_TOPIC, LATCHED_TOPICS
+    """Per single-publisher topic of a recording: the messages its publisher numbered (DDS
+    sequence numbers) from the first one recorded to the last, minus those written: what
+    the recorder lost while it was subscribed (what was published before it matched is
+    not its loss). /parameter_events and /diagnostics (several publishers), latched topics
+    and /tf are not counted."""
+    from torque_control_runs.contract import DIAGNOSTICS_TOPIC, EVENTS_TOPIC, LATCHED_TOPICS
     from torque_control_runs.mcap_reader import McapRun
 
-    last, written, first_zero = {}, {}, set()
+    first, last, written = {}, {}, {}
     for m in McapRun(path, stream=True).iter_messages():
-        if m.topic == EVENTS_TOPIC or m.topic in LATCHED_TOPICS or m.topic.startswith("/tf"):
+        if m.topic in (EVENTS_TOPIC, DIAGNOSTICS_TOPIC) or m.topic in LATCHED_TOPICS or \
+                m.topic.startswith("/tf"):
             continue
         written[m.topic] = written.get(m.topic, 0) + 1
+        first[m.topic] = min(first.get(m.topic, m.sequence), m.sequence)
         last[m.topic] = max(last.get(m.topic, 0), m.sequence)
-        if m.sequence == 0:
-            first_zero.add(m.topic)
-    # a DDS publisher numbers from 1; `sim --record` files from 0 (their count)
-    return {t: {"published": last[t] + (t in first_zero), "written": written[t],
-                "lost": last[t] + (t in first_zero) - written[t]} for t in sorted(written)}
+    return {t: {"published": last[t] - first[t] + 1, "written": written[t],
+                "lost": last[t] - first[t] + 1 - written[t]} for t in sorted(written)}
 
 
 # --- the recorder at 1 kHz ----------------------------------------------------------------
@@ -241,8 +242,9 @@ def sections(domain_id: int, realtime_path: str, realtime_seconds: float, args,
                      f"{rec['messages']} messages; recorder CPU {rec['cpu_s']:.1f} s over the "
                      "publishing (read from /proc; its start-up not counted). In the real-time "
                      f"run of section 3: {sum(t['written'] for t in in_run.values())} messages "
-                     f"written, {lost_in_run} lost (the publishers' last DDS sequence number vs "
-                     f"written, per topic), {size / 1024:.0f} KiB per second of run.", ""],
+                     f"written, {lost_in_run} lost (per topic: the publisher's DDS sequence "
+                     "numbers from the first recorded to the last vs written), "
+                     f"{size / 1024:.0f} KiB per second of run.", ""],
             "header": ["figure", "measured", "target", "met"],
             "rows": [["CPU per message [us]", f"{rec['cpu_us_per_message']:.1f}",
                       f"<= {RECORDER_TARGET_US:g}",
