@@ -4,20 +4,18 @@ item 4): plant (realtime, 1 kHz, the shipped run: iiwa, payload), trajectory and
 `TORQUE_CONTROL_HOG_SECONDS` (default 10 s in the suite; 30 s for docs/reliability.md).
 
 Before: 5-6 rad error, commands up to 1.3e5 N m for ~5 s, 68-89 % of states answered.
-Where the OS allows SCHED_FIFO (`scheduling.fifo_available`), the plant and the controller
-run under it (`scheduling.fifo_priority`: 80 and 70): the hog, a normal process, cannot
-starve them, and "no divergence" is asserted: from the hog's start on the arm is never
-further than ENVELOPE_MARGIN outside the motion's range, and over the last 2 s of the
-RECOVERY after the hog |e| is under RECOVERED_ERROR: twice the law's own error at that
-phase of the motion (passivity_adaptive on the payload: 0.028-0.044 rad on joint 7 from
-10 s on in the ROS-free harness, unloaded; in this loop 0.045 rad over the 2 s before the
-hog and 0.051-0.056 rad over the last 2 s in runs where the hog took nothing from it, 99.3 %
-answered), far below a diverging loop's 2.5-3.6 rad.
-Everywhere (normal scheduling too) the safety half is asserted: every command names the
-state it answers, every command and every applied torque within the torque limits, the
-plant keeps stepping and every node ends cleanly. Printed: the figures (misses, holds, max
-error, how far outside the motion's range, the error after the hog, the plant's own
-deadline misses).
+Run twice: with plant and controller under SCHED_FIFO (`scheduling.fifo_priority` 80 and
+70, where the OS allows it: `scheduling.fifo_available`) and under normal scheduling, where
+the hog takes its share of the CPU from them. "No divergence" is asserted in both: from the
+hog's start on the arm is never further than ENVELOPE_MARGIN outside the motion's range, and
+over the last 2 s of the RECOVERY after the hog |e| is under RECOVERED_ERROR (see there),
+far below a diverging loop's 0.7-3.6 rad. A starved plant
+does not take its missed steps in a burst (`max_catch_up` 1): its sim time falls behind
+(the real-time factor is printed).
+Also asserted: every command names the state it answers, every command and every applied
+torque within the torque limits, the plant keeps stepping and every node ends cleanly.
+Printed: the figures (misses, holds, max error, how far outside the motion's range, the
+error after the hog, the plant's own deadline misses and real-time factor).
 """
 
 import json
@@ -27,6 +25,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 from ros_testing import STARTUP_TIMEOUT, start_loop, stamp_ns
 from diagnostic_msgs.msg import DiagnosticArray
 from torque_control_ros.plant_status import STATUS_NAME as PLANT_STATUS
@@ -40,15 +39,18 @@ HOGS = 2  # busy loops: one per core of the 2-core machine
 # ROS-free harness, no load: max |e| 1.6 rad in the first second, 0.11 rad at 2-5 s, < 0.05
 # rad from 5 s on; the arm 0.54 rad outside the motion's range) is over before the hog.
 WARMUP, RECOVERY = 6.0, 6.0
-# Held most of the time the arm lags the motion by up to its whole range; diverging (5-6
-# rad) it leaves the range. Asserted: never further than this outside the range of the
-# motion, and tracking again within RECOVERED_ERROR once the hog ends.
+# Diverging, the arm leaves the motion's range (0.7-3.6 rad). Asserted: from the hog's start
+# never further than ENVELOPE_MARGIN outside the range (the law's own error at the extremes
+# is in it: 0.045-0.057 rad measured under normal scheduling, 0.01-0.017 under SCHED_FIFO),
+# and tracking again once the hog ends: over the last 2 s |e| < RECOVERED_ERROR, three times
+# the law's worst 2 s window from 4 s on in the ROS-free harness (0.044 rad, joint 7; the
+# windows go 0.017-0.044 with the phase of the motion) and 2.2 times this loop's worst
+# unloaded one (0.067 rad); after the hog the windows were 0.017-0.064 rad, one 0.0985.
 ENVELOPE_MARGIN = 0.1  # [rad]
-RECOVERED_ERROR = 0.1  # [rad]
+RECOVERED_ERROR = 0.15  # [rad]
 PLANT = json.loads(os.environ.get("TORQUE_CONTROL_HOG_PLANT", "{}"))  # experiments
+CONTROLLER = json.loads(os.environ.get("TORQUE_CONTROL_HOG_CONTROLLER", "{}"))
 LIMITS = build_scenario("payload", "iiwa").torque_limits
-# TORQUE_CONTROL_HOG_FIFO=0: normal scheduling even where SCHED_FIFO is allowed (figures)
-FIFO = os.environ.get("TORQUE_CONTROL_HOG_FIFO", "1") != "0" and fifo_available()
 PLANT_PRIORITY, CONTROLLER_PRIORITY = 80, 70  # as the bench's real-time run
 
 
@@ -93,13 +95,16 @@ def tracking(states, references):
     return stamps, q, q - np.array([desired[t] for t in stamps]).reshape(-1, 7)
 
 
-def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, probe):
-    fifo = ({"scheduling.fifo_priority": PLANT_PRIORITY},
-            {"scheduling.fifo_priority": CONTROLLER_PRIORITY}) if FIFO else ({}, {})
+@pytest.mark.parametrize("fifo", [True, False], ids=["SCHED_FIFO", "normal_scheduling"])
+def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, probe, fifo):
+    if fifo and not fifo_available():
+        pytest.skip("SCHED_FIFO is not allowed here (no CAP_SYS_NICE / rtprio limit)")
+    scheduled = ({"scheduling.fifo_priority": PLANT_PRIORITY},
+                 {"scheduling.fifo_priority": CONTROLLER_PRIORITY}) if fifo else ({}, {})
     loop = start_loop(node_processes, probe,
                       {"controller_type": "passivity_adaptive", "scenario": "payload",
-                       **fifo[1]},
-                      plant={"mode": "realtime", **fifo[0], **PLANT},
+                       **scheduled[1], **CONTROLLER},
+                      plant={"mode": "realtime", **scheduled[0], **PLANT},
                       trajectory={"robot": "iiwa", "duration": 3 * SECONDS + 60.0})
     statuses = probe.collect(DiagnosticArray, "/diagnostics", 100)
     probe.wait_for(lambda: loop.references, STARTUP_TIMEOUT, "the first answer")
@@ -145,7 +150,7 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
                     for t in np.arange(0.0, loop.trajectory.duration, 0.01)])
     outside = (np.max(np.maximum(q[after] - q_d.max(axis=0), q_d.min(axis=0) - q[after]))
                if np.any(after) else float("nan"))
-    print(f"\nrealtime ({'SCHED_FIFO' if FIFO else 'normal scheduling'}), {HOGS} busy loops "
+    print(f"\nrealtime ({'SCHED_FIFO' if fifo else 'normal scheduling'}), {HOGS} busy loops "
           f"for {SECONDS:g} s wall = {sim_seconds:.2f} s sim: {len(hog_states)} plant states "
           f"received, {answered_in_hog} answered "
           f"({100 * answered_in_hog / max(len(hog_states), 1):.1f} %); max |e| "
@@ -160,6 +165,9 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
           f"{totals}; max |tau| "
           f"commanded {np.max(np.abs(commands)):.1f} N m, applied "
           f"{np.max(np.abs(applied)):.1f} N m")
+    windows = [peak(errors[(stamps >= a) & (stamps < a + 2_000_000_000)])
+               for a in range(hog_to, end, 2_000_000_000)]
+    print("max |e| per 2 s after the hog:", np.round(windows, 4).tolist())
     assert None not in answered  # every command names the state it answers
     print(f"bounds met: outside the range < {ENVELOPE_MARGIN} rad: "
           f"{outside < ENVELOPE_MARGIN}; recovered < {RECOVERED_ERROR} rad: "
@@ -167,8 +175,8 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
     assert np.all(np.abs(commands) <= LIMITS + 1e-9)
     assert np.all(np.abs(applied) <= LIMITS + 1e-9)
     assert sim_seconds > 0.1 * SECONDS  # the plant kept stepping
-    if FIFO:  # no divergence: the hog cannot starve the loop
+    if fifo:
         assert "SCHED_FIFO" in plant_log and "refused" not in plant_log, plant_log[-2000:]
-        assert np.any(after) and recovered.size, "the probe received no state to judge by"
-        assert outside < ENVELOPE_MARGIN, f"{outside:.3f} rad outside the motion's range"
-        assert peak(recovered) < RECOVERED_ERROR, peak(recovered)
+    assert np.any(after) and recovered.size, "the probe received no state to judge by"
+    assert outside < ENVELOPE_MARGIN, f"{outside:.3f} rad outside the motion's range"
+    assert peak(recovered) < RECOVERED_ERROR, peak(recovered)

@@ -10,12 +10,15 @@ Modes:
 - `realtime`: one step every `dt` of wall time with the latest command (zero-order hold) if
   it is fresh: a command that names the state it answers (`contract.command_label`) is
   applied while that state is at most `command_max_age` (sim time) older than the one the
-  tick starts from (the steps a late tick takes at once to catch up with the wall clock
-  are one stretch the controller cannot answer in between: they keep the tick's command;
-  at most `max_catch_up` of them, further behind the schedule restarts); a command without
-  the name while it is at most `command_timeout` (wall) old. Otherwise the step holds
-  (below). `command_max_age` (default 0.02 s) is long enough for an answer a few steps
-  late: a stiff hold between two late answers kicks the arm (docs/reliability.md).
+  step starts from; a command without the name while it is at most `command_timeout`
+  (wall) old. Otherwise the step holds (below). `command_max_age` (default 0.03 s) is long
+  enough for an answer a few steps late: a stiff hold between two late answers kicks the
+  arm (docs/reliability.md). A tick that comes late takes one step (`max_catch_up`, default
+  1) and the schedule restarts there: sim time falls behind wall time (the real-time factor
+  on /diagnostics drops below 1, as Gazebo's does) instead of taking the missed steps in a
+  burst. A burst is a stretch of open loop no physical arm has (its physics is not starved
+  when the computer is): with 20 such steps a starved passivity_adaptive loop left the
+  motion's range by 0.7-2.5 rad (docs/reliability.md).
 - `lockstep`: one step per command answering the latest state, as fast as the loop goes;
   the run is deterministic. A command naming another state is dropped (counted, warned).
   It starts once `wait_for_subscribers` subscriptions of /joint_states (every one the graph
@@ -154,7 +157,7 @@ class PlantNode(Node):
             ("command_timeout", 0.05, describe(
                 "no command for this long [s] (wall) -> hold: gravity compensation + damping",
                 lower=1e-3, upper=10.0, **ro)),
-            ("command_max_age", 0.02, describe(
+            ("command_max_age", 0.03, describe(
                 "realtime: a command answering a state older than this (sim time) [s] than "
                 "the step's is not applied: the step holds", lower=0.0, upper=10.0, **ro)),
             ("hold_stiffness", DEFAULT_STIFFNESS, describe(
@@ -164,10 +167,11 @@ class PlantNode(Node):
             ("hold_damping", DEFAULT_DAMPING, describe(
                 "hold: the velocity gain [1/s] (see hold_stiffness); the hold's sampled loop "
                 "must be stable at dt", lower=0.0, upper=1e4, **ro)),
-            ("max_catch_up", 20, describe(
+            ("max_catch_up", 1, describe(
                 "realtime: most steps a late tick takes at once to catch up with the wall "
                 "clock (open loop: the controller cannot answer in between); further behind, "
-                "the schedule restarts and sim time falls behind wall time", **ro)),
+                "the schedule restarts and sim time falls behind wall time (1: no catch-up)",
+                **ro)),
             ("wait_for_subscribers", 1, describe(
                 "lockstep: the first state goes out once /joint_states has this many matched "
                 "subscriptions (the controller, and a recorder that should see every step)",
@@ -210,8 +214,8 @@ class PlantNode(Node):
 
     def realtime_tick(self) -> None:
         """The steps due by now on the wall-clock schedule: one, or after a late wake-up
-        the ones missed (at most `max_catch_up`; further behind, the schedule restarts), so
-        sim time keeps up with wall time instead of losing the late steps."""
+        the ones missed while they are at most `max_catch_up` (default 1: none); further
+        behind, the schedule restarts at this tick and sim time falls behind wall time."""
         # Step k is due at steps_due_from + k dt. The schedule's phase is the timer's: its
         # earliest tick (a tick before the next step's due time moves the schedule there),
         # so a step's lateness is its tick's jitter plus the steps before it.
@@ -219,15 +223,17 @@ class PlantNode(Node):
         if self.steps_due_from is None or now < self.steps_due_from + self.steps_taken * self.dt:
             self.steps_due_from = now - self.steps_taken * self.dt
         due = int((now - self.steps_due_from) / self.dt) + 1 - self.steps_taken
+        due_at = self.steps_due_from + self.steps_taken * self.dt  # the next step's
         if due > self.max_catch_up:  # too far behind: restart the schedule at this tick
             self.schedule.restart(due - 1)
             self.steps_due_from = now - self.steps_taken * self.dt
-            due = 1
+            due = 1  # its lateness is still taken against when it was due (due_at)
         # Catch-up steps follow each other at once: the controller cannot answer the states
         # between them, so a command's age is taken against the state this tick started from
         self.tick_state_ns = self.state_ns
-        for _ in range(due):
-            due_at = self.steps_due_from + self.steps_taken * self.dt
+        for k in range(due):
+            if k:
+                due_at = self.steps_due_from + self.steps_taken * self.dt
             self.steps_taken += 1
             self.realtime_step()
             self.schedule.step(now - due_at, time.monotonic() - due_at)
@@ -336,7 +342,8 @@ class PlantNode(Node):
                 f"command); deadline misses {self.schedule.misses} "
                 f"({self.schedule.miss_percent():.3f} %), start lateness p99 "
                 f"{self.schedule.run.percentile_us(99):.0f} us, max "
-                f"{self.schedule.run.max * 1e6:.0f} us; {self.scheduling}")
+                f"{self.schedule.run.max * 1e6:.0f} us; real-time factor "
+                f"{self.schedule.real_time_factor():.3f}; {self.scheduling}")
         elif c["dropped"]:
             self.get_logger().info(f"lockstep: {c['dropped']} commands for another state "
                                    "dropped")

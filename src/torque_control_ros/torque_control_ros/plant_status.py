@@ -4,13 +4,17 @@
 Step k of the realtime schedule is due at t_0 + k dt (wall, monotonic). Per step:
 - its lateness: when it starts minus when it was due (the schedule's jitter);
 - a deadline miss: its state is published after t_0 + (k + 1) dt, when the next step is
-  due (a step skipped by a schedule restart counts as missed as well).
+  due (a step skipped by a schedule restart counts as missed as well);
+- the real-time factor: sim time stepped / wall time (1 while the plant keeps its period;
+  below 1 where it falls behind, as Gazebo reports it).
 Lateness goes into a fixed histogram (10 us bins up to 50 ms; no per-step allocation), so
 the whole run's percentiles are exact to a bin; the status carries the period's and the
 run's figures.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -58,10 +62,13 @@ class Schedule:
         self.steps = self.misses = self.skipped = 0
         self._steps = self._misses = 0
         self.run, self.period = Lateness(), Lateness()
+        self._start = self._period_start = None  # wall (monotonic) of the first step, period
 
     def step(self, started_late: float, done_late: float) -> None:
         """One step: started `started_late` [s] after it was due, its state published
         `done_late` [s] after it was due."""
+        if self._start is None:
+            self._start = self._period_start = time.monotonic()
         self.steps += 1
         self._steps += 1
         missed = done_late > self.dt
@@ -79,9 +86,21 @@ class Schedule:
     def miss_percent(self) -> float:
         return 100.0 * self.misses / max(self.steps + self.skipped, 1)
 
+    def real_time_factor(self, now: float | None = None) -> float:
+        """sim time / wall time since the first step (nan before it)."""
+        return self._factor(self.steps, self._start, now)
+
+    def _factor(self, steps: int, since: float | None, now: float | None) -> float:
+        wall = (time.monotonic() if now is None else now) - (since or 0.0)
+        return steps * self.dt / wall if since is not None and wall > 0.0 else float("nan")
+
     def values(self) -> tuple[dict, bool]:
         """(the status values, too many misses in the period); starts a new period."""
+        now = time.monotonic()
         out = {
+            "real-time factor (total)": f"{self.real_time_factor(now):.3f}",
+            "real-time factor (period)":
+                f"{self._factor(self._steps, self._period_start, now):.3f}",
             "deadline misses (period)": self._misses,
             "deadline misses (total)": self.misses,
             "deadline misses [%] (total)": f"{self.miss_percent():.3f}",
@@ -94,6 +113,7 @@ class Schedule:
         }
         bad = self._misses > MISS_WARN * max(self._steps, 1)
         self._steps = self._misses = 0
+        self._period_start = now if self._start is not None else None
         self.period.reset()
         return out, bad
 
