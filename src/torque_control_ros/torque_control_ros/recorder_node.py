@@ -187,9 +187,9 @@ class Recorder(Node):
         if topic == contract.EVENTS_TOPIC and cdr_event_node(data) == self._own_name:
             return  # this recorder's own parameters (declared at its start) are not the run's
         hook = self._hooks.get(topic)
-        if hook is not None:  # the stamp clock first, then the derived /tf
-            hook(data)
-        try:
+        try:  # the derived /tf writes too: whichever write fills the chunk meets the full disk
+            if hook is not None:  # the stamp clock first, then the derived /tf
+                hook(data)
             if topic not in self.writer.topics:
                 self._declare(topic, msg_type)
             self.writer.write_cdr(topic, data, self._now(), info.get("source_timestamp"),
