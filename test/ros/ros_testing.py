@@ -25,6 +25,32 @@ def stamp_ns(msg) -> int:
     return contract.stamp_ns(msg.header.stamp)
 
 
+class StandInPlant:
+    """The probe in the plant's place: publishes JointStates stamped on its own 1 ms clock,
+    collects the controller's commands and references (an answer is found by the stamp of
+    the state it answers)."""
+
+    def __init__(self, probe, state_topic: str = contract.STATE_TOPIC,
+                 command_topic: str = contract.COMMAND_TOPIC, state_qos=EVERY_MESSAGE):
+        self.probe = probe
+        self.states = probe.node.create_publisher(JointState, state_topic, state_qos)
+        self.commands = probe.collect(Float64MultiArray, command_topic, EVERY_MESSAGE)
+        self.references = probe.collect(JointState, contract.REFERENCE_TOPIC, EVERY_MESSAGE)
+        self.stamp = 0  # the stand-in's clock [ns]
+
+    def publish(self, msg: JointState, stamp: int | None = None) -> int:
+        """`msg` stamped at the next 1 ms of the clock, or at `stamp` (the clock stays)."""
+        if stamp is None:
+            self.stamp += DT_NS
+            stamp = self.stamp
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        self.states.publish(msg)
+        return stamp
+
+    def answered(self, stamp: int) -> bool:
+        return any(stamp_ns(ref) == stamp for ref in self.references)
+
+
 @dataclass
 class Loop:
     plant: object

@@ -8,9 +8,8 @@ import time
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, stamp_ns
+from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, StandInPlant, stamp_ns
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from torque_control.laws import make_law
 from torque_control.model import RobotModel
 from torque_control.trajectories import hold
@@ -24,24 +23,17 @@ Q_HOLD = 0.3 * (MODEL.limits.upper + MODEL.limits.lower) + 0.1
 RNG = np.random.default_rng(4)
 
 
-class Plant:
-    """The probe in the plant's place: sends states, finds the answer by its stamp."""
+class Plant(StandInPlant):
+    """The stand-in plant, with the trajectory topic and /diagnostics."""
 
     def __init__(self, probe):
-        self.probe = probe
-        self.states = probe.node.create_publisher(JointState, "/joint_states", EVERY_MESSAGE)
+        super().__init__(probe)
         self.trajectories = probe.node.create_publisher(
             JointTrajectory, "/controller/joint_trajectory", LATCHED)
-        self.commands = probe.collect(Float64MultiArray, "/controller/commands", EVERY_MESSAGE)
-        self.references = probe.collect(JointState, "/controller/reference", EVERY_MESSAGE)
         self.diagnostics = probe.collect(DiagnosticArray, "/diagnostics", EVERY_MESSAGE)
-        self.stamp = 0
 
     def send(self, msg: JointState) -> int:
-        self.stamp += 1_000_000
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.stamp, 1_000_000_000)
-        self.states.publish(msg)
-        return self.stamp
+        return self.publish(msg)
 
     def answer(self, stamp: int, timeout: float = 10.0):
         """(command, reference) of the state sent with `stamp`."""
@@ -53,9 +45,6 @@ class Plant:
         k = self.probe.wait_for(found, timeout, f"the answer to the state at {stamp} ns") - 1
         self.probe.wait_for(lambda: len(self.commands) > k, timeout, "its command")
         return np.array(self.commands[k].data), self.references[k]
-
-    def answered(self, stamp: int) -> bool:
-        return any(stamp_ns(ref) == stamp for ref in self.references)
 
 
 def state(q, v, order=None) -> JointState:

@@ -12,8 +12,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, stamp_ns
-from sensor_msgs.msg import JointState
+from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, StandInPlant, stamp_ns
 from std_msgs.msg import Float64MultiArray
 from torque_control.controller import Controller
 from torque_control.model import RobotModel
@@ -32,35 +31,23 @@ RNG = np.random.default_rng(10)
 NS = 1_000_000_000
 
 
-class Plant:
-    """The probe in the plant's place; every state sent is kept (stamp, q, v) for the twin."""
+class Plant(StandInPlant):
+    """The stand-in plant; every state sent is kept (stamp, q, v) for the twin."""
 
     def __init__(self, probe):
-        self.probe = probe
-        self.states = probe.node.create_publisher(JointState, "/joint_states", EVERY_MESSAGE)
+        super().__init__(probe)
         self.trajectories = probe.node.create_publisher(
             JointTrajectory, "/controller/joint_trajectory", LATCHED)
-        self.commands = probe.collect(Float64MultiArray, "/controller/commands", EVERY_MESSAGE)
-        self.references = probe.collect(JointState, "/controller/reference", EVERY_MESSAGE)
         self.estimates = probe.collect(Float64MultiArray, "/controller/parameter_estimates",
                                        EVERY_MESSAGE)
         self.diagnostics = probe.collect(DiagnosticArray, "/diagnostics", EVERY_MESSAGE)
-        self.stamp = 0      # the plant's clock [ns]
         self.sent = []      # (stamp, q, v) in order
 
     def send(self, q, v, stamp=None) -> int:
         """A state at the next 1 ms of the clock, or at `stamp` (the clock stays)."""
-        if stamp is None:
-            self.stamp += 1_000_000
-            stamp = self.stamp
-        msg = joint_state(NAMES, 0, q, v, np.zeros(len(NAMES)))
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, NS)
-        self.states.publish(msg)
+        stamp = self.publish(joint_state(NAMES, 0, q, v, np.zeros(len(NAMES))), stamp)
         self.sent.append((stamp, np.array(q, dtype=float), np.array(v, dtype=float)))
         return stamp
-
-    def answered(self, stamp: int) -> bool:
-        return any(stamp_ns(ref) == stamp for ref in self.references)
 
     def step(self, q=None, v=None, timeout: float = 10.0) -> int:
         """A valid state, waited for until answered (lockstep)."""

@@ -16,8 +16,7 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter, parameter_value_to_python
-from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, stamp_ns
-from sensor_msgs.msg import JointState
+from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, StandInPlant, stamp_ns
 from std_msgs.msg import Float64MultiArray
 from torque_control.controller import Controller
 from torque_control.model import RobotModel
@@ -34,29 +33,20 @@ NS = 1_000_000_000
 QUIET = 0.5  # [s] wall: how long "no answer" is watched for
 
 
-class Plant:
-    """The probe in the plant's place, on `state_topic`, listening on `command_topic`."""
+class Plant(StandInPlant):
+    """The stand-in plant on `state_topic`, listening on `command_topic`."""
 
     def __init__(self, probe, state_topic="/joint_states", command_topic="/controller/commands"):
-        self.probe = probe
-        self.states = probe.node.create_publisher(JointState, state_topic, EVERY_MESSAGE)
-        self.commands = probe.collect(Float64MultiArray, command_topic, EVERY_MESSAGE)
-        self.references = probe.collect(JointState, "/controller/reference", EVERY_MESSAGE)
-        self.stamp = 0
+        super().__init__(probe, state_topic, command_topic)
         self.sent = {}  # stamp -> (q, v)
 
     def send(self, q=None, v=None, jump: int = 1_000_000) -> int:
         if q is None:
             q, v = Q_HOLD + RNG.uniform(-0.2, 0.2, 7), RNG.uniform(-0.5, 0.5, 7)
-        self.stamp += jump
-        msg = joint_state(NAMES, 0, q, v, np.zeros(7))
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.stamp, NS)
-        self.states.publish(msg)
-        self.sent[self.stamp] = (np.array(q, dtype=float), np.array(v, dtype=float))
-        return self.stamp
-
-    def answered(self, stamp: int) -> bool:
-        return any(stamp_ns(ref) == stamp for ref in self.references)
+        stamp = self.publish(joint_state(NAMES, 0, q, v, np.zeros(7)), self.stamp + jump)
+        self.stamp = stamp
+        self.sent[stamp] = (np.array(q, dtype=float), np.array(v, dtype=float))
+        return stamp
 
     def step(self, timeout: float = 10.0) -> int:
         stamp = self.send()

@@ -14,7 +14,7 @@ import pytest
 import yaml
 from lifecycle_msgs.srv import GetState
 from rclpy.qos import qos_profile_system_default
-from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, stamp_ns
+from ros_testing import LATCHED, STARTUP_TIMEOUT, StandInPlant, stamp_ns
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from torque_control.controller import Controller
@@ -34,26 +34,21 @@ RNG = np.random.default_rng(12)
 NS = 1_000_000_000
 
 
-class Ros2Control:
+class Ros2Control(StandInPlant):
     """joint_state_broadcaster and the JointGroupEffortController, as the probe plays them."""
 
     def __init__(self, probe):
-        self.probe = probe
         # Both ros2_control controllers use rclcpp::SystemDefaultsQoS(); the probe keeps
         # every command besides, to compare each one.
-        self.states = probe.node.create_publisher(JointState, "/joint_states",
-                                                  qos_profile_system_default)
-        self.commands = probe.collect(Float64MultiArray, PARAMS["command_topic"], EVERY_MESSAGE)
+        super().__init__(probe, command_topic=PARAMS["command_topic"],
+                         state_qos=qos_profile_system_default)
         self.effort_controller = probe.collect(Float64MultiArray, PARAMS["command_topic"],
                                                qos_profile_system_default)
-        self.references = probe.collect(JointState, "/controller/reference", EVERY_MESSAGE)
-        self.stamp = 0
         self.sent = {}  # stamp -> (q, v) of the controlled joints, model order
 
     def broadcast(self, q, v) -> int:
         """A joint_state_broadcaster message: every joint, shuffled; the extra ones with
         NaN velocity and effort (position-only interfaces)."""
-        self.stamp += 1_000_000
         names = NAMES + EXTRA
         position = np.concatenate([q, RNG.uniform(-1.0, 1.0, len(EXTRA))])
         velocity = np.concatenate([v, np.full(len(EXTRA), np.nan)])
@@ -62,13 +57,9 @@ class Ros2Control:
         order = RNG.permutation(len(names))
         msg = JointState(name=[names[i] for i in order], position=position[order].tolist(),
                          velocity=velocity[order].tolist(), effort=effort[order].tolist())
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.stamp, NS)
-        self.states.publish(msg)
-        self.sent[self.stamp] = (np.array(q, dtype=float), np.array(v, dtype=float))
-        return self.stamp
-
-    def answered(self, stamp: int) -> bool:
-        return any(stamp_ns(ref) == stamp for ref in self.references)
+        stamp = self.publish(msg)
+        self.sent[stamp] = (np.array(q, dtype=float), np.array(v, dtype=float))
+        return stamp
 
     def step(self) -> int:
         stamp = self.broadcast(Q_HOLD + RNG.uniform(-0.2, 0.2, 7), RNG.uniform(-0.5, 0.5, 7))
