@@ -7,8 +7,10 @@ and `/clock`, and as the robot's robot_state_publisher would `/robot_description
 tf2_msgs is installed, `/tf_static` and `/tf` (`robot_state`).
 
 Modes:
-- `realtime`: one step every `dt` of wall time with the latest command (zero-order hold) if
-  it is fresh: a command that names the state it answers (`contract.command_label`) is
+- `realtime`: one step every `dt` of wall time, taken on the plant's own thread asleep until
+  each step is due (an executor timer's callback waited behind commands and /diagnostics:
+  8.5 % deadline misses in the bench's real-time run against 0.4-0.5 % now), with the
+  latest command (zero-order hold) if it is fresh: a command that names the state it answers (`contract.command_label`) is
   applied while that state is at most `command_max_age` (sim time) older than the one the
   step starts from; a command without the name while it is at most `command_timeout`
   (wall) old. Otherwise the step holds (below). `command_max_age` (default 0.03 s) is long
@@ -42,6 +44,7 @@ and logged at most once a second; the totals are logged at exit.
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -129,7 +132,12 @@ class PlantNode(Node):
             self.steps_due_from = None  # the wall-clock schedule: step k at + k dt
             self.steps_taken = 0
             self.schedule = plant_status.Schedule(self.dt)  # measured by the plant itself
-            self.create_timer(p["dt"], self.realtime_tick)
+            self._command_lock = threading.Lock()  # on_command (executor) vs the steps
+            self._stop = threading.Event()
+            self._stepper = threading.Thread(target=self._run_schedule, name="plant steps",
+                                             daemon=True)
+            self._step_error = None
+            self.create_timer(0.1, self._check_steps)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC,
                                                      10)
         self.create_timer(STATUS_PERIOD, self.publish_status)
@@ -140,6 +148,8 @@ class PlantNode(Node):
         # are matched; realtime steps from the start.
         self.waiting_for = p["wait_for_subscribers"] if self.lockstep else 0
         self.recorder = contract.RECORDER if p["wait_for_recorder"] else ""
+        if not self.lockstep:
+            self._stepper.start()
         if not self.lockstep:
             self.publish_state()
 
@@ -201,8 +211,13 @@ class PlantNode(Node):
                                    f" ns, not the latest ({self.state_ns} ns)",
                                    throttle_duration_sec=1.0)
             return
-        self.command, self.command_time, self.command_state_ns = (tau, time.monotonic(),
-                                                                  state_ns)
+        if self.lockstep:
+            self.command, self.command_time, self.command_state_ns = (tau, time.monotonic(),
+                                                                      state_ns)
+        else:  # the three together: the step thread judges them as one
+            with self._command_lock:
+                self.command, self.command_time, self.command_state_ns = (
+                    tau, time.monotonic(), state_ns)
         if self.holding:
             self.holding = False
             self.get_logger().info("commands are back: watchdog hold released")
@@ -212,13 +227,34 @@ class PlantNode(Node):
             self.critical.add(self.last_publish - self._command_in[0],
                               self.last_publish_cpu - self._command_in[1])
 
+    def _run_schedule(self) -> None:
+        """Realtime: the steps on their own thread, asleep until the next step is due
+        (clock_nanosleep), instead of an executor timer, whose callback waits behind the
+        executor's other work (commands, /diagnostics) and its wait set."""
+        try:
+            while not self._stop.is_set():
+                due = (time.monotonic() if self.steps_due_from is None else
+                       self.steps_due_from + self.steps_taken * self.dt)
+                delay = due - time.monotonic()
+                if delay > 0.0:
+                    time.sleep(delay)
+                with self._command_lock:
+                    self.realtime_tick()
+        except Exception as exc:  # raised in the executor (`_check_steps`) unless stopping
+            if self.context.ok() and not self._stop.is_set():
+                self._step_error = exc
+
+    def _check_steps(self) -> None:
+        if self._step_error is not None:
+            raise self._step_error
+
     def realtime_tick(self) -> None:
         """The steps due by now on the wall-clock schedule: one, or after a late wake-up
         the ones missed while they are at most `max_catch_up` (default 1: none); further
         behind, the schedule restarts at this tick and sim time falls behind wall time."""
-        # Step k is due at steps_due_from + k dt. The schedule's phase is the timer's: its
-        # earliest tick (a tick before the next step's due time moves the schedule there),
-        # so a step's lateness is its tick's jitter plus the steps before it.
+        # Step k is due at steps_due_from + k dt (the step thread wakes then); a tick before
+        # the next step's due time moves the schedule there, so a step's lateness is its
+        # wake-up's jitter plus the steps before it.
         now = time.monotonic()
         if self.steps_due_from is None or now < self.steps_due_from + self.steps_taken * self.dt:
             self.steps_due_from = now - self.steps_taken * self.dt
@@ -334,6 +370,9 @@ class PlantNode(Node):
             values))
 
     def destroy_node(self):
+        if not self.lockstep:
+            self._stop.set()
+            self._stepper.join(timeout=1.0)
         c = self.counts
         if not self.lockstep:
             self.get_logger().info(
