@@ -10,8 +10,8 @@ Modes:
 - `realtime`: one step every `dt` of wall time, taken on the plant's own thread asleep until
   each step is due (an executor timer's callback waited behind commands and /diagnostics:
   8.5 % deadline misses in the bench's real-time run against 0.4-0.5 % now), with the
-  latest command (zero-order hold) if it is fresh: a command that names the state it answers (`contract.command_label`) is
-  applied while that state is at most `command_max_age` (sim time) older than the one the
+  latest command (zero-order hold) if it is fresh: a command that names the state it
+  answers (`contract.command_label`) is applied while that state is at most `command_max_age` (sim time) older than the one the
   step starts from; a command without the name while it is at most `command_timeout`
   (wall) old. Otherwise the step holds (below). `command_max_age` (default 0.03 s) is long
   enough for an answer a few steps late: a stiff hold between two late answers kicks the
