@@ -11,16 +11,17 @@ Modes:
   each step is due (an executor timer's callback waited behind commands and /diagnostics:
   8.5 % deadline misses in the bench's real-time run against 0.4-0.5 % now), with the
   latest command (zero-order hold) if it is fresh: a command that names the state it
-  answers (`contract.command_label`) is applied while that state is at most `command_max_age` (sim time) older than the one the
-  step starts from; a command without the name while it is at most `command_timeout`
-  (wall) old. Otherwise the step holds (below). `command_max_age` (default 0.03 s) is long
-  enough for an answer a few steps late: a stiff hold between two late answers kicks the
-  arm (docs/reliability.md). A tick that comes late takes one step (`max_catch_up`, default
-  1) and the schedule restarts there: sim time falls behind wall time (the real-time factor
-  on /diagnostics drops below 1, as Gazebo's does) instead of taking the missed steps in a
-  burst. A burst is a stretch of open loop no physical arm has (its physics is not starved
-  when the computer is): with 20 such steps a starved passivity_adaptive loop left the
-  motion's range by 0.7-2.5 rad (docs/reliability.md).
+  answers (`contract.command_label`) is applied while that state is at most
+  `command_max_age` (sim time) older than the one the step starts from; a command without
+  the name while it is at most `command_timeout` (wall) old. Otherwise the step holds
+  (below). `command_max_age` (default 0.03 s) is long enough for an answer a few steps
+  late: a stiff hold between two late answers kicks the arm (docs/reliability.md). A tick
+  that comes late takes one step (`max_catch_up`, default 1) and the schedule restarts
+  there: sim time falls behind wall time (the real-time factor on /diagnostics drops below
+  1, as Gazebo's does) instead of taking the missed steps in a burst. A burst is a stretch
+  of open loop no physical arm has (its physics is not starved when the computer is): with
+  20 such steps a starved passivity_adaptive loop left the motion's range by 0.7-2.5 rad
+  (docs/reliability.md).
 - `lockstep`: one step per command answering the latest state, as fast as the loop goes;
   the run is deterministic. A command naming another state is dropped (counted, warned).
   It starts once `wait_for_subscribers` subscriptions of /joint_states (every one the graph
