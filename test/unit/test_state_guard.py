@@ -182,6 +182,9 @@ class FailsOnce:
             raise np.linalg.LinAlgError("Singular matrix")
         return self.law.compute(t, q, v, q_d, v_d, a_d)
 
+    def observe_applied(self, tau):
+        self.law.observe_applied(tau)
+
     def state(self):
         return self.law.state()
 

@@ -362,7 +362,10 @@ class Controller:
         self.saturated = bool(np.any(np.abs(tau) > self.settings.torque_limits))
         if self.qp is not None:
             tau = self.qp.solve(q, tau)
-        return self._last_stage(t, tau)
+        tau = self._last_stage(t, tau)
+        for law in self.switch.laws():  # what is sent, as the plant applies it (limits)
+            law.observe_applied(tau)
+        return tau
 
     def _new_time_base(self, last_ns: int | None, stamp_ns: int) -> None:
         """The guard took `stamp_ns` as the start of a new clock: the trajectory's time goes

@@ -8,6 +8,7 @@ reproduce to 1e-9, so it must stay exactly:
         tau = law.compute(t, q, v, q_d, v_d, a_d)
         tau = torque_qp.solve(q, tau)          # only if a torque QP is given
         plant.step(tau)
+        law.observe_applied(plant.applied_torque)  # what the actuators applied (clipped)
 
 Sample k of the result is what the loop saw and sent at t_k = k dt (before step k); the law
 is used as given (call `law.reset()` first to start it afresh).
@@ -68,6 +69,7 @@ def simulate(law, plant, trajectory, duration: float | None = None, torque_qp=No
         if torque_qp is not None:
             tau = torque_qp.solve(q, tau)
         plant.step(tau)
+        law.observe_applied(plant.applied_torque)
 
         times[k] = t
         for name, value in (("q", q), ("v", v), ("q_d", q_d), ("v_d", v_d), ("a_d", a_d),

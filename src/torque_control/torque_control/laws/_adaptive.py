@@ -285,10 +285,12 @@ class PredictionError:
         pi^_dot += -beta Gamma^-1 Y_p^T eps_p / (nu + tr(Y_p Gamma^-1 Y_p^T)),
         eps_p = Y_p pi^ - tau_p,  Y_p = Y(q_-, v_-, (v - v_-)/dt),
 
-    (q_-, v_-) the previous state and tau_p the torque commanded there. PyBullet's
-    semi-implicit Euler makes (v - v_-)/dt exactly the acceleration tau_p caused, so eps_p =
-    Y_p pi~ (on hardware both sides would be filtered alike). The step is stable for
-    beta dt < 2 whatever the size of Y_p (the normalization), and V gains
+    (q_-, v_-) the previous state and tau_p the torque applied there (`applied`: after the
+    QP and the limits; the law's own command until then). PyBullet's semi-implicit Euler
+    makes (v - v_-)/dt exactly the acceleration tau_p caused, so eps_p = Y_p pi~ (on
+    hardware both sides would be filtered alike). With the command instead, every clipped
+    step drives pi^ to explain a torque that was never applied (the saturation scenario).
+    The step is stable for beta dt < 2 whatever the size of Y_p (the normalization), and V gains
     -beta eps_p^T eps_p / (nu + ...) <= 0: the torque error drives pi^ directly, not only the
     tracking error the feedback keeps small."""
 
@@ -320,6 +322,11 @@ class PredictionError:
 
     def remember(self, q, v, tau) -> None:
         self._prev = (q.copy(), v.copy(), np.array(tau, dtype=float))
+
+    def applied(self, tau) -> None:
+        """The torque applied for the last remembered state (it replaces the command)."""
+        if self._prev is not None:
+            self._prev[2][:] = tau
 
 
 class WithParameterEstimate:

@@ -65,7 +65,7 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
     Phi = M^^-1 Y(q, v, a), a the first-order low-pass (cutoff accel_cutoff) of the
     differentiated v; eps_p = Y_p pi^ - tau_p the prediction error of the previous step
     (`PredictionError`: Y_p at the previous state and its measured acceleration, tau_p the
-    torque commanded there).
+    torque applied there).
     Why composite: the tracking gradient alone (docs/math.md section 3) is driven by zeta,
     which the outer loop keeps small, and weighted by M^-1 (condition 1e3 - 1e4): its rates
     are either too slow to converge in a run or unstable on the light joints (measured before:
@@ -89,11 +89,14 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
     update up by 500x and the explicit step threw pi^ across the box (max |tau| 2e6 N m).
     With every body consistent (pseudo-inertia J > 0) its spatial inertia is positive
     definite, and so is M^; the guard remains the safety net against ill conditioning.
-    The prediction error's tau_p is the torque this law commanded; where the actuators clip
-    it (the saturation scenario) or another controller drove the states (the compute
-    bench's recorded states), eps_p is not Y_p pi~ and drives pi^ to explain torques that
-    were not applied: in 10,000 steps of the bench's states the certificate refused 5504
-    bodies (2676 with tau_p = the applied torque), 4868 in the law's own saturating loop.
+    The prediction error's tau_p is the torque applied (`observe_applied`; the command
+    until it is told): with the command, where the actuators clip it (the saturation
+    scenario), eps_p is not Y_p pi~ and drives pi^ to explain torques that were not
+    applied: in 10,000 steps of the compute bench's states (another controller's) the
+    certificate refused 5504 bodies with tau_p = this law's command, 2676 with the
+    applied torque; in the law's own 10 s saturation run (61 % of the steps clipped) 4862
+    and 2369, and pi^ ended 0.478 vs 0.228 from the truth (tracking there: RMS 1.67 vs
+    2.36 rad, final 20 % 0.80 vs 0.78 rad; the limits are below what the motion needs).
     V = zeta^T P zeta + pi~^T Gamma pi~, pi~ = pi^ - reference_pi (default the nominal pi).
     """
 
@@ -171,6 +174,9 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
             tau = est.inverse_dynamics(q, v, y)
         self.prediction.remember(q, v, tau)
         return tau
+
+    def observe_applied(self, tau: np.ndarray) -> None:
+        self.prediction.applied(tau)
 
     def lyapunov(self) -> float:
         return float(self._zeta @ self.P @ self._zeta) + self.estimate.lyapunov_term(

@@ -71,6 +71,11 @@ class ControlLaw:
                 v_d: np.ndarray, a_d: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
+    def observe_applied(self, tau: np.ndarray) -> None:
+        """The torque the actuators applied for the last `compute` [N m] (after the QP and
+        the limits). A law that learns from its torque (the prediction error) uses it; the
+        others ignore it."""
+
     def lyapunov(self) -> float:
         """The law's Lyapunov function V at the state of the last `compute` call."""
         raise NotImplementedError

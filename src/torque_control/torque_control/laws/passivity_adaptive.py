@@ -70,6 +70,9 @@ class PassivityAdaptive(WithParameterEstimate, ControlLaw):
         self.prediction.remember(q, v, tau)
         return tau
 
+    def observe_applied(self, tau: np.ndarray) -> None:
+        self.prediction.applied(tau)
+
     def lyapunov(self) -> float:
         return self.slotine_li.lyapunov(self.model) + 0.5 * self.estimate.lyapunov_term(
             self.reference_pi)
