@@ -2,7 +2,11 @@
 
 The states are those of a real closed-loop run (the `saturation` scenario, so the QP has
 active limits) on the iiwa and on the generated 6-joint arm (`generated_arms.arm6`, with a
-prismatic joint); each law is timed over the same recorded states with a fresh instance.
+prismatic joint); each law is timed over the same recorded states with a fresh instance,
+and told after each step the torque that was applied there (`observe_applied`, as the
+controller tells it its own): the adaptive laws' prediction error is then taken against
+the torque that made the next state, not against their own command, which another law's
+states never followed.
 Targets, relative to one RNEA call measured on the same states in the same run: p99 <= 50x
 the RNEA p99 without the QP, <= 100x with it. Beside the wall time each step's thread CPU
 time is taken: on a shared machine a wall p99 far above the CPU p99 is preemption, not the
@@ -62,11 +66,13 @@ def time_law(name: str, scenario, result, variant) -> dict:
                                                -scenario.torque_limits, scenario.torque_limits)
     ns, cpu = np.empty((2, len(result.t)), dtype=np.int64)
     t, q, v, q_d, v_d, a_d = result.t, result.q, result.v, result.q_d, result.v_d, result.a_d
+    applied = result.tau_applied
     for k in range(len(t)):
         c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
         tau = law.compute(t[k], q[k], v[k], q_d[k], v_d[k], a_d[k])
         if qp is not None:
             qp.solve(q[k], tau)
+        law.observe_applied(applied[k])  # the torque that made the next recorded state
         ns[k], cpu[k] = time.perf_counter_ns() - t0, time.thread_time_ns() - c0
     out = _percentiles(ns, cpu)
     if qp is not None:
