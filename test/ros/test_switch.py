@@ -103,8 +103,9 @@ def test_switch_to_passivity_adaptive_and_new_gains_are_bumpless(node_processes,
     assert t[k_law] >= SWITCH_AFTER
     adaptive, stiffer = designed("passivity_adaptive"), None
     tau_a, tau_b = np.full_like(tau, np.nan), np.full_like(tau, np.nan)
-    for k in range(k_law, len(x)):
+    for k in range(k_law, len(x)):  # each law is told what was sent (the blend's torque)
         tau_a[k] = adaptive.compute(*x[k])
+        adaptive.observe_applied(tau[k])
     expected = np.where(np.isnan(tau_a), tau_pd, tau_a)
     k_gains = first_difference(tau, expected, k_law + int(round(BLEND_TIME / DT)) + 1)
     adaptive = designed("passivity_adaptive")  # again, to seed at the change
@@ -113,8 +114,10 @@ def test_switch_to_passivity_adaptive_and_new_gains_are_bumpless(node_processes,
             stiffer = designed("passivity_adaptive", kp=tuple(kp))
             stiffer.pi_hat = adaptive.pi_hat
         tau_a[k] = adaptive.compute(*x[k])
+        adaptive.observe_applied(tau[k])
         if stiffer is not None:
             tau_b[k] = stiffer.compute(*x[k])
+            stiffer.observe_applied(tau[k])
     check_blend(tau, tau_pd, tau_a, t, k_law, "law switch")
     check_blend(tau, tau_a, tau_b, t, k_gains, "gain change")
 
