@@ -49,7 +49,7 @@ WARMUP, RECOVERY = 6.0, 6.0
 ENVELOPE_MARGIN = 0.1  # [rad]
 RECOVERED_ERROR = 0.15  # [rad]
 PLANT = json.loads(os.environ.get("TORQUE_CONTROL_HOG_PLANT", "{}"))  # experiments
-CONTROLLER = json.loads(os.environ.get("TORQUE_CONTROL_HOG_CONTROLLER", "{}"))
+CONTROLLER = json.loads(os.environ.get("TORQUE_CONTROL_HOG_CONTROLLER", "{}"))  # experiments
 LIMITS = build_scenario("payload", "iiwa").torque_limits
 PLANT_PRIORITY, CONTROLLER_PRIORITY = 80, 70  # as the bench's real-time run
 
