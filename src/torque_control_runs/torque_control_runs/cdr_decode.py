@@ -43,6 +43,7 @@ _U32 = struct.Struct("<I")
 _NS = 1_000_000_000
 _STAMP = struct.Struct("<iI")
 _LITTLE_ENDIAN_CDR = (b"\x00\x01", b"\x00\x03")
+_ENCAPSULATIONS = (0x0100, 0x0300)  # the same two bytes read as a little-endian u16
 
 
 class _Cdr:
@@ -176,53 +177,68 @@ def float64_array_data(data: bytes, label_prefix: bytes = b"") -> tuple:
 
 class JointStateArrays:
     """A JointState's (stamp [ns], names, position, velocity, effort) as arrays; the frame_id
-    and names of the last message are kept (a stream sends the same joints every step)."""
+    and names of the last message are kept (a stream sends the same joints every step), and
+    so is its layout when position, velocity, effort all have n = len(names) values (the
+    common case): a message of the same length and names block is then checked with one
+    struct read (encapsulation, stamp, the three counts) and its arrays are one float64
+    block (after the 8-aligned position data each next count and its padding fill 8 bytes).
+    """
 
     def __init__(self):
         self._block = b""
         self._names = None
+        self._fast = None  # (length, head struct's unpack, counts, block size, start, n)
 
     def __call__(self, data: bytes) -> tuple:
+        fast = self._fast
+        if fast is not None and len(data) == fast[0] and data.startswith(self._block, 12):
+            head = fast[1](data)
+            if head[3:] == fast[2] and head[0] in _ENCAPSULATIONS:
+                block = np.frombuffer(data, "<f8", fast[3], fast[4]).copy()
+                n = fast[5]
+                return (head[1] * 1_000_000_000 + head[2], self._names, block[:n],
+                        block[n + 1:2 * n + 1], block[2 * n + 2:])
+        return self._read(data)
+
+    def _read(self, data: bytes) -> tuple:
         if data[:2] not in _LITTLE_ENDIAN_CDR:
             raise ValueError("not little-endian CDR")
         try:
             sec, nanosec = _STAMP.unpack_from(data, 4)
             if self._names is not None and data.startswith(self._block, 12):
                 pos = 12 + len(self._block)
-                fixed = self._fixed(data, pos)
-                if fixed is not None:
-                    return (sec * 1_000_000_000 + nanosec, self._names, *fixed)
             else:
                 cdr = _Cdr(data)
                 cdr.pos = 12
                 cdr.string()
                 names = tuple(cdr.string() for _ in range(cdr.u32()))
                 self._block, self._names, pos = data[12:cdr.pos], names, cdr.pos
-            position, pos = _doubles_at(data, pos)
-            velocity, pos = _doubles_at(data, pos)
-            effort, pos = _doubles_at(data, pos)
+                self._fast = None
+            counts_at, arrays = [], []
+            for _ in range(3):  # position, velocity, effort
+                counts_at.append(pos + (-(pos - 4) % 4))
+                values, pos = _doubles_at(data, pos)
+                arrays.append(values)
         except struct.error:
             raise ValueError("short message") from None
         if len(data) - pos >= 4:
             raise ValueError("bytes left")
-        return sec * 1_000_000_000 + nanosec, self._names, position, velocity, effort
+        self._learn(len(data), counts_at, arrays)
+        return (sec * 1_000_000_000 + nanosec, self._names, *arrays)
 
-    def _fixed(self, data: bytes, pos: int):
-        """position, velocity, effort all of n = len(names) values (the common case): after
-        the 8-aligned position data, each next count and its padding fill 8 bytes, so the
-        three are one float64 block read at once; None otherwise."""
+    def _learn(self, length: int, counts_at: list, arrays: list) -> None:
+        """The fast layout of a message of this length, when its three arrays are n long."""
         n = len(self._names)
-        pos += -(pos - 4) % 4
-        if not n or _U32.unpack_from(data, pos)[0] != n:
-            return None
-        start = pos + 4 + (-(pos + 4 - 4) % 8)
-        end = start + 8 * (3 * n + 2)
-        if end > len(data) or len(data) - end >= 4 or not (
-                _U32.unpack_from(data, start + 8 * n)[0] == n
-                == _U32.unpack_from(data, start + 8 * (2 * n + 1))[0]):
-            return None
-        block = np.frombuffer(data, "<f8", 3 * n + 2, start).copy()
-        return block[:n], block[n + 1:2 * n + 1], block[2 * n + 2:]
+        if not n or any(len(a) != n for a in arrays):
+            return
+        starts = [at + 4 + (-at % 8) for at in counts_at]  # (at + 4 - 4) % 8: origin 4
+        if any(starts[k + 1] != starts[k] + 8 * (n + 1) or counts_at[k + 1] != starts[k]
+               + 8 * n for k in range(2)):
+            return
+        gaps = [counts_at[0] - 12, counts_at[1] - counts_at[0] - 4,
+                counts_at[2] - counts_at[1] - 4]
+        head = struct.Struct("<H2xiI{}xI{}xI{}xI".format(*gaps))
+        self._fast = (length, head.unpack_from, (n, n, n), 3 * n + 2, starts[0], n)
 
 
 # --- trajectory_msgs/JointTrajectory as arrays ------------------------------------------

@@ -56,6 +56,7 @@ class McapRun:
         self.types: dict[str, str] = {}
         self.qos: dict[str, str] = {}
         self.truncated = False
+        self._channel_counts: dict[int, list] = {}  # channel id -> [topic, messages read]
         if stream:
             self.messages = None
             self._scan_metadata()
@@ -74,12 +75,26 @@ class McapRun:
 
     def iter_messages(self):
         """Every message in file order, read as the file is (one chunk in memory)."""
+        def route(topic, msg_type, installed, decoder):
+            def message(sequence, log_time, publish_time, data):
+                return (RecordedMessage(topic, msg_type, log_time, data, decoder, sequence,
+                                        publish_time, installed),)
+            return message
+        return self.iter_routed(route)
+
+    def iter_routed(self, route):
+        """Every message in file order, one chunk in memory, given to its channel's handler:
+        `route(topic, type, installed, decoder)` is asked once per channel for a
+        `handler(sequence, log_time_ns, publish_time_ns, data)`, or None: that channel's
+        messages are skipped unread (no bytes copied, no object built). What a handler
+        returns (an iterable, empty for most messages) is yielded. `counts()` afterwards:
+        the messages per topic, skipped ones too."""
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         decoders: dict[int, Any] = {}
         generic, fast = DecoderFactory(), FastDecoders()  # this file's own, no global cache
-        # Per channel: (topic, type, decoder), set when its first message is read.
-        by_channel: dict[int, tuple] = {}
+        handlers: dict[int, Any] = {}  # per channel, asked for when its first message is read
+        counts = self._channel_counts = {}
 
         def on_record(opcode: int, body) -> None:
             if opcode == Opcode.SCHEMA:
@@ -88,20 +103,22 @@ class McapRun:
             elif opcode == Opcode.CHANNEL:
                 record = Channel.read(_stream(body))
                 channels[record.id] = record
-                by_channel.pop(record.id, None)
+                handlers.pop(record.id, None)
                 self.types[record.topic] = schemas[record.schema_id].name
                 self.qos[record.topic] = record.metadata.get("offered_qos_profiles", "")
             elif opcode == Opcode.METADATA:
                 record = Metadata.read(_stream(body))
                 self.metadata[record.name] = dict(record.metadata)
 
-        def known(channel_id: int) -> tuple:
+        def handler(channel_id: int):
             channel = channels[channel_id]
             if channel.schema_id not in decoders:
                 decoders[channel.schema_id] = _decoder(schemas[channel.schema_id], generic,
                                                       fast)
-            out = by_channel[channel_id] = (channel.topic, self.types[channel.topic],
-                                            *decoders[channel.schema_id])
+            counts.setdefault(channel_id, [channel.topic, 0])
+            decoder, installed = decoders[channel.schema_id]
+            out = handlers[channel_id] = route(channel.topic, self.types[channel.topic],
+                                               installed, decoder)
             return out
 
         with open(self.path, "rb") as f:
@@ -110,24 +127,28 @@ class McapRun:
                     # Chunks are taken apart here (struct on the decompressed bytes: the
                     # mcap reader's per-field stream reads were most of a replay's load time)
                     try:
-                        items = _read_chunk(body, on_record)
-                        for channel_id, log_time, data, sequence, publish_time in items:
-                            topic, msg_type, decoder, installed = \
-                                by_channel.get(channel_id) or known(channel_id)
-                            yield RecordedMessage(topic, msg_type, log_time, data, decoder,
-                                                  sequence, publish_time, installed)
+                        yield from _dispatch_chunk(body, on_record, handlers, handler, counts)
                     except EndOfFile:
                         self.truncated = True
                         return
                 elif opcode == Opcode.MESSAGE:
                     channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(
                         body, 0)
-                    topic, msg_type, decoder, installed = by_channel.get(channel_id) or \
-                        known(channel_id)
-                    yield RecordedMessage(topic, msg_type, log_time, bytes(body[22:]), decoder,
-                                          sequence, publish_time, installed)
+                    take = handlers[channel_id] if channel_id in handlers else \
+                        handler(channel_id)
+                    counts[channel_id][1] += 1
+                    out = take and take(sequence, log_time, publish_time, bytes(body[22:]))
+                    if out:
+                        yield from out
                 else:
                     on_record(opcode, body)
+
+    def counts_read(self) -> dict[str, int]:
+        """Messages per topic of the last `iter_routed` pass (skipped ones too)."""
+        out = {t: 0 for t in self.types}
+        for topic, count in self._channel_counts.values():
+            out[topic] = out.get(topic, 0) + count
+        return out
 
     def topic(self, name: str) -> list[RecordedMessage]:
         return [m for m in self._messages() if m.topic == name]
@@ -235,10 +256,12 @@ def _decompressed(body) -> bytes:
     return out
 
 
-def _read_chunk(body, on_record):
+def _dispatch_chunk(body, on_record, handlers: dict, handler, counts: dict):
     """The records of a chunk in order (the CRC checked as mcap's `breakup_chunk` does):
-    messages yielded as (channel, log time, data, sequence, publish time), the others given
-    to `on_record(opcode, body)`; a chunk whose records run past its end raises EndOfFile."""
+    each message given to its channel's handler (`handlers`, else `handler(channel id)`
+    asks for it; None: skipped before its bytes are copied), what it returns yielded; the
+    other records given to `on_record(opcode, body)`; a chunk whose records run past its
+    end raises EndOfFile."""
     data = _decompressed(body)
     end, pos = len(data), 0
     unpack_head, unpack_message = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
@@ -253,7 +276,12 @@ def _read_chunk(body, on_record):
             raise EndOfFile()
         if opcode == message:
             channel_id, sequence, log_time, publish_time = unpack_message(data, pos)
-            yield channel_id, log_time, data[pos + 22:stop], sequence, publish_time
+            take = handlers[channel_id] if channel_id in handlers else handler(channel_id)
+            counts[channel_id][1] += 1
+            if take is not None:
+                out = take(sequence, log_time, publish_time, data[pos + 22:stop])
+                if out:
+                    yield from out
         else:
             on_record(opcode, data[pos:stop])
         pos = stop

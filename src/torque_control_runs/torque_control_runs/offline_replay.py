@@ -57,6 +57,7 @@ class Recording:
     period_ns: int = 1_000_000      # the plant's step (its recorded `dt`)
     stats: StreamStats | None = None  # after a pass over the steps
     types: dict = field(default_factory=dict)  # topic -> type, after a pass
+    counts: dict = field(default_factory=dict)  # topic -> messages, after a pass
 
     @property
     def aux_period(self) -> int:
@@ -66,20 +67,20 @@ class Recording:
     _steps: list | None = field(default=None, repr=False)
 
     def iter_steps(self, observe: Callable | None = None):
-        """The steps, read from the file as they come (each pass reads it again);
-        `observe(message)` is called with every message of the pass (the report)."""
+        """The steps, read from the file as they come (each pass reads it again). `observe`
+        (the report) is a route as `McapRun.iter_routed` takes: its handlers get their
+        channels' messages of the pass too. `counts` afterwards: messages per topic."""
         run = McapRun(self.path, stream=True)
         stream = StepStream(self.model.joint_names, self.snapshot_ns, self.exact_changes,
                             aux_period=self.aux_period)
+        route = stream.route if observe is None else _both(observe, stream.route)
         try:
-            for m in run.iter_messages():
-                if observe is not None:
-                    observe(m)
-                yield from stream.feed(m)
+            yield from run.iter_routed(route)
             yield from stream.finish()
         except TorqueControlError as exc:
             raise TorqueControlError(f"{self.path}: {exc}") from None
         self.truncated, self.stats, self.types = run.truncated, stream.stats, run.types
+        self.counts = run.counts_read()
 
     @property
     def steps(self) -> list[Step]:
@@ -106,6 +107,21 @@ class Recording:
         stats = self._stats()
         holes = [loss.t for loss in stats.losses if loss.what.startswith("state lost")]
         return stats.holes, (holes[0] if holes else None)
+
+
+def _both(first: Callable, second: Callable) -> Callable:
+    """A route giving each channel's messages to `first`'s handler (an observer: it returns
+    nothing), then to `second`'s (whose steps are yielded)."""
+    def route(*channel):
+        a, b = first(*channel), second(*channel)
+        if a is None or b is None:
+            return b if a is None else a
+
+        def both(*message):
+            a(*message)
+            return b(*message)
+        return both
+    return route
 
 
 def playable_steps(recording: Recording) -> list[Step]:

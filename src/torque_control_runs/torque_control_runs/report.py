@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import struct
 from dataclasses import dataclass
+from functools import partial
 
 import matplotlib
 
@@ -110,11 +111,10 @@ class _Figures:
 
 class _Messages:
     """What the report takes from the messages themselves (states as received, the
-    controller's diagnostics, counts), fed each message of the same pass."""
+    controller's diagnostics): a route (`McapRun.iter_routed`) for the same pass."""
 
     def __init__(self, nominal_ns: int):
         self.nominal = nominal_ns
-        self.counts: dict = {}
         self.compute, self.diagnostics = [], {}
         self.states = Decimated()
         self.periods = np.zeros(PERIOD_BINS_MS.size - 1, dtype=int)
@@ -122,29 +122,33 @@ class _Messages:
         self.missed = 0
         self.gaps_ms: list = []
 
-    def __call__(self, m) -> None:
-        counts = self.counts
-        counts[m.topic] = counts.get(m.topic, 0) + 1
-        if m.topic == STATE_TOPIC:
-            stamp = _state_stamp(m)
-            previous = self.previous
-            if previous is not None and stamp <= previous[0]:
-                return  # a re-sent state
-            if previous is not None:
-                self.missed += max(int(round((stamp - previous[0]) / self.nominal)) - 1, 0)
-                self.gaps_ms.append((m.log_time_ns - previous[1]) * 1e-6)
-                if len(self.gaps_ms) >= 10000:
-                    self._histogram()
-            self.previous = (stamp, m.log_time_ns)
-            self.states.append((stamp, m.log_time_ns))
-        elif m.topic == DIAGNOSTICS_TOPIC:
-            for status in m.decode().status:
-                values = {kv.key: kv.value for kv in status.values}
-                self.diagnostics.update(values)
-                if "loop time max [ms]" in values:
-                    self.compute.append((m.log_time_ns * 1e-9,
-                                         float(values["loop time mean [ms]"]),
-                                         float(values["loop time max [ms]"])))
+    def __call__(self, topic: str, msg_type: str, installed: bool, decoder):
+        if topic == STATE_TOPIC:
+            return partial(self._state, installed, decoder)
+        if topic == DIAGNOSTICS_TOPIC:
+            return partial(self._diagnostics, decoder)
+        return None
+
+    def _state(self, installed, decoder, sequence, log_time, publish_time, data) -> None:
+        stamp = _state_stamp(installed, decoder, data)
+        previous = self.previous
+        if previous is not None and stamp <= previous[0]:
+            return  # a re-sent state
+        if previous is not None:
+            self.missed += max(int(round((stamp - previous[0]) / self.nominal)) - 1, 0)
+            self.gaps_ms.append((log_time - previous[1]) * 1e-6)
+            if len(self.gaps_ms) >= 10000:
+                self._histogram()
+        self.previous = (stamp, log_time)
+        self.states.append((stamp, log_time))
+
+    def _diagnostics(self, decoder, sequence, log_time, publish_time, data) -> None:
+        for status in decoder(data).status:
+            values = {kv.key: kv.value for kv in status.values}
+            self.diagnostics.update(values)
+            if "loop time max [ms]" in values:
+                self.compute.append((log_time * 1e-9, float(values["loop time mean [ms]"]),
+                                     float(values["loop time max [ms]"])))
 
     def _histogram(self) -> None:
         self.periods += np.histogram(self.gaps_ms, PERIOD_BINS_MS)[0]
@@ -155,12 +159,12 @@ class _Messages:
         return self
 
 
-def _state_stamp(m) -> int:
+def _state_stamp(installed: bool, decoder, data: bytes) -> int:
     """A recorded state's stamp [ns] (its first 8 bytes after the CDR header)."""
-    if m.installed and len(m.data) >= 12 and m.data[:2] in (b"\x00\x01", b"\x00\x03"):
-        sec, nanosec = struct.unpack_from("<iI", m.data, 4)
+    if installed and len(data) >= 12 and data[:2] in (b"\x00\x01", b"\x00\x03"):
+        sec, nanosec = struct.unpack_from("<iI", data, 4)
         return sec * 1_000_000_000 + nanosec
-    return stamp_ns(m.decode().header.stamp)
+    return stamp_ns(decoder(data).header.stamp)
 
 
 def read(path: str, replay: bool = False):
@@ -216,7 +220,7 @@ def read(path: str, replay: bool = False):
                    np.array([r[1] for r in messages.states.rows], dtype=np.int64),
                    messages.periods, np.array(messages.compute).reshape(-1, 3),
                    messages.diagnostics, messages.missed,
-                   {**{t: 0 for t in recording.types}, **messages.counts}, figures.summary())
+                   recording.counts, figures.summary())
     return data, result
 
 

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from functools import partial
+from typing import Callable
 
 import numpy as np
 
@@ -33,7 +35,6 @@ from .contract import (APPLIED_TOPIC, COMMAND_STATE_LABEL, COMMAND_TOPIC, CONTRO
                        REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC, answered_state_ns,
                        stamp_ns)
 
-_PER_STEP = (COMMAND_TOPIC, REFERENCE_TOPIC, ERROR_TOPIC)
 LAG = 5000  # [steps] a step's late parts are waited for this long (the recorder's backlog)
 
 # rcl_interfaces/ParameterValue type -> field holding the value
@@ -48,52 +49,61 @@ def parameter_value(parameter_value):
     return list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
 
 
-def _trajectory(m):
+@dataclass(frozen=True)
+class Channel:
+    """What a message's handler knows of its channel: the fallbacks decode with it."""
+    topic: str
+    type: str
+    installed: bool   # its schema is the installed definition (cdr_decode reads it)
+    decoder: Callable  # CDR bytes -> message (mcap_ros2's, or the fast one)
+
+
+def _trajectory(ch: Channel, data: bytes):
     """The trajectory as the controller node reads it (`cdr_decode.trajectory_point_arrays`:
     (stamp, joint names, times, positions, velocities, accelerations)), else decoded."""
-    if m.installed:
+    if ch.installed:
         try:
-            return trajectory_point_arrays(m.data)
+            return trajectory_point_arrays(data)
         except ValueError:
             pass
-    return m.decode()
+    return ch.decoder(data)
 
 
-def _array(m) -> np.ndarray:
+def _array(ch: Channel, data: bytes) -> np.ndarray:
     """A recorded Float64MultiArray's data: read at its offsets (`cdr_decode`) when its schema
     is the installed one and the bytes parse whole, else decoded."""
-    if m.installed and m.type == FLOAT_ARRAY:
+    if ch.installed and ch.type == FLOAT_ARRAY:
         try:
-            return float64_array_data(m.data)[0]
+            return float64_array_data(data)[0]
         except ValueError:
             pass
-    return np.asarray(m.decode().data, dtype=float)
+    return np.asarray(ch.decoder(data).data, dtype=float)
 
 
 _LABEL = COMMAND_STATE_LABEL.encode()
 
 
-def _command(m) -> tuple[np.ndarray, int | None]:
+def _command(ch: Channel, data: bytes) -> tuple[np.ndarray, int | None]:
     """A recorded command's torques and the stamp [ns] of the state it answers (its layout's
     `state_ns:` label; None without one)."""
-    if m.installed and m.type == FLOAT_ARRAY:
+    if ch.installed and ch.type == FLOAT_ARRAY:
         try:
-            data, label = float64_array_data(m.data, _LABEL)
-            return data, (int(label) if label and label.isdigit() else None)
+            values, label = float64_array_data(data, _LABEL)
+            return values, (int(label) if label and label.isdigit() else None)
         except ValueError:
             pass
-    msg = m.decode()
+    msg = ch.decoder(data)
     return np.asarray(msg.data, dtype=float), answered_state_ns(msg.layout)
 
 
-def _joint_state(m, arrays: JointStateArrays) -> tuple:
+def _joint_state(ch: Channel, data: bytes, arrays: JointStateArrays) -> tuple:
     """(stamp [ns], names, position, velocity, effort) of a recorded JointState."""
-    if m.installed and m.type == JOINT_STATE:
+    if ch.installed and ch.type == JOINT_STATE:
         try:
-            return arrays(m.data)
+            return arrays(data)
         except ValueError:
             pass
-    msg = m.decode()
+    msg = ch.decoder(data)
     return (stamp_ns(msg.header.stamp), tuple(msg.name), np.asarray(msg.position, float),
             np.asarray(msg.velocity, float), np.asarray(msg.effort, float))
 
@@ -115,7 +125,8 @@ class Step:
     # /parameter_events (placed by the replay), ("applied", {name: value}, None) from the
     # controller's ~/applied_parameters (exactly here)
     events: list = field(default_factory=list)
-    estimate_message: object = None  # the recorded pi^ after this step (decoded on use)
+    estimate_message: object = None  # the recorded pi^ after this step: (Channel, CDR),
+    #                                  decoded on use
     sequence: int = 0
 
     @property
@@ -123,7 +134,7 @@ class Step:
         """The recorded pi^ after this step, or None."""
         m = self.estimate_message
         if m is not None and not isinstance(m, np.ndarray):
-            m = self.estimate_message = _array(m)
+            m = self.estimate_message = _array(*m)
         return m
 
 
@@ -157,7 +168,8 @@ class StreamStats:
 
 
 class StepStream:
-    """Feed messages in file order (`feed`), then `finish`; both yield ready Steps."""
+    """Route a file's channels through `route` (`McapRun.iter_routed`), then `finish`;
+    both yield ready Steps."""
 
     def __init__(self, joint_names, snapshot_ns: int, exact_changes: bool, lag: int = LAG,
                  aux_period: int = 1):
@@ -193,54 +205,93 @@ class StepStream:
         self.period = 0
         self.emitted = 0
         self.previous_hole = False
+        self._handlers = {STATE_TOPIC: self._on_state, COMMAND_TOPIC: self._on_command,
+                          REFERENCE_TOPIC: self._on_reference, ERROR_TOPIC: self._on_error,
+                          ESTIMATES_TOPIC: self._on_estimate,
+                          TRAJECTORY_TOPIC: self._on_trajectory}
+        if exact_changes:
+            self._handlers[APPLIED_TOPIC] = self._on_applied
+        else:
+            self._handlers[EVENTS_TOPIC] = self._on_parameter_event
 
     # --- input ------------------------------------------------------------------------
-    def feed(self, m):
-        """The steps this message completes (steps are given out only as the newest command
-        or reference number grows: `_ready`)."""
-        topic = m.topic
-        if topic == STATE_TOPIC:
-            self._state(m)
+    def route(self, topic: str, msg_type: str, installed: bool, decoder):
+        """The handler of one channel's messages (`McapRun.iter_routed`): the steps they
+        complete (given out only as the newest command or reference number grows:
+        `_ready`); None for a topic the steps do not use (skipped unread)."""
+        take = self._handlers.get(topic)
+        return None if take is None else partial(take, Channel(topic, msg_type, installed,
+                                                               decoder))
+
+    def _on_state(self, ch, sequence, log_time, publish_time, data):
+        stamp, names, position, velocity, _ = _joint_state(ch, data, self._state_arrays)
+        if not len(position) == len(velocity) == len(names):
             return ()
-        if topic in _PER_STEP and self.next is not None and m.sequence < self.next:
-            return ()  # the step was given out already (its parts came more than LAG late)
-        if topic == COMMAND_TOPIC:
-            tau, answered = _command(m) if self.decimated else (_array(m), None)
-            self.commands[m.sequence] = (tau, m.publish_time_ns, self.pending, answered)
-            self.pending = []
-            return self._seen(m.sequence)
-        if topic == REFERENCE_TOPIC and self.decimated:
-            stamp, _, q_d, v_d, a_d = _joint_state(m, self._reference_arrays)
-            self.by_stamp[stamp] = ((stamp, q_d, v_d, a_d), m.sequence)
-            self.stats.references += 1
+        if names != self._order[0]:
+            self._order = (names, None if not set(self.joint_names) <= set(names) else (
+                [names.index(j) for j in self.joint_names]))
+        order = self._order[1]
+        if order is None:
             return ()
-        if topic == REFERENCE_TOPIC:
-            stamp, _, q_d, v_d, a_d = _joint_state(m, self._reference_arrays)
-            self.references[m.sequence] = (stamp, q_d, v_d, a_d)
-            self.stats.references += 1
-            if m.sequence > self.last_reference:
-                self.last_reference = m.sequence
-            return self._seen(m.sequence)
-        if topic == ERROR_TOPIC:
-            self.errors[m.sequence] = m
+        if stamp <= self.last_stamp:
+            return ()  # a re-sent state answered already
+        if stamp not in self.states:
+            self._state_order.append(stamp)
+        if names != self.joint_names:
+            position, velocity = position[order], velocity[order]
+        self.states[stamp] = (position, velocity, data)
+        return ()
+
+    # a command, reference or error whose step was given out already (its parts came more
+    # than LAG late) is dropped
+    def _on_command(self, ch, sequence, log_time, publish_time, data):
+        if self.next is not None and sequence < self.next:
             return ()
-        if topic == ESTIMATES_TOPIC:
-            self.estimates.append((m.publish_time_ns, m))
-            self.estimating = True
+        tau, answered = _command(ch, data) if self.decimated else (_array(ch, data), None)
+        self.commands[sequence] = (tau, publish_time, self.pending, answered)
+        self.pending = []
+        return self._seen(sequence)
+
+    def _on_reference(self, ch, sequence, log_time, publish_time, data):
+        if self.next is not None and sequence < self.next:
             return ()
-        if topic == TRAJECTORY_TOPIC:
-            event = ("trajectory", _trajectory(m), m.data)
-            if not self.trajectory_seen and not self.emitted:
-                self.head.append(event)  # the first one reached the controller first
-            else:
-                self.pending.append(event)
-            self.trajectory_seen = True
-        elif topic == APPLIED_TOPIC and self.exact_changes:
-            msg = m.decode()
-            self.applied.append((stamp_ns(msg.stamp), _changes(msg)))
-        elif topic == EVENTS_TOPIC and not self.exact_changes and m.log_time_ns > \
-                self.snapshot_ns:
-            msg = m.decode()
+        stamp, _, q_d, v_d, a_d = _joint_state(ch, data, self._reference_arrays)
+        self.stats.references += 1
+        if self.decimated:
+            self.by_stamp[stamp] = ((stamp, q_d, v_d, a_d), sequence)
+            return ()
+        self.references[sequence] = (stamp, q_d, v_d, a_d)
+        if sequence > self.last_reference:
+            self.last_reference = sequence
+        return self._seen(sequence)
+
+    def _on_error(self, ch, sequence, log_time, publish_time, data):
+        if self.next is None or sequence >= self.next:
+            self.errors[sequence] = (ch, data)  # decoded where a state is rebuilt
+        return ()
+
+    def _on_estimate(self, ch, sequence, log_time, publish_time, data):
+        self.estimates.append((publish_time, (ch, data)))
+        self.estimating = True
+        return ()
+
+    def _on_trajectory(self, ch, sequence, log_time, publish_time, data):
+        event = ("trajectory", _trajectory(ch, data), data)
+        if not self.trajectory_seen and not self.emitted:
+            self.head.append(event)  # the first one reached the controller first
+        else:
+            self.pending.append(event)
+        self.trajectory_seen = True
+        return self._ready()
+
+    def _on_applied(self, ch, sequence, log_time, publish_time, data):
+        msg = ch.decoder(data)
+        self.applied.append((stamp_ns(msg.stamp), _changes(msg)))
+        return self._ready()
+
+    def _on_parameter_event(self, ch, sequence, log_time, publish_time, data):
+        if log_time > self.snapshot_ns:
+            msg = ch.decoder(data)
             if msg.node == "/" + CONTROLLER:
                 self.pending.append(("parameters", _changes(msg), None))
         return self._ready()
@@ -262,24 +313,6 @@ class StepStream:
         if out:  # the first trajectory recorded after the last command reached it first
             out[0].events[:0] = self.head
         return out
-
-    def _state(self, m) -> None:
-        stamp, names, position, velocity, _ = _joint_state(m, self._state_arrays)
-        if not len(position) == len(velocity) == len(names):
-            return
-        if names != self._order[0]:
-            self._order = (names, None if not set(self.joint_names) <= set(names) else (
-                [names.index(j) for j in self.joint_names]))
-        order = self._order[1]
-        if order is None:
-            return
-        if stamp <= self.last_stamp:
-            return  # a re-sent state answered already
-        if stamp not in self.states:
-            self._state_order.append(stamp)
-        if names != self.joint_names:
-            position, velocity = position[order], velocity[order]
-        self.states[stamp] = (position, velocity, m.data)
 
     def _seen(self, seq: int):
         if seq <= self.high:
@@ -368,7 +401,7 @@ class StepStream:
             if reference is None and references_every_step:
                 stats.inferred += 1
         elif reference is not None and error is not None:
-            error = _array(error)
+            error = _array(*error)
             q, v = reference[1] - error[:self.n], reference[2] - error[self.n:]
             stats.reconstructed += 1
         if trailing and q is None:
