@@ -12,19 +12,16 @@ import os
 import struct
 from dataclasses import dataclass
 from functools import partial
+from multiprocessing import get_context
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")  # files only, no display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from torque_control.errors import TorqueControlError
 
-from torque_control.errors import TorqueControlError  # noqa: E402
-
-from . import offline_replay, run_info  # noqa: E402
-from .contract import DIAGNOSTICS_TOPIC, STATE_TOPIC, stamp_ns  # noqa: E402
-from .decimate import Decimated  # noqa: E402
-from .mcap_reader import McapRun  # noqa: E402
+from . import offline_replay, run_info
+from .contract import DIAGNOSTICS_TOPIC, STATE_TOPIC, stamp_ns
+from .decimate import Decimated
+from .mcap_reader import McapRun
 
 _SATURATION_TOL = 1e-6  # [N m]
 _SIGNAL_LABELS = {"V": "V (Lyapunov)", "BtPzeta_norm": "||B^T P zeta||", "rho": "rho (bound)",
@@ -167,9 +164,78 @@ def _state_stamp(installed: bool, decoder, data: bytes) -> int:
     return stamp_ns(decoder(data).header.stamp)
 
 
+class _Beside:
+    """The offline replay of the file in a child process (its own pass over the file) while
+    this one reads the figures and draws: on two cores the report takes about the replay's
+    time, not the sum. On one core the replay runs here, when its result is asked for."""
+
+    def __init__(self, path: str):
+        self.path, self.child = path, None
+        if len(os.sched_getaffinity(0)) > 1:
+            context = get_context("fork")  # the loaded modules and model come along
+            self.pipe, end = context.Pipe(duplex=False)
+            self.child = context.Process(target=_replay_into, args=(path, end), daemon=True)
+            self.child.start()
+            end.close()
+
+    def result(self):
+        """The child's ReplayResult (or None); an error of the child's is raised here."""
+        if self.child is None:
+            return _replayed(self.path)
+        try:
+            kind, value = self.pipe.recv()
+        except EOFError:  # it died without a word (killed)
+            raise TorqueControlError(f"{self.path}: the replay beside the report ended "
+                                     f"with exit code {self.child.exitcode}") from None
+        finally:
+            self.pipe.close()
+            self.child.join()
+        if kind == "error":
+            raise value
+        return value
+
+    def stop(self) -> None:
+        """The report failed: the replay is not waited for."""
+        if self.child is not None and self.child.is_alive():
+            self.child.terminate()
+            self.child.join()
+
+
+def _replay_into(path: str, pipe) -> None:
+    try:
+        message = ("result", _replayed(path))
+    except BaseException as exc:  # handed to the parent, which raises it
+        message = ("error", exc)
+    try:
+        pipe.send(message)
+    except Exception as exc:  # an error that does not pickle: its line
+        pipe.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+    pipe.close()
+
+
+def _replayed(path: str):
+    """The replay of the file (its series kept for the plots); None where the file cannot
+    be replayed (the figures are still reported)."""
+    try:
+        return offline_replay.replay(offline_replay.load(path, strict=False))
+    except TorqueControlError:
+        return None
+
+
 def read(path: str, replay: bool = False):
     """The run's figures and plot series in one pass over the file; with `replay`, the
-    offline replay of the same steps in that pass too: (RunData, ReplayResult or None)."""
+    offline replay of the file beside it (`_Beside`): (RunData, ReplayResult or None)."""
+    beside = _Beside(path) if replay else None
+    try:
+        data = _read(path)
+    except BaseException:
+        if beside is not None:
+            beside.stop()
+        raise
+    return data, (beside.result() if beside is not None else None)
+
+
+def _read(path: str) -> RunData:
     recording = offline_replay.load(path, strict=False)
     run = McapRun(path, stream=True)
     n = recording.model.n
@@ -185,23 +251,8 @@ def read(path: str, replay: bool = False):
                 series.append((t, s.q, s.reference[0], s.tau, s))  # estimate decoded if kept
             yield s
 
-    result = None
-    if replay and recording.exact_changes:  # the replay streams: the same pass
-        stream = steps(recording.iter_steps(observe=messages))
-        try:
-            result = offline_replay.replay(recording, steps=stream)
-        except TorqueControlError:
-            result = None
-        for _ in stream:  # what the replay did not get to
-            pass
-    else:
-        for _ in steps(recording.iter_steps(observe=messages)):
-            pass
-        if replay:
-            try:
-                result = offline_replay.replay(recording)
-            except TorqueControlError:
-                result = None
+    for _ in steps(recording.iter_steps(observe=messages)):
+        pass
     run.truncated = recording.truncated
     if not figures.steps:
         raise TorqueControlError(f"{path}: no command recorded")
@@ -221,17 +272,28 @@ def read(path: str, replay: bool = False):
                    messages.periods, np.array(messages.compute).reshape(-1, 3),
                    messages.diagnostics, messages.missed,
                    recording.counts, figures.summary())
-    return data, result
+    return data
 
 
 # --- plots ------------------------------------------------------------------------------
+def _pyplot():
+    """matplotlib's pyplot on the Agg backend (files only, no display), imported when the
+    first plot is drawn (a second of start-up the replay beside it does not wait for)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def _short(name: str) -> str:
     return name.replace("lbr_iiwa_", "").replace("panda_", "")
 
 
 def _per_joint_figure(data: RunData, title: str):
     n = data.recording.model.n
-    fig, axes = plt.subplots(n, 1, figsize=(10, 1.6 * n + 1), sharex=True, squeeze=False)
+    fig, axes = _pyplot().subplots(n, 1, figsize=(10, 1.6 * n + 1), sharex=True, squeeze=False)
     fig.suptitle(title)
     return fig, axes[:, 0]
 
@@ -244,7 +306,7 @@ def _save(fig, out_dir: str, name: str) -> str:
     fig.subplots_adjust(left=0.1, right=0.98, bottom=0.7 / height, top=1 - 0.7 / height,
                         hspace=0.45)
     fig.savefig(path, dpi=90)
-    plt.close(fig)
+    _pyplot().close(fig)
     return path
 
 
@@ -262,7 +324,7 @@ def plot_tracking(data: RunData, out_dir: str) -> str:
 
 def plot_error(data: RunData, out_dir: str) -> str:
     e = data.q_d - data.q
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    fig, (ax1, ax2) = _pyplot().subplots(2, 1, figsize=(10, 7), sharex=True)
     fig.suptitle("Tracking error e = q_d - q")
     for i, name in enumerate(data.recording.model.joint_names):
         ax1.plot(data.t, 1e3 * e[:, i], label=_short(name), linewidth=1)
@@ -305,7 +367,7 @@ def plot_estimates(data: RunData, out_dir: str) -> str | None:
         return None
     t = data.t
     pi_0 = data.recording.model.pi
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    fig, (ax1, ax2) = _pyplot().subplots(2, 1, figsize=(10, 7), sharex=True)
     fig.suptitle(f"Parameter estimates pi^ ({pi_hat.shape[1]} values)")
     for b in range(pi_hat.shape[1] // 10):
         ax1.plot(t, pi_hat[:len(t), 10 * b], label=f"body {b + 1}", linewidth=1)
@@ -326,7 +388,7 @@ def plot_law_signals(data: RunData, result, out_dir: str) -> str | None:
     scalars = {k: v for k, v in signals.items() if v.ndim == 1}
     if not scalars:
         return None
-    fig, axes = plt.subplots(len(scalars), 1, figsize=(10, 1.8 * len(scalars) + 1),
+    fig, axes = _pyplot().subplots(len(scalars), 1, figsize=(10, 1.8 * len(scalars) + 1),
                              sharex=True, squeeze=False)
     fig.suptitle("Internal signals of the law (offline replay)")
     t = result.t
@@ -347,7 +409,7 @@ def plot_law_signals(data: RunData, result, out_dir: str) -> str | None:
 
 
 def plot_timing(data: RunData, out_dir: str) -> str:
-    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(10, 9))
+    fig, (ax1, ax2, ax3) = _pyplot().subplots(3, 1, figsize=(10, 9))
     fig.suptitle("Loop timing")
     if data.stamps_ns.size:
         wall = (data.state_log_ns - data.state_log_ns[0]) * 1e-9
@@ -442,13 +504,20 @@ def summary(data: RunData, result, plots: list[str]) -> str:
 
 
 def write_report(path: str, out_dir: str) -> str:
-    """Write the PNGs and `summary.md` into out_dir; return the summary's path."""
+    """Write the PNGs and `summary.md` into out_dir; return the summary's path. The replay
+    runs beside the figures' pass and the plots that do not need it (`_Beside`)."""
     os.makedirs(out_dir, exist_ok=True)
-    data, result = read(path, replay=True)
-    plots = [plot_tracking(data, out_dir), plot_error(data, out_dir),
-             plot_torques(data, out_dir), plot_estimates(data, out_dir),
-             plot_law_signals(data, result, out_dir),
-             plot_timing(data, out_dir)]
+    beside = _Beside(path)
+    try:
+        data = _read(path)
+        plots = [plot_tracking(data, out_dir), plot_error(data, out_dir),
+                 plot_torques(data, out_dir), plot_estimates(data, out_dir),
+                 plot_timing(data, out_dir)]
+    except BaseException:
+        beside.stop()
+        raise
+    result = beside.result()
+    plots.insert(4, plot_law_signals(data, result, out_dir))
     plots = [x for x in plots if x]
     summary_path = os.path.join(out_dir, "summary.md")
     with open(summary_path, "w", encoding="utf-8") as f:

@@ -1,0 +1,129 @@
+"""The replay's read path: channels routed (a topic nobody uses skipped unread, yet counted),
+JointStates read as arrays exactly as mcap_ros2 decodes them (the learned layout checked on
+every message), and the report's replay beside it giving what the replay gives."""
+
+import glob
+import os
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from numpy.testing import assert_array_equal
+from torque_control_runs import offline_replay, report
+from torque_control_runs.cdr_decode import JointStateArrays
+from torque_control_runs.cdr_encode import joint_state
+from torque_control_runs.contract import STATE_TOPIC
+from torque_control_runs.mcap_reader import McapRun
+
+FIXTURES = sorted(glob.glob(os.path.join(os.path.dirname(__file__), "..", "fixtures",
+                                         "*.mcap")))
+JOINT_STATE = "sensor_msgs/msg/JointState"
+
+
+@pytest.mark.parametrize("path", FIXTURES[:3], ids=os.path.basename)
+def test_joint_state_arrays_match_mcap_ros2_on_every_state(path):
+    readers, checked = {}, 0
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, msg in reader.iter_decoded_messages():
+            if schema.name != JOINT_STATE:
+                continue
+            read = readers.setdefault(channel.topic, JointStateArrays())  # one per stream
+            stamp, names, position, velocity, effort = read(message.data)
+            assert stamp == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            assert names == tuple(msg.name)
+            for got, expected in ((position, msg.position), (velocity, msg.velocity),
+                                  (effort, msg.effort)):
+                assert got.dtype == np.float64 and got.flags.writeable
+                assert_array_equal(got, np.asarray(expected, float))
+            checked += 1
+    assert checked > 2000  # states and references of 1500 steps
+
+
+def _state(names, position, velocity, effort, stamp=(3, 250)):
+    return joint_state({"header": {"stamp": {"sec": stamp[0], "nanosec": stamp[1]},
+                                   "frame_id": ""}, "name": names, "position": position,
+                        "velocity": velocity, "effort": effort})
+
+
+def _outcome(read, data):
+    try:
+        stamp, names, *arrays = read(data)
+    except ValueError:
+        return "refused"
+    return stamp, names, [a.tolist() for a in arrays]
+
+
+def test_a_learned_layout_is_checked_on_every_message():
+    """Messages of the learned length that differ where the layout lives are read as a
+    fresh reader reads them (which knows no layout), never through the learned one."""
+    names = [f"j{k}" for k in range(7)]
+    rng = np.random.default_rng(7)
+    x = rng.normal(size=(3, 8))
+    learned = _state(names, x[0, :7], x[1, :7], x[2, :7])
+    others = [
+        _state(names, x[0, :7], x[1, :7], x[2, :7], stamp=(-2, 999_999_999)),  # stamp only
+        _state(names, x[0, :8], x[1, :6], x[2, :7]),       # same length, other counts
+        _state(names, x[0, :7], x[1, :7], x[2, :6]),       # shorter
+        _state(names[:6] + ["k6"], x[0, :7], x[1, :7], x[2, :7]),  # other names, same size
+        _state(names, x[0, :7], x[1, :7], []),             # no effort
+        learned + b"\0" * 8,                               # bytes left over
+        learned[:-8],                                      # cut short
+        b"\x01\x00" + learned[2:],                         # big-endian header
+        learned,
+    ]
+    read = JointStateArrays()
+    assert _outcome(read, learned)[0] == 3 * 10**9 + 250
+    for k, data in enumerate(others):
+        assert _outcome(read, data) == _outcome(JointStateArrays(), data), k
+        read(learned)  # the learned layout again before the next one
+    assert _outcome(read, others[1])[2][0] == x[0, :8].tolist()
+
+
+def test_routed_reader_skips_channels_and_counts_them():
+    path = FIXTURES[0]
+    run, seen, asked = McapRun(path, stream=True), [], []
+
+    def route(topic, msg_type, installed, decoder):
+        asked.append(topic)
+        if topic != STATE_TOPIC:
+            return None  # skipped unread
+        return lambda sequence, log_time, publish_time, data: seen.append(data) or ()
+
+    assert list(run.iter_routed(route)) == []
+    everything = McapRun(path)
+    assert sorted(asked) == sorted(set(m.topic for m in everything.messages))
+    assert seen == [m.data for m in everything.topic(STATE_TOPIC)]
+    assert run.counts_read() == everything.counts()
+
+
+def _same_result(a, b) -> None:
+    assert_array_equal(a.deviation, b.deviation)
+    assert_array_equal(a.t, b.t)
+    assert_array_equal(a.tau, b.tau)
+    assert [(s.start_t, s.end_t, s.steps, s.exact) for s in a.segments] == \
+        [(s.start_t, s.end_t, s.steps, s.exact) for s in b.segments]
+    assert sorted(a.signals) == sorted(b.signals)
+    for name in a.signals:
+        assert_array_equal(a.signals[name], b.signals[name])
+
+
+@pytest.mark.parametrize("cores", [{0}, {0, 1}], ids=["one core", "two cores"])
+def test_the_reports_replay_is_the_replay(cores, monkeypatch):
+    path = os.path.join(os.path.dirname(__file__), "..", "fixtures",
+                        "passivity_adaptive.mcap")
+    monkeypatch.setattr(report.os, "sched_getaffinity", lambda pid: cores)
+    data, result = report.read(path, replay=True)
+    _same_result(result, offline_replay.replay(offline_replay.load(path)))
+    assert data.figures["steps"] == result.compared
+
+
+def test_an_error_of_the_replay_beside_is_the_reports(monkeypatch):
+    """The child's error reaches the report (the CLI makes it one line)."""
+    def broken(path):
+        raise ValueError("the replay broke")
+    monkeypatch.setattr(report, "_replayed", broken)  # the forked child has it too
+    monkeypatch.setattr(report.os, "sched_getaffinity", lambda pid: {0, 1})
+    with pytest.raises(ValueError, match="the replay broke"):
+        report.read(FIXTURES[0], replay=True)
