@@ -127,3 +127,62 @@ def test_an_error_of_the_replay_beside_is_the_reports(monkeypatch):
     monkeypatch.setattr(report.os, "sched_getaffinity", lambda pid: {0, 1})
     with pytest.raises(ValueError, match="the replay broke"):
         report.read(FIXTURES[0], replay=True)
+
+
+def _fields(step) -> tuple:
+    arrays = [step.q, step.v, step.tau, *(step.reference or ()), step.estimate]
+    return (step.stamp_ns, step.sequence, [None if a is None else a.tolist() for a in arrays],
+            [(kind, repr(payload)) for kind, payload, _ in step.events])
+
+
+def _lossy(tmp_path) -> str:
+    """passivity_adaptive with a gap (states and errors lost), a lost command and lost
+    estimates: steps the reader hands over as objects, not in its blocks."""
+    from test_fixtures import _copy_with_parameters, fixture
+
+    drops = {"/joint_states": (300, 309), "/controller/tracking_error": (300, 309),
+             "/controller/commands": (700, 702),
+             "/controller/parameter_estimates": (900, 1000)}
+
+    def keep(k, m):
+        first, last = drops.get(m.topic, (1, 0))
+        return not first <= m.sequence <= last
+    path = str(tmp_path / "lossy.mcap")
+    _copy_with_parameters(fixture("passivity_adaptive"), path, {}, keep)
+    return path
+
+
+@pytest.mark.parametrize("lossy", [False, True], ids=["whole", "lossy"])
+def test_the_steps_read_beside_are_the_steps(lossy, tmp_path, monkeypatch):
+    from torque_control_runs import steps_beside
+
+    monkeypatch.setattr(steps_beside.os, "sched_getaffinity", lambda pid: {0, 1})
+    path = _lossy(tmp_path) if lossy else FIXTURES[0]
+    here, beside = offline_replay.load(path), offline_replay.load(path)
+    expected = [_fields(s) for s in here.iter_steps()]
+    got = list(beside.iter_steps(beside=True))
+    assert all(s.state_data is None for s in got)  # not carried
+    assert [_fields(s) for s in got] == expected
+    assert (beside.stats, beside.types, beside.counts, beside.truncated) == \
+        (here.stats, here.types, here.counts, here.truncated)
+    if lossy:
+        assert here.stats.holes == 10 and here.stats.losses
+        assert sum(s.estimate is None for s in got) > 50
+
+
+def test_a_replay_that_stops_early_ends_its_reader(monkeypatch):
+    from torque_control_runs import steps_beside
+
+    monkeypatch.setattr(steps_beside.os, "sched_getaffinity", lambda pid: {0, 1})
+    children = []
+    start = steps_beside.get_context("fork").Process.start
+
+    def started(process):
+        children.append(process)
+        start(process)
+    monkeypatch.setattr(steps_beside.get_context("fork").Process, "start", started)
+    steps = offline_replay.load(FIXTURES[0]).iter_steps(beside=True)
+    next(steps)
+    assert children and children[0].is_alive()
+    steps.close()
+    assert not children[0].is_alive()

@@ -31,7 +31,7 @@ from torque_control.robots import ROBOTS
 from torque_control.trajectories import SampledTrajectory, from_points
 from torque_control.state_guard import StateRejected
 
-from . import run_info
+from . import run_info, steps_beside
 from .decimate import Decimated
 from .contract import CONTROLLER, NS, stamp_ns
 from .mcap_reader import McapRun
@@ -66,10 +66,15 @@ class Recording:
         return period if isinstance(period, int) and period > 1 else 1
     _steps: list | None = field(default=None, repr=False)
 
-    def iter_steps(self, observe: Callable | None = None):
+    def iter_steps(self, observe: Callable | None = None, beside: bool = False):
         """The steps, read from the file as they come (each pass reads it again). `observe`
         (the report) is a route as `McapRun.iter_routed` takes: its handlers get their
-        channels' messages of the pass too. `counts` afterwards: messages per topic."""
+        channels' messages of the pass too. `counts` afterwards: messages per topic.
+        `beside`: read by a child process where there are two cores (`steps_beside`;
+        without `state_data`)."""
+        if beside and observe is None and steps_beside.available():
+            yield from steps_beside.steps(self)
+            return
         run = McapRun(self.path, stream=True)
         stream = StepStream(self.model.joint_names, self.snapshot_ns, self.exact_changes,
                             aux_period=self.aux_period)
@@ -268,7 +273,7 @@ class ReplayResult:
         if len(self._rows) >= self.BLOCK:
             self._flush()
         if self.keep and self._series.due():
-            self._series.append((t, tau, step.tau, law_state()))
+            self._series.append((t, tau, np.array(step.tau), law_state()))  # not a view
         elif self.keep:
             self._series.skip()
 
@@ -415,7 +420,7 @@ def replay(recording: Recording, overrides: dict | None = None,
         raise TorqueControlError(f"unknown controller {parameters.get('controller_type')!r}; "
                                  f"valid names: {', '.join(law_names())}")
     if recording.exact_changes:  # placed by the controller: one streaming pass
-        return _run(recording, recording.iter_steps() if steps is None else steps,
+        return _run(recording, recording.iter_steps(beside=True) if steps is None else steps,
                     parameters, [], None, progress, tolerance, keep, overrides)[0]
     steps = recording.steps
     changes = [_Change(k, payload) for k, step in enumerate(steps)

@@ -174,7 +174,8 @@ class _Beside:
         if len(os.sched_getaffinity(0)) > 1:
             context = get_context("fork")  # the loaded modules and model come along
             self.pipe, end = context.Pipe(duplex=False)
-            self.child = context.Process(target=_replay_into, args=(path, end), daemon=True)
+            # not a daemon: the replay reads its steps in a child of its own (steps_beside)
+            self.child = context.Process(target=_replay_into, args=(path, end))
             self.child.start()
             end.close()
 

@@ -1,0 +1,131 @@
+"""A recording's steps read in a forked child process (ROS-free) and handed over in
+batches: on two cores the replay computes while the next steps are decompressed, decoded
+and paired (the reading was a fifth of a replay's time).
+
+A batch is a few numpy blocks (stamps, numbers; q, v, tau, q_d, v_d, a_d of each whole step;
+the recorded estimates, decoded by the child) and the rare rest as objects (events, steps
+with a lost or odd-sized part). The pipe holds a batch or two, so memory stays flat. The
+steps are those of `Recording.iter_steps`, but for `state_data` (None: the offline replay
+sends no states). After the last step the recording's `truncated`, `stats`, `types`,
+`counts` are the child's pass's; an error of the pass is raised where it happened.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+from multiprocessing import get_context
+
+import numpy as np
+
+from torque_control.errors import TorqueControlError
+
+from .step_stream import Step
+
+BATCH = 256  # steps per hand-over
+
+
+def available() -> bool:
+    """More than one core to run on (else the reading stays in this process)."""
+    return len(os.sched_getaffinity(0)) > 1
+
+
+def steps(recording):
+    """The steps of `recording.iter_steps()`, read by a child process."""
+    context = get_context("fork")  # the loaded modules and the model come along
+    receive, send = context.Pipe(duplex=False)
+    child = context.Process(target=_read_into, args=(recording, send), daemon=True)
+    child.start()
+    send.close()
+    n = recording.model.n
+    try:
+        while True:
+            try:
+                kind, value = receive.recv()
+            except EOFError:  # it died without a word (killed)
+                child.join()
+                raise TorqueControlError(f"{recording.path}: the step reader ended with exit "
+                                         f"code {child.exitcode}") from None
+            if kind == "steps":
+                yield from _unpacked(value, n)
+            elif kind == "end":
+                recording.truncated, recording.stats, recording.types, recording.counts = \
+                    value
+                return
+            else:
+                raise value
+    finally:  # also when the replay stops early: the reader is not waited for
+        receive.close()
+        if child.is_alive():
+            child.terminate()
+        child.join()
+
+
+def _read_into(recording, pipe) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends this
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    n = recording.model.n
+    try:
+        batch = []
+        for step in recording.iter_steps():
+            batch.append(step)
+            if len(batch) == BATCH:
+                pipe.send(("steps", _packed(batch, n)))
+                batch = []
+        if batch:
+            pipe.send(("steps", _packed(batch, n)))
+        message = ("end", (recording.truncated, recording.stats, recording.types,
+                           recording.counts))
+    except BaseException as exc:  # raised by the parent, at this point of the steps
+        message = ("error", exc)
+    try:
+        pipe.send(message)
+    except Exception as exc:  # an error that does not pickle: its line
+        pipe.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+    pipe.close()
+
+
+def _whole(step: Step, shape: tuple) -> bool:
+    return (step.q is not None and step.tau is not None and step.reference is not None
+            and step.q.shape == step.v.shape == step.tau.shape == step.reference[0].shape
+            == step.reference[1].shape == step.reference[2].shape == shape)
+
+
+def _packed(batch: list, n: int) -> tuple:
+    """(stamps, numbers, values (6, W, n) of the W whole steps (q, v, tau, q_d, v_d, a_d),
+    their estimates (W, p) or None, events {k: list}, the others {k: Step}), k the place
+    in the batch: the whole steps' arrays in blocks, the others as they are."""
+    whole = [s for s in batch if _whole(s, (n,))]
+    estimates = [s.estimate for s in whole]  # decoded here: the channel is the child's
+    sizes = {e.size for e in estimates if e is not None}
+    block = None
+    if len(sizes) == 1 and all(e is not None for e in estimates):
+        block = np.stack(estimates)
+    elif sizes:  # with and without estimates (a law switch): those with them as objects
+        whole = [s for s, e in zip(whole, estimates) if e is None]
+    values = np.stack([np.stack([s.q for s in whole]), np.stack([s.v for s in whole]),
+                       np.stack([s.tau for s in whole]),
+                       *(np.stack([s.reference[i] for s in whole]) for i in range(3))]) \
+        if whole else np.empty((6, 0, n))
+    regular, odd, events = {id(s) for s in whole}, {}, {}
+    for k, s in enumerate(batch):
+        if id(s) not in regular:
+            s.estimate_message, s.state_data = s.estimate, None
+            odd[k] = s
+        elif s.events:
+            events[k] = s.events
+    return (np.array([s.stamp_ns for s in batch], dtype=np.int64),
+            np.array([s.sequence for s in batch], dtype=np.int64), values, block, events,
+            odd)
+
+
+def _unpacked(batch: tuple, n: int):
+    stamps, numbers, values, estimates, events, odd = batch
+    rows = zip(*values, *(() if estimates is None else (estimates,)))
+    for k, (stamp, number) in enumerate(zip(stamps.tolist(), numbers.tolist())):
+        step = odd.get(k)
+        if step is None:
+            q, v, tau, q_d, v_d, a_d, *estimate = next(rows)
+            step = Step(stamp, q, v, tau, (q_d, v_d, a_d), None, events.get(k) or [],
+                        estimate[0] if estimate else None, number)
+        yield step
