@@ -11,8 +11,9 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from numpy.testing import assert_array_equal
 from torque_control_runs import offline_replay, report
-from torque_control_runs.cdr_decode import JointStateArrays
-from torque_control_runs.cdr_encode import joint_state
+from torque_control_runs.cdr_decode import (Float64ArrayData, JointStateArrays,
+                                            float64_array_data)
+from torque_control_runs.cdr_encode import float64_multi_array, joint_state
 from torque_control_runs.contract import STATE_TOPIC
 from torque_control_runs.mcap_reader import McapRun
 
@@ -79,6 +80,54 @@ def test_a_learned_layout_is_checked_on_every_message():
         assert _outcome(read, data) == _outcome(JointStateArrays(), data), k
         read(learned)  # the learned layout again before the next one
     assert _outcome(read, others[1])[2][0] == x[0, :8].tolist()
+
+
+@pytest.mark.parametrize("path", FIXTURES[:3], ids=os.path.basename)
+def test_float64_array_data_match_mcap_ros2_on_every_array(path):
+    readers, checked = {}, 0
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, msg in reader.iter_decoded_messages():
+            if schema.name != "std_msgs/msg/Float64MultiArray":
+                continue
+            values = readers.setdefault(channel.topic, Float64ArrayData())(message.data)
+            assert values.dtype == np.float64 and values.flags.writeable
+            assert_array_equal(values, np.asarray(msg.data, float))
+            checked += 1
+    assert checked >= 3000  # commands, errors (and estimates) of 1500 steps
+
+
+def _array(labels, data, offset=0):
+    return float64_multi_array({"layout": {"dim": [{"label": label, "size": 1, "stride": 1}
+                                                   for label in labels],
+                                           "data_offset": offset}, "data": data})
+
+
+def _array_outcome(read, data):
+    try:
+        return read(data).tolist()
+    except ValueError:
+        return "refused"
+
+
+def test_a_learned_array_layout_is_checked_on_every_message():
+    x = np.random.default_rng(3).normal(size=12).tolist()
+    learned = _array(["q1,q2", "state_ns:1000"], x[:7])
+    others = [
+        _array(["q1,q2", "state_ns:1001"], x[1:8], offset=3),  # values, label text
+        _array(["q1,q2,q3", "state_ns:1"], x[:7]),            # label lengths
+        _array(["q1,q2", "state_ns:1000", ""], x[:6]),         # one dim more, one value less
+        _array(["q1,q2", "state_ns:1000000000"], x[:6]),       # label longer, data shorter
+        _array(["q1,q2"], x[:9]),                              # one dim less
+        _array(["q1,q2", "state_ns:1000"], []),
+        learned + b"\0" * 8, learned[:-8], b"\x01\x00" + learned[2:],
+    ]
+    read = Float64ArrayData()
+    assert _array_outcome(read, learned) == x[:7]
+    for k, data in enumerate(others):
+        assert _array_outcome(read, data) == _array_outcome(
+            lambda d: float64_array_data(d)[0], data), k
+        read(learned)
 
 
 def test_routed_reader_skips_channels_and_counts_them():

@@ -175,6 +175,41 @@ def float64_array_data(data: bytes, label_prefix: bytes = b"") -> tuple:
     return values, label
 
 
+class Float64ArrayData:
+    """`float64_array_data(data)[0]` of one stream, its layout learned once: a message of the
+    same length whose dims count, label lengths and data count (one struct read, with the
+    encapsulation) are the learned ones is read at the learned offset."""
+
+    def __init__(self):
+        self._fast = None  # (length, head struct's unpack, its expected values, count, start)
+
+    def __call__(self, data: bytes) -> np.ndarray:
+        fast = self._fast
+        if fast is not None and len(data) == fast[0]:
+            if fast[1](data) == fast[2]:
+                return np.frombuffer(data, "<f8", fast[3], fast[4]).copy()
+        values = float64_array_data(data)[0]
+        self._learn(data, values.size)
+        return values
+
+    def _learn(self, data: bytes, count: int) -> None:
+        if not count:
+            return
+        (dims,) = _U32.unpack_from(data, 4)
+        at, pos = [4], 8  # the u32 fields that place the data: dims, label lengths, count
+        for _ in range(dims):
+            at.append(pos)
+            pos += 4 + _U32.unpack_from(data, pos)[0]
+            pos += -(pos - 4) % 4 + 8  # size, stride
+        at.append(pos + 4)  # after data_offset (4-aligned already)
+        start = pos + 8 + (-(pos + 8 - 4) % 8)
+        form, cur = "<H", 2
+        for offset in at:
+            form, cur = form + f"{offset - cur}xI", offset + 4
+        head = struct.Struct(form)
+        self._fast = (len(data), head.unpack_from, head.unpack_from(data), count, start)
+
+
 class JointStateArrays:
     """A JointState's (stamp [ns], names, position, velocity, effort) as arrays; the frame_id
     and names of the last message are kept (a stream sends the same joints every step), and

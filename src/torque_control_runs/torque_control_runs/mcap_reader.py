@@ -165,6 +165,8 @@ class McapRun:
 
 _RECORD_HEAD = struct.Struct("<BQ")
 _MESSAGE_HEAD = struct.Struct("<HIQQ")
+_RECORD_AND_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # a message record's first 31 bytes
+_UNKNOWN = object()  # a channel not asked about yet
 _CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression len
 _FOOTER = struct.Struct("<BQQQI")
 # Data-section records the replays use; the others (message / chunk indexes, statistics,
@@ -264,27 +266,33 @@ def _dispatch_chunk(body, on_record, handlers: dict, handler, counts: dict):
     end raises EndOfFile."""
     data = _decompressed(body)
     end, pos = len(data), 0
-    unpack_head, unpack_message = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
-    message = Opcode.MESSAGE
+    unpack_head, unpack_both = _RECORD_HEAD.unpack_from, _RECORD_AND_MESSAGE_HEAD.unpack_from
+    message, missing, both = Opcode.MESSAGE, handlers.get, _RECORD_AND_MESSAGE_HEAD.size
     while pos < end:
-        if pos + 9 > end:
+        if pos + both <= end:  # a message's heads read at once (the others' are ignored)
+            opcode, length, channel_id, sequence, log_time, publish_time = unpack_both(data,
+                                                                                       pos)
+        elif pos + 9 <= end:
+            opcode, length = unpack_head(data, pos)
+            if opcode == message:  # too short for a message's head: cut
+                raise EndOfFile()
+        else:
             raise EndOfFile()
-        opcode, length = unpack_head(data, pos)
-        pos += 9
-        stop = pos + length
-        if stop > end:
+        start = pos + 9
+        pos = start + length
+        if pos > end:
             raise EndOfFile()
         if opcode == message:
-            channel_id, sequence, log_time, publish_time = unpack_message(data, pos)
-            take = handlers[channel_id] if channel_id in handlers else handler(channel_id)
+            take = missing(channel_id, _UNKNOWN)
+            if take is _UNKNOWN:
+                take = handler(channel_id)
             counts[channel_id][1] += 1
             if take is not None:
-                out = take(sequence, log_time, publish_time, data[pos + 22:stop])
+                out = take(sequence, log_time, publish_time, data[start + 22:pos])
                 if out:
                     yield from out
         else:
-            on_record(opcode, data[pos:stop])
-        pos = stop
+            on_record(opcode, data[start:pos])
 
 
 def _decoder(schema: Schema, generic: DecoderFactory, fast: FastDecoders) -> tuple:

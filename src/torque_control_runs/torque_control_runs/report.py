@@ -18,7 +18,7 @@ import numpy as np
 
 from torque_control.errors import TorqueControlError
 
-from . import offline_replay, run_info
+from . import offline_replay, run_info, steps_beside
 from .contract import DIAGNOSTICS_TOPIC, STATE_TOPIC, stamp_ns
 from .decimate import Decimated
 from .mcap_reader import McapRun
@@ -192,7 +192,7 @@ class _Beside:
             self.pipe.close()
             self.child.join()
         if kind == "error":
-            raise value
+            raise steps_beside.rebuilt(value)
         return value
 
     def stop(self) -> None:
@@ -206,11 +206,8 @@ def _replay_into(path: str, pipe) -> None:
     try:
         message = ("result", _replayed(path))
     except BaseException as exc:  # handed to the parent, which raises it
-        message = ("error", exc)
-    try:
-        pipe.send(message)
-    except Exception as exc:  # an error that does not pickle: its line
-        pipe.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+        message = ("error", steps_beside.portable(exc))
+    pipe.send(message)
     pipe.close()
 
 

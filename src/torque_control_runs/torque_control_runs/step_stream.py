@@ -29,7 +29,8 @@ import numpy as np
 
 from torque_control.errors import TorqueControlError
 
-from .cdr_decode import JointStateArrays, float64_array_data, trajectory_point_arrays
+from .cdr_decode import (Float64ArrayData, JointStateArrays, float64_array_data,
+                         trajectory_point_arrays)
 from .contract import (APPLIED_TOPIC, COMMAND_STATE_LABEL, COMMAND_TOPIC, CONTROLLER,
                        ERROR_TOPIC, ESTIMATES_TOPIC, EVENTS_TOPIC, FLOAT_ARRAY, JOINT_STATE,
                        REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC, answered_state_ns,
@@ -56,6 +57,7 @@ class Channel:
     type: str
     installed: bool   # its schema is the installed definition (cdr_decode reads it)
     decoder: Callable  # CDR bytes -> message (mcap_ros2's, or the fast one)
+    arrays: Callable | None = None  # a Float64MultiArray's data (`Float64ArrayData`)
 
 
 def _trajectory(ch: Channel, data: bytes):
@@ -74,7 +76,7 @@ def _array(ch: Channel, data: bytes) -> np.ndarray:
     is the installed one and the bytes parse whole, else decoded."""
     if ch.installed and ch.type == FLOAT_ARRAY:
         try:
-            return float64_array_data(data)[0]
+            return ch.arrays(data) if ch.arrays is not None else float64_array_data(data)[0]
         except ValueError:
             pass
     return np.asarray(ch.decoder(data).data, dtype=float)
@@ -220,8 +222,10 @@ class StepStream:
         complete (given out only as the newest command or reference number grows:
         `_ready`); None for a topic the steps do not use (skipped unread)."""
         take = self._handlers.get(topic)
-        return None if take is None else partial(take, Channel(topic, msg_type, installed,
-                                                               decoder))
+        if take is None:
+            return None
+        arrays = Float64ArrayData() if installed and msg_type == FLOAT_ARRAY else None
+        return partial(take, Channel(topic, msg_type, installed, decoder, arrays))
 
     def _on_state(self, ch, sequence, log_time, publish_time, data):
         stamp, names, position, velocity, _ = _joint_state(ch, data, self._state_arrays)

@@ -12,7 +12,9 @@ sends no states). After the last step the recording's `truncated`, `stats`, `typ
 
 from __future__ import annotations
 
+import importlib
 import os
+import pickle
 import signal
 from multiprocessing import get_context
 
@@ -53,7 +55,7 @@ def steps(recording):
                     value
                 return
             else:
-                raise value
+                raise rebuilt(value)
     finally:  # also when the replay stops early: the reader is not waited for
         receive.close()
         if child.is_alive():
@@ -77,12 +79,38 @@ def _read_into(recording, pipe) -> None:
         message = ("end", (recording.truncated, recording.stats, recording.types,
                            recording.counts))
     except BaseException as exc:  # raised by the parent, at this point of the steps
-        message = ("error", exc)
-    try:
-        pipe.send(message)
-    except Exception as exc:  # an error that does not pickle: its line
-        pipe.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+        message = ("error", portable(exc))
+    pipe.send(message)
     pipe.close()
+
+
+def portable(exc: BaseException) -> tuple:
+    """An exception as another process rebuilds it (`rebuilt`): itself where it pickles
+    back, else its class, args and attributes (mcap's CRCValidationError's __init__ wants
+    other arguments than its args), else a RuntimeError with its line."""
+    try:
+        pickle.loads(pickle.dumps(exc))
+        return ("exception", exc)
+    except Exception:
+        pass
+    parts = (type(exc).__module__, type(exc).__qualname__, exc.args, dict(vars(exc)))
+    try:
+        pickle.loads(pickle.dumps(parts))
+        return ("parts", parts)
+    except Exception:
+        return ("exception", RuntimeError(f"{type(exc).__name__}: {exc}"))
+
+
+def rebuilt(portable_exc: tuple) -> BaseException:
+    kind, value = portable_exc
+    if kind == "exception":
+        return value
+    module, name, args, attributes = value
+    cls = getattr(importlib.import_module(module), name)
+    exc = cls.__new__(cls)
+    exc.args = args
+    exc.__dict__.update(attributes)
+    return exc
 
 
 def _whole(step: Step, shape: tuple) -> bool:
