@@ -175,7 +175,7 @@ class _Beside:
             context = get_context("fork")  # the loaded modules and model come along
             self.pipe, end = context.Pipe(duplex=False)
             # not a daemon: the replay reads its steps in a child of its own (steps_beside)
-            self.child = context.Process(target=_replay_into, args=(path, end))
+            self.child = context.Process(target=_replay_into, args=(path, end, self.pipe))
             self.child.start()
             end.close()
 
@@ -202,13 +202,13 @@ class _Beside:
             self.child.join()
 
 
-def _replay_into(path: str, pipe) -> None:
+def _replay_into(path: str, pipe, parents_end) -> None:
+    parents_end.close()  # so that a send fails once the parent is gone (steps_beside)
     try:
         message = ("result", _replayed(path))
     except BaseException as exc:  # handed to the parent, which raises it
         message = ("error", steps_beside.portable(exc))
-    pipe.send(message)
-    pipe.close()
+    steps_beside.send_last(pipe, message)
 
 
 def _replayed(path: str):

@@ -36,7 +36,7 @@ def steps(recording):
     """The steps of `recording.iter_steps()`, read by a child process."""
     context = get_context("fork")  # the loaded modules and the model come along
     receive, send = context.Pipe(duplex=False)
-    child = context.Process(target=_read_into, args=(recording, send), daemon=True)
+    child = context.Process(target=_read_into, args=(recording, send, receive), daemon=True)
     child.start()
     send.close()
     n = recording.model.n
@@ -63,7 +63,10 @@ def steps(recording):
         child.join()
 
 
-def _read_into(recording, pipe) -> None:
+def _read_into(recording, pipe, parents_end) -> None:
+    # the copy of the reading end closed: when the parent is gone, a send fails (EPIPE)
+    # instead of waiting forever (holding the parent's stdout open)
+    parents_end.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends this
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     n = recording.model.n
@@ -80,8 +83,17 @@ def _read_into(recording, pipe) -> None:
                            recording.counts))
     except BaseException as exc:  # raised by the parent, at this point of the steps
         message = ("error", portable(exc))
-    pipe.send(message)
-    pipe.close()
+    send_last(pipe, message)
+
+
+def send_last(pipe, message) -> None:
+    """A child's last message; a parent that is gone already (an error of its own) is not
+    an error of the child's (no traceback on the command's stderr)."""
+    try:
+        pipe.send(message)
+        pipe.close()
+    except OSError:  # EPIPE: nobody reads any more
+        pass
 
 
 def portable(exc: BaseException) -> tuple:
