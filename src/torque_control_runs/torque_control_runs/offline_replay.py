@@ -31,7 +31,7 @@ from torque_control.robots import ROBOTS
 from torque_control.trajectories import SampledTrajectory, from_points
 from torque_control.state_guard import StateRejected
 
-from . import run_info
+from . import run_info, steps_beside
 from .decimate import Decimated
 from .contract import CONTROLLER, NS, stamp_ns
 from .mcap_reader import McapRun
@@ -57,6 +57,7 @@ class Recording:
     period_ns: int = 1_000_000      # the plant's step (its recorded `dt`)
     stats: StreamStats | None = None  # after a pass over the steps
     types: dict = field(default_factory=dict)  # topic -> type, after a pass
+    counts: dict = field(default_factory=dict)  # topic -> messages, after a pass
 
     @property
     def aux_period(self) -> int:
@@ -65,21 +66,26 @@ class Recording:
         return period if isinstance(period, int) and period > 1 else 1
     _steps: list | None = field(default=None, repr=False)
 
-    def iter_steps(self, observe: Callable | None = None):
-        """The steps, read from the file as they come (each pass reads it again);
-        `observe(message)` is called with every message of the pass (the report)."""
+    def iter_steps(self, observe: Callable | None = None, beside: bool = False):
+        """The steps, read from the file as they come (each pass reads it again). `observe`
+        (the report) is a route as `McapRun.iter_routed` takes: its handlers get their
+        channels' messages of the pass too. `counts` afterwards: messages per topic.
+        `beside`: read by a child process where there are two cores (`steps_beside`;
+        without `state_data`)."""
+        if beside and observe is None and steps_beside.available():
+            yield from steps_beside.steps(self)
+            return
         run = McapRun(self.path, stream=True)
         stream = StepStream(self.model.joint_names, self.snapshot_ns, self.exact_changes,
                             aux_period=self.aux_period)
+        route = stream.route if observe is None else _both(observe, stream.route)
         try:
-            for m in run.iter_messages():
-                if observe is not None:
-                    observe(m)
-                yield from stream.feed(m)
+            yield from run.iter_routed(route)
             yield from stream.finish()
         except TorqueControlError as exc:
             raise TorqueControlError(f"{self.path}: {exc}") from None
         self.truncated, self.stats, self.types = run.truncated, stream.stats, run.types
+        self.counts = run.counts_read()
 
     @property
     def steps(self) -> list[Step]:
@@ -106,6 +112,21 @@ class Recording:
         stats = self._stats()
         holes = [loss.t for loss in stats.losses if loss.what.startswith("state lost")]
         return stats.holes, (holes[0] if holes else None)
+
+
+def _both(first: Callable, second: Callable) -> Callable:
+    """A route giving each channel's messages to `first`'s handler (an observer: it returns
+    nothing), then to `second`'s (whose steps are yielded)."""
+    def route(*channel):
+        a, b = first(*channel), second(*channel)
+        if a is None or b is None:
+            return b if a is None else a
+
+        def both(*message):
+            a(*message)
+            return b(*message)
+        return both
+    return route
 
 
 def playable_steps(recording: Recording) -> list[Step]:
@@ -252,7 +273,7 @@ class ReplayResult:
         if len(self._rows) >= self.BLOCK:
             self._flush()
         if self.keep and self._series.due():
-            self._series.append((t, tau, step.tau, law_state()))
+            self._series.append((t, tau, np.array(step.tau), law_state()))  # not a view
         elif self.keep:
             self._series.skip()
 
@@ -399,7 +420,7 @@ def replay(recording: Recording, overrides: dict | None = None,
         raise TorqueControlError(f"unknown controller {parameters.get('controller_type')!r}; "
                                  f"valid names: {', '.join(law_names())}")
     if recording.exact_changes:  # placed by the controller: one streaming pass
-        return _run(recording, recording.iter_steps() if steps is None else steps,
+        return _run(recording, recording.iter_steps(beside=True) if steps is None else steps,
                     parameters, [], None, progress, tolerance, keep, overrides)[0]
     steps = recording.steps
     changes = [_Change(k, payload) for k, step in enumerate(steps)
