@@ -10,7 +10,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from numpy.testing import assert_array_equal
-from torque_control_runs import offline_replay, report
+from torque_control_runs import offline_replay, report, steps_beside
 from torque_control_runs.cdr_decode import (Float64ArrayData, JointStateArrays,
                                             float64_array_data)
 from torque_control_runs.cdr_encode import float64_multi_array, joint_state
@@ -162,7 +162,7 @@ def _same_result(a, b) -> None:
 def test_the_reports_replay_is_the_replay(cores, monkeypatch):
     path = os.path.join(os.path.dirname(__file__), "..", "fixtures",
                         "passivity_adaptive.mcap")
-    monkeypatch.setattr(report.os, "sched_getaffinity", lambda pid: cores)
+    monkeypatch.setattr(steps_beside, "available", lambda: len(cores) > 1)
     data, result = report.read(path, replay=True)
     _same_result(result, offline_replay.replay(offline_replay.load(path)))
     assert data.figures["steps"] == result.compared
@@ -173,7 +173,7 @@ def test_an_error_of_the_replay_beside_is_the_reports(monkeypatch):
     def broken(path):
         raise ValueError("the replay broke")
     monkeypatch.setattr(report, "_replayed", broken)  # the forked child has it too
-    monkeypatch.setattr(report.os, "sched_getaffinity", lambda pid: {0, 1})
+    monkeypatch.setattr(steps_beside, "available", lambda: True)
     with pytest.raises(ValueError, match="the replay broke"):
         report.read(FIXTURES[0], replay=True)
 
@@ -203,9 +203,8 @@ def _lossy(tmp_path) -> str:
 
 @pytest.mark.parametrize("lossy", [False, True], ids=["whole", "lossy"])
 def test_the_steps_read_beside_are_the_steps(lossy, tmp_path, monkeypatch):
-    from torque_control_runs import steps_beside
 
-    monkeypatch.setattr(steps_beside.os, "sched_getaffinity", lambda pid: {0, 1})
+    monkeypatch.setattr(steps_beside, "available", lambda: True)
     path = _lossy(tmp_path) if lossy else FIXTURES[0]
     here, beside = offline_replay.load(path), offline_replay.load(path)
     expected = [_fields(s) for s in here.iter_steps()]
@@ -220,9 +219,8 @@ def test_the_steps_read_beside_are_the_steps(lossy, tmp_path, monkeypatch):
 
 
 def test_a_replay_that_stops_early_ends_its_reader(monkeypatch):
-    from torque_control_runs import steps_beside
 
-    monkeypatch.setattr(steps_beside.os, "sched_getaffinity", lambda pid: {0, 1})
+    monkeypatch.setattr(steps_beside, "available", lambda: True)
     children = []
     start = steps_beside.get_context("fork").Process.start
 

@@ -171,7 +171,7 @@ class _Beside:
 
     def __init__(self, path: str):
         self.path, self.child = path, None
-        if len(os.sched_getaffinity(0)) > 1:
+        if steps_beside.available():
             context = get_context("fork")  # the loaded modules and model come along
             self.pipe, end = context.Pipe(duplex=False)
             # not a daemon: the replay reads its steps in a child of its own (steps_beside)

@@ -16,6 +16,7 @@ import importlib
 import os
 import pickle
 import signal
+import threading
 from multiprocessing import get_context
 
 import numpy as np
@@ -28,8 +29,11 @@ BATCH = 256  # steps per hand-over
 
 
 def available() -> bool:
-    """More than one core to run on (else the reading stays in this process)."""
-    return len(os.sched_getaffinity(0)) > 1
+    """More than one core to run on, and no other Python thread (a fork copies only the
+    calling thread: a lock another thread holds stays taken in the child; a process with
+    an rclpy node spinning beside it, as the tests' probe, reads here): the command-line
+    replay and report. Else the reading stays in this process."""
+    return len(os.sched_getaffinity(0)) > 1 and threading.active_count() == 1
 
 
 def steps(recording):
