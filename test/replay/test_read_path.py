@@ -22,23 +22,28 @@ FIXTURES = sorted(glob.glob(os.path.join(os.path.dirname(__file__), "..", "fixtu
 JOINT_STATE = "sensor_msgs/msg/JointState"
 
 
-@pytest.mark.parametrize("path", FIXTURES[:3], ids=os.path.basename)
-def test_joint_state_arrays_match_mcap_ros2_on_every_state(path):
-    readers, checked = {}, 0
+def _decoded(path: str, schema_name: str):
+    """(topic, raw CDR, mcap_ros2's message) of every message of that type in the file."""
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for schema, channel, message, msg in reader.iter_decoded_messages():
-            if schema.name != JOINT_STATE:
-                continue
-            read = readers.setdefault(channel.topic, JointStateArrays())  # one per stream
-            stamp, names, position, velocity, effort = read(message.data)
-            assert stamp == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-            assert names == tuple(msg.name)
-            for got, expected in ((position, msg.position), (velocity, msg.velocity),
-                                  (effort, msg.effort)):
-                assert got.dtype == np.float64 and got.flags.writeable
-                assert_array_equal(got, np.asarray(expected, float))
-            checked += 1
+            if schema.name == schema_name:
+                yield channel.topic, message.data, msg
+
+
+@pytest.mark.parametrize("path", FIXTURES[:3], ids=os.path.basename)
+def test_joint_state_arrays_match_mcap_ros2_on_every_state(path):
+    readers, checked = {}, 0
+    for topic, data, msg in _decoded(path, JOINT_STATE):
+        read = readers.setdefault(topic, JointStateArrays())  # one per stream
+        stamp, names, position, velocity, effort = read(data)
+        assert stamp == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        assert names == tuple(msg.name)
+        for got, expected in ((position, msg.position), (velocity, msg.velocity),
+                              (effort, msg.effort)):
+            assert got.dtype == np.float64 and got.flags.writeable
+            assert_array_equal(got, np.asarray(expected, float))
+        checked += 1
     assert checked > 2000  # states and references of 1500 steps
 
 
@@ -85,15 +90,11 @@ def test_a_learned_layout_is_checked_on_every_message():
 @pytest.mark.parametrize("path", FIXTURES[:3], ids=os.path.basename)
 def test_float64_array_data_match_mcap_ros2_on_every_array(path):
     readers, checked = {}, 0
-    with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for schema, channel, message, msg in reader.iter_decoded_messages():
-            if schema.name != "std_msgs/msg/Float64MultiArray":
-                continue
-            values = readers.setdefault(channel.topic, Float64ArrayData())(message.data)
-            assert values.dtype == np.float64 and values.flags.writeable
-            assert_array_equal(values, np.asarray(msg.data, float))
-            checked += 1
+    for topic, data, msg in _decoded(path, "std_msgs/msg/Float64MultiArray"):
+        values = readers.setdefault(topic, Float64ArrayData())(data)
+        assert values.dtype == np.float64 and values.flags.writeable
+        assert_array_equal(values, np.asarray(msg.data, float))
+        checked += 1
     assert checked >= 3000  # commands, errors (and estimates) of 1500 steps
 
 

@@ -91,8 +91,10 @@ class Schedule:
         return self._factor(self.steps, self._start, now)
 
     def _factor(self, steps: int, since: float | None, now: float | None) -> float:
-        wall = (time.monotonic() if now is None else now) - (since or 0.0)
-        return steps * self.dt / wall if since is not None and wall > 0.0 else float("nan")
+        if since is None:
+            return float("nan")
+        wall = (time.monotonic() if now is None else now) - since
+        return steps * self.dt / wall if wall > 0.0 else float("nan")
 
     def values(self) -> tuple[dict, bool]:
         """(the status values, too many misses in the period); starts a new period."""
