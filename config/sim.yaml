@@ -15,7 +15,8 @@ plant:
     mode: lockstep                # or realtime (paced by the wall clock)
     command_topic: /controller/commands
     command_timeout: 0.05         # [s] wall, then the hold (gravity + stiff PD, nominal model)
-    command_max_age: 0.03         # [s] sim: realtime applies no answer to an older state
+    command_max_age: 0.005        # [s] sim: realtime applies no answer to an older state
+    stale_command: wait           # realtime: sim time waits for a late answer (or: hold)
     hold_stiffness: 25000.0       # [1/s^2] tau = g(q) + M(q) (kp (q_h - q) - kd v)
     hold_damping: 320.0           # [1/s] kd
 trajectory:

@@ -10,6 +10,8 @@ from ros_testing import EVERY_MESSAGE, STARTUP_TIMEOUT, stamp_ns
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from torque_control.model import RobotModel
+from torque_control_ros.conversions import float_array
+from torque_control_runs import array_layouts, contract
 
 MODEL = RobotModel.from_urdf("iiwa")
 Q0 = np.array([0.3, 0.5, -0.2, -1.0, 0.1, 0.4, 0.0])
@@ -87,3 +89,32 @@ def test_fresh_commands_are_applied_and_bad_ones_dropped(plant, node_processes, 
     last = list(plant.states[-50:])
     assert max(np.max(np.abs(np.array(b.effort) - hold_torque(a)))
                for a, b in consecutive_pairs(last)) < 1e-9
+
+
+def test_a_command_for_an_old_state_makes_the_plant_wait_for_the_answer(plant, node_processes,
+                                                                       probe):
+    """`stale_command` wait (the default): sim time stops while the latest command answers a
+    state more than command_max_age old, and goes on with the next fresh one."""
+    commands = probe.node.create_publisher(Float64MultiArray, "/controller/commands",
+                                           EVERY_MESSAGE)
+    probe.wait_for(lambda: commands.get_subscription_count() > 0, STARTUP_TIMEOUT,
+                   "the plant's subscription")
+    tau = MODEL.gravity(Q0)
+    old = stamp_ns(plant.states[0])  # far more than command_max_age (5 ms) ago
+    stale = float_array(tau, array_layouts.command_blocks(MODEL.joint_names)
+                        + ((contract.command_label(old), 1),))
+
+    def newest_after(seconds: float) -> int:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:  # faster than command_timeout: no watchdog hold
+            commands.publish(stale)
+            time.sleep(0.002)
+        return max(stamp_ns(m) for m in plant.states)
+
+    stopped = newest_after(0.5)
+    assert newest_after(0.5) == stopped  # no step in the second half second
+    assert "waiting for the controller" in node_processes.log(plant)
+    start = len(plant.states)
+    send_for(probe, commands, tau, 0.3)  # unnamed commands are fresh: the steps go on
+    probe.wait_for(lambda: len(plant.states) > start + 100, 5.0, "steps after the wait")
+    assert stamp_ns(plant.states[-1]) > stopped

@@ -1,7 +1,8 @@
 """Realtime mode under a CPU hog on both cores degrades instead of diverging (issue 10,
 item 4): plant (realtime, 1 kHz, the shipped run: iiwa, payload), trajectory and controller
-(passivity_adaptive) as processes, two busy-loop processes started by the test, for
-`TORQUE_CONTROL_HOG_SECONDS` (default 10 s in the suite; 30 s for docs/reliability.md).
+(passivity_adaptive) as processes, `TORQUE_CONTROL_HOGS` (default 2) busy-loop processes
+started by the test, for `TORQUE_CONTROL_HOG_SECONDS` (default 10 s in the suite; 30 s for
+docs/reliability.md).
 
 Before: 5-6 rad error, commands up to 1.3e5 N m for ~5 s, 68-89 % of states answered.
 Run twice: with plant and controller under SCHED_FIFO (`scheduling.fifo_priority` 80 and
@@ -9,9 +10,10 @@ Run twice: with plant and controller under SCHED_FIFO (`scheduling.fifo_priority
 the hog takes its share of the CPU from them. "No divergence" is asserted in both: from the
 hog's start on the arm is never further than ENVELOPE_MARGIN outside the motion's range, and
 over the last 2 s of the RECOVERY after the hog |e| is under RECOVERED_ERROR (see there),
-far below a diverging loop's 0.7-3.6 rad. A starved plant
-does not take its missed steps in a burst (`max_catch_up` 1): its sim time falls behind
-(the real-time factor is printed).
+far below a diverging loop's 0.7-3.6 rad. A starved plant does not take its missed steps
+in a burst (`max_catch_up` 1), and a step whose command answers a state more than 5 ms
+old waits for the answer (`stale_command` wait): its sim time falls behind (the real-time
+factor is printed).
 Also asserted: every command names the state it answers, every command and every applied
 torque within the torque limits, the plant keeps stepping and every node ends cleanly.
 Printed: the figures (misses, holds, max error, how far outside the motion's range, the
@@ -34,19 +36,24 @@ from torque_control_runs import contract
 from torque_control_sim.scenarios import build_scenario
 
 SECONDS = float(os.environ.get("TORQUE_CONTROL_HOG_SECONDS", "10"))
-HOGS = 2  # busy loops: one per core of the 2-core machine
+HOGS = int(os.environ.get("TORQUE_CONTROL_HOGS", "2"))  # busy loops: one per core
 # [s] wall before the hog, after it. The law's own start transient on this scenario (the
 # ROS-free harness, no load: max |e| 1.6 rad in the first second, 0.11 rad at 2-5 s, < 0.05
-# rad from 5 s on; the arm 0.54 rad outside the motion's range) is over before the hog.
+# rad from 5 s on; the arm 0.54 rad outside the motion's range) is over before the hog,
+# unless the machine was loaded before it (6 s wall were 4.6 s sim once, with 0.36 rad over
+# the last 2 s before the hog): the states judged start TRANSIENT s of sim time after the
+# law's first command at the earliest.
 WARMUP, RECOVERY = 6.0, 6.0
+TRANSIENT = 5.0  # [s] sim
 # Diverging, the arm leaves the motion's range (0.7-3.6 rad). Asserted: from the hog's start
-# never further than ENVELOPE_MARGIN outside the range (the law's own error at the extremes
-# is in it: 0.045-0.057 rad measured under normal scheduling, 0.01-0.017 under SCHED_FIFO),
-# and tracking again once the hog ends: over the last 2 s |e| < RECOVERED_ERROR, three times
-# the law's worst 2 s window from 4 s on in the ROS-free harness (0.044 rad, joint 7; the
-# windows go 0.017-0.044 with the phase of the motion) and 2.2 times this loop's worst
-# unloaded one (0.067 rad); after the hog the windows were 0.017-0.064 rad, one 0.0985.
-ENVELOPE_MARGIN = 0.1  # [rad]
+# never further than ENVELOPE_MARGIN outside the range, twice the law's own error at the
+# extremes under the hog (0.051-0.076 rad in 26 runs under normal scheduling, 2-4 busy
+# loops; 0.014-0.015 under SCHED_FIFO), and tracking again once the hog ends: over the last
+# 2 s |e| < RECOVERED_ERROR, three times the law's worst 2 s window from 4 s on in the
+# ROS-free harness (0.044 rad, joint 7; the windows go 0.017-0.044 with the phase of the
+# motion) and 2.2 times this loop's worst unloaded one (0.067 rad); after the hog the
+# windows were 0.029-0.0945 rad.
+ENVELOPE_MARGIN = 0.15  # [rad]
 RECOVERED_ERROR = 0.15  # [rad]
 PLANT = json.loads(os.environ.get("TORQUE_CONTROL_HOG_PLANT", "{}"))  # experiments
 CONTROLLER = json.loads(os.environ.get("TORQUE_CONTROL_HOG_CONTROLLER", "{}"))  # experiments
@@ -108,6 +115,7 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
                       trajectory={"robot": "iiwa", "duration": 3 * SECONDS + 60.0})
     statuses = probe.collect(DiagnosticArray, "/diagnostics", 100)
     probe.wait_for(lambda: loop.references, STARTUP_TIMEOUT, "the first answer")
+    started = stamp_ns(loop.references[0])  # the law's first command: its transient starts
     time.sleep(WARMUP)
     walls = [time.time()]  # the hog's start and end, wall clock
     hogs = start_hogs()
@@ -133,12 +141,13 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
     hog_from, hog_to = (sim_at(statuses, w) for w in walls)  # sim time, hog on and off
     hog_states = [m for m in states if hog_from <= stamp_ns(m) < hog_to]
     stamps, q, errors = tracking(states, loop.references)
-    after = stamps >= hog_from
+    judged_from = max(hog_from, started + int(TRANSIENT * 1e9))
+    after = stamps >= judged_from
     end = stamps[-1]
     recovered = errors[stamps > end - 2_000_000_000]  # the last 2 s (RECOVERY after)
     during = errors[after & (stamps <= end - 2_000_000_000)]
     before = errors[~after]
-    steady = errors[~after & (stamps >= hog_from - 2_000_000_000)]  # the 2 s before the hog
+    steady = errors[(stamps < hog_from) & (stamps >= hog_from - 2_000_000_000)]  # 2 s before it
     commands = np.array([m.data for m in loop.commands])
     applied = np.array([m.effort for m in states])
     answered = {contract.answered_state_ns(m.layout) for m in loop.commands}
@@ -154,7 +163,8 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
           f"for {SECONDS:g} s wall = {sim_seconds:.2f} s sim: {len(hog_states)} plant states "
           f"received, {answered_in_hog} answered "
           f"({100 * answered_in_hog / max(len(hog_states), 1):.1f} %); max |e| "
-          f"{peak(during):.4f} rad from the hog's start to 2 s before the end (RMS "
+          f"{peak(during):.4f} rad from the hog's start (+ "
+          f"{(judged_from - hog_from) * 1e-9:.2f} s: the transient) to 2 s before the end (RMS "
           f"{np.sqrt(np.mean(during ** 2)) if during.size else float('nan'):.4f}; before the hog "
           f"{peak(before):.4f}, over its last 2 s {peak(steady):.4f}); "
           f"furthest outside the motion's range "

@@ -12,16 +12,20 @@ Modes:
   8.5 % deadline misses in the bench's real-time run against 0.4-0.5 % now), with the
   latest command (zero-order hold) if it is fresh: a command that names the state it
   answers (`contract.command_label`) is applied while that state is at most
-  `command_max_age` (sim time) older than the one the step starts from; a command without
-  the name while it is at most `command_timeout` (wall) old. Otherwise the step holds
-  (below). `command_max_age` (default 0.03 s) is long enough for an answer a few steps
-  late: a stiff hold between two late answers kicks the arm (docs/reliability.md). A tick
-  that comes late takes one step (`max_catch_up`, default 1) and the schedule restarts
-  there: sim time falls behind wall time (the real-time factor on /diagnostics drops below
-  1, as Gazebo's does) instead of taking the missed steps in a burst. A burst is a stretch
-  of open loop no physical arm has (its physics is not starved when the computer is): with
-  20 such steps a starved passivity_adaptive loop left the motion's range by 0.7-2.5 rad
-  (docs/reliability.md).
+  `command_max_age` (sim time, default 0.005 s) older than the one the step starts from; a
+  command without the name while it is at most `command_timeout` (wall) old. A step whose
+  command is older waits for the answer (`stale_command` wait, the default): sim time
+  stops until it comes, so a starved controller slows the simulation down instead of
+  leaving the arm in open loop; after `max_wait` (0.5 s wall) without an answer, or
+  `command_timeout` without any command, the step holds (below). `stale_command` hold
+  holds at once and keeps sim time to the wall clock: a stiff hold between late answers
+  kicks the arm, and under a CPU hog the loop left the motion's range by 2.1 rad
+  (docs/reliability.md). A tick that comes late takes one step
+  (`max_catch_up`, default 1) and the schedule restarts there: sim time falls behind wall
+  time (the real-time factor on /diagnostics drops below 1, as Gazebo's does) instead of
+  taking the missed steps in a burst. A burst is a stretch of open loop no physical arm has
+  (its physics is not starved when the computer is): with 20 such steps a starved
+  passivity_adaptive loop left the motion's range by 0.7-2.5 rad (docs/reliability.md).
 - `lockstep`: one step per command answering the latest state, as fast as the loop goes;
   the run is deterministic. A command naming another state is dropped (counted, warned).
   It starts once `wait_for_subscribers` subscriptions of /joint_states (every one the graph
@@ -68,6 +72,7 @@ from .params import declare, declare_robot, describe
 from .robot_state import RobotStatePublisher
 
 MODES = ("realtime", "lockstep")
+STALE_COMMAND = ("wait", "hold")  # realtime: what a step whose command is too old does
 LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
 STATUS_PERIOD = 1.0  # [s] wall, /diagnostics
 
@@ -100,6 +105,11 @@ class PlantNode(Node):
             raise TorqueControlError(f"max_catch_up: expected an integer >= 1, got "
                                      f"{self.max_catch_up!r}")
         self.command_max_age_ns = contract.seconds_to_ns(p["command_max_age"])
+        if p["stale_command"] not in STALE_COMMAND:
+            raise TorqueControlError(f"stale_command: unknown {p['stale_command']!r}; use one "
+                                     f"of {STALE_COMMAND}")
+        self.wait_for_answer = p["stale_command"] == "wait"
+        self.max_wait = p["max_wait"]
         self.lockstep = p["mode"] == "lockstep"
         self.plant.reset(joint_vector("initial_positions", p["initial_positions"], self.n),
                          joint_vector("initial_velocities", p["initial_velocities"], self.n))
@@ -121,7 +131,8 @@ class PlantNode(Node):
         self.command_state_ns = None   # the stamp of the state it answers (None: unnamed)
         self.holding = False           # watchdog engaged (no command for command_timeout)
         self.held = None               # why the last step held: None, "stale", "timeout"
-        self.counts = {"steps": 0, "applied": 0, "stale": 0, "timeout": 0, "dropped": 0}
+        self.counts = {"steps": 0, "applied": 0, "stale": 0, "timeout": 0, "dropped": 0,
+                       "waited": 0}
         self.lockstep_steps = 0
         self._command_in = None  # when the command being stepped came (lockstep)
         self.critical = plant_status.CriticalPath()
@@ -134,6 +145,8 @@ class PlantNode(Node):
             self.steps_taken = 0
             self.schedule = plant_status.Schedule(self.dt)  # measured by the plant itself
             self._command_lock = threading.Lock()  # on_command (executor) vs the steps
+            self._answered = threading.Event()  # a command came (wakes a waiting step)
+            self._waiting = False  # the next step waits for an answer (counted once)
             self._stop = threading.Event()
             self._stepper = threading.Thread(target=self._run_schedule, name="plant steps",
                                              daemon=True)
@@ -168,9 +181,18 @@ class PlantNode(Node):
             ("command_timeout", 0.05, describe(
                 "no command for this long [s] (wall) -> hold: gravity compensation + damping",
                 lower=1e-3, upper=10.0, **ro)),
-            ("command_max_age", 0.03, describe(
+            ("command_max_age", 0.005, describe(
                 "realtime: a command answering a state older than this (sim time) [s] than "
-                "the step's is not applied: the step holds", lower=0.0, upper=10.0, **ro)),
+                "the step's is not applied (see stale_command)", lower=0.0, upper=10.0, **ro)),
+            ("stale_command", "wait", describe(
+                "realtime, a step whose command is older than command_max_age: wait (sim "
+                "time waits for the answer, up to max_wait) or hold (at once; "
+                "sim time keeps to the wall clock)", **ro)),
+            ("max_wait", 0.5, describe(
+                "realtime, stale_command wait: the longest a step waits for a late answer "
+                "[s] (wall; then it holds). Longer than command_timeout: the arm does not "
+                "move while sim time waits, and a hold entered at speed kicks it",
+                lower=1e-3, upper=10.0, **ro)),
             ("hold_stiffness", DEFAULT_STIFFNESS, describe(
                 "hold: tau = g(q) + M(q) (hold_stiffness (q_h - q) - hold_damping v) [1/s^2] "
                 "around the position where the hold started (nominal model)", lower=0.0,
@@ -219,6 +241,7 @@ class PlantNode(Node):
             with self._command_lock:
                 self.command, self.command_time, self.command_state_ns = (
                     tau, time.monotonic(), state_ns)
+            self._answered.set()
         if self.holding:
             self.holding = False
             self.get_logger().info("commands are back: watchdog hold released")
@@ -240,7 +263,12 @@ class PlantNode(Node):
                 if delay > 0.0:
                     time.sleep(delay)
                 with self._command_lock:
-                    self.realtime_tick()
+                    self._answered.clear()
+                    waiting = self._waits()
+                    if not waiting:
+                        self.realtime_tick()
+                if waiting:  # until the answer comes, or a step later to look again
+                    self._answered.wait(self.dt)
         except Exception as exc:  # raised in the executor (`_check_steps`) unless stopping
             if self.context.ok() and not self._stop.is_set():
                 self._step_error = exc
@@ -248,6 +276,23 @@ class PlantNode(Node):
     def _check_steps(self) -> None:
         if self._step_error is not None:
             raise self._step_error
+
+    def _waits(self) -> bool:
+        """Whether the next step waits for the answer to a newer state (`stale_command`)."""
+        self.tick_state_ns = self.state_ns
+        if not (self.wait_for_answer and self._stale()
+                and time.monotonic() - self.command_time <= self.max_wait):
+            self._waiting = False
+            return False
+        if not self._waiting:
+            self._waiting = True
+            self.counts["waited"] += 1
+            self.get_logger().warn(
+                f"waiting for the controller: the latest command answers the state of "
+                f"{(self.state_ns - self.command_state_ns) * 1e-6:.0f} ms ago (command_max_age"
+                f" {self.command_max_age_ns * 1e-9:g} s); {self.counts['waited']} of "
+                f"{self.counts['steps']} steps waited so far", throttle_duration_sec=1.0)
+        return True
 
     def realtime_tick(self) -> None:
         """The steps due by now on the wall-clock schedule: one, or after a late wake-up
@@ -307,10 +352,13 @@ class PlantNode(Node):
         """None when the latest command is fresh (see the module docstring), else why not."""
         if time.monotonic() - self.command_time > self.command_timeout:
             return "timeout"
-        if self.command_state_ns is not None and not (
-                0 <= self.tick_state_ns - self.command_state_ns <= self.command_max_age_ns):
-            return "stale"
-        return None
+        return "stale" if self._stale() else None
+
+    def _stale(self) -> bool:
+        """The latest command answers a state more than command_max_age older than the
+        tick's."""
+        return self.command_state_ns is not None and not (
+            0 <= self.tick_state_ns - self.command_state_ns <= self.command_max_age_ns)
 
     def resend_if_unanswered(self) -> None:
         if self.waiting_for:  # not started yet: the first answer must not be lost either
@@ -377,9 +425,9 @@ class PlantNode(Node):
         c = self.counts
         if not self.lockstep:
             self.get_logger().info(
-                f"realtime: {c['steps']} steps, {c['applied']} with a command, {c['stale']} "
-                f"held (command older than command_max_age), {c['timeout']} held (no "
-                f"command); deadline misses {self.schedule.misses} "
+                f"realtime: {c['steps']} steps, {c['applied']} with a command, {c['waited']} "
+                f"waited for it, {c['stale']} held (command older than command_max_age), "
+                f"{c['timeout']} held (no command); deadline misses {self.schedule.misses} "
                 f"({self.schedule.miss_percent():.3f} %), start lateness p99 "
                 f"{self.schedule.run.percentile_us(99):.0f} us, max "
                 f"{self.schedule.run.max * 1e6:.0f} us; real-time factor "
