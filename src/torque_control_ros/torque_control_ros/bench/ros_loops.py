@@ -191,10 +191,11 @@ def realtime(domain_id: int, seconds: float, record_path: str, fifo: bool) -> di
     steps, _ = _delta(plant, "steps on the schedule (total)")
     skipped, _ = _delta(plant, "steps skipped by a schedule restart (total)")
     applied, _ = _delta(plant, "applied (total)")
+    waited, _ = _delta(plant, "waited (total)")  # for an answer (`stale_command` wait)
     periods = [v for _, v in plant[1:]]
     return {"window_s": wall, "steps": int(steps), "expected_steps": int(round(wall / 1e-3)),
             "miss_percent": 100.0 * misses / max(steps + skipped, 1), "misses": int(misses),
-            "applied_percent": 100.0 * applied / max(steps, 1),
+            "applied_percent": 100.0 * applied / max(steps, 1), "waited": int(waited),
             "lateness_p99_us_run": float(last["start lateness p99 [us] (total)"]),
             "lateness_max_us_run": float(last["start lateness max [us] (total)"]),
             "lateness_p99_us_worst_second": max(
@@ -272,7 +273,8 @@ def run(sections, args, progress=print) -> dict:
                      f"lateness p99 {rt['lateness_p99_us_run']:.0f} us (whole run; worst "
                      f"second {rt['lateness_p99_us_worst_second']:.0f} us), max "
                      f"{rt['lateness_max_us_run']:.0f} us, vs the period 1000 us; steps with "
-                     f"a fresh command {rt['applied_percent']:.1f} %.", ""]}
+                     f"a fresh command {rt['applied_percent']:.1f} %; waits for a late "
+                     f"answer {rt['waited']} (each one misses a step or more).", ""]}
         from . import recording
 
         out.update(recording.sections(domain, path, seconds, args, progress))
