@@ -6,7 +6,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+import math
+
 import numpy as np
+from scipy.linalg import lapack
 
 from .. import bounds
 from ..gains import TorquePDGains, gain_field
@@ -54,7 +57,7 @@ class PassivityRobust(ControlLaw):
       systems): dpi in rho Sgn(w+), w+ = Y^T r+ the next step's, r+ = r_pred - dt M^-1 Y dpi,
       r_pred = r - dt M^-1 Kv r (M nominal): dpi = argmin_{||x|| <= rho} 1/2 x^T G x - w^T x,
       G = dt Y^T M^-1 Y, w = Y^T r_pred (`lyapunov.implicit_sign`; G's eigenpairs from the
-      n x n F F^T, F = sqrt(dt) L^-1 Y, M = L L^T). On the sliding surface r+ = 0
+      n x n generalized eigenproblem of Y Y^T and M). On the sliding surface r+ = 0
       (Y dpi = M r_pred / dt); off it dpi = rho w+/||w+||. The gain inside is M / dt, not
       (rho/eps) Y Y^T: no cap.
     Uniformly ultimately bounded error; V = 1/2 r^T M r + e^T Kp e (M nominal).
@@ -69,6 +72,7 @@ class PassivityRobust(ControlLaw):
         self.slotine_li = SlotineLi(self.gains.vector("kp", self.n),
                                     self.gains.vector("kv", self.n))
         self._implicit = self.gains.robust_term == "implicit"
+        self._eye = np.eye(self.n)  # V of `implicit_sign` in the eigen-coordinates
 
     def reset(self) -> None:
         self._dpi = np.zeros_like(self.model.pi)
@@ -79,33 +83,37 @@ class PassivityRobust(ControlLaw):
         Y = self.model.slotine_li_regressor(q, v, v_r, a_r)
         r = self.slotine_li.r
         w = Y.T @ r
-        self._w_norm = float(np.linalg.norm(w))
+        self._w_norm = math.sqrt(float(w @ w))
         if self._implicit:
-            z, self._inside = self._implicit_term(q, Y, r)
+            A = Y @ Y.T
+            z, self._inside = self._implicit_term(q, A, r)
             self._dpi = Y.T @ z
-            return Y @ self.model.pi + (Y @ Y.T) @ z + self.slotine_li.feedback()
+            return Y @ self.model.pi + A @ z + self.slotine_li.feedback()
         self._dpi, self._inside = boundary_layer(w, self.gains.rho, self.gains.eps)
         return Y @ (self.model.pi + self._dpi) + self.slotine_li.feedback()
 
-    def _implicit_term(self, q, Y, r):
-        """(z, on the surface) with dpi = Y^T z: the problem lives in the n-dimensional range
-        of Y^T. G = F^T F, F = sqrt(dt) L^-1 Y (M = L L^T); its nonzero eigenpairs come from
-        the n x n F F^T = dt L^-1 (Y Y^T) L^-T = U diag(s2) U^T, V = F^T U / sqrt(s2), and in
-        the coordinates x = V^T dpi the problem is `implicit_sign` with V = I:
-        c = V^T w = s2^-1/2 U^T sqrt(dt) L^-1 (Y Y^T) r_pred, dpi = V x = Y^T z,
-        z = sqrt(dt) L^-T U (x / sqrt(s2)). No n x 10 n product beyond Y Y^T."""
+    def _implicit_term(self, q, A, r):
+        """(z, on the surface) with dpi = Y^T z, A = Y Y^T: the problem lives in the
+        n-dimensional range of Y^T. G = F^T F, F = sqrt(dt) L^-1 Y (M = L L^T); its nonzero
+        eigenpairs come from the n x n F F^T = dt L^-1 A L^-T = U diag(s2) U^T, V = F^T U /
+        sqrt(s2), and in the coordinates x = V^T dpi the problem is `implicit_sign` with
+        V = I: c = V^T w = s2^-1/2 U^T sqrt(dt) L^-1 A r_pred, dpi = V x = Y^T z,
+        z = sqrt(dt) L^-T U (x / sqrt(s2)). U and s2 from one generalized eigenproblem,
+        A X = M X diag(s2 / dt) (LAPACK dsygv): X = L^-T U, X^T M X = I, so M^-1 = X X^T
+        (one call instead of a Cholesky factor, its inverse and an eigh: 24 -> 7 us)."""
         dt = self.gains.period
-        L_inv = np.linalg.inv(np.linalg.cholesky(self.model.mass_matrix(q)))  # n x n
-        r_pred = r - dt * (L_inv.T @ (L_inv @ (self.slotine_li.kv * r)))
-        A = Y @ Y.T
-        s2, U = np.linalg.eigh(dt * (L_inv @ A @ L_inv.T))
+        lam, X, info = lapack.dsygv(A, self.model.mass_matrix(q), itype=1, jobz="V",
+                                    uplo="L")
+        if info:
+            raise np.linalg.LinAlgError(f"M(q) not positive definite (dsygv info {info})")
+        r_pred = r - dt * (X @ (X.T @ (self.slotine_li.kv * r)))  # M^-1 = X X^T
+        s2 = dt * lam
         keep = s2 > 1e-12 * s2[-1]
         if not keep.all():
-            s2, U = s2[keep], U[:, keep]
-        root = np.sqrt(s2)
-        scaled = (np.sqrt(dt) * L_inv.T) @ U / root  # z = scaled @ x
+            s2, X = s2[keep], X[:, keep]
+        scaled = X * (math.sqrt(dt) / np.sqrt(s2))  # z = scaled @ x
         c = scaled.T @ (A @ r_pred)
-        x, inside = implicit_sign(c, s2, np.eye(len(s2)), self.gains.rho)
+        x, inside = implicit_sign(c, s2, self._eye[:len(s2), :len(s2)], self.gains.rho)
         return scaled @ x, inside
 
     def lyapunov(self) -> float:
