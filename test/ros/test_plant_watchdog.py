@@ -111,8 +111,8 @@ def test_a_command_for_an_old_state_makes_the_plant_wait_for_the_answer(plant, n
             time.sleep(0.002)
         return max(stamp_ns(m) for m in plant.states)
 
-    stopped = newest_after(0.5)
-    assert newest_after(0.5) == stopped  # no step in the second half second
+    stopped = newest_after(1.0)  # the states stepped before the wait have all come by then
+    assert newest_after(0.5) == stopped  # no step in the next half second
     assert "waiting for the controller" in node_processes.log(plant)
     start = len(plant.states)
     send_for(probe, commands, tau, 0.3)  # unnamed commands are fresh: the steps go on
