@@ -207,13 +207,18 @@ def test_state_reports_a_lyapunov_value(model, name):
 @given(seed=seeds, rho=st.floats(1e-3, 1e3), scale=st.floats(1e-3, 1e3))
 def test_implicit_sign_solves_the_backward_euler_inclusion(seed, rho, scale):
     """x in rho Sgn(w_pred - G x): on the surface (w+ = 0) inside the ball, else ||x|| = rho
-    and x parallel to w+; x minimizes 1/2 x^T G x - w^T x over the ball."""
+    and x parallel to w+; x minimizes 1/2 x^T G x - w^T x over the ball; the same x from
+    the problem in G's eigen-coordinates."""
     rng = np.random.default_rng(seed)
     A = rng.normal(size=(5, 5))
     G = A @ A.T + 0.1 * np.eye(5)
     s2, V = np.linalg.eigh(G)
     w = scale * rng.normal(size=5)
     x, on_surface = implicit_sign(w, s2, V, rho)
+    # the same problem in G's eigen-coordinates (V None: passivity_robust's call)
+    x_eig, on_surface_eig = implicit_sign(V.T @ w, s2, None, rho)
+    assert on_surface_eig == on_surface
+    assert_allclose(V @ x_eig, x, atol=1e-12 * (1 + rho))
     w_next = w - G @ x
     assert np.linalg.norm(x) <= rho * (1 + 1e-9)
     if on_surface:

@@ -6,6 +6,8 @@ zeta = [e; ed], A = [[0, I], [-Kp, -Kv]], B = [[0], [I]], A^T P + P A = -Q (Q = 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg
 
@@ -39,13 +41,14 @@ def boundary_layer(w: np.ndarray, rho: float, eps: float) -> tuple[np.ndarray, b
     return (rho / eps) * w, True
 
 
-def implicit_sign(w_pred: np.ndarray, s2: np.ndarray, V: np.ndarray, rho: float,
+def implicit_sign(w_pred: np.ndarray, s2: np.ndarray, V: np.ndarray | None, rho: float,
                   iterations: int = 30) -> tuple[np.ndarray, bool]:
     """Implicit (backward-Euler) discretization of the set-valued term x in rho Sgn(w):
     x = rho w+/||w+|| if w+ != 0, else any ||x|| <= rho, with w+ = w_pred - G x the next step's
     w (Acary and Brogliato, Systems & Control Letters 59, 2010). Returns (x, on_surface).
 
-    G = V diag(s2) V^T (s2 > 0, V orthonormal columns) is the one-step sensitivity of w to x.
+    G = V diag(s2) V^T (s2 > 0, V orthonormal columns; None: the identity, w_pred and x
+    already in G's eigen-coordinates) is the one-step sensitivity of w to x.
     The inclusion is the optimality condition of the small projection
         x = argmin_{||x|| <= rho} 1/2 x^T G x - w_pred^T x
     (KKT: w_pred - G x = mu x / rho, mu >= 0). Closed form on the surface: x = G^+ w_pred when
@@ -53,21 +56,22 @@ def implicit_sign(w_pred: np.ndarray, s2: np.ndarray, V: np.ndarray, rho: float,
     the secular equation ||x(mu)|| = rho, x(mu) = V (c / (s2 + mu)), c = V^T w_pred, by
     Newton on 1/||x(mu)|| - 1/rho (concave, increasing: monotone from mu = 0).
     """
-    c = V.T @ w_pred
+    c = w_pred if V is None else V.T @ w_pred
     x = c / s2
-    norm = float(np.linalg.norm(x))
+    norm = math.sqrt(float(x @ x))  # (np.linalg.norm: several times the time here)
     if norm <= rho:
-        return V @ x, True
+        return (x if V is None else V @ x), True
     if rho <= 0.0:
-        return np.zeros(V.shape[0]), False
+        return np.zeros(len(x) if V is None else V.shape[0]), False
     mu = 0.0
     for _ in range(iterations):
         d = s2 + mu
         x = c / d
-        norm = float(np.linalg.norm(x))
+        norm = math.sqrt(float(x @ x))
         phi = 1.0 / norm - 1.0 / rho
         if abs(phi) * rho < 1e-12:
             break
         dnorm = -float(np.sum(c * c / d ** 3)) / norm
         mu = max(0.0, mu + phi * norm ** 2 / dnorm)  # Newton: mu - phi / phi'
-    return V @ (x * (rho / norm)), False
+    x = x * (rho / norm)
+    return (x if V is None else V @ x), False

@@ -72,7 +72,6 @@ class PassivityRobust(ControlLaw):
         self.slotine_li = SlotineLi(self.gains.vector("kp", self.n),
                                     self.gains.vector("kv", self.n))
         self._implicit = self.gains.robust_term == "implicit"
-        self._eye = np.eye(self.n)  # V of `implicit_sign` in the eigen-coordinates
 
     def reset(self) -> None:
         self._dpi = np.zeros_like(self.model.pi)
@@ -108,12 +107,12 @@ class PassivityRobust(ControlLaw):
             raise np.linalg.LinAlgError(f"M(q) not positive definite (dsygv info {info})")
         r_pred = r - dt * (X @ (X.T @ (self.slotine_li.kv * r)))  # M^-1 = X X^T
         s2 = dt * lam
-        keep = s2 > 1e-12 * s2[-1]
-        if not keep.all():
+        if not s2[0] > 1e-12 * s2[-1]:  # ascending: the smallest decides
+            keep = s2 > 1e-12 * s2[-1]
             s2, X = s2[keep], X[:, keep]
         scaled = X * (math.sqrt(dt) / np.sqrt(s2))  # z = scaled @ x
         c = scaled.T @ (A @ r_pred)
-        x, inside = implicit_sign(c, s2, self._eye[:len(s2), :len(s2)], self.gains.rho)
+        x, inside = implicit_sign(c, s2, None, self.gains.rho)  # V = I in these coordinates
         return scaled @ x, inside
 
     def lyapunov(self) -> float:
