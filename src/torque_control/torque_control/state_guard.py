@@ -192,6 +192,7 @@ class EstimateWatch:
             return False
         law.pi_hat = estimate.pi_0 if entry[1] is None else entry[1]  # projected by the law
         estimate.rate[:] = 0.0   # a non-finite rate would spoil the next Euler step again
+        estimate.tracking[:] = 0.0
         self.resets += 1
         return True
 

@@ -125,10 +125,12 @@ class ParameterEstimate:
         self.pi_0 = pi_0.copy()
         self.pi_hat = pi_0.copy()
         self.rate = np.zeros_like(pi_0)
+        self.tracking = np.zeros_like(pi_0)  # the tracking gradient's part of `rate`
         self.floor = FLOOR * _central_trace(pi_0.reshape(-1, 10))
         self._margin = np.zeros((len(self.floor), 4, 4))
         self._margin[:, 1:, 1:] = self.floor[:, None, None] * np.eye(3)
         self.repairs = 0  # bodies the certificate refused, in total
+        self.frozen = 0  # steps whose tracking gradient was dropped, in total
         self.reset()
 
     def configure(self, gains: AdaptationGains, n: int) -> None:
@@ -144,11 +146,25 @@ class ParameterEstimate:
     def reset(self) -> None:
         self.pi_hat[:] = self.pi_0
         self.rate[:] = 0.0
+        self.tracking[:] = 0.0
         self._t_prev = None
 
     def get_state(self) -> dict:
         """pi^, its rate and the time of the last call (Gamma and the box: the gains)."""
-        return copied_attributes(self, ("pi_hat", "rate", "_t_prev", "repairs"))
+        return copied_attributes(self, ("pi_hat", "rate", "tracking", "_t_prev", "repairs",
+                                         "frozen"))
+
+    def set_rate(self, tracking: np.ndarray, prediction: np.ndarray | None) -> None:
+        """pi^_dot for the next `advance`: the tracking gradient plus the prediction-error
+        term (None: off or frozen). Keeps `tracking` (the caller's new array)."""
+        self.tracking = tracking
+        self.rate = tracking if prediction is None else tracking + prediction
+
+    def drop_tracking(self) -> None:
+        """Freeze the tracking gradient of the last step (its command was not applied)."""
+        self.rate = self.rate - self.tracking
+        self.tracking = np.zeros_like(self.rate)
+        self.frozen += 1
 
     def set_state(self, state: dict) -> None:
         put_attributes(self, state)
@@ -228,6 +244,7 @@ class ParameterEstimate:
         Without t, the next `advance` keeps it too and still sees the step's real dt."""
         self.seed(pi_hat)
         self.rate[:] = 0.0
+        self.tracking[:] = 0.0
         if t is not None:
             self._t_prev = t
 
@@ -279,6 +296,11 @@ def make_consistent(bodies: np.ndarray, floor, lift=None) -> int:
     return int(refused.sum())
 
 
+# A joint this close to a position limit [rad or m] may be on its stop, whose constraint
+# torque no rigid-body model holds (PyBullet's stops: up to 25000 N m of prediction error).
+STOP_MARGIN = 1e-3
+
+
 class PredictionError:
     """The normalized prediction-error gradient both adaptive laws add (composite update):
 
@@ -292,27 +314,44 @@ class PredictionError:
     step drives pi^ to explain a torque that was never applied (the saturation scenario).
     The step is stable for beta dt < 2 whatever the size of Y_p (the normalization), and V gains
     -beta eps_p^T eps_p / (nu + ...) <= 0: the torque error drives pi^ directly, not only the
-    tracking error the feedback keeps small."""
+    tracking error the feedback keeps small.
+
+    Off where the model does not hold: a step from or to a state with a joint within
+    STOP_MARGIN of a position limit (a stop's constraint torque is in (v - v_-)/dt but in
+    no Y pi). On the compute bench's states every eps_p above 1e-6 N m was such a step
+    (537 on the iiwa, up to 25188 N m; 7833 of 10000 on the 6-joint arm)."""
 
     def __init__(self, model):
         self.model = model
+        lower, upper = model.limits.lower, model.limits.upper
+        margin = np.minimum(STOP_MARGIN, 0.25 * (upper - lower))
+        self._off_stops = (lower + margin, upper - margin)
         self.reset()
 
     def reset(self) -> None:
         self._prev = None
+        self._at_stop = False  # of the state of the last `rate` call
         self.norm = 0.0  # ||eps_p|| of the last step [N m]
 
     def get_state(self) -> dict:
-        return copied_attributes(self, ("_prev", "norm"))
+        return copied_attributes(self, ("_prev", "_at_stop", "norm"))
 
     def set_state(self, state: dict) -> None:
         put_attributes(self, state)
 
+    def at_stop(self, q) -> bool:
+        lo, hi = self._off_stops
+        return bool((q <= lo).any() or (q >= hi).any())
+
     def rate(self, q, v, dt, estimate: "ParameterEstimate", gains) -> np.ndarray | None:
-        """The term's contribution to pi^_dot (None on the first step or when off)."""
+        """The term's contribution to pi^_dot (None on the first step, when off, or at a
+        stop)."""
+        self._at_stop = self.at_stop(q)
         if self._prev is None or not dt > 0.0 or gains.prediction_rate == 0.0:
             return None
-        q_p, v_p, tau_p = self._prev
+        q_p, v_p, tau_p, stop_p = self._prev
+        if stop_p or self._at_stop:
+            return None
         Y = self.model.regressor(q_p, v_p, (v - v_p) / dt)
         eps = Y @ estimate.pi_hat - tau_p
         self.norm = math.sqrt(float(eps @ eps))  # (np.linalg.norm: 5x the time here)
@@ -321,18 +360,40 @@ class PredictionError:
         return (-gains.prediction_rate / norm) * (estimate.gamma_inv * (Y.T @ eps))
 
     def remember(self, q, v, tau) -> None:
-        self._prev = (q.copy(), v.copy(), np.array(tau, dtype=float))
+        """The state of this step's `rate` call and its command."""
+        self._prev = (q.copy(), v.copy(), np.array(tau, dtype=float), self._at_stop)
 
-    def applied(self, tau) -> None:
-        """The torque applied for the last remembered state (it replaces the command)."""
-        if self._prev is not None:
-            self._prev[2][:] = tau
+    def applied(self, tau) -> bool:
+        """The torque applied for the last remembered state (it replaces the command).
+        Returns whether the model held there: the command applied unchanged (not clipped,
+        rate limited, changed by the QP or blended) and no joint at a stop."""
+        if self._prev is None:
+            return True
+        command = self._prev[2]
+        # exact: the controller and the plant pass an unchanged command on bit for bit
+        held = not (self._prev[3] or (tau != command).any())
+        command[:] = tau
+        return held
 
 
 class WithParameterEstimate:
-    """`pi_hat` of an adaptive law (its `estimate`): read, or seeded from another law's."""
+    """`pi_hat` of an adaptive law (its `estimate`): read, or seeded from another law's; and
+    the applied torque's use (`observe_applied`)."""
 
     estimate: ParameterEstimate
+    prediction: PredictionError
+
+    def observe_applied(self, tau: np.ndarray) -> None:
+        """tau_p of the prediction error; and where the model did not hold (the command
+        clipped or changed, or a joint at a stop) the step's tracking gradient is frozen:
+        it assumes the law's own torque made the tracking error (the closed loop
+        M r_dot + (C + Kv) r = -Y pi~ gains the unmodelled M^-1 (tau_applied - tau) term
+        otherwise, and pi^ winds up on it: conditional integration, as an integrator's
+        anti-windup). On the compute bench's states (another law's run, saturated and on
+        the stops) the tracking gradient took pi^ to the box's edge, half its width from the
+        truth, and the certificate refused 2370 bodies in 10000 steps."""
+        if not self.prediction.applied(tau):
+            self.estimate.drop_tracking()
 
     @property
     def pi_hat(self) -> np.ndarray:

@@ -163,10 +163,8 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
         self._w_norm = math.sqrt(float(w @ w))
         # Phi^T w = Y^T M^-1 w (M symmetric): one solve with a vector, not with Y.
         Phi_T_w = self.model.regressor(q, v, a).T @ self._solve_guarded(q, w)
-        self.estimate.rate[:] = self.estimate.gamma_inv * Phi_T_w
-        prediction = self.prediction.rate(q, v, dt, self.estimate, self.gains)
-        if prediction is not None:
-            self.estimate.rate += prediction
+        self.estimate.set_rate(self.estimate.gamma_inv * Phi_T_w,
+                               self.prediction.rate(q, v, dt, self.estimate, self.gains))
         y = a_d + self.kv * ed + self.kp * e
         if self._fallback:  # M y + C^ v + g^
             tau = self.model.mass_matrix(q) @ y + est.inverse_dynamics(q, v, np.zeros(self.n))
@@ -174,9 +172,6 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
             tau = est.inverse_dynamics(q, v, y)
         self.prediction.remember(q, v, tau)
         return tau
-
-    def observe_applied(self, tau: np.ndarray) -> None:
-        self.prediction.applied(tau)
 
     def lyapunov(self) -> float:
         return float(self._zeta @ self.P @ self._zeta) + self.estimate.lyapunov_term(

@@ -62,16 +62,11 @@ class PassivityAdaptive(WithParameterEstimate, ControlLaw):
         dt = self.estimate.advance(t)
         v_r, a_r = self.slotine_li.update(q, v, q_d, v_d, a_d)
         Y = self.model.slotine_li_regressor(q, v, v_r, a_r)
-        self.estimate.rate[:] = self.estimate.gamma_inv * (Y.T @ self.slotine_li.r)
-        prediction = self.prediction.rate(q, v, dt, self.estimate, self.gains)
-        if prediction is not None:
-            self.estimate.rate += prediction
+        self.estimate.set_rate(self.estimate.gamma_inv * (Y.T @ self.slotine_li.r),
+                               self.prediction.rate(q, v, dt, self.estimate, self.gains))
         tau = Y @ self.estimate.pi_hat + self.slotine_li.feedback()
         self.prediction.remember(q, v, tau)
         return tau
-
-    def observe_applied(self, tau: np.ndarray) -> None:
-        self.prediction.applied(tau)
 
     def lyapunov(self) -> float:
         return self.slotine_li.lyapunov(self.model) + 0.5 * self.estimate.lyapunov_term(
