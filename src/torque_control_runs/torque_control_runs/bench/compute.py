@@ -8,9 +8,15 @@ controller tells it its own): the adaptive laws' prediction error is then taken 
 the torque that made the next state, not against their own command, which another law's
 states never followed.
 Targets, relative to one RNEA call measured on the same states in the same run: p99 <= 50x
-the RNEA p99 without the QP, <= 100x with it. Beside the wall time each step's thread CPU
-time is taken: on a shared machine a wall p99 far above the CPU p99 is preemption, not the
-law. ROS-free.
+the RNEA p99 without the QP, <= 100x with it.
+
+Each sequence is timed PASSES times (a fresh law each time: the same computation step by
+step) and each step's time is the minimum over the passes: a step's own cost is the same in
+every pass, while the host's interruptions (this 2-core VM: the same law's pass p99 moved
+81-404 us between passes a minute apart) rarely hit the same step twice. The p50 and p99
+are of those per-step minima, for the RNEA call and the laws alike; `raw_p99_us` is the
+median of the passes' own p99s, reported beside. Beside the wall time each step's thread
+CPU time is taken (its minimum likewise). ROS-free.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from torque_control_sim.experiment import prepare_run
 from torque_control_sim.generated_arms import write_arm
 from torque_control_sim.scenarios import build_scenario
 
+PASSES = 3
 QP_VARIANTS = (None, ("identity", "primal"), ("identity", "dual"),
                ("mass_inverse", "primal"), ("mass_inverse", "dual"))
 TARGET_NO_QP, TARGET_QP = 50.0, 100.0  # p99 <= this x RNEA p99
@@ -33,9 +40,11 @@ ARMS = ("iiwa", "arm6")
 
 
 def _percentiles(ns: np.ndarray, cpu_ns: np.ndarray) -> dict:
-    us = ns / 1e3
+    """Of (passes, steps) times [ns]: percentiles of the per-step minima, and the raw p99."""
+    us = ns.min(axis=0) / 1e3
     return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
-            "cpu_p99_us": float(np.percentile(cpu_ns / 1e3, 99))}
+            "cpu_p99_us": float(np.percentile(cpu_ns.min(axis=0) / 1e3, 99)),
+            "raw_p99_us": float(np.median(np.percentile(ns / 1e3, 99, axis=1)))}
 
 
 def recorded_states(steps: int, robot: str = "iiwa"):
@@ -48,23 +57,24 @@ def recorded_states(steps: int, robot: str = "iiwa"):
     return scenario, result
 
 
-def time_rnea(model, result) -> dict:
-    ns, cpu = np.empty((2, len(result.t)), dtype=np.int64)
+def time_rnea(model, result, passes: int = PASSES) -> dict:
+    ns, cpu = np.empty((2, passes, len(result.t)), dtype=np.int64)
     zero = np.zeros(model.n)
-    for k in range(len(result.t)):
-        c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
-        model.inverse_dynamics(result.q[k], result.v[k], zero)
-        ns[k], cpu[k] = time.perf_counter_ns() - t0, time.thread_time_ns() - c0
+    for p in range(passes):
+        for k in range(len(result.t)):
+            c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
+            model.inverse_dynamics(result.q[k], result.v[k], zero)
+            ns[p, k], cpu[p, k] = time.perf_counter_ns() - t0, time.thread_time_ns() - c0
     return _percentiles(ns, cpu)
 
 
-def time_law(name: str, scenario, result, variant) -> dict:
+def _one_pass(name: str, scenario, result, variant, ns, cpu):
+    """Time one pass with a fresh law (and QP) into ns, cpu; returns them."""
     run = prepare_run(name, scenario, len(result.t) * 1e-3)
     run.close()  # only the law and its designed gains are needed
     law = run.law
     qp = None if variant is None else TorqueQP(scenario.nominal, variant[0], variant[1],
                                                -scenario.torque_limits, scenario.torque_limits)
-    ns, cpu = np.empty((2, len(result.t)), dtype=np.int64)
     t, q, v, q_d, v_d, a_d = result.t, result.q, result.v, result.q_d, result.v_d, result.a_d
     applied = result.tau_applied
     for k in range(len(t)):
@@ -74,7 +84,17 @@ def time_law(name: str, scenario, result, variant) -> dict:
             qp.solve(q[k], tau)
         law.observe_applied(applied[k])  # the torque that made the next recorded state
         ns[k], cpu[k] = time.perf_counter_ns() - t0, time.thread_time_ns() - c0
+    return law, qp
+
+
+def time_law(name: str, scenario, result, variant, passes: int = PASSES) -> dict:
+    ns, cpu = np.empty((2, passes, len(result.t)), dtype=np.int64)
+    for p in range(passes):
+        law, qp = _one_pass(name, scenario, result, variant, ns[p], cpu[p])
     out = _percentiles(ns, cpu)
+    estimate = getattr(law, "estimate", None)
+    if estimate is not None:  # the adaptive laws' repairs and frozen steps (of one pass)
+        out["repairs"], out["frozen_steps"] = int(estimate.repairs), int(estimate.frozen)
     if qp is not None:
         out["fallbacks"] = int(qp.fallbacks)
         out["steps_with_active_limits"] = int(qp.steps_with_active_limits)
@@ -85,7 +105,7 @@ def target(qp_label: str) -> float:
     return TARGET_NO_QP if qp_label == "none" else TARGET_QP
 
 
-def run(steps: int = 10_000, progress=print) -> dict:
+def run(steps: int = 10_000, progress=print, passes: int = PASSES) -> dict:
     rnea, rows = {}, []
     with tempfile.TemporaryDirectory() as tmp:
         for arm in ARMS:
@@ -93,15 +113,16 @@ def run(steps: int = 10_000, progress=print) -> dict:
             scenario, result = recorded_states(steps, robot)
             # RNEA timed again before each law's rows; the limit is the median of those
             # p99s, so one disturbed pass of a 2 us call does not move every target
-            passes, arm_rows = [], []
+            rnea_passes, arm_rows = [], []
             for name in law_names():
-                passes.append(time_rnea(scenario.nominal, result))
+                rnea_passes.append(time_rnea(scenario.nominal, result, passes))
                 for variant in QP_VARIANTS:
                     label = "none" if variant is None else f"{variant[0]}/{variant[1]}"
                     arm_rows.append({"robot": arm, "law": name, "qp": label,
-                                     **time_law(name, scenario, result, variant)})
-            rnea[arm] = {key: float(np.median([r[key] for r in passes])) for key in passes[0]}
-            rnea[arm]["p99_us_passes"] = [r["p99_us"] for r in passes]
+                                     **time_law(name, scenario, result, variant, passes)})
+            rnea[arm] = {key: float(np.median([r[key] for r in rnea_passes]))
+                         for key in rnea_passes[0]}
+            rnea[arm]["p99_us_passes"] = [r["p99_us"] for r in rnea_passes]
             for row in arm_rows:
                 row["p99_over_rnea_p99"] = row["p99_us"] / rnea[arm]["p99_us"]
                 row["target_ratio"] = target(row["qp"])
@@ -110,4 +131,4 @@ def run(steps: int = 10_000, progress=print) -> dict:
                          f"{row['p50_us']:7.1f} us  p99 {row['p99_us']:7.1f} us "
                          f"({row['p99_over_rnea_p99']:.0f}x RNEA p99)")
             rows += arm_rows
-    return {"steps": steps, "rnea": rnea, "laws": rows}
+    return {"steps": steps, "passes": passes, "rnea": rnea, "laws": rows}

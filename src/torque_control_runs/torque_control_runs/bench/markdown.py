@@ -41,7 +41,14 @@ def render(results: dict) -> str:
         lines += [f"## 1. Control-step compute time ({c['steps']} steps of a saturating run "
                   "per arm)", "",
                   "Targets: p99 <= 50x one pinocchio RNEA call's p99 without the torque QP, "
-                  "<= 100x with it, the RNEA call timed on the same states in the same run:"]
+                  "<= 100x with it, the RNEA call timed on the same states in the same run. "
+                  f"Each sequence is timed {c.get('passes', 1)} times (a fresh law each "
+                  "time); a step's time is its minimum over the passes (its own cost: the "
+                  "host's interruptions rarely hit the same step twice), for the RNEA call "
+                  "and the laws alike. \"raw p99\" is the median of the passes' own p99s. "
+                  "Repairs / frozen: the adaptive laws' certificate refusals and steps whose "
+                  "tracking gradient was frozen (the states are another law's: its command "
+                  "was not applied), in one pass:"]
         lines += [f"- {arm}: RNEA p50 {r['p50_us']:.1f} us, p99 {r['p99_us']:.1f} us (median "
                   "of the passes before each law: "
                   f"{', '.join(f'{p:.1f}' for p in r.get('p99_us_passes', []))} us) "
@@ -50,14 +57,17 @@ def render(results: dict) -> str:
         lines += [""]
         rows = []
         for r in c["laws"]:
+            adaptive = f"{r['repairs']} / {r['frozen_steps']}" if "repairs" in r else ""
             rows.append([r["robot"], r["law"], r["qp"], f"{r['p50_us']:.1f}",
                          f"{r['p99_us']:.1f}", f"{r.get('cpu_p99_us', float('nan')):.1f}",
+                         f"{r.get('raw_p99_us', float('nan')):.1f}", adaptive,
                          f"{c['rnea'][r['robot']]['p99_us']:.1f}",
                          f"{r['p99_over_rnea_p99']:.0f}x",
                          f"p99 <= {r['target_ratio']:.0f}x RNEA p99",
                          "yes" if r["met"] else "**no**"])
         lines += _table(["arm", "law", "torque QP", "p50 [us]", "p99 [us]",
-                         "p99 thread CPU [us]", "RNEA p99 [us]",
+                         "p99 thread CPU [us]", "raw p99 [us]", "repairs / frozen",
+                         "RNEA p99 [us]",
                          "p99 / RNEA p99", "target", "met"], rows)
     for key in ("closed_loop", "realtime", "recorder", "replay", "memory"):
         if key in results:
