@@ -139,6 +139,7 @@ class ParameterEstimate:
                     ("gamma_mass", "gamma_first_moment", "gamma_inertia")]
         self.gamma = per_parameter(*per_body)
         self.gamma_inv = 1.0 / self.gamma
+        self.gamma_inv_sqrt = np.sqrt(self.gamma_inv)
         self.lower, self.upper = bounds.parameter_box(
             self.pi_0, gains.parameter_range, gains.payload_mass_max, gains.payload_radius)
         self.seed(self.pi_hat)
@@ -325,7 +326,7 @@ class PredictionError:
         self.model = model
         lower, upper = model.limits.lower, model.limits.upper
         margin = np.minimum(STOP_MARGIN, 0.25 * (upper - lower))
-        self._off_stops = (lower + margin, upper - margin)
+        self._off_stops = list(zip((lower + margin).tolist(), (upper - margin).tolist()))
         self.reset()
 
     def reset(self) -> None:
@@ -340,8 +341,11 @@ class PredictionError:
         put_attributes(self, state)
 
     def at_stop(self, q) -> bool:
-        lo, hi = self._off_stops
-        return bool((q <= lo).any() or (q >= hi).any())
+        # a Python loop: a quarter of the time of the numpy comparisons on a few joints
+        for x, (lo, hi) in zip(q.tolist(), self._off_stops):
+            if not lo < x < hi:
+                return True
+        return False
 
     def rate(self, q, v, dt, estimate: "ParameterEstimate", gains) -> np.ndarray | None:
         """The term's contribution to pi^_dot (None on the first step, when off, or at a
@@ -355,8 +359,8 @@ class PredictionError:
         Y = self.model.regressor(q_p, v_p, (v - v_p) / dt)
         eps = Y @ estimate.pi_hat - tau_p
         self.norm = math.sqrt(float(eps @ eps))  # (np.linalg.norm: 5x the time here)
-        norm = gains.prediction_normalization + float(
-            np.einsum("ij,ij,j->", Y, Y, estimate.gamma_inv))
+        Ys = Y * estimate.gamma_inv_sqrt  # tr(Y Gamma^-1 Y^T) = ||Y Gamma^-1/2||_F^2
+        norm = gains.prediction_normalization + float(np.vdot(Ys, Ys))
         return (-gains.prediction_rate / norm) * (estimate.gamma_inv * (Y.T @ eps))
 
     def remember(self, q, v, tau) -> None:

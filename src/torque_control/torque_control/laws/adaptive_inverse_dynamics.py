@@ -144,10 +144,10 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
         est = self.estimate_model
         pin.crba(est.model, est.data, q)
         pin.cholesky.decompose(est.model, est.data)
-        d = est.data.D
+        d = est.data.D.tolist()  # (Python min/max: a third of numpy's time on 7 entries)
         # max D_ii / min D_ii <= cond(M^) (D holds Schur complements): a cheap estimate.
-        lo = d.min()
-        self._fallback = not (lo > 0.0 and d.max() <= self.gains.max_condition * lo)
+        lo = min(d)
+        self._fallback = not (lo > 0.0 and max(d) <= self.gains.max_condition * lo)
         if self._fallback:
             return np.linalg.solve(self.model.mass_matrix(q), w)
         return pin.cholesky.solve(est.model, est.data, w)
