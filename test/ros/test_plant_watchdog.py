@@ -24,7 +24,8 @@ HOLD_WARNING = f"no command for {TIMEOUT} s: holding the arm"
 def plant(node_processes, probe):
     proc = node_processes.start("plant", params={
         "mode": "realtime", "initial_positions": Q0.tolist(), "command_timeout": TIMEOUT,
-        "hold_damping": DAMPING, "hold_stiffness": 0.0})  # the damping-only hold, exactly
+        "hold_damping": DAMPING, "hold_stiffness": 0.0,  # the damping-only hold, exactly
+        "max_wait": 3.0})  # longer than the wait test's stale commands
     states = probe.collect(JointState, "/joint_states", EVERY_MESSAGE)
     probe.wait_for(lambda: len(states) > 300, STARTUP_TIMEOUT, "the plant's joint states")
     proc.states = states
@@ -56,9 +57,11 @@ def test_without_commands_the_plant_holds_the_arm(plant, node_processes):
 
 
 def send_for(probe, publisher, tau, seconds: float) -> None:
+    """Publish tau (or a ready message) every 2 ms for `seconds`."""
+    msg = tau if isinstance(tau, Float64MultiArray) else Float64MultiArray(data=tau)
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        publisher.publish(Float64MultiArray(data=tau))
+        publisher.publish(msg)
         time.sleep(0.002)
 
 
@@ -112,7 +115,7 @@ def test_a_command_for_an_old_state_makes_the_plant_wait_for_the_answer(plant, n
         return max(stamp_ns(m) for m in plant.states)
 
     stopped = newest_after(1.0)  # the states stepped before the wait have all come by then
-    assert newest_after(0.5) == stopped  # no step in the next half second
+    assert newest_after(0.5) == stopped  # no step in the next half second (max_wait 3 s)
     assert "waiting for the controller" in node_processes.log(plant)
     start = len(plant.states)
     send_for(probe, commands, tau, 0.3)  # unnamed commands are fresh: the steps go on

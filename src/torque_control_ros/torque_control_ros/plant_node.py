@@ -16,8 +16,9 @@ Modes:
   command without the name while it is at most `command_timeout` (wall) old. A step whose
   command is older waits for the answer (`stale_command` wait, the default): sim time
   stops until it comes, so a starved controller slows the simulation down instead of
-  leaving the arm in open loop; after `max_wait` (0.5 s wall) without an answer, or
-  `command_timeout` without any command, the step holds (below). `stale_command` hold
+  leaving the arm in open loop; after `max_wait` (0.5 s wall) of waiting, or
+  `command_timeout` without any command, the step holds (below), and after a wait that ran
+  out the steps hold until a fresh command is applied. `stale_command` hold
   holds at once and keeps sim time to the wall clock: a stiff hold between late answers
   kicks the arm, and under a CPU hog the loop left the motion's range by 2.1 rad
   (docs/reliability.md). A tick that comes late takes one step
@@ -147,6 +148,8 @@ class PlantNode(Node):
             self._command_lock = threading.Lock()  # on_command (executor) vs the steps
             self._answered = threading.Event()  # a command came (wakes a waiting step)
             self._waiting = False  # the next step waits for an answer (counted once)
+            self._wait_started = 0.0
+            self._wait_ran_out = False  # holds, not waits, until a fresh command is applied
             self._stop = threading.Event()
             self._stepper = threading.Thread(target=self._run_schedule, name="plant steps",
                                              daemon=True)
@@ -190,7 +193,7 @@ class PlantNode(Node):
                 "sim time keeps to the wall clock)", **ro)),
             ("max_wait", 0.5, describe(
                 "realtime, stale_command wait: the longest a step waits for a late answer "
-                "[s] (wall; then it holds). Longer than command_timeout: the arm does not "
+                "[s] (wall; then the steps hold until a fresh command is applied). Longer than command_timeout: the arm does not "
                 "move while sim time waits, and a hold entered at speed kicks it",
                 lower=1e-3, upper=10.0, **ro)),
             ("hold_stiffness", DEFAULT_STIFFNESS, describe(
@@ -278,14 +281,21 @@ class PlantNode(Node):
             raise self._step_error
 
     def _waits(self) -> bool:
-        """Whether the next step waits for the answer to a newer state (`stale_command`)."""
+        """Whether the next step waits for the answer to a newer state (`stale_command`):
+        up to max_wait per wait; after a wait ran out, the steps hold until a fresh command
+        is applied (a controller that keeps answering old states does not stop sim time)."""
         self.tick_state_ns = self.state_ns
-        if not (self.wait_for_answer and self._stale()
-                and time.monotonic() - self.command_time <= self.max_wait):
+        if self._wait_ran_out or not (self.wait_for_answer and self._stale()):
             self._waiting = False
             return False
+        now = time.monotonic()
+        if self._waiting and now - self._wait_started > self.max_wait:
+            self._waiting, self._wait_ran_out = False, True
+            self.get_logger().warn(f"no answer within max_wait {self.max_wait:g} s: holding "
+                                   "the arm until a fresh command comes")
+            return False
         if not self._waiting:
-            self._waiting = True
+            self._waiting, self._wait_started = True, now
             self.counts["waited"] += 1
             self.get_logger().warn(
                 f"waiting for the controller: the latest command answers the state of "
@@ -328,15 +338,17 @@ class PlantNode(Node):
         if why is None:
             self.counts["applied"] += 1
             self.held = None
+            self._wait_ran_out = False
             self.step(self.command)
             return
         self.counts[why] += 1
         if why == "timeout" and not self.holding:
             self.holding = True
-            self.get_logger().warn(
-                f"no command for {self.command_timeout} s: holding the arm (gravity "
-                f"compensation + stiffness {self.hold.kp:g} 1/s^2, damping "
-                f"{self.hold.kd:g} 1/s)")
+            if not self._wait_ran_out:  # (else its warning named the cause)
+                self.get_logger().warn(
+                    f"no command for {self.command_timeout} s: holding the arm (gravity "
+                    f"compensation + stiffness {self.hold.kp:g} 1/s^2, damping "
+                    f"{self.hold.kd:g} 1/s)")
         elif why == "stale":
             self.get_logger().warn(
                 f"holding: the latest command answers the state of "
