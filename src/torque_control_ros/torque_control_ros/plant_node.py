@@ -193,8 +193,9 @@ class PlantNode(Node):
                 "sim time keeps to the wall clock)", **ro)),
             ("max_wait", 0.5, describe(
                 "realtime, stale_command wait: the longest a step waits for a late answer "
-                "[s] (wall; then the steps hold until a fresh command is applied). Longer than command_timeout: the arm does not "
-                "move while sim time waits, and a hold entered at speed kicks it",
+                "[s] (wall; then the steps hold until a fresh command is applied). Longer "
+                "than command_timeout: the arm does not move while sim time waits, and a "
+                "hold entered at speed kicks it",
                 lower=1e-3, upper=10.0, **ro)),
             ("hold_stiffness", DEFAULT_STIFFNESS, describe(
                 "hold: tau = g(q) + M(q) (hold_stiffness (q_h - q) - hold_damping v) [1/s^2] "

@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from torque_control.laws import law_names
+from torque_control.laws import law_class, law_names
 from torque_control.torque_qp import TorqueQP
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.generated_arms import write_arm
@@ -37,6 +37,10 @@ QP_VARIANTS = (None, ("identity", "primal"), ("identity", "dual"),
                ("mass_inverse", "primal"), ("mass_inverse", "dual"))
 TARGET_NO_QP, TARGET_QP = 50.0, 100.0  # p99 <= this x RNEA p99
 ARMS = ("iiwa", "arm6")
+# The adaptive laws are also timed on their own closed-loop run of this scenario: another
+# law's states freeze their tracking gradient, their own run exercises the consistency
+# repairs (the same computation as in the loop: each step is told the applied torque).
+OWN_RUN_SCENARIO = "payload"
 
 
 def _percentiles(ns: np.ndarray, cpu_ns: np.ndarray) -> dict:
@@ -47,9 +51,10 @@ def _percentiles(ns: np.ndarray, cpu_ns: np.ndarray) -> dict:
             "raw_p99_us": float(np.median(np.percentile(ns / 1e3, 99, axis=1)))}
 
 
-def recorded_states(steps: int, robot: str = "iiwa"):
-    scenario = build_scenario("saturation", robot)
-    run = prepare_run("computed_torque", scenario, steps * 1e-3)
+def recorded_states(steps: int, robot: str = "iiwa", law: str = "computed_torque",
+                    scenario_name: str = "saturation"):
+    scenario = build_scenario(scenario_name, robot)
+    run = prepare_run(law, scenario, steps * 1e-3)
     try:
         result = run.simulate()
     finally:
@@ -106,7 +111,7 @@ def target(qp_label: str) -> float:
 
 
 def run(steps: int = 10_000, progress=print, passes: int = PASSES) -> dict:
-    rnea, rows = {}, []
+    rnea, rows, own = {}, [], []
     with tempfile.TemporaryDirectory() as tmp:
         for arm in ARMS:
             robot = arm if arm == "iiwa" else write_arm(tmp, arm)
@@ -131,4 +136,24 @@ def run(steps: int = 10_000, progress=print, passes: int = PASSES) -> dict:
                          f"{row['p50_us']:7.1f} us  p99 {row['p99_us']:7.1f} us "
                          f"({row['p99_over_rnea_p99']:.0f}x RNEA p99)")
             rows += arm_rows
-    return {"steps": steps, "passes": passes, "rnea": rnea, "laws": rows}
+            own += _own_runs(arm, robot, steps, passes, rnea[arm]["p99_us"], progress)
+    return {"steps": steps, "passes": passes, "rnea": rnea, "laws": rows,
+            "own_runs": {"scenario": OWN_RUN_SCENARIO, "laws": own}}
+
+
+def _own_runs(arm, robot, steps, passes, rnea_p99, progress) -> list[dict]:
+    rows = []
+    for name in law_names():
+        if "estimate" not in law_class(name).STATE_PARTS:
+            continue
+        scenario, result = recorded_states(steps, robot, name, OWN_RUN_SCENARIO)
+        row = {"robot": arm, "law": name, "qp": "none",
+               **time_law(name, scenario, result, None, passes)}
+        row["p99_over_rnea_p99"] = row["p99_us"] / rnea_p99
+        row["target_ratio"] = TARGET_NO_QP
+        row["met"] = bool(row["p99_over_rnea_p99"] <= TARGET_NO_QP)
+        progress(f"  compute {arm:5s} {name:27s} own {OWN_RUN_SCENARIO} run: p50 "
+                 f"{row['p50_us']:7.1f} us  p99 {row['p99_us']:7.1f} us "
+                 f"({row['p99_over_rnea_p99']:.0f}x RNEA p99), {row['repairs']} repairs")
+        rows.append(row)
+    return rows

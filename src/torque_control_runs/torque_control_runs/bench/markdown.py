@@ -69,6 +69,17 @@ def render(results: dict) -> str:
                          "p99 thread CPU [us]", "raw p99 [us]", "repairs / frozen",
                          "RNEA p99 [us]",
                          "p99 / RNEA p99", "target", "met"], rows)
+        own = c.get("own_runs")
+        if own and own["laws"]:
+            lines += [f"The adaptive laws on their own closed-loop {own['scenario']} run "
+                      "(the same passes and minima; there the consistency repairs act):", ""]
+            lines += _table(
+                ["arm", "law", "p50 [us]", "p99 [us]", "raw p99 [us]", "repairs / frozen",
+                 "p99 / RNEA p99", "met"],
+                [[r["robot"], r["law"], f"{r['p50_us']:.1f}", f"{r['p99_us']:.1f}",
+                  f"{r['raw_p99_us']:.1f}", f"{r['repairs']} / {r['frozen_steps']}",
+                  f"{r['p99_over_rnea_p99']:.0f}x", "yes" if r["met"] else "**no**"]
+                 for r in own["laws"]])
     for key in ("closed_loop", "realtime", "recorder", "replay", "memory"):
         if key in results:
             section = results[key]
