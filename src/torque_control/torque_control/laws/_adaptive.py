@@ -127,6 +127,7 @@ class ParameterEstimate:
         self.rate = np.zeros_like(pi_0)
         self.tracking = np.zeros_like(pi_0)  # the tracking gradient's part of `rate`
         self.floor = FLOOR * _central_trace(pi_0.reshape(-1, 10))
+        self._lift = _REPAIR_ABOVE * self.floor
         self._margin = np.zeros((len(self.floor), 4, 4))
         self._margin[:, 1:, 1:] = self.floor[:, None, None] * np.eye(3)
         self.repairs = 0  # bodies the certificate refused, in total
@@ -201,26 +202,33 @@ class ParameterEstimate:
         if not self.physically_consistent or self.certified(pi):
             return
         bodies = pi.reshape(-1, 10)
-        self.repairs += make_consistent(bodies, self.floor, _REPAIR_ABOVE * self.floor)
+        repaired: list[int] = []
+        self.repairs += make_consistent(bodies, self.floor, self._lift, repaired)
         np.clip(pi, self.lower, self.upper, out=pi)
         if not self.certified(pi):  # the box undid a repair: back along the segment
-            self._towards(fallback.reshape(-1, 10), bodies)
+            # (only a repaired body can have changed; all where rounding refused another)
+            idx = repaired or list(range(len(bodies)))
+            moved = bodies[idx]
+            self._towards(fallback.reshape(-1, 10)[idx], moved, idx)
+            bodies[idx] = moved
 
-    def _towards(self, start: np.ndarray, bodies: np.ndarray) -> None:
+    def _towards(self, start: np.ndarray, bodies: np.ndarray, idx: list) -> None:
         """bodies <- start + s (bodies - start), per body the largest s <= 1 (times 0.99)
         that keeps the certificate's matrix positive definite: A + s B with A = that of
         `start` (certified), B linear in the difference, so s* = 1 / lambda_max(-L^-1 B L^-T),
-        A = L L^T (one batched eigvalsh). Both ends are in the box, so is the result."""
-        A = inertia_param.mass_first(start) - self._margin
+        A = L L^T (one batched eigvalsh). Both ends are in the box, so is the result.
+        `idx`: the bodies' indices (their margins)."""
+        margin = self._margin[idx]
+        A = inertia_param.mass_first(start) - margin
         try:
             L = np.linalg.cholesky(A)
         except np.linalg.LinAlgError:  # a start not certified (rounding at the margin)
-            nominal = np.clip(self.pi_0, self.lower, self.upper).reshape(-1, 10)
+            nominal = np.clip(self.pi_0, self.lower, self.upper).reshape(-1, 10)[idx]
             start = start.copy()
             for b in range(len(start)):
-                if not _certified_body(start[b], self._margin[b]):
+                if not _certified_body(start[b], margin[b]):
                     start[b] = nominal[b]
-            A = inertia_param.mass_first(start) - self._margin
+            A = inertia_param.mass_first(start) - margin
             L = np.linalg.cholesky(A)
         B = inertia_param.mass_first(bodies) - inertia_param.mass_first(start)
         L_inv = np.linalg.inv(L)
@@ -270,17 +278,22 @@ def _certified_body(body: np.ndarray, margin: np.ndarray) -> bool:
     return True
 
 
-def make_consistent(bodies: np.ndarray, floor, lift=None) -> int:
+def make_consistent(bodies: np.ndarray, floor, lift=None, refused_out: list | None = None
+                    ) -> int:
     """Raise the inertia of the bodies (bodies, 10; in place) whose Sigma_c = Sigma - h h^T / m
     has an eigenvalue <= floor (per body): those eigenvalues set to `lift` (default floor),
     m and h kept, I = tr(Sigma) 1 - Sigma (raised by a positive semidefinite matrix). One
-    batched eigh. Bodies with m <= 0 or non-finite values are left to the caller. Returns
-    the number of bodies changed."""
+    batched eigvalsh; the direction of a single low eigenvalue by scalar arithmetic
+    (`_direction`), eigh where two are low. Bodies with m <= 0 or non-finite values are left
+    to the caller. Returns the number of bodies changed (their indices appended to
+    `refused_out` if given)."""
     n = len(bodies)
-    floor = np.broadcast_to(np.asarray(floor, dtype=float), (n,))
-    lift = floor if lift is None else np.broadcast_to(np.asarray(lift, dtype=float), (n,))
-    usable = np.isfinite(bodies).all(axis=1) & (bodies[:, 0] > 0.0)
-    if not usable.all():
+    floor = np.full(n, floor, dtype=float) if np.ndim(floor) == 0 else floor
+    lift = floor if lift is None else np.full(n, lift, dtype=float) if np.ndim(lift) == 0 \
+        else lift
+    total = float(bodies.sum())
+    if total - total != 0.0 or not bodies[:, 0].min() > 0.0:  # (one reduction each)
+        usable = np.isfinite(bodies).all(axis=1) & (bodies[:, 0] > 0.0)
         bodies_u = bodies[usable]
         changed = make_consistent(bodies_u, floor[usable], lift[usable])
         bodies[usable] = bodies_u
@@ -288,13 +301,49 @@ def make_consistent(bodies: np.ndarray, floor, lift=None) -> int:
     m, h = bodies[:, 0], bodies[:, 1:4]
     J = inertia_param.pseudo_inertia(bodies)
     hh = h[:, :, None] * h[:, None, :] / m[:, None, None]
-    lam, U = np.linalg.eigh(J[:, :3, :3] - hh)
+    sigma_c = J[:, :3, :3] - hh
+    lam = np.linalg.eigvalsh(sigma_c)
     refused = lam[:, 0] <= floor
-    if refused.any():
-        lam, U = np.maximum(lam[refused], lift[refused, None]), U[refused]
-        J[refused, :3, :3] = np.einsum("bij,bj,bkj->bik", U, lam, U) + hh[refused]
-        bodies[refused] = inertia_param.parameters(J[refused])
+    if not refused.any():
+        return 0
+    slow, refused_idx = [], np.flatnonzero(refused).tolist()
+    if refused_out is not None:
+        refused_out += refused_idx
+    for b in refused_idx:
+        u = None if lam[b, 1] <= floor[b] else _direction(sigma_c[b].tolist(), lam[b, 0])
+        if u is None:
+            slow.append(b)
+        else:  # Sigma_c + d u u^T, i.e. I + d (1 - u u^T): the one eigenvalue lifted
+            ux, uy, uz = u
+            d = float(lift[b] - lam[b, 0])
+            bodies[b, 4:10] += d * np.array([1.0 - ux * ux, -ux * uy, 1.0 - uy * uy,
+                                             -ux * uz, -uy * uz, 1.0 - uz * uz])
+    if slow:  # two eigenvalues to lift, or near-equal ones: the eigenvectors from eigh
+        lam_s, U = np.linalg.eigh(sigma_c[slow])
+        lam_s = np.maximum(lam_s, lift[slow, None])
+        J[slow, :3, :3] = np.einsum("bij,bj,bkj->bik", U, lam_s, U) + hh[slow]
+        bodies[slow] = inertia_param.parameters(J[slow])
     return int(refused.sum())
+
+
+def _direction(S: list, lam: float) -> tuple | None:
+    """The unit eigenvector of the symmetric 3 x 3 S (nested lists) for its simple
+    eigenvalue lam: the longest cross product of two rows of S - lam 1 (scalar arithmetic:
+    a fifth of a batched numpy eigh on one body). None where all three are too short to
+    trust (lam close to another eigenvalue)."""
+    (a, b, c), (_, d, e), (_, _, f) = S
+    a, d, f = a - lam, d - lam, f - lam
+    best, norm2 = None, 0.0
+    for x, y in (((a, b, c), (b, d, e)), ((a, b, c), (c, e, f)), ((b, d, e), (c, e, f))):
+        w = (x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0])
+        n2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+        if n2 > norm2:
+            best, norm2 = w, n2
+    scale = a * a + d * d + f * f + 2.0 * (b * b + c * c + e * e)  # ||S - lam 1||_F^2
+    if best is None or norm2 <= 1e-12 * scale * scale:
+        return None
+    inv = 1.0 / math.sqrt(norm2)
+    return best[0] * inv, best[1] * inv, best[2] * inv
 
 
 # A joint this close to a position limit [rad or m] may be on its stop, whose constraint
