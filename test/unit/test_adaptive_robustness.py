@@ -101,3 +101,46 @@ def test_passivity_adaptive_estimate_is_only_box_projected(model):
     bad[-10 + 1:-10 + 4] = [0.02, 0.04, 0.006]
     law.pi_hat = bad
     assert_allclose(law.pi_hat, bad)
+
+
+def eigen_clamp(bodies, floor, lift):
+    """The repair by definition: Sigma_c's eigenvalues <= floor set to lift (numpy eigh)."""
+    out = bodies.copy()
+    m, h = out[:, 0], out[:, 1:4]
+    J = inertia_param.pseudo_inertia(out)
+    hh = h[:, :, None] * h[:, None, :] / m[:, None, None]
+    lam, U = np.linalg.eigh(J[:, :3, :3] - hh)
+    refused = lam[:, 0] <= floor
+    lam = np.where(lam <= floor[:, None], lift[:, None], lam)
+    J[:, :3, :3] = np.einsum("bij,bj,bkj->bik", U, lam, U) + hh
+    out[refused] = inertia_param.parameters(J[refused])
+    return out, int(refused.sum())
+
+
+def test_the_repair_is_the_eigenvalue_clamp(model):
+    """make_consistent (eigvalsh + the low eigenvalue's direction by cross products) against
+    the clamp by eigh: random bodies with grown first moments (one low eigenvalue), flat ones
+    (two low) and symmetric ones (near-equal eigenvalues)."""
+    from torque_control.laws._adaptive import make_consistent
+
+    rng = np.random.default_rng(3)
+    nominal = model.pi.reshape(-1, 10)
+    floor = np.full(len(nominal), 1e-7)
+    repaired = 0
+    for trial in range(300):
+        bodies = nominal.copy()
+        bodies[:, 1:4] *= 1.0 + rng.uniform(0.0, 3.0, (len(bodies), 1))
+        bodies[:, 4:10] *= 1.0 + rng.normal(0.0, 0.2, (len(bodies), 6))
+        if trial % 3 == 1:  # flat: two moments about the centre of mass near zero
+            bodies[:, 1:4] = 0.0
+            bodies[:, [4, 6, 9]] = [1e-9, 1e-9, 2e-9]
+            bodies[:, [5, 7, 8]] = 0.0
+        elif trial % 3 == 2:  # a sphere's inertia: three equal eigenvalues before the shift
+            bodies[:, [5, 7, 8]] = 0.0
+            bodies[:, [4, 6, 9]] = bodies[:, [4]]
+        expected, count = eigen_clamp(bodies, floor, 2 * floor)
+        got = bodies.copy()
+        assert make_consistent(got, floor, 2 * floor) == count
+        assert_allclose(got, expected, rtol=0, atol=1e-13 * np.abs(expected).max())
+        repaired += count
+    assert repaired > 500
