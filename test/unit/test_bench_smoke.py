@@ -16,3 +16,7 @@ def test_compute_section_writes_markdown_and_json(tmp_path):
     assert laws == set(law_names())
     assert all(row["p99_us"] > 0 for row in data["compute"]["laws"])
     assert "## 1. Control-step compute time" in md.read_text()
+    own = data["compute"]["own_runs"]["laws"]  # the adaptive laws on their own payload run
+    assert {row["law"] for row in own} == {"adaptive_inverse_dynamics", "passivity_adaptive"}
+    assert all(row["p99_us"] > 0 and row["repairs"] >= 0 for row in own)
+    assert "own closed-loop payload run" in md.read_text()
