@@ -92,6 +92,9 @@ def test_hostile_states_in_a_lockstep_run_neither_poison_nor_stall_it(node_proce
     # The controller takes the newest state only (`newest_state`): a hostile state the next
     # plant state replaced in its queue was never processed, neither counted nor answered.
     assert 0 < max(totals) <= len(hostile)
+    frozen = [int(kv.value) for s in statuses for kv in s.values
+              if kv.key == "adaptation frozen steps (total)"]  # the adaptive law's counter
+    assert frozen and min(frozen) >= 0
     print(f"\nlockstep: {len(after) - len(missing)}/{len(after)} plant states after the "
           f"{len(hostile)} hostile ones answered ({max(totals)} of them taken and dropped, "
           f"the others replaced by a newer state); {len(estimates)} estimates, all finite; "

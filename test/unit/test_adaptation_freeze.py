@@ -31,9 +31,10 @@ def model():
     return RobotModel.from_urdf("iiwa")
 
 
-def tracking_only_run(model, law_name: str, limit: float) -> tuple[np.ndarray, int]:
-    """(pi^ after STEPS closed-loop steps towards a set point 0.2 rad away, steps clipped),
-    the prediction-error term off: only the tracking gradient moves pi^."""
+def tracking_only_run(model, law_name: str, limit: float) -> tuple[np.ndarray, int, int]:
+    """(pi^ after STEPS closed-loop steps towards a set point 0.2 rad away, steps clipped,
+    steps frozen as the law reports them), the prediction-error term off: only the tracking
+    gradient moves pi^."""
     plant = PyBulletPlant(model, DT, np.full(model.n, limit))
     q0 = model.neutral() + 0.1
     plant.reset(q0, np.zeros(model.n))
@@ -46,14 +47,17 @@ def tracking_only_run(model, law_name: str, limit: float) -> tuple[np.ndarray, i
             plant.step(controller.compute(int(round(t * 1e9)), q, v))
     finally:
         plant.close()
-    return controller.switch.law.pi_hat.copy(), controller.events["clipped"]
+    law = controller.switch.law
+    return (law.pi_hat.copy(), controller.events["clipped"],
+            law.describe()["adaptation frozen steps (total)"])
 
 
 @pytest.mark.parametrize("law", ADAPTIVE)
 def test_the_tracking_gradient_is_frozen_where_the_command_was_clipped(model, law):
-    pi_clipped, clipped = tracking_only_run(model, law, limit=2.0)
-    pi_free, not_clipped = tracking_only_run(model, law, limit=1e4)
+    pi_clipped, clipped, frozen_clipped = tracking_only_run(model, law, limit=2.0)
+    pi_free, not_clipped, frozen_free = tracking_only_run(model, law, limit=1e4)
     assert clipped == STEPS and not_clipped == 0
+    assert frozen_clipped == STEPS and frozen_free == 0  # what /diagnostics reports
     assert_array_equal(pi_clipped, model.pi)  # every command clipped: pi^ never moved
     assert np.abs(pi_free - model.pi).max() > 1e-6  # the same law adapts where applied
 

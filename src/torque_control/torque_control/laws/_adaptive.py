@@ -448,6 +448,13 @@ class WithParameterEstimate:
         if not self.prediction.applied(tau):
             self.estimate.drop_tracking()
 
+    def describe(self) -> dict:
+        """The estimate's counters, for diagnostics."""
+        out = {"adaptation frozen steps (total)": self.estimate.frozen}
+        if self.estimate.physically_consistent:
+            out["consistency repairs (total)"] = self.estimate.repairs
+        return out
+
     @property
     def pi_hat(self) -> np.ndarray:
         return self.estimate.pi_hat
