@@ -42,6 +42,7 @@ from __future__ import annotations
 import inspect
 import math
 from dataclasses import dataclass
+from operator import le
 
 import numpy as np
 
@@ -145,6 +146,8 @@ class ControllerSettings:
         rate = self.torque_rate_limit
         object.__setattr__(self, "rate_limited",
                            rate is not None and bool(np.any(np.isfinite(rate))))
+        # The limits as Python floats: the per-step checks of `Controller` compare on them
+        object.__setattr__(self, "limit_list", np.asarray(self.torque_limits, float).tolist())
 
 
 def _nonnegative_joint_vector(key: str, value, n: int) -> np.ndarray:
@@ -195,6 +198,13 @@ def controller_settings(values: dict, n: int,
                               factor, positive_seconds("state_guard.max_stamp_jump",
                                                        values["state_guard.max_stamp_jump"]),
                               np.where(rate > 0.0, rate, np.inf), period)
+
+
+def _finite(x: np.ndarray) -> bool:
+    """Every element finite: a finite sum of Python floats says so in one pass (NaN and
+    inf propagate); only a non-finite sum (or an overflowing one) is tested elementwise."""
+    total = sum(x.tolist())
+    return total - total == 0.0 or bool(np.all(np.isfinite(x)))
 
 
 def _copied(value):
@@ -345,9 +355,10 @@ class Controller:
         """
         if self.trajectory is None:
             raise TorqueControlError("no trajectory to follow")
-        last_ns = self.guard.last_ns
+        guard = self.guard
+        last_ns = guard.last_ns
         try:
-            new_time_base = self.guard.check(stamp_ns, q, v)
+            new_time_base = guard.check(stamp_ns, q, v)
         except TorqueControlError as exc:
             self._event("rejected states", str(exc))
             raise
@@ -359,10 +370,14 @@ class Controller:
         self.reference = self.trajectory.sample((stamp_ns - self.start_ns) * 1e-9)
         t = self._law_time(stamp_ns, new_time_base)
         tau = self._law_torque(t, q, v)
-        self.saturated = bool(np.any(np.abs(tau) > self.settings.torque_limits))
+        settings = self.settings
+        # |tau| <= limits on Python floats (finite too: NaN fails it): one pass where the
+        # torque is within them, the exact test (NaN is not saturation) where it is not
+        within = all(map(le, map(abs, tau.tolist()), settings.limit_list))
+        self.saturated = not within and bool(np.any(np.abs(tau) > settings.torque_limits))
         if self.qp is not None:
-            tau = self.qp.solve(q, tau)
-        tau = self._last_stage(t, tau)
+            tau, within = self.qp.solve(q, tau), False
+        tau = self._last_stage(t, tau, within)
         for law in self.switch.laws():  # what is sent, as the plant applies it (limits)
             law.observe_applied(tau)
         return tau
@@ -410,19 +425,21 @@ class Controller:
             tau = self.switch.compute(t, q, v, *self.reference)
         except np.linalg.LinAlgError:  # e.g. a singular estimated mass matrix
             return None
-        return tau if np.all(np.isfinite(tau)) else None
+        return tau if _finite(tau) else None
 
     def _check_estimates(self) -> bool:
         laws = self.switch.laws()
-        reset = [law.name for law in laws if self.estimates.check(law)]
+        check = self.estimates.check
+        reset = [law.name for law in laws if check(law)]
         self.estimates.forget(laws)
         if reset:
             self._event("estimate resets", f"{', '.join(reset)}: non-finite or out-of-box "
                         "estimate put back to the last good one")
         return bool(reset)
 
-    def _last_stage(self, t: float, tau: np.ndarray) -> np.ndarray:
-        """Rate limit (if on) then the clip to the torque limits: what goes on the wire."""
+    def _last_stage(self, t: float, tau: np.ndarray, within: bool = False) -> np.ndarray:
+        """Rate limit (if on) then the clip to the torque limits: what goes on the wire.
+        `within`: tau is known to be within the limits (the clip's test is then done)."""
         settings = self.settings
         if self._last_tau is not None and settings.rate_limited:
             t_last, last = self._last_tau
@@ -430,9 +447,10 @@ class Controller:
             limited = np.clip(tau, last - step, last + step)
             if np.any(limited != tau):
                 self._event("rate limited", "torque rate limited to torque_rate_limit")
+                within = False
             tau = limited
         limits = settings.torque_limits
-        if (np.abs(tau) > limits).any():
+        if not within and (np.abs(tau) > limits).any():
             self._event("clipped", "torque clipped to torque_limits")
             tau = np.clip(tau, -limits, limits)
         self._last_tau = (t, tau.copy())

@@ -32,6 +32,8 @@ the current one is not, and says whether it had to.
 
 from __future__ import annotations
 
+from operator import le
+
 import numpy as np
 
 from .errors import TorqueControlError
@@ -41,6 +43,7 @@ DEFAULT_VELOCITY_FACTOR = 2.0   # times the velocity limit
 DEFAULT_MAX_STAMP_JUMP = 1.0    # [s]
 RECOVERY_STATES = 5             # candidates on a new clock before it is accepted
 BOX_TOLERANCE = 1e-9            # relative, for rounding in the projection
+_FLOAT = np.dtype(float)
 
 
 class StateRejected(TorqueControlError):
@@ -61,6 +64,10 @@ class StateGuard:
         self.lower = model.limits.lower - margin
         self.upper = model.limits.upper + margin
         self.v_max = velocity_factor * model.limits.velocity
+        # The bounds as Python floats: for a float (n,) state three map() passes over them
+        # cost less than the numpy calls (the same comparisons, so the same verdict)
+        self._shape, self._bounds = self.lower.shape, (
+            self.lower.tolist(), self.upper.tolist(), self.v_max.tolist())
         self.max_jump_ns = int(round(max_stamp_jump * 1e9))
         self.recovery_states = int(recovery_states)
         self.last_ns: int | None = None   # stamp of the last accepted state
@@ -101,8 +108,7 @@ class StateGuard:
             self.chain = None
             raise StateRejected(f"state stamp {stamp_ns * 1e-9:.9f} s is negative")
         # One pass for the plausible case (NaN fails every comparison), the reason after.
-        if not ((self.lower <= q).all() and (q <= self.upper).all() and (
-                np.abs(v) <= self.v_max).all()):
+        if not self._plausible(q, v):
             self.chain = None
             self._raise_implausible(q, v)
         problem = self._clock_problem(stamp_ns)
@@ -120,6 +126,16 @@ class StateGuard:
                                 "a new clock")
         self.last_ns, self.chain = stamp_ns, None
         return True
+
+    def _plausible(self, q, v) -> bool:
+        if (type(q) is np.ndarray and type(v) is np.ndarray and q.dtype == _FLOAT
+                and v.dtype == _FLOAT and q.shape == self._shape == v.shape):
+            lower, upper, v_max = self._bounds
+            q = q.tolist()
+            return (all(map(le, lower, q)) and all(map(le, q, upper))
+                    and all(map(le, map(abs, v.tolist()), v_max)))
+        return bool((self.lower <= q).all() and (q <= self.upper).all() and (
+            np.abs(v) <= self.v_max).all())  # any other input as numpy takes it
 
     def _raise_implausible(self, q: np.ndarray, v: np.ndarray) -> None:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):

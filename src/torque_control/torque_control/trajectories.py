@@ -121,21 +121,24 @@ class SampledTrajectory(Trajectory):
 
     def sample(self, t: float):
         """Quintic Hermite: q = sum_i c_i tau^i with tau = t - t_k, v and a its derivatives."""
-        if t >= self._times[-1] or t < self._times[0]:
-            end = -1 if t >= self._times[-1] else 0
-            if t == self._times[end]:
+        times = self._times
+        if t >= times[-1] or t < times[0]:
+            end = -1 if t >= times[-1] else 0
+            if t == times[end]:
                 return (self.positions[end].copy(), self.velocities[end].copy(),
                         self.accelerations[end].copy())
             return self.positions[end].copy(), self._zero.copy(), self._zero.copy()
-        k = bisect.bisect_right(self._times, t) - 1
-        x = t - self._times[k]
+        k = bisect.bisect_right(times, t) - 1
+        x = t - times[k]
         x2, x3 = x * x, x * x * x
-        # Rows: d^j/dtau^j of [1, tau, ..., tau^5] for j = 0, 1, 2 (one product: fast).
-        basis = np.array([[1.0, x, x2, x3, x2 * x2, x3 * x2],
-                          [0.0, 1.0, 2 * x, 3 * x2, 4 * x3, 5 * x2 * x2],
-                          [0.0, 0.0, 2.0, 6 * x, 12 * x2, 20 * x3]])
-        q, v, a = basis @ self._coeffs[k]
-        return q, v, a
+        # Rows: d^j/dtau^j of [1, tau, ..., tau^5] for j = 0, 1, 2 (one product: fast; a
+        # flat tuple is read faster than nested lists, rows are taken by index faster
+        # than by unpacking the array).
+        basis = np.array((1.0, x, x2, x3, x2 * x2, x3 * x2,
+                          0.0, 1.0, 2 * x, 3 * x2, 4 * x3, 5 * x2 * x2,
+                          0.0, 0.0, 2.0, 6 * x, 12 * x2, 20 * x3)).reshape(3, 6)
+        out = basis @ self._coeffs[k]
+        return out[0], out[1], out[2]
 
 
 DEFAULT_MAX_POINTS = 1_000_000  # a received trajectory's size limit (`max_trajectory_points`)
