@@ -32,7 +32,7 @@ the current one is not, and says whether it had to.
 
 from __future__ import annotations
 
-from operator import le
+from operator import is_, le
 
 import numpy as np
 
@@ -111,6 +111,10 @@ class StateGuard:
         if not self._plausible(q, v):
             self.chain = None
             self._raise_implausible(q, v)
+        last = self.last_ns
+        if last is not None and last < stamp_ns <= last + self.max_jump_ns:
+            self.last_ns, self.chain = stamp_ns, None  # the common case: no clock problem
+            return False
         problem = self._clock_problem(stamp_ns)
         if problem is None:
             self.last_ns, self.chain = stamp_ns, None
@@ -157,10 +161,12 @@ def widened_box(estimate) -> tuple[np.ndarray, np.ndarray]:
 
 
 def estimate_ok(estimate, box=None) -> bool:
-    """pi^ finite and inside [lower, upper] up to rounding (NaN fails the comparisons)."""
+    """pi^ finite and inside [lower, upper] up to rounding (NaN fails the comparisons;
+    counting the true ones costs less than two `all` reductions)."""
     lo, hi = widened_box(estimate) if box is None else box
     pi = estimate.pi_hat
-    return bool((lo <= pi).all() and (pi <= hi).all())
+    above, below = lo <= pi, pi <= hi
+    return np.count_nonzero(above) + np.count_nonzero(below) == above.size + below.size
 
 
 class EstimateWatch:
@@ -213,4 +219,7 @@ class EstimateWatch:
 
     def forget(self, keep) -> None:
         """Drop the entries of laws no longer running (`keep`: those that are)."""
-        self._entries = [e for e in self._entries if any(e[0] is law for law in keep)]
+        entries = self._entries
+        if len(entries) == len(keep) and all(map(is_, [e[0] for e in entries], keep)):
+            return  # the same laws in the same order (every step but the end of a blend)
+        self._entries = [e for e in entries if any(e[0] is law for law in keep)]

@@ -132,12 +132,12 @@ class SampledTrajectory(Trajectory):
         x = t - times[k]
         x2, x3 = x * x, x * x * x
         # Rows: d^j/dtau^j of [1, tau, ..., tau^5] for j = 0, 1, 2 (one product: fast; a
-        # flat tuple is read faster than nested lists, rows are taken by index faster
-        # than by unpacking the array).
+        # flat tuple is read faster than nested lists, `dot` is the same BLAS product as
+        # `@` with less dispatch, rows by index are faster than unpacking the array).
         basis = np.array((1.0, x, x2, x3, x2 * x2, x3 * x2,
                           0.0, 1.0, 2 * x, 3 * x2, 4 * x3, 5 * x2 * x2,
                           0.0, 0.0, 2.0, 6 * x, 12 * x2, 20 * x3)).reshape(3, 6)
-        out = basis @ self._coeffs[k]
+        out = basis.dot(self._coeffs[k])
         return out[0], out[1], out[2]
 
 
