@@ -132,6 +132,7 @@ class StateGuard:
         return True
 
     def _plausible(self, q, v) -> bool:
+        """lower <= q <= upper and |v| <= v_max, every joint (False for NaN)."""
         if (type(q) is np.ndarray and type(v) is np.ndarray and q.dtype == _FLOAT
                 and v.dtype == _FLOAT and q.shape == self._shape == v.shape):
             lower, upper, v_max = self._bounds

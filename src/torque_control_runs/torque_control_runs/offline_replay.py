@@ -253,54 +253,69 @@ class ReplayResult:
         self.segments: list[Segment] = []
         self._sum_squares = np.zeros(n)       # of tau - tau_recorded over the exact steps
         self._series = Decimated()            # (t, tau, tau_recorded, law state)
-        self._rows: list = []                 # (t, tau, recorded, segment, exact) to compare
-        self._references: list = []           # q_d replayed - recorded, to take the max of
+        # The block to compare, filled in place (no per-step arrays): t, tau, recorded;
+        # the runs of one segment and exactness in it, (first row, segment, exact)
+        self._t, self._tau, self._recorded = (np.empty(self.BLOCK), np.empty((self.BLOCK, n)),
+                                              np.empty((self.BLOCK, n)))
+        self._rows, self._runs = 0, []
+        # q_d replayed and recorded, to take the max of their difference
+        self._q_d, self._q_d_recorded = np.empty((2, self.BLOCK, n))
+        self._references = 0
 
     def add(self, step: Step, tau: np.ndarray, desired: tuple, law_state) -> None:
         """One replayed step; `law_state()` gives the law's signals, asked for only where
         the plot series keeps the step. The comparison runs per block (`_flush`)."""
         t = step.stamp_ns * 1e-9
-        tau = np.array(tau)  # a law may hand out its own buffer, reused at the next step
         segment = self.segments[-1]
         segment.steps += 1
         segment.end_t = t
         if step.reference is not None:
-            self._references.append(desired[0] - step.reference[0])
+            k = self._references
+            self._q_d[k], self._q_d_recorded[k] = desired[0], step.reference[0]
+            self._references = k + 1
+            if k + 1 == self.BLOCK:
+                self._flush_references()
         if step.tau is None:
             self.uncompared += 1
             return
-        self._rows.append((t, tau, step.tau, segment, segment.exact))
-        if len(self._rows) >= self.BLOCK:
-            self._flush()
-        if self.keep and self._series.due():
-            self._series.append((t, tau, np.array(step.tau), law_state()))  # not a view
+        k, runs = self._rows, self._runs
+        if not runs or runs[-1][1] is not segment or runs[-1][2] != segment.exact:
+            runs.append((k, segment, segment.exact))
+        # copied in: a law may hand out its own buffer, reused at the next step
+        self._t[k], self._tau[k], self._recorded[k] = t, tau, step.tau
+        self._rows = k + 1
+        if self.keep and self._series.due():  # copies, not views of the block
+            self._series.append((t, self._tau[k].copy(), self._recorded[k].copy(),
+                                 law_state()))
         elif self.keep:
             self._series.skip()
+        if k + 1 >= self.BLOCK:
+            self._flush()
+
+    def _flush_references(self) -> None:
+        k, self._references = self._references, 0
+        if k:
+            self._reference_deviation = np.maximum(self._reference_deviation, np.max(
+                np.abs(self._q_d[:k] - self._q_d_recorded[:k]), axis=0))
 
     def _flush(self) -> None:
-        if self._references:
-            self._reference_deviation = np.maximum(
-                self._reference_deviation, np.max(np.abs(np.array(self._references)), axis=0))
-            self._references = []
-        rows, self._rows = self._rows, []
-        start = 0
-        while start < len(rows):  # runs of one segment and exactness, in step order
-            segment, exact = rows[start][3], rows[start][4]
-            end = start
-            while end < len(rows) and rows[end][3] is segment and rows[end][4] == exact:
-                end += 1
-            self._compare(rows[start:end], segment, exact)
-            start = end
+        self._flush_references()
+        rows, runs = self._rows, self._runs
+        self._rows, self._runs = 0, []
+        for i, (start, segment, exact) in enumerate(runs):  # in step order
+            end = runs[i + 1][0] if i + 1 < len(runs) else rows
+            self._compare(self._t[start:end], self._tau[start:end],
+                          self._recorded[start:end], segment, exact)
 
-    def _compare(self, rows: list, segment: "Segment", exact: bool) -> None:
-        t = np.array([r[0] for r in rows])
-        tau, recorded = np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
+    def _compare(self, t: np.ndarray, tau: np.ndarray, recorded: np.ndarray,
+                 segment: "Segment", exact: bool) -> None:
+        """One run of rows (views of the block: only figures are kept)."""
         diff = np.abs(tau - recorded)
         worst = np.max(diff, axis=1)
         segment.deviation = max(segment.deviation, float(np.max(worst)))
         if not exact:
             return
-        self._compared += len(rows)
+        self._compared += len(t)
         self._exact_deviation = np.maximum(self._exact_deviation, np.max(diff, axis=0))
         self._sum_squares += np.sum(diff ** 2, axis=0)
         if self.tolerance is not None:
