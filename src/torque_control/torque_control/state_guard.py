@@ -32,6 +32,8 @@ the current one is not, and says whether it had to.
 
 from __future__ import annotations
 
+from operator import is_, le
+
 import numpy as np
 
 from .errors import TorqueControlError
@@ -41,6 +43,7 @@ DEFAULT_VELOCITY_FACTOR = 2.0   # times the velocity limit
 DEFAULT_MAX_STAMP_JUMP = 1.0    # [s]
 RECOVERY_STATES = 5             # candidates on a new clock before it is accepted
 BOX_TOLERANCE = 1e-9            # relative, for rounding in the projection
+_FLOAT = np.dtype(float)
 
 
 class StateRejected(TorqueControlError):
@@ -61,6 +64,10 @@ class StateGuard:
         self.lower = model.limits.lower - margin
         self.upper = model.limits.upper + margin
         self.v_max = velocity_factor * model.limits.velocity
+        # The bounds as Python floats: for a float (n,) state three map() passes over them
+        # cost less than the numpy calls (the same comparisons, so the same verdict)
+        self._shape, self._bounds = self.lower.shape, (
+            self.lower.tolist(), self.upper.tolist(), self.v_max.tolist())
         self.max_jump_ns = int(round(max_stamp_jump * 1e9))
         self.recovery_states = int(recovery_states)
         self.last_ns: int | None = None   # stamp of the last accepted state
@@ -101,10 +108,13 @@ class StateGuard:
             self.chain = None
             raise StateRejected(f"state stamp {stamp_ns * 1e-9:.9f} s is negative")
         # One pass for the plausible case (NaN fails every comparison), the reason after.
-        if not ((self.lower <= q).all() and (q <= self.upper).all() and (
-                np.abs(v) <= self.v_max).all()):
+        if not self._plausible(q, v):
             self.chain = None
             self._raise_implausible(q, v)
+        last = self.last_ns
+        if last is not None and last < stamp_ns <= last + self.max_jump_ns:
+            self.last_ns, self.chain = stamp_ns, None  # the common case: no clock problem
+            return False
         problem = self._clock_problem(stamp_ns)
         if problem is None:
             self.last_ns, self.chain = stamp_ns, None
@@ -120,6 +130,17 @@ class StateGuard:
                                 "a new clock")
         self.last_ns, self.chain = stamp_ns, None
         return True
+
+    def _plausible(self, q, v) -> bool:
+        """lower <= q <= upper and |v| <= v_max, every joint (False for NaN)."""
+        if (type(q) is np.ndarray and type(v) is np.ndarray and q.dtype == _FLOAT
+                and v.dtype == _FLOAT and q.shape == self._shape == v.shape):
+            lower, upper, v_max = self._bounds
+            q = q.tolist()
+            return (all(map(le, lower, q)) and all(map(le, q, upper))
+                    and all(map(le, map(abs, v.tolist()), v_max)))
+        return bool((self.lower <= q).all() and (q <= self.upper).all() and (
+            np.abs(v) <= self.v_max).all())  # any other input as numpy takes it
 
     def _raise_implausible(self, q: np.ndarray, v: np.ndarray) -> None:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
@@ -141,10 +162,12 @@ def widened_box(estimate) -> tuple[np.ndarray, np.ndarray]:
 
 
 def estimate_ok(estimate, box=None) -> bool:
-    """pi^ finite and inside [lower, upper] up to rounding (NaN fails the comparisons)."""
+    """pi^ finite and inside [lower, upper] up to rounding (NaN fails the comparisons;
+    counting the true ones costs less than two `all` reductions)."""
     lo, hi = widened_box(estimate) if box is None else box
     pi = estimate.pi_hat
-    return bool((lo <= pi).all() and (pi <= hi).all())
+    above, below = lo <= pi, pi <= hi
+    return np.count_nonzero(above) + np.count_nonzero(below) == above.size + below.size
 
 
 class EstimateWatch:
@@ -198,4 +221,7 @@ class EstimateWatch:
 
     def forget(self, keep) -> None:
         """Drop the entries of laws no longer running (`keep`: those that are)."""
-        self._entries = [e for e in self._entries if any(e[0] is law for law in keep)]
+        entries = self._entries
+        if len(entries) == len(keep) and all(map(is_, [e[0] for e in entries], keep)):
+            return  # the same laws in the same order (every step but the end of a blend)
+        self._entries = [e for e in entries if any(e[0] is law for law in keep)]
