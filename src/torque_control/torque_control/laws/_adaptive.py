@@ -126,6 +126,7 @@ class ParameterEstimate:
         self.pi_hat = pi_0.copy()
         self.rate = np.zeros_like(pi_0)
         self.tracking = np.zeros_like(pi_0)  # the tracking gradient's part of `rate`
+        self._no_tracking = np.zeros_like(pi_0)
         self.floor = FLOOR * _central_trace(pi_0.reshape(-1, 10))
         self._lift = _REPAIR_ABOVE * self.floor
         self._margin = np.zeros((len(self.floor), 4, 4))
@@ -165,7 +166,7 @@ class ParameterEstimate:
     def drop_tracking(self) -> None:
         """Freeze the tracking gradient of the last step (its command was not applied)."""
         self.rate = self.rate - self.tracking
-        self.tracking = np.zeros_like(self.rate)
+        self.tracking = self._no_tracking  # (never written in place: set_rate rebinds)
         self.frozen += 1
 
     def set_state(self, state: dict) -> None:
@@ -198,19 +199,24 @@ class ParameterEstimate:
         """Box, certificate, repair of refused bodies (one batched eigh), box, and
         `fallback`'s bodies for those the box made inconsistent again."""
         pi = self.pi_hat
-        np.clip(pi, self.lower, self.upper, out=pi)
+        self._clip(pi)
         if not self.physically_consistent or self.certified(pi):
             return
         bodies = pi.reshape(-1, 10)
         repaired: list[int] = []
         self.repairs += make_consistent(bodies, self.floor, self._lift, repaired)
-        np.clip(pi, self.lower, self.upper, out=pi)
+        self._clip(pi)
         if not self.certified(pi):  # the box undid a repair: back along the segment
             # (only a repaired body can have changed; all where rounding refused another)
             idx = repaired or list(range(len(bodies)))
             moved = bodies[idx]
             self._towards(fallback.reshape(-1, 10)[idx], moved, idx)
             bodies[idx] = moved
+
+    def _clip(self, pi: np.ndarray) -> None:
+        """pi into the box, in place (two ufuncs: np.clip's wrapper costs 3x that)."""
+        np.maximum(pi, self.lower, out=pi)
+        np.minimum(pi, self.upper, out=pi)
 
     def _towards(self, start: np.ndarray, bodies: np.ndarray, idx: list) -> None:
         """bodies <- start + s (bodies - start), per body the largest s <= 1 (times 0.99)
