@@ -13,7 +13,7 @@ the RNEA p99 without the QP, <= 100x with it.
 Each sequence is timed PASSES times (a fresh law each time: the same computation step by
 step) and each step's time is the minimum over the passes: a step's own cost is the same in
 every pass, while the host's interruptions (this 2-core VM: the same law's pass p99 moved
-81-404 us between passes a minute apart) rarely hit the same step twice. The p50 and p99
+81-404 us between passes a minute apart) rarely hit the same step in every pass. The p50 and p99
 are of those per-step minima, for the RNEA call and the laws alike; `raw_p99_us` is the
 median of the passes' own p99s, reported beside. Beside the wall time each step's thread
 CPU time is taken (its minimum likewise). ROS-free.
@@ -32,7 +32,7 @@ from torque_control_sim.experiment import prepare_run
 from torque_control_sim.generated_arms import write_arm
 from torque_control_sim.scenarios import build_scenario
 
-PASSES = 3
+PASSES = 5  # 3 left the per-step minima's p99 at 62-77 us for the same law in runs minutes apart
 QP_VARIANTS = (None, ("identity", "primal"), ("identity", "dual"),
                ("mass_inverse", "primal"), ("mass_inverse", "dual"))
 TARGET_NO_QP, TARGET_QP = 50.0, 100.0  # p99 <= this x RNEA p99
