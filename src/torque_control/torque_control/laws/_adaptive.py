@@ -196,7 +196,7 @@ class ParameterEstimate:
         return True
 
     def _project(self, fallback: np.ndarray) -> None:
-        """Box, certificate, repair of refused bodies (one batched eigh), box, and
+        """Box, certificate, repair of refused bodies (`make_consistent`), box, and
         `fallback`'s bodies for those the box made inconsistent again."""
         pi = self.pi_hat
         self._clip(pi)
@@ -445,12 +445,12 @@ class WithParameterEstimate:
     def observe_applied(self, tau: np.ndarray) -> None:
         """tau_p of the prediction error; and where the model did not hold (the command
         clipped or changed, or a joint at a stop) the step's tracking gradient is frozen:
-        it assumes the law's own torque made the tracking error (the closed loop
-        M r_dot + (C + Kv) r = -Y pi~ gains the unmodelled M^-1 (tau_applied - tau) term
-        otherwise, and pi^ winds up on it: conditional integration, as an integrator's
-        anti-windup). On the compute bench's states (another law's run, saturated and on
-        the stops) the tracking gradient took pi^ to the box's edge, half its width from the
-        truth, and the certificate refused 2370 bodies in 10000 steps."""
+        it assumes the law's own torque made the tracking error (otherwise the closed loop
+        gains a term no pi~ explains, e.g. M r_dot + (C + Kv) r = -Y pi~ + tau_applied - tau,
+        and pi^ winds up on it: conditional integration, as an integrator's anti-windup).
+        On the compute bench's states (another law's run, saturated and on the stops) the
+        tracking gradient took pi^ to the box's edge, half its width from the truth, and
+        the certificate refused 2370 bodies in 10000 steps."""
         if not self.prediction.applied(tau):
             self.estimate.drop_tracking()
 

@@ -97,6 +97,9 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
     applied torque; in the law's own 10 s saturation run (61 % of the steps clipped) 4862
     and 2369, and pi^ ended 0.478 vs 0.228 from the truth (tracking there: RMS 1.67 vs
     2.36 rad, final 20 % 0.80 vs 0.78 rad; the limits are below what the motion needs).
+    No adaptation where the model does not hold (`WithParameterEstimate.observe_applied`):
+    the tracking gradient is frozen on a step whose command was not applied unchanged
+    (clipped, changed by the QP or a blend), the prediction error is off on a joint stop.
     V = zeta^T P zeta + pi~^T Gamma pi~, pi~ = pi^ - reference_pi (default the nominal pi).
     """
 

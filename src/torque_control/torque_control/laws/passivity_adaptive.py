@@ -35,6 +35,9 @@ class PassivityAdaptive(WithParameterEstimate, ControlLaw):
     pi^ is projected onto the box of `ParameterEstimate`. Closed loop
     M r_dot + C r + Kv r = -Y pi~;  V = 1/2 r^T M r + e^T Kp e + 1/2 pi~^T Gamma pi~
     with pi~ = pi^ - reference_pi (default the nominal pi) and M nominal.
+    No adaptation where the model does not hold (`WithParameterEstimate.observe_applied`):
+    the tracking gradient is frozen on a step whose command was not applied unchanged
+    (clipped, changed by the QP or a blend), the prediction error is off on a joint stop.
     """
 
     name = "passivity_adaptive"
