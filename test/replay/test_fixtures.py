@@ -216,3 +216,23 @@ def test_regenerated_fixture_equals_the_committed_one(tmp_path):
     assert len(fresh.steps) == len(committed.steps)
     np.testing.assert_array_equal([s.tau for s in fresh.steps],
                                   [s.tau for s in committed.steps])
+
+
+def test_a_hole_after_skipped_states_is_located_not_refused(tmp_path):
+    """Realtime: the controller skips states it was too late for, so answered stamps are
+    1-3 periods apart. A step whose reference and state were both lost gets a guessed stamp;
+    it must not overtake the next known one (a 60 s real-time run stopped there: "the state
+    clock goes back")."""
+    lossy = str(tmp_path / "skips_and_hole.mcap")
+    skipped = _drop(("/joint_states", "/controller/commands", "/controller/reference",
+                     "/controller/tracking_error", "/controller/parameter_estimates"), 1, 2)
+    hole = _drop(("/joint_states", "/controller/reference", "/controller/tracking_error"),
+                 300, 300)  # its command is recorded
+    # (a law without state: steps 1 and 2 were computed in the fixture, not in this file)
+    _copy_with_parameters(fixture("pd_gravity"), lossy, {},
+                          lambda k, m: skipped(k, m) and hole(k, m))
+    recording = offline_replay.load(lossy)
+    result = offline_replay.replay(recording)  # (stamps read while it replays)
+    holes = [loss for loss in recording.stats.losses if loss.topic == "/joint_states"]
+    assert [h.sequence for h in holes] == [300]
+    assert np.max(result.deviation) <= offline_replay.DEFAULT_TOLERANCE

@@ -205,6 +205,7 @@ class StepStream:
         self.high = -1
         self.last_stamp = -1
         self.period = 0
+        self._guessed = 0  # holes since the last known stamp
         self.emitted = 0
         self.previous_hole = False
         self._handlers = {STATE_TOPIC: self._on_state, COMMAND_TOPIC: self._on_command,
@@ -416,11 +417,16 @@ class StepStream:
             stats.holes += 1
             stats.losses.append(Loss(STATE_TOPIC, seq, t, "state lost (and its tracking "
                                      "error): a gap"))
-        if stamp is None:
-            stamp = self.last_stamp + self.period
-        elif self.last_stamp >= 0:
-            self.period = self.period or stamp - self.last_stamp
-        self.last_stamp = max(self.last_stamp, stamp)
+        if stamp is None:  # a hole's stamp, guessed: it does not move the clock on (the
+            # controller may skip states, so the next known stamp can be earlier)
+            self._guessed += 1
+            stamp = self.last_stamp + self._guessed * self.period
+        else:
+            self._guessed = 0
+            if self.last_stamp >= 0 and stamp > self.last_stamp:  # the smallest step seen:
+                spacing = stamp - self.last_stamp  # the state period (skips are longer)
+                self.period = min(self.period, spacing) if self.period else spacing
+            self.last_stamp = max(self.last_stamp, stamp)
         self._forget_states()
         events = self.head + (command[2] if command else [])
         self.head = []
