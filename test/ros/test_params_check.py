@@ -60,14 +60,18 @@ def test_allow_unknown_parameters_keeps_the_node_running(node_processes):
     proc = node_processes.start("controller", None, {"robot": "iiwa",
                                                      "controler_type": "pd_gravity",
                                                      "allow_unknown_parameters": True})
+    warning = ("unknown parameter 'controler_type' (did you mean 'controller_type'?) "
+               "(ignored: allow_unknown_parameters is true)")
     deadline = time.monotonic() + 60
-    while "waiting for a trajectory" not in node_processes.log(proc) and \
+    # both lines, whatever their order in the log (the warning is on stderr, the info on
+    # stdout: a loaded machine showed the info first, the warning not yet there)
+    while not ("waiting for a trajectory" in node_processes.log(proc)
+               and warning in node_processes.log(proc)) and \
             time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
     log = node_processes.log(proc)
     assert proc.poll() is None, log
-    assert "unknown parameter 'controler_type' (did you mean 'controller_type'?) (ignored: " \
-           "allow_unknown_parameters is true)" in log, log
+    assert warning in log, log
     assert node_processes.stop(proc) == 0
 
 
