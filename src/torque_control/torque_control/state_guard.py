@@ -214,8 +214,7 @@ class EstimateWatch:
                 entry[1][:] = estimate.pi_hat
             return False
         law.pi_hat = estimate.pi_0 if entry[1] is None else entry[1]  # projected by the law
-        estimate.rate[:] = 0.0   # a non-finite rate would spoil the next Euler step again
-        estimate.tracking[:] = 0.0
+        estimate.stop_rate()  # a non-finite rate would spoil the next Euler step again
         self.resets += 1
         return True
 

@@ -148,9 +148,13 @@ class ParameterEstimate:
 
     def reset(self) -> None:
         self.pi_hat[:] = self.pi_0
+        self.stop_rate()
+        self._t_prev = None
+
+    def stop_rate(self) -> None:
+        """No update at the next `advance` (rate and its tracking part zero)."""
         self.rate[:] = 0.0
         self.tracking[:] = 0.0
-        self._t_prev = None
 
     def get_state(self) -> dict:
         """pi^, its rate and the time of the last call (Gamma and the box: the gains)."""
@@ -258,8 +262,7 @@ class ParameterEstimate:
         the next `advance(t)` keeps it, as the estimate's own update would have left it.
         Without t, the next `advance` keeps it too and still sees the step's real dt."""
         self.seed(pi_hat)
-        self.rate[:] = 0.0
-        self.tracking[:] = 0.0
+        self.stop_rate()
         if t is not None:
             self._t_prev = t
 

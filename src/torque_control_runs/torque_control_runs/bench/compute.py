@@ -110,6 +110,14 @@ def target(qp_label: str) -> float:
     return TARGET_NO_QP if qp_label == "none" else TARGET_QP
 
 
+def _judge(row: dict, rnea_p99: float) -> dict:
+    """The row's p99 against its target (in place; returned)."""
+    row["p99_over_rnea_p99"] = row["p99_us"] / rnea_p99
+    row["target_ratio"] = target(row["qp"])
+    row["met"] = bool(row["p99_over_rnea_p99"] <= row["target_ratio"])
+    return row
+
+
 def run(steps: int = 10_000, progress=print, passes: int = PASSES) -> dict:
     rnea, rows, own = {}, [], []
     with tempfile.TemporaryDirectory() as tmp:
@@ -129,9 +137,7 @@ def run(steps: int = 10_000, progress=print, passes: int = PASSES) -> dict:
                          for key in rnea_passes[0]}
             rnea[arm]["p99_us_passes"] = [r["p99_us"] for r in rnea_passes]
             for row in arm_rows:
-                row["p99_over_rnea_p99"] = row["p99_us"] / rnea[arm]["p99_us"]
-                row["target_ratio"] = target(row["qp"])
-                row["met"] = bool(row["p99_over_rnea_p99"] <= row["target_ratio"])
+                _judge(row, rnea[arm]["p99_us"])
                 progress(f"  compute {arm:5s} {row['law']:27s} qp={row['qp']:20s} p50 "
                          f"{row['p50_us']:7.1f} us  p99 {row['p99_us']:7.1f} us "
                          f"({row['p99_over_rnea_p99']:.0f}x RNEA p99)")
@@ -147,11 +153,8 @@ def _own_runs(arm, robot, steps, passes, rnea_p99, progress) -> list[dict]:
         if "estimate" not in law_class(name).STATE_PARTS:
             continue
         scenario, result = recorded_states(steps, robot, name, OWN_RUN_SCENARIO)
-        row = {"robot": arm, "law": name, "qp": "none",
-               **time_law(name, scenario, result, None, passes)}
-        row["p99_over_rnea_p99"] = row["p99_us"] / rnea_p99
-        row["target_ratio"] = TARGET_NO_QP
-        row["met"] = bool(row["p99_over_rnea_p99"] <= TARGET_NO_QP)
+        row = _judge({"robot": arm, "law": name, "qp": "none",
+                      **time_law(name, scenario, result, None, passes)}, rnea_p99)
         progress(f"  compute {arm:5s} {name:27s} own {OWN_RUN_SCENARIO} run: p50 "
                  f"{row['p50_us']:7.1f} us  p99 {row['p99_us']:7.1f} us "
                  f"({row['p99_over_rnea_p99']:.0f}x RNEA p99), {row['repairs']} repairs")
