@@ -15,13 +15,20 @@ in a burst (`max_catch_up` 1), and a step whose command answers a state more tha
 old waits for the answer (`stale_command` wait): its sim time falls behind (the real-time
 factor is printed).
 Also asserted: every command names the state it answers, every command and every applied
-torque within the torque limits, the plant keeps stepping and every node ends cleanly.
+torque within the torque limits, the plant keeps stepping (its own longest stall, from its
+log: the probe cannot tell) and every node ends cleanly.
+The probe (normal scheduling, in the test process) is an observer the hog starves too: under
+SCHED_FIFO the loop takes nearly both cores, and the probe received 0-223 of the ~10000
+states of the hog's 10 s in 7 runs (writers keep 1 s of samples), once not one /diagnostics
+status from the hog's start to the end of the run. So the bounds are judged on the states
+it did receive, and the plant's stepping on the plant's own log.
 Printed: the figures (misses, holds, max error, how far outside the motion's range, the
 error after the hog, the plant's own deadline misses and real-time factor).
 """
 
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -59,6 +66,10 @@ PLANT = json.loads(os.environ.get("TORQUE_CONTROL_HOG_PLANT", "{}"))  # experime
 CONTROLLER = json.loads(os.environ.get("TORQUE_CONTROL_HOG_CONTROLLER", "{}"))  # experiments
 LIMITS = build_scenario("payload", "iiwa").torque_limits
 PLANT_PRIORITY, CONTROLLER_PRIORITY = 80, 70  # as the bench's real-time run
+# [s] The plant's longest stall (a step's start lateness) over the whole run: max_wait 0.5 s
+# bounds a wait; measured 0.03-2.7 s (1.9 s in a CI run under normal scheduling). A plant
+# that stopped for the hog would stall for its 10 s.
+LONGEST_STALL = 5.0
 
 
 def start_hogs() -> list:
@@ -83,6 +94,8 @@ def sim_at(statuses, wall: float) -> int:
     rows = sorted((contract.stamp_ns(m.header.stamp) * 1e-9, float(kv.value))
                   for m in statuses for st in m.status if st.name == PLANT_STATUS
                   for kv in st.values if kv.key == "sim time [s]")
+    if not rows:
+        return 0  # the probe received no status at all (printed only)
     walls, sims = np.array(rows).reshape(-1, 2).T
     return int(np.interp(wall, walls, sims) * 1e9)
 
@@ -184,7 +197,8 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
           f"{peak(recovered) < RECOVERED_ERROR}")
     assert np.all(np.abs(commands) <= LIMITS + 1e-9)
     assert np.all(np.abs(applied) <= LIMITS + 1e-9)
-    assert sim_seconds > 0.1 * SECONDS  # the plant kept stepping
+    stall = float(re.search(r"lateness p99 \d+ us, max (\d+) us", totals).group(1)) * 1e-6
+    assert stall < LONGEST_STALL, f"the plant stopped stepping for {stall:.1f} s"
     if fifo:
         assert "SCHED_FIFO" in plant_log and "refused" not in plant_log, plant_log[-2000:]
     assert np.any(after) and recovered.size, "the probe received no state to judge by"

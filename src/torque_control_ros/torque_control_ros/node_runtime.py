@@ -13,7 +13,8 @@ raises the flag again: the drain and the close run to the end, and the exit code
 A configuration error (`TorqueControlError`, or a parameter of the wrong type) is printed
 on one line and exits with 2.
 
-On the way out nothing published is lost: a node's `drain(executor)`, if it has one (the
+On the way out nothing published is lost: a node's `quiesce()`, if it has one (the realtime
+plant), stops what publishes on its own thread; its `drain(executor)`, if it has one (the
 recorder), takes what is still in flight, and every reliable publisher waits (at most
 `FLUSH_TIMEOUT`) until its readers have acknowledged every sample before the node is
 destroyed (a process that exits at once takes its unsent samples with it).
@@ -120,6 +121,22 @@ def flush(node, timeout: float = FLUSH_TIMEOUT) -> bool:
     return done
 
 
+class Throttle:
+    """At most one `due()` per `period` [s]: the guard of a log line on a per-step path.
+    rclpy's own `throttle_duration_sec` looks up the caller's frame and source on every
+    call, logged or not: 220-380 us each here, on a 1 ms step that is already late."""
+
+    def __init__(self, period: float):
+        self.period, self.last = period, -float("inf")
+
+    def due(self) -> bool:
+        now = time.monotonic()
+        if now - self.last < self.period:
+            return False
+        self.last = now
+        return True
+
+
 STOPPED_BY_NODE = 3  # `run`'s code when the node ended itself with a `stop_on` exception
 
 
@@ -174,6 +191,7 @@ def run(node_factory, args=None, work=None, stop_on: type[Exception] | None = No
     finally:
         StopFlag.install()  # a second signal (launch forwards Ctrl-C) cannot cut the close
         if node is not None:
+            getattr(node, "quiesce", lambda: None)()
             if code == 0 and executor is not None and hasattr(node, "drain"):
                 node.drain(executor)
             flush(node)

@@ -132,6 +132,9 @@ class PlantNode(Node):
         self.command_state_ns = None   # the stamp of the state it answers (None: unnamed)
         self.holding = False           # watchdog engaged (no command for command_timeout)
         self.held = None               # why the last step held: None, "stale", "timeout"
+        # the per-step warnings, each at most once a second (see `node_runtime.Throttle`)
+        self._dropped_log, self._wait_log, self._stale_log = (
+            node_runtime.Throttle(1.0) for _ in range(3))
         self.counts = {"steps": 0, "applied": 0, "stale": 0, "timeout": 0, "dropped": 0,
                        "waited": 0}
         self.lockstep_steps = 0
@@ -229,14 +232,15 @@ class PlantNode(Node):
         try:
             tau = read_command(msg, self.n)
         except TorqueControlError as exc:
-            self.get_logger().warn(f"command dropped: {exc}", throttle_duration_sec=1.0)
+            if self._dropped_log.due():
+                self.get_logger().warn(f"command dropped: {exc}")
             return
         state_ns = contract.answered_state_ns(msg.layout)
         if self.lockstep and state_ns is not None and state_ns != self.state_ns:
             self.counts["dropped"] += 1
-            self.get_logger().warn(f"command dropped: it answers the state stamped {state_ns}"
-                                   f" ns, not the latest ({self.state_ns} ns)",
-                                   throttle_duration_sec=1.0)
+            if self._dropped_log.due():
+                self.get_logger().warn(f"command dropped: it answers the state stamped "
+                                       f"{state_ns} ns, not the latest ({self.state_ns} ns)")
             return
         if self.lockstep:
             self.command, self.command_time, self.command_state_ns = (tau, time.monotonic(),
@@ -298,11 +302,12 @@ class PlantNode(Node):
         if not self._waiting:
             self._waiting, self._wait_started = True, now
             self.counts["waited"] += 1
-            self.get_logger().warn(
-                f"waiting for the controller: the latest command answers the state of "
-                f"{(self.state_ns - self.command_state_ns) * 1e-6:.0f} ms ago (command_max_age"
-                f" {self.command_max_age_ns * 1e-9:g} s); {self.counts['waited']} of "
-                f"{self.counts['steps']} steps waited so far", throttle_duration_sec=1.0)
+            if self._wait_log.due():
+                self.get_logger().warn(
+                    f"waiting for the controller: the latest command answers the state of "
+                    f"{(self.state_ns - self.command_state_ns) * 1e-6:.0f} ms ago "
+                    f"(command_max_age {self.command_max_age_ns * 1e-9:g} s); "
+                    f"{self.counts['waited']} of {self.counts['steps']} steps waited so far")
         return True
 
     def realtime_tick(self) -> None:
@@ -350,12 +355,12 @@ class PlantNode(Node):
                     f"no command for {self.command_timeout} s: holding the arm (gravity "
                     f"compensation + stiffness {self.hold.kp:g} 1/s^2, damping "
                     f"{self.hold.kd:g} 1/s)")
-        elif why == "stale":
+        elif why == "stale" and self._stale_log.due():
             self.get_logger().warn(
                 f"holding: the latest command answers the state of "
                 f"{(self.state_ns - self.command_state_ns) * 1e-6:.0f} ms ago (command_max_age"
                 f" {self.command_max_age_ns * 1e-9:g} s); {self.counts['stale']} of "
-                f"{self.counts['steps']} steps held so far", throttle_duration_sec=1.0)
+                f"{self.counts['steps']} steps held so far")
         if self.held is None:
             self.hold.start(q)  # around where the arm is when the hold begins
         self.held = why
@@ -431,10 +436,15 @@ class PlantNode(Node):
             self.get_clock().now().to_msg(), self.get_parameter("robot").value, message, level,
             values))
 
-    def destroy_node(self):
+    def quiesce(self) -> None:
+        """The last step, before the flush (`node_runtime.run`): a step thread publishing
+        on during it blocked there for 2-3 s, and that stall was the run's worst lateness."""
         if not self.lockstep:
             self._stop.set()
             self._stepper.join(timeout=1.0)
+
+    def destroy_node(self):
+        self.quiesce()
         c = self.counts
         if not self.lockstep:
             self.get_logger().info(
