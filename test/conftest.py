@@ -85,7 +85,9 @@ class ProbeNode:
     def __init__(self, name: str):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
+        from torque_control_ros.node_runtime import use_reader_profile
 
+        use_reader_profile()  # as the nodes: a lagging probe keeps every message it is sent
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(name, context=self.context)

@@ -62,7 +62,7 @@ def main() -> None:
             delay = start + (k + 1) / rate - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-        time.sleep(1.0)  # reliable delivery of the last samples before the writer goes away
+        node_runtime.flush(node)  # as the nodes: every sample acknowledged before exit
         for topic, n in published.items():
             print(f"published {topic} {n}", flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):

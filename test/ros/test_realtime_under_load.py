@@ -19,7 +19,7 @@ torque within the torque limits, the plant keeps stepping (its own longest stall
 log: the probe cannot tell) and every node ends cleanly.
 The probe (normal scheduling, in the test process) is an observer the hog starves too: under
 SCHED_FIFO the loop takes nearly both cores, and the probe received 0-223 of the ~10000
-states of the hog's 10 s in 7 runs (writers keep 1 s of samples), once not one /diagnostics
+states of the hog's 10 s in 7 runs (writers kept 1 s of samples), once not one /diagnostics
 status from the hog's start to the end of the run. So the bounds are judged on the states
 it did receive, and the plant's stepping on the plant's own log.
 Printed: the figures (misses, holds, max error, how far outside the motion's range, the

@@ -1,5 +1,6 @@
 """What every node process shares: one main loop (`run`), one persistent executor, clean
-exit on Ctrl-C/SIGTERM, the QoS profiles of `torque_control_runs.contract`.
+exit on Ctrl-C/SIGTERM, the QoS profiles of `torque_control_runs.contract`, Fast DDS's
+reader profile (`use_reader_profile`).
 
 The Jazzy pattern: rclpy.init(); spin in try/except (KeyboardInterrupt,
 ExternalShutdownException); finally node.destroy_node(), rclpy.try_shutdown().
@@ -23,6 +24,7 @@ destroyed (a process that exits at once takes its unsent samples with it).
 from __future__ import annotations
 
 import gc
+import os
 import signal
 import sys
 import time
@@ -121,6 +123,28 @@ def flush(node, timeout: float = FLUSH_TIMEOUT) -> bool:
     return done
 
 
+# Fast DDS caps a reader's history at 5000 samples (its default resource limits), whatever
+# depth the QoS asks for: with depth 100000, a reader 8 s behind a 1 kHz stream lost 4225 of
+# 15000 samples; with this default reader profile, none.
+READER_PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def use_reader_profile() -> None:
+    """Before rclpy.init: the shipped default reader profile (config/fastdds_readers.xml),
+    unless the user gave Fast DDS a profile file of their own (then theirs applies)."""
+    if any(os.environ.get(name) for name in READER_PROFILE_VARIABLES):
+        return
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        share = get_package_share_directory("torque_control_ros")
+    except PackageNotFoundError:  # not installed (imported from a source tree)
+        return
+    path = os.path.join(share, "config", "fastdds_readers.xml")
+    if os.path.isfile(path):
+        os.environ[READER_PROFILE_VARIABLES[0]] = path
+
+
 class Throttle:
     """At most one `due()` per `period` [s]: the guard of a log line on a per-step path.
     rclpy's own `throttle_duration_sec` looks up the caller's frame and source on every
@@ -158,6 +182,7 @@ def run(node_factory, args=None, work=None, stop_on: type[Exception] | None = No
         except TorqueControlError as exc:
             print(f"[ERROR] {exc}", file=sys.stderr)
             return 2
+    use_reader_profile()
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:  # e.g. a params file rcl cannot parse

@@ -51,7 +51,9 @@ from . import node_runtime
 # there is subscribed once a publisher shows its type.
 DEFAULT_TOPICS = contract.RECORDED_TOPICS
 DEFAULT_DESCRIBED_NODES = ["controller", "plant", "trajectory"]
-_DEPTH = 10000  # 10 s at 1 kHz wait in the reader's history instead of being lost
+# 10 s at 1 kHz wait in the reader's history instead of being lost (Fast DDS's own cap of
+# 5000 is lifted by node_runtime.use_reader_profile)
+_DEPTH = 10000
 # After a stop: the streams are done once no message came for DRAIN_QUIET and their
 # publishers are gone (they wait for this recorder's acknowledgements before they exit, up
 # to node_runtime.FLUSH_TIMEOUT: a sample the recorder missed is sent again meanwhile).

@@ -94,10 +94,12 @@ LATCHED_TOPICS = frozenset({TRAJECTORY_TOPIC, APPLIED_TOPIC, ROBOT_DESCRIPTION_T
 PER_STEP_TOPICS = (COMMAND_TOPIC, REFERENCE_TOPIC, ERROR_TOPIC, ESTIMATES_TOPIC)
 
 # --- QoS ------------------------------------------------------------------------------
-# State and command streams: reliable, so that lockstep never loses a step. Writers keep a
-# second of samples (1 kHz) for a slow reliable reader such as a recorder (with a short
-# history they would drop the samples it has not acknowledged yet); readers keep a few.
-PUBLISH_QOS = {"reliability": "reliable", "depth": 1000}
+# State and command streams: reliable, so that lockstep never loses a step. Writers keep 5 s
+# of samples (1 kHz) for a slow reliable reader such as a recorder: a sample the transport
+# dropped is sent again when the reader asks, on Fast DDS's 3 s heartbeat, from what the
+# writer still has (with 1 s of history a reader held for 4 s lost 55-184 of 8000 samples a
+# topic in 1 run of 3; with 5 s none in 5). Readers keep a few.
+PUBLISH_QOS = {"reliability": "reliable", "depth": 5000}
 SUBSCRIBE_QOS = {"reliability": "reliable", "depth": 10}
 # A trajectory is latched like a joint_trajectory_controller client does: late joiners get it.
 LATCHED_QOS = {"reliability": "reliable", "depth": 1, "durability": "transient_local"}
