@@ -38,6 +38,7 @@ def test_a_stalled_reader_gets_every_sample_past_fast_dds_default_cap(probe):
     inboxes = {t: probe.collect(cls, t, EVERY_MESSAGE) for t, cls in TOPICS.items()}
     stalled = probe.node.create_subscription(JointState, "/joint_states", stall_once,
                                              EVERY_MESSAGE)
+    # the burst publisher starts once all its topics are subscribed, /diagnostics too
     diagnostics = probe.collect(DiagnosticArray, "/diagnostics", EVERY_MESSAGE)
     publisher = subprocess.Popen([sys.executable, PUBLISHER, str(STEPS), "4000"],
                                  stdout=subprocess.PIPE, text=True, env=os.environ.copy())

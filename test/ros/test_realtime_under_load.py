@@ -67,8 +67,8 @@ CONTROLLER = json.loads(os.environ.get("TORQUE_CONTROL_HOG_CONTROLLER", "{}"))  
 LIMITS = build_scenario("payload", "iiwa").torque_limits
 PLANT_PRIORITY, CONTROLLER_PRIORITY = 80, 70  # as the bench's real-time run
 # [s] The plant's longest stall (a step's start lateness) over the whole run: max_wait 0.5 s
-# bounds a wait; measured 0.03-2.7 s (1.9 s in a CI run under normal scheduling). A plant
-# that stopped for the hog would stall for its 10 s.
+# bounds a wait; measured 32-63 ms here, 1.9 s once in a CI run under normal scheduling. A
+# plant that stopped for the hog would stall for its 10 s.
 LONGEST_STALL = 5.0
 
 

@@ -14,4 +14,3 @@ def test_one_line_per_period():
     time.sleep(0.25)
     assert throttle.due()
     assert not throttle.due()
-
