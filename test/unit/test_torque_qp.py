@@ -103,11 +103,29 @@ def test_dual_converges_where_the_active_set_guesses_cycle(model):
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_diagonal_weighting_is_clipping(model, solvers, weighting, seed):
+    """`solve` takes the closed form there; each solver run on the problem must find it."""
     q, tau_0, tau_min, tau_max = problem(model, seed)
+    clipped = np.clip(tau_0, tau_min, tau_max)
     for qp in solvers[weighting]:
-        tau = with_limits(qp, tau_min, tau_max).solve(q, tau_0)
-        assert_allclose(tau, np.clip(tau_0, tau_min, tau_max), atol=1e-7)
-        assert qp.active_limits == np.count_nonzero((tau_0 > tau_max) | (tau_0 < tau_min))
+        with_limits(qp, tau_min, tau_max)
+        assert_allclose(qp.solve(q, tau_0), clipped, atol=0)
+        active = qp.active_limits
+        assert active == np.count_nonzero((tau_0 > tau_max) | (tau_0 < tau_min))
+        assert_allclose(qp._iterative(q, tau_0), clipped, atol=1e-7)
+        assert qp.active_limits == active and qp.fallbacks == 0
+
+
+def test_osqp_through_its_extension_object_equals_its_python_wrapper(model):
+    """The primal calls osqp's extension object directly; the wrapper's path is the
+    fallback for an osqp without one, and must give the same torques."""
+    fast, wrapped = (TorqueQP(model, "mass_inverse", "primal") for _ in range(2))
+    assert fast._ext is not None
+    wrapped._ext = None
+    for seed in range(40):
+        q, tau_0, tau_min, tau_max = problem(model, seed)
+        tau = with_limits(fast, tau_min, tau_max).solve(q, tau_0)
+        assert_allclose(tau, with_limits(wrapped, tau_min, tau_max).solve(q, tau_0), atol=1e-9)
+    assert fast.fallbacks == wrapped.fallbacks == 0
 
 
 def test_mass_inverse_differs_from_clipping_and_lets_free_joints_follow(model):

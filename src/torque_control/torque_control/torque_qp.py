@@ -13,7 +13,10 @@ from the violated bounds. Exact face solves do not mind the conditioning of W (M
 the iiwa), where Hildreth coordinate descent alone needs far more sweeps. Should PDAS cycle (W
 is no M-matrix), a few Hildreth sweeps from lambda = 0 warm start a monotone active-set method
 on lambda >= 0 (ratio test, one multiplier in or out per step), which cannot cycle.
-A tau_0 inside the limits is returned unchanged (lambda = 0 is optimal). Where a solver does
+A tau_0 inside the limits is returned unchanged (lambda = 0 is optimal). With a diagonal Pi
+(identity, diagonal) the problem separates per joint and its minimiser is the clipped tau_0,
+lambda = Pi (tau_0 - tau): both solvers return that closed form, as the dual's PDAS would after
+one face solve. Where a solver does
 not converge the result is the clipped tau_0, counted in `fallbacks`.
 """
 
@@ -128,14 +131,34 @@ class TorqueQP:
             self.active_limits = 0
             self._lam[:] = 0.0
             return np.array(tau_0, dtype=float)
+        if self.weighting != "mass_inverse":
+            return self._finish(self._separable(tau_0))
+        return self._iterative(q, tau_0)
+
+    def _iterative(self, q: np.ndarray, tau_0: np.ndarray) -> np.ndarray:
+        """The configured solver, whatever the weighting (the tests check the closed form)."""
         tau = self._primal(q, tau_0) if self.solver == "primal" else self._dual(q, tau_0)
         if tau is None:
             self.fallbacks += 1
             tau = tau_0
-        tau = np.clip(tau, self.tau_min, self.tau_max)  # removes the solvers' tolerance
+        return self._finish(self._clip(tau))  # removes the solvers' tolerance
+
+    def _clip(self, tau: np.ndarray) -> np.ndarray:
+        return np.minimum(np.maximum(tau, self.tau_min), self.tau_max)  # np.clip: 2.5x slower
+
+    def _finish(self, tau: np.ndarray) -> np.ndarray:
         at_limit = (tau >= self.tau_max - self._limit_tol) | (tau <= self.tau_min + self._limit_tol)
         self.active_limits = int(np.count_nonzero(at_limit))
         self.steps_with_active_limits += self.active_limits > 0
+        return tau
+
+    def _separable(self, tau_0: np.ndarray) -> np.ndarray:
+        """The closed form of a diagonal Pi: tau = clip(tau_0), mu = Pi (tau_0 - tau) (the
+        dual's warm start, lambda_up - lambda_low per joint)."""
+        tau = self._clip(tau_0)
+        mu = (tau_0 - tau) * self.weights if self.weighting == "diagonal" else tau_0 - tau
+        self._lam[0::2] = np.maximum(mu, 0.0)
+        self._lam[1::2] = np.maximum(-mu, 0.0)
         return tau
 
     # --- primal: OSQP ------------------------------------------------------------------
@@ -147,15 +170,27 @@ class TorqueQP:
                          self.tau_max, verbose=False, polishing=True, warm_starting=True,
                          eps_abs=self.tol, eps_rel=self.tol, max_iter=_OSQP_MAX_ITER,
                          polish_refine_iter=5, scaling=0)  # scaling: polish fails on M^-1
+        # osqp's Python wrapper spends ~20 us a solve building its result namespaces; its
+        # extension object takes the same updates and solve directly (osqp >= 1.0)
+        ext = getattr(self._osqp, "_solver", None)
+        self._ext = ext if all(hasattr(ext, f) for f in (
+            "update_data_vec", "update_data_mat", "solve", "info", "solution")) else None
 
     def _primal(self, q, tau_0):
         Pi = self.weight(q)
-        if self.weighting == "mass_inverse":
-            self._osqp.update(Px=Pi[self._csc], q=-Pi @ tau_0)
+        Px = Pi[self._csc] if self.weighting == "mass_inverse" else None
+        ext = self._ext
+        if ext is None:
+            self._osqp.update(q=-Pi @ tau_0, **({} if Px is None else {"Px": Px}))
+            result = self._osqp.solve(raise_error=False)  # a failure is a counted fallback
+            status, x = result.info.status_val, result.x
         else:
-            self._osqp.update(q=-Pi @ tau_0)
-        result = self._osqp.solve(raise_error=False)  # a failure is a counted fallback
-        return result.x if result.info.status_val == osqp.SolverStatus.OSQP_SOLVED else None
+            ext.update_data_vec(q=-Pi @ tau_0, l=None, u=None)
+            if Px is not None:
+                ext.update_data_mat(P_x=Px, P_i=None, A_x=None, A_i=None)
+            ext.solve()
+            status, x = ext.info.status_val, ext.solution.x
+        return x if status == osqp.SolverStatus.OSQP_SOLVED else None
 
     # --- dual: active set on the multipliers, Hildreth as its warm start ---------------
     def _dual(self, q, tau_0):
