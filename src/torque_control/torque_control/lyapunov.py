@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
 from .errors import GainError
 
@@ -24,6 +23,8 @@ def error_dynamics(kp: np.ndarray, kv: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 def lyapunov_matrix(kp: np.ndarray, kv: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
     """P > 0 with A^T P + P A = -Q (default Q = I_2n)."""
+    import scipy.linalg  # here: its import is a third of a replay's start (~0.3 s)
+
     A, _ = error_dynamics(kp, kv)
     Q = np.eye(len(A)) if Q is None else Q
     P = scipy.linalg.solve_continuous_lyapunov(A.T, -Q)

@@ -23,9 +23,7 @@ not converge the result is the clipped tau_0, counted in `fallbacks`.
 from __future__ import annotations
 
 import numpy as np
-import osqp
 import pinocchio as pin
-import scipy.sparse as sp
 
 from .errors import TorqueControlError
 
@@ -163,6 +161,10 @@ class TorqueQP:
 
     # --- primal: OSQP ------------------------------------------------------------------
     def _setup_osqp(self) -> None:
+        import osqp  # here: osqp (with jinja2) and scipy.sparse take ~0.1 s to import
+        import scipy.sparse as sp
+
+        self._solved = osqp.SolverStatus.OSQP_SOLVED
         Pi = self.weight(self.model.neutral())
         P = sp.csc_matrix((Pi[self._csc], self._csc), shape=(self.n, self.n))
         self._osqp = osqp.OSQP()
@@ -190,7 +192,7 @@ class TorqueQP:
                 ext.update_data_mat(P_x=Px, P_i=None, A_x=None, A_i=None)
             ext.solve()
             status, x = ext.info.status_val, ext.solution.x
-        return x if status == osqp.SolverStatus.OSQP_SOLVED else None
+        return x if status == self._solved else None
 
     # --- dual: active set on the multipliers, Hildreth as its warm start ---------------
     def _dual(self, q, tau_0):

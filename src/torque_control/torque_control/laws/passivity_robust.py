@@ -3,13 +3,13 @@ or implicit)."""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import ClassVar
 
 import math
 
 import numpy as np
-from scipy.linalg import lapack
 
 from .. import bounds
 from ..gains import TorquePDGains, gain_field
@@ -18,6 +18,13 @@ from . import register
 from ._slotine_li import SlotineLi
 from .base import ControlLaw
 from .robust_inverse_dynamics import ROBUST_TERMS
+
+
+@functools.cache
+def _dsygv():
+    from scipy.linalg import lapack  # on first use: scipy.linalg's import is ~0.3 s of a start
+
+    return lapack.dsygv
 
 
 @dataclass(frozen=True)
@@ -101,8 +108,8 @@ class PassivityRobust(ControlLaw):
         A X = M X diag(s2 / dt) (LAPACK dsygv): X = L^-T U, X^T M X = I, so M^-1 = X X^T
         (one call instead of a Cholesky factor, its inverse and an eigh: 24 -> 7 us)."""
         dt = self.gains.period
-        lam, X, info = lapack.dsygv(A, self.model.mass_matrix(q), itype=1, jobz="V",
-                                    uplo="L")
+        lam, X, info = _dsygv()(A, self.model.mass_matrix(q), itype=1, jobz="V",
+                              uplo="L")
         if info:
             raise np.linalg.LinAlgError(f"M(q) not positive definite (dsygv info {info})")
         r_pred = r - dt * (X @ (X.T @ (self.slotine_li.kv * r)))  # M^-1 = X X^T
