@@ -197,7 +197,9 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
           f"{peak(recovered) < RECOVERED_ERROR}")
     assert np.all(np.abs(commands) <= LIMITS + 1e-9)
     assert np.all(np.abs(applied) <= LIMITS + 1e-9)
-    stall = float(re.search(r"lateness p99 \d+ us, max (\d+) us", totals).group(1)) * 1e-6
+    found = re.search(r"lateness p99 \d+ us, max (\d+) us", totals)
+    assert found, f"no start lateness in the plant's totals line: {totals!r}"
+    stall = float(found.group(1)) * 1e-6
     assert stall < LONGEST_STALL, f"the plant stopped stepping for {stall:.1f} s"
     if fifo:
         assert "SCHED_FIFO" in plant_log and "refused" not in plant_log, plant_log[-2000:]
