@@ -25,6 +25,7 @@ REPLAY_TARGET = 20.0          # [x real time]
 REPORT_TARGET_S = 10.0        # [s] wall, a 60 s run
 MEMORY_LIMIT_MB = 300.0       # the 60 s figure of issue 10 (test/replay/test_memory.py)
 N_JOINTS, N_ESTIMATES = 7, 70
+FLOOR_SECONDS = 20.0          # [s] of the bare reader's run (its CPU per message is steady)
 
 
 def cpu_seconds(pid: int) -> float:
@@ -119,43 +120,103 @@ def publish(seconds: float, rate: float = 1000.0) -> None:
         rclpy.try_shutdown()
 
 
-def recorder_run(domain_id: int, seconds: float) -> dict:
-    """The recorder node against `publish`: CPU per message over the publishing, published
-    vs written per topic."""
-    from .ros_loops import _exe
+def take() -> None:
+    """The recorder's floor: a bare rclpy reader of `publish`'s topics with the recorder's
+    QoS and reader profile, taking each message raw (no executor, nothing written) every
+    5 ms until the publisher is gone."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from torque_control_runs.contract import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, ERROR_TOPIC,
+                                              ESTIMATES_TOPIC, REFERENCE_TOPIC, STATE_TOPIC)
+
+    from torque_control_ros import node_runtime
+    from torque_control_ros.recorder_node import _DEPTH
+
+    node_runtime.use_reader_profile()
+    rclpy.init()
+    node = rclpy.create_node("bench_taker")
+    qos = QoSProfile(depth=_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+    types = {STATE_TOPIC: JointState, COMMAND_TOPIC: Float64MultiArray,
+             REFERENCE_TOPIC: JointState, ERROR_TOPIC: Float64MultiArray,
+             ESTIMATES_TOPIC: Float64MultiArray, DIAGNOSTICS_TOPIC: DiagnosticArray}
+    subs = [node.create_subscription(cls, t, lambda _: None, qos, raw=True)
+            for t, cls in types.items()]
+    taken, checked = 0, time.monotonic()
+    try:
+        while True:
+            time.sleep(0.005)
+            for sub in subs:
+                with sub.handle:
+                    while sub.handle.take_message(sub.msg_type, True) is not None:
+                        taken += 1
+            if time.monotonic() - checked > 0.5:  # (a graph query: not every round)
+                checked = time.monotonic()
+                if taken and node.count_publishers(STATE_TOPIC) == 0:
+                    break
+        print(f"taken {taken}", flush=True)
+    except KeyboardInterrupt:  # stopped by the bench before its publisher was gone
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _against_publisher(domain_id: int, seconds: float, reader: list, log) -> dict:
+    """Run `reader` (argv) and `publish` for `seconds`: the reader's CPU over the publishing
+    (from /proc; its start-up not counted) and what was published per topic."""
     from .transport import ros_env, stop
 
     env = ros_env(domain_id)
-    folder = tempfile.mkdtemp()
-    path = os.path.join(folder, "recorder.mcap")
-    log = open(os.path.join(folder, "recorder.log"), "w")
-    recorder = subprocess.Popen([_exe("recorder"), "--ros-args", "-p", f"output:={path}"],
-                                env=env, stdout=log, stderr=subprocess.STDOUT)
+    reader = subprocess.Popen(reader, env=env, stdout=log, stderr=subprocess.STDOUT)
     publisher = subprocess.Popen([sys.executable, "-m", __name__, "publish", str(seconds)],
                                  env=env, stdout=subprocess.PIPE, text=True)
     try:
         assert publisher.stdout.readline().strip() == "publishing"
-        cpu0 = cpu_seconds(recorder.pid)
+        cpu0 = cpu_seconds(reader.pid)
         out, _ = publisher.communicate(timeout=seconds + 120)
-        cpu1 = cpu_seconds(recorder.pid)
+        cpu1 = cpu_seconds(reader.pid)
     finally:
         if publisher.poll() is None:
             publisher.kill()
-        stop(recorder, timeout=30.0)
-        log.close()
+        stop(reader, timeout=30.0)
     published = {line.split()[1]: int(line.split()[2]) for line in out.splitlines()
                  if line.startswith("published ")}
+    total = sum(published.values())
+    return {"seconds": seconds, "messages": total, "cpu_s": cpu1 - cpu0,
+            "cpu_us_per_message": 1e6 * (cpu1 - cpu0) / max(total, 1),
+            "published": published, "exit_code": reader.returncode}
+
+
+def recorder_run(domain_id: int, seconds: float) -> dict:
+    """The recorder node against `publish`: CPU per message over the publishing, published
+    vs written per topic."""
+    from .ros_loops import _exe
+
+    folder = tempfile.mkdtemp()
+    path = os.path.join(folder, "recorder.mcap")
+    with open(os.path.join(folder, "recorder.log"), "w") as log:
+        out = _against_publisher(domain_id, seconds, [_exe("recorder"), "--ros-args", "-p",
+                                                      f"output:={path}"], log)
     from torque_control_runs.mcap_reader import McapRun
 
     run = McapRun(path, stream=True)
     written = run.counts()
-    total = sum(published.values())
-    lost = {t: n - written.get(t, 0) for t, n in published.items()}
+    lost = {t: n - written.get(t, 0) for t, n in out.pop("published").items()}
     shutil.rmtree(folder, ignore_errors=True)
-    return {"seconds": seconds, "messages": total, "cpu_s": cpu1 - cpu0,
-            "cpu_us_per_message": 1e6 * (cpu1 - cpu0) / max(total, 1),
-            "lost": sum(lost.values()), "lost_per_topic": lost,
-            "recorder_exit_code": recorder.returncode, "truncated": run.truncated}
+    out.update(lost=sum(lost.values()), lost_per_topic=lost,
+               recorder_exit_code=out.pop("exit_code"), truncated=run.truncated)
+    return out
+
+
+def take_floor(domain_id: int, seconds: float) -> dict:
+    """`take` against `publish`: the CPU per message of taking the stream alone."""
+    out = _against_publisher(domain_id, seconds, [sys.executable, "-m", __name__, "take"],
+                             subprocess.DEVNULL)
+    out.pop("published")
+    return out
 
 
 # --- replay and report --------------------------------------------------------------------
@@ -231,6 +292,7 @@ def sections(domain_id: int, realtime_path: str, realtime_seconds: float, args,
         seconds = getattr(args, "recorder_seconds", 60.0)
         progress(f"bench: recorder at 1 kHz for {seconds:.0f} s")
         rec = recorder_run(domain_id, seconds)
+        floor = take_floor(domain_id, min(seconds, FLOOR_SECONDS))
         in_run = lost_messages(realtime_path) if os.path.exists(realtime_path) else {}
         lost_in_run = sum(t["lost"] for t in in_run.values())
         size = os.path.getsize(realtime_path) / realtime_seconds if in_run else float("nan")
@@ -244,16 +306,21 @@ def sections(domain_id: int, realtime_path: str, realtime_seconds: float, args,
                      f"run of section 3: {sum(t['written'] for t in in_run.values())} messages "
                      f"written, {lost_in_run} lost (per topic: the publisher's DDS sequence "
                      "numbers from the first recorded to the last vs written), "
-                     f"{size / 1024:.0f} KiB per second of run.", ""],
+                     f"{size / 1024:.0f} KiB per second of run. The limit: a bare rclpy "
+                     "reader of the same stream (the recorder's QoS and reader profile), "
+                     "taking every message raw and writing nothing, for "
+                     f"{floor['seconds']:.0f} s: {floor['cpu_us_per_message']:.1f} us CPU per "
+                     "message.", ""],
             "header": ["figure", "measured", "target", "met"],
-            "rows": [["CPU per message [us]", f"{rec['cpu_us_per_message']:.1f}",
+            "rows": [["CPU per message [us] (taking alone)",
+                      f"{rec['cpu_us_per_message']:.1f} ({floor['cpu_us_per_message']:.1f})",
                       f"<= {RECORDER_TARGET_US:g}",
                       _met(rec["cpu_us_per_message"] <= RECORDER_TARGET_US)],
                      ["lost (published - written), 1 kHz run", str(rec["lost"]), "0",
                       _met(rec["lost"] == 0)],
                      ["lost in the real-time run", str(lost_in_run), "0",
                       _met(lost_in_run == 0)]],
-            "raw": {"bench": rec, "realtime_run": in_run}}
+            "raw": {"bench": rec, "take_floor": floor, "realtime_run": in_run}}
     if "replay" in sections:
         rows, raw = [], {}
         progress("bench: replay and report of the real-time run")
@@ -305,7 +372,9 @@ def sections(domain_id: int, realtime_path: str, realtime_seconds: float, args,
 if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "publish":
         publish(float(sys.argv[2]))
+    elif sys.argv[1:] == ["take"]:
+        take()
     else:
-        print("usage: python -m torque_control_ros.bench.recording publish SECONDS",
+        print("usage: python -m torque_control_ros.bench.recording publish SECONDS | take",
               file=sys.stderr)
         sys.exit(2)
