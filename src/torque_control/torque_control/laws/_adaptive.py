@@ -9,6 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import bounds, inertia_param
+from . import _consistency
+from ._consistency import _direction
 from ..gains import Gains, gain_field
 from .base import copied_attributes, put_attributes
 
@@ -129,6 +131,7 @@ class ParameterEstimate:
         self._no_tracking = np.zeros_like(pi_0)
         self.floor = FLOOR * _central_trace(pi_0.reshape(-1, 10))
         self._lift = _REPAIR_ABOVE * self.floor
+        self._floors, self._lifts = self.floor.tolist(), self._lift.tolist()
         self._margin = np.zeros((len(self.floor), 4, 4))
         self._margin[:, 1:, 1:] = self.floor[:, None, None] * np.eye(3)
         self.repairs = 0  # bodies the certificate refused, in total
@@ -144,6 +147,8 @@ class ParameterEstimate:
         self.gamma_inv_sqrt = np.sqrt(self.gamma_inv)
         self.lower, self.upper = bounds.parameter_box(
             self.pi_0, gains.parameter_range, gains.payload_mass_max, gains.payload_radius)
+        self._lower_bodies = self.lower.reshape(-1, 10).tolist()  # (the scalar repair's)
+        self._upper_bodies = self.upper.reshape(-1, 10).tolist()
         self.seed(self.pi_hat)
 
     def reset(self) -> None:
@@ -193,19 +198,54 @@ class ParameterEstimate:
 
     def certified(self, pi: np.ndarray) -> bool:
         """Every body of pi consistent with the margin (one batched Cholesky call)."""
-        try:
-            np.linalg.cholesky(inertia_param.mass_first(pi.reshape(-1, 10)) - self._margin)
-        except np.linalg.LinAlgError:
-            return False
-        return True
+        return not self._refused(pi)
+
+    def _refused(self, pi: np.ndarray) -> list[int]:
+        """The bodies of pi the certificate refuses (one batched Cholesky call)."""
+        return _consistency.refused(inertia_param.mass_first(pi.reshape(-1, 10))
+                                    - self._margin)
 
     def _project(self, fallback: np.ndarray) -> None:
         """Box, certificate, repair of refused bodies (`make_consistent`), box, and
         `fallback`'s bodies for those the box made inconsistent again."""
         pi = self.pi_hat
         self._clip(pi)
-        if not self.physically_consistent or self.certified(pi):
+        if not self.physically_consistent:
             return
+        refused = self._refused(pi)
+        if refused and not self._repair_bodies(refused, fallback):
+            self._repair_batched(fallback)
+
+    def _repair_bodies(self, refused: list[int], fallback: np.ndarray) -> bool:
+        """`_repair_batched` for the usual case, a refused body with one low eigenvalue of
+        Sigma_c: its repair and box in scalar arithmetic (`_consistency.repair`; J from
+        the same batched product and the eigenvalues from the same LAPACK kernel, so the
+        same numbers to the last bit), then the same batched certificate and line search.
+        False, with pi^ untouched, where a body needs the general path."""
+        pi = self.pi_hat
+        bodies = pi.reshape(-1, 10)
+        J = inertia_param.pseudo_inertia(bodies)
+        moved = {}
+        for b in refused:
+            body = _consistency.repair(bodies[b].tolist(), J[b, :3, :3].tolist(),
+                                       self._floors[b], self._lifts[b])
+            if body is None:
+                return False
+            moved[b] = _consistency.clip(body, self._lower_bodies[b], self._upper_bodies[b])
+        for b, body in moved.items():
+            bodies[b] = body
+        self.repairs += len(moved)
+        if not self.certified(pi):  # the box undid a repair: back along the segment
+            idx = list(moved)
+            changed = bodies[idx]
+            self._towards(fallback.reshape(-1, 10)[idx], changed, idx)
+            bodies[idx] = changed
+        return True
+
+    def _repair_batched(self, fallback: np.ndarray) -> None:
+        """The general path of the repair (any number of refused bodies, non-positive
+        masses, two low eigenvalues, a fallback not certified): batched numpy."""
+        pi = self.pi_hat
         bodies = pi.reshape(-1, 10)
         repaired: list[int] = []
         self.repairs += make_consistent(bodies, self.floor, self._lift, repaired)
@@ -227,12 +267,14 @@ class ParameterEstimate:
         that keeps the certificate's matrix positive definite: A + s B with A = that of
         `start` (certified), B linear in the difference, so s* = 1 / lambda_max(-L^-1 B L^-T),
         A = L L^T (one batched eigvalsh). Both ends are in the box, so is the result.
-        `idx`: the bodies' indices (their margins)."""
+        `idx`: the bodies' indices (their margins). numpy's LAPACK kernels without their
+        wrappers (`_consistency.kernels`: the same results, a third of the time)."""
+        cholesky, inv, eigvalsh = _consistency.kernels()
         margin = self._margin[idx]
         A = inertia_param.mass_first(start) - margin
-        try:
-            L = np.linalg.cholesky(A)
-        except np.linalg.LinAlgError:  # a start not certified (rounding at the margin)
+        L = cholesky(A)
+        total = float(L.sum())
+        if total - total != 0.0:  # a start not certified (rounding at the margin)
             nominal = np.clip(self.pi_0, self.lower, self.upper).reshape(-1, 10)[idx]
             start = start.copy()
             for b in range(len(start)):
@@ -241,8 +283,8 @@ class ParameterEstimate:
             A = inertia_param.mass_first(start) - margin
             L = np.linalg.cholesky(A)
         B = inertia_param.mass_first(bodies) - inertia_param.mass_first(start)
-        L_inv = np.linalg.inv(L)
-        worst = np.linalg.eigvalsh(-(L_inv @ B @ np.swapaxes(L_inv, 1, 2)))[:, -1]
+        L_inv = inv(L)
+        worst = eigvalsh(-(L_inv @ B @ np.swapaxes(L_inv, 1, 2)))[:, -1]
         s = np.where(worst > 0.0, np.minimum(1.0, 0.99 / np.maximum(worst, 1e-300)), 1.0)
         bodies[:] = start + s[:, None] * (bodies - start)
 
@@ -333,26 +375,6 @@ def make_consistent(bodies: np.ndarray, floor, lift=None, refused_out: list | No
         J[slow, :3, :3] = np.einsum("bij,bj,bkj->bik", U, lam_s, U) + hh[slow]
         bodies[slow] = inertia_param.parameters(J[slow])
     return int(refused.sum())
-
-
-def _direction(S: list, lam: float) -> tuple | None:
-    """The unit eigenvector of the symmetric 3 x 3 S (nested lists) for its simple
-    eigenvalue lam: the longest cross product of two rows of S - lam 1 (scalar arithmetic:
-    a fifth of a batched numpy eigh on one body). None where all three are too short to
-    trust (lam close to another eigenvalue)."""
-    (a, b, c), (_, d, e), (_, _, f) = S
-    a, d, f = a - lam, d - lam, f - lam
-    best, norm2 = None, 0.0
-    for x, y in (((a, b, c), (b, d, e)), ((a, b, c), (c, e, f)), ((b, d, e), (c, e, f))):
-        w = (x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0])
-        n2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-        if n2 > norm2:
-            best, norm2 = w, n2
-    scale = a * a + d * d + f * f + 2.0 * (b * b + c * c + e * e)  # ||S - lam 1||_F^2
-    if best is None or norm2 <= 1e-12 * scale * scale:
-        return None
-    inv = 1.0 / math.sqrt(norm2)
-    return best[0] * inv, best[1] * inv, best[2] * inv
 
 
 # A joint this close to a position limit [rad or m] may be on its stop, whose constraint
