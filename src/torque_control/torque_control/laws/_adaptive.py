@@ -235,11 +235,21 @@ class ParameterEstimate:
         for b, body in moved.items():
             bodies[b] = body
         self.repairs += len(moved)
-        if not self.certified(pi):  # the box undid a repair: back along the segment
+        # the others passed and the box leaves them as they were: the moved bodies decide
+        # (by the batched LAPACK factor where the scalar one is too close to call)
+        verdicts = [_consistency.certified(body, self._floors[b]) for b, body in moved.items()]
+        if None in verdicts:
+            verdicts = [self.certified(pi)]
+        if not all(verdicts):  # the box undid a repair: back along the segment
             idx = list(moved)
-            changed = bodies[idx]
-            self._towards(fallback.reshape(-1, 10)[idx], changed, idx)
-            bodies[idx] = changed
+            if len(idx) == 1:  # (views: the same numbers as the index copies, no copy)
+                b = idx[0]
+                self._towards(fallback.reshape(-1, 10)[b:b + 1], bodies[b:b + 1],
+                              slice(b, b + 1))
+            else:
+                changed = bodies[idx]
+                self._towards(fallback.reshape(-1, 10)[idx], changed, idx)
+                bodies[idx] = changed
         return True
 
     def _repair_batched(self, fallback: np.ndarray) -> None:
@@ -267,12 +277,13 @@ class ParameterEstimate:
         that keeps the certificate's matrix positive definite: A + s B with A = that of
         `start` (certified), B linear in the difference, so s* = 1 / lambda_max(-L^-1 B L^-T),
         A = L L^T (one batched eigvalsh). Both ends are in the box, so is the result.
-        `idx`: the bodies' indices (their margins). numpy's LAPACK kernels without their
-        wrappers (`_consistency.kernels`: the same results, a third of the time)."""
+        `idx`: the bodies' indices or a slice (their margins). numpy's LAPACK kernels
+        without their wrappers (`_consistency.kernels`: the same results, a third of the
+        time)."""
         cholesky, inv, eigvalsh = _consistency.kernels()
         margin = self._margin[idx]
-        A = inertia_param.mass_first(start) - margin
-        L = cholesky(A)
+        J_start = inertia_param.mass_first(start)
+        L = cholesky(J_start - margin)
         total = float(L.sum())
         if total - total != 0.0:  # a start not certified (rounding at the margin)
             nominal = np.clip(self.pi_0, self.lower, self.upper).reshape(-1, 10)[idx]
@@ -280,13 +291,13 @@ class ParameterEstimate:
             for b in range(len(start)):
                 if not _certified_body(start[b], margin[b]):
                     start[b] = nominal[b]
-            A = inertia_param.mass_first(start) - margin
-            L = np.linalg.cholesky(A)
-        B = inertia_param.mass_first(bodies) - inertia_param.mass_first(start)
+            J_start = inertia_param.mass_first(start)
+            L = np.linalg.cholesky(J_start - margin)
+        B = inertia_param.mass_first(bodies) - J_start
         L_inv = inv(L)
-        worst = eigvalsh(-(L_inv @ B @ np.swapaxes(L_inv, 1, 2)))[:, -1]
-        s = np.where(worst > 0.0, np.minimum(1.0, 0.99 / np.maximum(worst, 1e-300)), 1.0)
-        bodies[:] = start + s[:, None] * (bodies - start)
+        worst = eigvalsh(-(L_inv @ B @ np.swapaxes(L_inv, 1, 2)))[:, -1].tolist()
+        s = [min(1.0, 0.99 / max(w, 1e-300)) if w > 0.0 else 1.0 for w in worst]
+        bodies[:] = start + (s[0] if len(s) == 1 else np.array(s)[:, None]) * (bodies - start)
 
     def seed(self, pi_hat: np.ndarray) -> None:
         """Set the estimate (e.g. from another law at a switch), through the box, the

@@ -127,6 +127,39 @@ def _direction(S, lam: float) -> tuple | None:
     return best[0] * inv, best[1] * inv, best[2] * inv
 
 
+def certified(body: list, floor: float) -> bool | None:
+    """The body's certificate by the Cholesky factor of [[m, h^T], [h, Sigma - f 1]] in
+    scalar arithmetic; None where a pivot is within 1e-12 of its terms of zero (or not
+    finite): only there could LAPACK's factor of the batched product decide otherwise (both
+    are backward stable to ~1e-15 of the entries)."""
+    m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = body
+    if not m > 0.0:
+        return None
+    t = 0.5 * (ixx + iyy + izz)
+    l00 = math.sqrt(m)
+    l10, l20, l30 = hx / l00, hy / l00, hz / l00
+    d = _pivot(t - ixx - floor, (l10,))
+    if d is None or d < 0.0:
+        return None if d is None else False
+    l11 = math.sqrt(d)
+    l21, l31 = (-ixy - l20 * l10) / l11, (-ixz - l30 * l10) / l11
+    d = _pivot(t - iyy - floor, (l20, l21))
+    if d is None or d < 0.0:
+        return None if d is None else False
+    l22 = math.sqrt(d)
+    d = _pivot(t - izz - floor, (l30, l31, (-iyz - l30 * l20 - l31 * l21) / l22))
+    return None if d is None else d > 0.0
+
+
+def _pivot(a: float, row: tuple) -> float | None:
+    """a - sum(row^2), None if within 1e-12 of its terms of zero or not finite."""
+    squares = 0.0
+    for x in row:
+        squares += x * x
+    d = a - squares
+    return d if abs(d) > 1e-12 * (abs(a) + squares) else None
+
+
 def clip(body: list, lower: list, upper: list) -> list:
     """The body into its box (as np.maximum then np.minimum)."""
     out = []
