@@ -108,3 +108,21 @@ def test_the_scalar_certificate_is_lapacks_where_it_decides(estimate):
                 assert verdict == positive_definite(
                     inertia_param.mass_first(body[None])[0] - margin)
     assert decided > 450
+
+
+def test_without_numpys_private_kernels_the_same_numbers(estimate, monkeypatch):
+    """numpy.linalg._umath_linalg is private: without it the np.linalg functions (and a
+    per-body loop to name the refused bodies) give the same estimate."""
+    est = estimate
+    cases = refusing_steps(est, 40, 31)
+    with_kernels = []
+    for fallback, pi in cases:
+        est.pi_hat[:] = pi
+        est._project(fallback)
+        with_kernels.append(est.pi_hat.copy())
+    for name in ("_cholesky_kernel", "_eigvalsh_kernel", "_inv_kernel"):
+        monkeypatch.setattr(_consistency, name, None)
+    for (fallback, pi), expected in zip(cases, with_kernels):
+        est.pi_hat[:] = pi
+        est._project(fallback)
+        assert np.array_equal(est.pi_hat, expected)

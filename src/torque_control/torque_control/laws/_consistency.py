@@ -98,7 +98,7 @@ def kernels() -> tuple:
     """numpy's Cholesky, inverse and eigvalsh kernels (the np.linalg wrappers' without
     their checks; a failed factor or inverse comes back as NaN/inf, no exception)."""
     if _eigvalsh_kernel is None:
-        return np.linalg.cholesky, np.linalg.inv, np.linalg.eigvalsh
+        return factors, np.linalg.inv, np.linalg.eigvalsh
     return _cholesky_nan, _inv_kernel, _eigvalsh_kernel
 
 
