@@ -76,13 +76,12 @@ from torque_control.laws import gains_class, law_names
 from torque_control.state_guard import StateRejected, default_margin
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
 from torque_control.trajectories import DEFAULT_MAX_POINTS
-from torque_control_runs import array_layouts, contract
+from torque_control_runs import array_layouts, cdr_templates, contract
 
 from . import node_runtime, scheduling
 from .plant_status import CriticalPath
 from .controller_status import ControllerStatus
-from .conversions import (JointStateReader, command_order, float64_field, float_array,
-                          joint_state, set_stamp)
+from .conversions import JointStateReader, command_order, set_stamp
 from .newest_state import NEWEST_STATE_QOS, SkippedStates
 from .params import (CONFIGURE_TIME, RobotDefaults, declare, declare_robot_source,
                      declare_uncertainty, describe, gain_parameters, load_robot)
@@ -211,17 +210,16 @@ class ControllerNode(LifecycleNode):
         self._subscriptions_made += [
             self.create_subscription(JointState, topic("state_topic"),
                                      self.on_joint_state, NEWEST_STATE_QOS)]
-        # One message per topic, refilled every step (see `conversions.float64_field`).
-        zeros = np.zeros(self.n)
-        # Layouts name the entries (`array_layouts`), as the sim recording's do.
+        # One CDR template per topic, refilled and published as bytes every step (no message
+        # object to fill, no serialization: `cdr_templates`). Layouts name the entries
+        # (`array_layouts`), as the sim recording's do.
         names = self.model.joint_names
         # the command's last dim (size 1) names the state it answers (`contract.command_label`)
-        self._command_msg = float_array(zeros, array_layouts.command_blocks(
+        self._command_cdr = cdr_templates.Float64MultiArrayCdr(array_layouts.command_blocks(
             self.command_joint_names) + ((contract.command_label(0), 1),))
-        self._command_dim = self._command_msg.layout.dim[-1]
-        self._reference_msg = joint_state(names, 0, zeros, zeros, zeros)
-        self._error_msg = float_array(np.zeros(2 * self.n), array_layouts.error_blocks(names))
-        self._estimate_msg = float_array(self.model.pi, array_layouts.estimate_blocks(
+        self._reference_cdr = cdr_templates.JointStateCdr(names)
+        self._error_cdr = cdr_templates.Float64MultiArrayCdr(array_layouts.error_blocks(names))
+        self._estimate_cdr = cdr_templates.Float64MultiArrayCdr(array_layouts.estimate_blocks(
             names, self.model.pi.size))
 
     def _topic(self, parameter: str) -> str:
@@ -411,9 +409,8 @@ class ControllerNode(LifecycleNode):
             self.status.count_drop(str(exc), implausible=True)
             return
         # The critical path first: the command, then everything else (auxiliary topics)
-        self._command_msg.data = float64_field(tau[self.command_order])  # its joint order
-        self._command_dim.label = contract.command_label(ns)
-        self.command_pub.publish(self._command_msg)
+        self.command_pub.publish(self._command_cdr.encode(  # in its joint order
+            tau[self.command_order], contract.command_label(ns)))
         self.critical.add(time.perf_counter() - start, time.thread_time() - start_cpu)
         self.answered_ns = ns
         if self._applied:  # the changes acted from this state on: say so, with its stamp
@@ -431,18 +428,11 @@ class ControllerNode(LifecycleNode):
     def _publish_auxiliary(self, ns: int) -> None:
         """~/reference (stamped with the state), ~/tracking_error, ~/parameter_estimates."""
         controller = self.controller
-        reference = self._reference_msg
-        set_stamp(reference.header.stamp, ns)
-        q_d, v_d, a_d = controller.reference
-        reference.position, reference.velocity, reference.effort = (
-            float64_field(q_d), float64_field(v_d), float64_field(a_d))
-        self.reference_pub.publish(reference)
-        self._error_msg.data = float64_field(np.ravel(controller.error))
-        self.error_pub.publish(self._error_msg)
+        self.reference_pub.publish(self._reference_cdr.encode(ns, *controller.reference))
+        self.error_pub.publish(self._error_cdr.encode(np.ravel(controller.error)))
         pi_hat = controller.pi_hat
         if pi_hat is not None:
-            self._estimate_msg.data = float64_field(pi_hat)
-            self.estimate_pub.publish(self._estimate_msg)
+            self.estimate_pub.publish(self._estimate_cdr.encode(pi_hat))
 
     def _state_arrived(self) -> None:
         self.last_state_wall = time.monotonic()

@@ -64,11 +64,11 @@ from torque_control.errors import TorqueControlError
 from torque_control.hold import DEFAULT_DAMPING, DEFAULT_STIFFNESS, Hold
 from torque_control.model import RobotModel
 from torque_control_sim.plant import PyBulletPlant
-from torque_control_runs import contract
+from torque_control_runs import cdr_templates, contract
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
 from . import node_runtime, plant_status, scheduling
-from .conversions import float64_field, joint_state, read_command, set_stamp
+from .conversions import read_command
 from .params import declare, declare_robot, describe
 from .robot_state import RobotStatePublisher
 
@@ -117,9 +117,7 @@ class PlantNode(Node):
         self.state_ns = contract.seconds_to_ns(self.plant.state()[0])  # the latest state's
         self.tick_state_ns = self.state_ns  # realtime: the state the current tick started from
 
-        self._state_msg = joint_state(self.joint_names, 0, np.zeros(self.n), np.zeros(self.n),
-                                      np.zeros(self.n))
-        self._clock_msg = Clock()
+        self._state_cdr = cdr_templates.JointStateCdr(self.joint_names)
         self.state_pub = self.create_publisher(JointState, contract.STATE_TOPIC,
                                                node_runtime.PUBLISH_QOS)
         self.clock_pub = self.create_publisher(Clock, contract.CLOCK_TOPIC,
@@ -399,17 +397,12 @@ class PlantNode(Node):
     def publish_state(self) -> None:
         t, q, v = self.plant.state()
         ns = self.state_ns = contract.seconds_to_ns(t)
-        # One message of each, refilled every step (see `float64_field`). /joint_states
-        # first: it is the critical path (the controller answers it); the rest after.
-        msg = self._state_msg
-        set_stamp(msg.header.stamp, ns)
-        msg.position = float64_field(q)
-        msg.velocity = float64_field(v)
-        msg.effort = float64_field(self.plant.applied_torque)
-        self.state_pub.publish(msg)
+        # As CDR bytes from a template refilled in place (`cdr_templates`: no message object,
+        # no serialization). /joint_states first: it is the critical path (the controller
+        # answers it); the rest after.
+        self.state_pub.publish(self._state_cdr.encode(ns, q, v, self.plant.applied_torque))
         self.last_publish, self.last_publish_cpu = time.perf_counter(), time.thread_time()
-        set_stamp(self._clock_msg.clock, ns)
-        self.clock_pub.publish(self._clock_msg)
+        self.clock_pub.publish(cdr_templates.clock_cdr(ns))
         self.robot_state.publish(ns, q)
 
     def publish_status(self) -> None:
