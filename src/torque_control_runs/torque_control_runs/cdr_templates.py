@@ -2,9 +2,11 @@
 per topic, encoded once by `cdr_encode` (names, frame_id, layout and array lengths fixed),
 into which each step writes only the stamp, the float arrays and a label, at offsets found
 once. `Publisher.publish(bytes)` publishes them raw: no Python message to fill and no
-serialization per step (a 70-110 us publish of a message object costs 20-30 us less as
-bytes). Each `encode` returns exactly what `cdr_encode` writes for that message (test/replay/
-test_cdr_templates.py: and rclpy's `deserialize_message` reads back the same message).
+serialization per step (an encode costs 0.3-1.2 us; in a recorded lockstep run each publish
+took 13-31 us less CPU as bytes, the controller's state callback 82 us and the plant's state
+publish 52 us less, medians of 6 runs). Each `encode` returns exactly what `cdr_encode` writes
+for that message (test/replay/test_cdr_templates.py: and rclpy's `deserialize_message` reads
+back the same message).
 """
 
 from __future__ import annotations
