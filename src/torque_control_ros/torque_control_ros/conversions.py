@@ -7,7 +7,6 @@ report the message); nothing here lets a NaN through.
 
 from __future__ import annotations
 
-import array
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
@@ -64,12 +63,6 @@ def command_order(joint_names, command_joints) -> np.ndarray:
         raise TorqueControlError(f"command_joints: must name each controlled joint once, got "
                                  f"{command_joints}; controlled: {joint_names}")
     return np.array([joint_names.index(j) for j in command_joints], dtype=int)
-
-
-def float64_field(values) -> array.array:
-    """A float64[] field's value that its setter takes without checking every element
-    (setting numpy arrays costs ~39 us per JointState, array('d') ~6 us)."""
-    return array.array("d", np.ascontiguousarray(values, dtype=float).tobytes())
 
 
 def set_stamp(stamp, ns: int) -> None:
