@@ -16,8 +16,8 @@ on lambda >= 0 (ratio test, one multiplier in or out per step), which cannot cyc
 A tau_0 inside the limits is returned unchanged (lambda = 0 is optimal). With a diagonal Pi
 (identity, diagonal) the problem separates per joint and its minimiser is the clipped tau_0,
 lambda = Pi (tau_0 - tau): both solvers return that closed form, as the dual's PDAS would after
-one face solve. Where a solver does
-not converge the result is the clipped tau_0, counted in `fallbacks`.
+one face solve. Where a solver does not converge the result is the clipped tau_0, counted in
+`fallbacks`.
 """
 
 from __future__ import annotations
@@ -129,8 +129,8 @@ class TorqueQP:
             self.active_limits = 0
             self._lam[:] = 0.0
             return np.array(tau_0, dtype=float)
-        if self.weighting != "mass_inverse":
-            return self._finish(self._separable(tau_0))
+        if self.weighting != "mass_inverse":  # separable: the closed form
+            return self._finish(self._clip(tau_0))
         return self._iterative(q, tau_0)
 
     def _iterative(self, q: np.ndarray, tau_0: np.ndarray) -> np.ndarray:
@@ -148,15 +148,6 @@ class TorqueQP:
         at_limit = (tau >= self.tau_max - self._limit_tol) | (tau <= self.tau_min + self._limit_tol)
         self.active_limits = int(np.count_nonzero(at_limit))
         self.steps_with_active_limits += self.active_limits > 0
-        return tau
-
-    def _separable(self, tau_0: np.ndarray) -> np.ndarray:
-        """The closed form of a diagonal Pi: tau = clip(tau_0), mu = Pi (tau_0 - tau) (the
-        dual's warm start, lambda_up - lambda_low per joint)."""
-        tau = self._clip(tau_0)
-        mu = (tau_0 - tau) * self.weights if self.weighting == "diagonal" else tau_0 - tau
-        self._lam[0::2] = np.maximum(mu, 0.0)
-        self._lam[1::2] = np.maximum(-mu, 0.0)
         return tau
 
     # --- primal: OSQP ------------------------------------------------------------------

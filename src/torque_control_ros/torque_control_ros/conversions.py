@@ -7,7 +7,6 @@ report the message); nothing here lets a NaN through.
 
 from __future__ import annotations
 
-
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from sensor_msgs.msg import JointState

@@ -10,7 +10,7 @@ import numpy as np
 
 from .. import bounds, inertia_param
 from . import _consistency
-from ._consistency import _direction
+from ._consistency import direction
 from ..gains import Gains, gain_field
 from .base import copied_attributes, put_attributes
 
@@ -333,11 +333,7 @@ def _central_trace(bodies: np.ndarray) -> np.ndarray:
 
 
 def _certified_body(body: np.ndarray, margin: np.ndarray) -> bool:
-    try:
-        np.linalg.cholesky(inertia_param.mass_first(body[None])[0] - margin)
-    except np.linalg.LinAlgError:
-        return False
-    return True
+    return _consistency.positive_definite(inertia_param.mass_first(body[None])[0] - margin)
 
 
 def make_consistent(bodies: np.ndarray, floor, lift=None, refused_out: list | None = None
@@ -346,7 +342,7 @@ def make_consistent(bodies: np.ndarray, floor, lift=None, refused_out: list | No
     has an eigenvalue <= floor (per body): those eigenvalues set to `lift` (default floor),
     m and h kept, I = tr(Sigma) 1 - Sigma (raised by a positive semidefinite matrix). One
     batched eigvalsh; the direction of a single low eigenvalue by scalar arithmetic
-    (`_direction`), eigh where two are low. Bodies with m <= 0 or non-finite values are left
+    (`direction`), eigh where two are low. Bodies with m <= 0 or non-finite values are left
     to the caller. Returns the number of bodies changed (their indices appended to
     `refused_out` if given)."""
     n = len(bodies)
@@ -372,7 +368,7 @@ def make_consistent(bodies: np.ndarray, floor, lift=None, refused_out: list | No
     if refused_out is not None:
         refused_out += refused_idx
     for b in refused_idx:
-        u = None if lam[b, 1] <= floor[b] else _direction(sigma_c[b].tolist(), lam[b, 0])
+        u = None if lam[b, 1] <= floor[b] else direction(sigma_c[b].tolist(), lam[b, 0])
         if u is None:
             slow.append(b)
         else:  # Sigma_c + d u u^T, i.e. I + d (1 - u u^T): the one eigenvalue lifted

@@ -36,7 +36,7 @@ def refused(matrices: np.ndarray) -> list[int]:
             np.linalg.cholesky(matrices)
             return []
         except np.linalg.LinAlgError:
-            return [k for k in range(len(matrices)) if not _positive_definite(matrices[k])]
+            return [k for k in range(len(matrices)) if not positive_definite(matrices[k])]
     last = factors(matrices)[:, 3, 3]
     total = float(last.sum())
     if total == total:  # no NaN: every factor exists (one reduction, not isnan + any)
@@ -50,13 +50,13 @@ def factors(matrices: np.ndarray) -> np.ndarray:
     if _cholesky_kernel is None:
         out = np.full_like(matrices, np.nan)
         for k in range(len(matrices)):
-            if _positive_definite(matrices[k]):
+            if positive_definite(matrices[k]):
                 out[k] = np.linalg.cholesky(matrices[k])
         return out
     return _cholesky_nan(matrices)
 
 
-def _positive_definite(matrix: np.ndarray) -> bool:
+def positive_definite(matrix: np.ndarray) -> bool:
     try:
         np.linalg.cholesky(matrix)
     except np.linalg.LinAlgError:
@@ -78,7 +78,7 @@ def repair(body: list, J: list, floor: float, lift: float) -> list | None:
     lam0, lam1, _ = _eigenvalues(S)
     if not lam0 <= floor or lam1 <= floor:  # (NaN: not <=)
         return None
-    u = _direction(S, lam0)
+    u = direction(S, lam0)
     if u is None:
         return None
     ux, uy, uz = u
@@ -107,7 +107,7 @@ def _cholesky_nan(a: np.ndarray) -> np.ndarray:
         return _cholesky_kernel(a)
 
 
-def _direction(S, lam: float) -> tuple | None:
+def direction(S, lam: float) -> tuple | None:
     """The unit eigenvector of the symmetric 3 x 3 S (nested rows) for its simple
     eigenvalue lam: the longest cross product of two rows of S - lam 1 (scalar arithmetic:
     a fifth of a batched numpy eigh on one body). None where all three are too short to

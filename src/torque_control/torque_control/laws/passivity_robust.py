@@ -108,8 +108,7 @@ class PassivityRobust(ControlLaw):
         A X = M X diag(s2 / dt) (LAPACK dsygv): X = L^-T U, X^T M X = I, so M^-1 = X X^T
         (one call instead of a Cholesky factor, its inverse and an eigh: 24 -> 7 us)."""
         dt = self.gains.period
-        lam, X, info = _dsygv()(A, self.model.mass_matrix(q), itype=1, jobz="V",
-                              uplo="L")
+        lam, X, info = _dsygv()(A, self.model.mass_matrix(q), itype=1, jobz="V", uplo="L")
         if info:
             raise np.linalg.LinAlgError(f"M(q) not positive definite (dsygv info {info})")
         r_pred = r - dt * (X @ (X.T @ (self.slotine_li.kv * r)))  # M^-1 = X X^T

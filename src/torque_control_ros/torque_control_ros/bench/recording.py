@@ -57,6 +57,19 @@ def lost_messages(path: str) -> dict:
 
 
 # --- the recorder at 1 kHz ----------------------------------------------------------------
+def _topic_types() -> dict:
+    """The per-step topics `publish` sends (and `take` reads), with their message types."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from torque_control_runs.contract import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, ERROR_TOPIC,
+                                              ESTIMATES_TOPIC, REFERENCE_TOPIC, STATE_TOPIC)
+
+    return {STATE_TOPIC: JointState, COMMAND_TOPIC: Float64MultiArray,
+            REFERENCE_TOPIC: JointState, ERROR_TOPIC: Float64MultiArray,
+            ESTIMATES_TOPIC: Float64MultiArray, DIAGNOSTICS_TOPIC: DiagnosticArray}
+
+
 def publish(seconds: float, rate: float = 1000.0) -> None:
     """The per-step topics at `rate` for `seconds` once the recorder subscribes to them all;
     prints `published <topic> <count>` lines (what the recorder must have written)."""
@@ -64,8 +77,6 @@ def publish(seconds: float, rate: float = 1000.0) -> None:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
     from torque_control_runs import cdr_encode
     from torque_control_runs.contract import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, ERROR_TOPIC,
                                               ESTIMATES_TOPIC, REFERENCE_TOPIC, STATE_TOPIC,
@@ -75,9 +86,7 @@ def publish(seconds: float, rate: float = 1000.0) -> None:
 
     rclpy.init()
     node = rclpy.create_node("bench_publisher")
-    types = {STATE_TOPIC: JointState, COMMAND_TOPIC: Float64MultiArray,
-             REFERENCE_TOPIC: JointState, ERROR_TOPIC: Float64MultiArray,
-             ESTIMATES_TOPIC: Float64MultiArray, DIAGNOSTICS_TOPIC: DiagnosticArray}
+    types = _topic_types()
     pubs = {t: node.create_publisher(cls, t, PUBLISH_QOS) for t, cls in types.items()}
     published = dict.fromkeys(types, 0)
     names = [f"joint_{i}" for i in range(N_JOINTS)]
@@ -125,12 +134,8 @@ def take() -> None:
     QoS and reader profile, taking each message raw (no executor, nothing written) every
     5 ms until the publisher is gone."""
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
-    from torque_control_runs.contract import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, ERROR_TOPIC,
-                                              ESTIMATES_TOPIC, REFERENCE_TOPIC, STATE_TOPIC)
+    from torque_control_runs.contract import STATE_TOPIC
 
     from torque_control_ros import node_runtime
     from torque_control_ros.recorder_node import _DEPTH
@@ -139,11 +144,8 @@ def take() -> None:
     rclpy.init()
     node = rclpy.create_node("bench_taker")
     qos = QoSProfile(depth=_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-    types = {STATE_TOPIC: JointState, COMMAND_TOPIC: Float64MultiArray,
-             REFERENCE_TOPIC: JointState, ERROR_TOPIC: Float64MultiArray,
-             ESTIMATES_TOPIC: Float64MultiArray, DIAGNOSTICS_TOPIC: DiagnosticArray}
     subs = [node.create_subscription(cls, t, lambda _: None, qos, raw=True)
-            for t, cls in types.items()]
+            for t, cls in _topic_types().items()]
     taken, checked = 0, time.monotonic()
     try:
         while True:
