@@ -25,6 +25,11 @@ def stamp_ns(msg) -> int:
     return contract.stamp_ns(msg.header.stamp)
 
 
+def status_fields(status) -> dict:
+    """A DiagnosticStatus's key -> value."""
+    return {kv.key: kv.value for kv in status.values}
+
+
 class StandInPlant:
     """The probe in the plant's place: publishes JointStates stamped on its own 1 ms clock,
     collects the controller's commands and references (an answer is found by the stamp of

@@ -3,12 +3,11 @@ are reordered; missing joints, wrong lengths, NaN/Inf are dropped, counted and r
 no torque is sent for them; a lost state stream stops the commands (state watchdog); a bad
 trajectory is rejected with a log line and the previous one stays active."""
 
-import time
-
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, StandInPlant, stamp_ns
+from ros_testing import (EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, StandInPlant, stamp_ns,
+                         status_fields)
 from sensor_msgs.msg import JointState
 from torque_control.laws import make_law
 from torque_control.model import RobotModel
@@ -97,28 +96,36 @@ BAD = {
 }
 
 
+def statuses(plant):
+    """(status, fields) of every /diagnostics of the controller so far."""
+    for msg in list(plant.diagnostics):
+        yield msg.status[0], status_fields(msg.status[0])
+
+
+def first_with(plant, drops: int):
+    """The first status that counts at least `drops` dropped states in total, or None."""
+    return next(((status, fields) for status, fields in statuses(plant)
+                 if int(fields["dropped messages (total)"]) >= drops), None)
+
+
 def test_bad_states_are_dropped_counted_and_reported_and_never_give_a_nan(plant):
+    plant.probe.wait_for(lambda: plant.diagnostics, 5.0, "a status")
+    before = max(int(fields["dropped messages (total)"]) for _, fields in statuses(plant))
     bad_stamps = []
-    for make in BAD.values():
-        bad_stamps.append(plant.send(make(*random_state())))
-        time.sleep(0.1)  # the controller keeps the newest state only: one at a time
+    for k, name in enumerate(BAD, start=1):
+        # The controller keeps the newest state only: the next one is sent once this one is
+        # counted (its 1 Hz status), so none can replace another in its one-sample queue.
+        bad_stamps.append(plant.send(BAD[name](*random_state())))
+        status, fields = plant.probe.wait_for(lambda k=k: first_with(plant, before + k), 5.0,
+                                              f"drop {k} ({name}) in the status")
+        assert status.level >= DiagnosticStatus.WARN and "dropped" in status.message
+        assert int(fields["dropped messages (total)"]) == before + k
+        assert "JointState" in fields["last drop reason"]
     q, v = random_state()
     tau, _ = plant.answer(plant.send(state(q, v)))  # a good one after them is answered
     assert np.max(np.abs(tau - expected_torque(q, v))) < 1e-12
     assert not any(plant.answered(s) for s in bad_stamps)
     assert all(np.all(np.isfinite(c.data)) for c in plant.commands)
-
-    def reported():
-        for msg in plant.diagnostics:
-            fields = {kv.key: kv.value for kv in msg.status[0].values}
-            if int(fields["dropped messages (total)"]) >= len(BAD):
-                return msg.status[0], fields
-        return None
-
-    status, fields = plant.probe.wait_for(reported, 5.0, "the drops in the status")
-    assert status.level >= DiagnosticStatus.WARN and "dropped" in status.message
-    assert int(fields["dropped messages (total)"]) == len(BAD)
-    assert "JointState" in fields["last drop reason"]
 
 
 def test_without_fresh_states_the_controller_stops_and_says_so(plant, node_processes):

@@ -12,7 +12,8 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from ros_testing import EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, StandInPlant, stamp_ns
+from ros_testing import (EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, StandInPlant, stamp_ns,
+                         status_fields)
 from std_msgs.msg import Float64MultiArray
 from torque_control.controller import Controller
 from torque_control.model import RobotModel
@@ -59,6 +60,11 @@ class Plant(StandInPlant):
 
     def statuses(self):
         return [m.status[0] for m in self.diagnostics]
+
+
+def implausible(status) -> int:
+    """The implausible states a status counts in total."""
+    return int(status_fields(status)["implausible states (total)"])
 
 
 def set_parameters(probe, values: dict):
@@ -109,28 +115,34 @@ def hostile_states():
 def test_hostile_states_are_dropped_reported_and_change_nothing(plant):
     for _ in range(20):
         plant.step()
+    plant.probe.wait_for(lambda: plant.diagnostics, 5.0, "a status")
+    before = implausible(plant.statuses()[-1])
     t_bad = time.monotonic()
     hostile, fresh = [], []  # fresh: on the clock's next stamp, never answered before
-    for q, v, stamp in hostile_states().values():
+    for k, (name, (q, v, stamp)) in enumerate(hostile_states().items(), start=1):
         hostile.append(plant.send(q, v, None if stamp is None else stamp(plant.stamp)))
         if stamp is None:
             fresh.append(hostile[-1])
-        time.sleep(0.1)  # the controller keeps the newest state only: taken before the next
+        # The controller keeps the newest state only: the next one goes once this one is
+        # counted (its 1 Hz status), so none is replaced unseen in its one-sample queue.
+        plant.probe.wait_for(lambda k=k: any(implausible(s) >= before + k
+                                             for s in plant.statuses()), 5.0,
+                             f"hostile state {k} ({name}) in the status")
+        if k == 1:
+            t_error = time.monotonic() - t_bad
         plant.step()  # each one between valid states
     errors = lambda: [s for s in plant.statuses() if s.level == DiagnosticStatus.ERROR  # noqa
                       and "implausible states" in s.message]
-    plant.probe.wait_for(errors, 5.0, "ERROR on /diagnostics")
-    t_error = time.monotonic() - t_bad
-    n_before_ok = len(plant.diagnostics)
+    assert errors()
+    t_last, n_before_ok = time.monotonic(), len(plant.diagnostics)
     after = [plant.step() for _ in range(50)]  # valid states again: every one answered
     deadline = time.monotonic() + 10.0
     while not any(s.level == DiagnosticStatus.OK for s in plant.statuses()[n_before_ok:]):
         assert time.monotonic() < deadline, "no OK status after the hostile states"
         after.append(plant.step())
-    t_ok = time.monotonic() - t_bad
+    t_ok = time.monotonic() - t_last
 
-    fields = {kv.key: kv.value for kv in errors()[-1].values}
-    assert int(fields["implausible states (total)"]) == len(hostile)
+    assert implausible(errors()[-1]) == before + len(hostile)
     assert not any(plant.answered(s) for s in fresh)
     plant.probe.wait_for(lambda: len(plant.commands) == len(plant.references), 5.0,
                          "every command")
@@ -152,8 +164,8 @@ def test_hostile_states_are_dropped_reported_and_change_nothing(plant):
     assert all(np.all(np.isfinite(c.data)) for c in plant.commands)
     assert np.all(np.isfinite(plant.estimates[-1].data))
     print(f"\nhostile states: {len(hostile)} dropped, {len(after)}/{len(after)} valid states "
-          f"after them answered, max |tau - twin| {deviation:g} N m, ERROR after "
-          f"{t_error:.2f} s, OK again after {t_ok:.2f} s")
+          f"after them answered, max |tau - twin| {deviation:g} N m, ERROR "
+          f"{t_error:.2f} s after the first, OK {t_ok:.2f} s after the last")
 
 
 @pytest.mark.parametrize("changes, reason", [
@@ -201,14 +213,29 @@ def test_no_command_on_the_wire_exceeds_the_torque_or_rate_limit(plant):
           f"{np.max(steps):.6g} N m/s (limit {rate:g}) over {len(taus)} commands")
 
 
-def resend_until_answered(plant, stamp: int, period: float = 0.05, timeout: float = 10.0):
-    """The lockstep plant's way: the state re-sent every `period` until answered; the count."""
-    sends, deadline = 0, time.monotonic() + timeout
-    while not plant.answered(stamp):
+def dropped(plant) -> int:
+    """The dropped states the controller's newest status counts in total (0 before any)."""
+    return max((int(status_fields(s)["dropped messages (total)"]) for s in plant.statuses()),
+               default=0)
+
+
+def seen(plant, stamp=None, timeout: float = 5.0) -> tuple[int, bool]:
+    """A hold state sent (at `stamp`, or the clock's next) and waited for until the
+    controller answered or counted it as dropped: it keeps the newest state only, so the
+    next one may go without replacing this one unseen. (its stamp, answered)."""
+    before = dropped(plant)
+    stamp = plant.send(Q_HOLD, np.zeros(7), stamp)
+    plant.probe.wait_for(lambda: plant.answered(stamp) or dropped(plant) > before, timeout,
+                         f"the state at {stamp} answered or dropped")
+    return stamp, plant.answered(stamp)
+
+
+def resend_until_answered(plant, stamp: int, timeout: float = 10.0):
+    """The lockstep plant's way: the state re-sent until answered; the count."""
+    sends, deadline = 1, time.monotonic() + timeout
+    while not seen(plant, stamp)[1]:
         assert time.monotonic() < deadline, f"state {stamp} never answered ({sends} sends)"
-        plant.send(Q_HOLD, np.zeros(7), stamp)
         sends += 1
-        time.sleep(period)
     return sends
 
 
@@ -232,20 +259,16 @@ def test_a_new_state_clock_is_answered_again_without_a_restart(plant):
             plant.step()  # the new clock goes on, every state answered
     t0 = time.monotonic()
     plant.stamp += 30 * NS  # streaming: a new stamp every 1 ms, not waiting for answers
-    streamed = []
-    for _ in range(3 * RECOVERY_STATES):
-        streamed.append(plant.send(Q_HOLD, np.zeros(7)))
-        time.sleep(0.05)  # the controller keeps the newest state only: taken before the next
-    plant.probe.wait_for(lambda: plant.answered(streamed[-1]), 5.0, "the streamed states")
-    answered = [plant.answered(s) for s in streamed]
+    streamed = [seen(plant) for _ in range(3 * RECOVERY_STATES)]
+    answered = [a for _, a in streamed]
     figures.append(f"streaming, +30 s: first answered state {answered.index(True) + 1} of "
                    f"{len(streamed)}, {time.monotonic() - t0:.2f} s")
     assert answered == [False] * (RECOVERY_STATES - 1) + [True] * (
         len(streamed) - RECOVERY_STATES + 1), answered
     plant.step()
     warns = lambda: [s for s in plant.statuses()[n_diag:] if "new state clock" in s.message]  # noqa
-    plant.probe.wait_for(lambda: warns() and int({kv.key: kv.value for kv in plant.statuses()[
-        -1].values}["clock restarts (total)"]) == 3, 5.0, "the clock restarts on /diagnostics")
+    plant.probe.wait_for(lambda: warns() and int(status_fields(plant.statuses()[-1])[
+        "clock restarts (total)"]) == 3, 5.0, "the clock restarts on /diagnostics")
     restarts = warns()  # ERROR too, in the periods with the candidates (dropped)
     assert all("accepted (new state clock accepted after" in s.message and s.level >= (
         DiagnosticStatus.WARN) for s in restarts), restarts

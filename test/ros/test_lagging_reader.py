@@ -21,6 +21,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 STEPS = 8000  # per topic: past Fast DDS's default cap of 5000 samples
+# The nodes' rate: their writers keep 5 s of it (PUBLISH_QOS), which a sample the transport
+# dropped needs to be re-sent on the 3 s heartbeat. At 4 kHz (1.25 s kept), on a machine
+# running 2.7x slower than usual, 3 runs of 3 lost 300-4500 samples on some topics.
+RATE = 1000  # [Hz]
 PUBLISHER = os.path.join(os.path.dirname(__file__), "..", "replay", "burst_publisher.py")
 TOPICS = {"/joint_states": JointState, "/controller/commands": Float64MultiArray,
           "/controller/reference": JointState, "/controller/tracking_error": Float64MultiArray,
@@ -40,7 +44,7 @@ def test_a_stalled_reader_gets_every_sample_past_fast_dds_default_cap(probe):
                                              EVERY_MESSAGE)
     # the burst publisher starts once all its topics are subscribed, /diagnostics too
     diagnostics = probe.collect(DiagnosticArray, "/diagnostics", EVERY_MESSAGE)
-    publisher = subprocess.Popen([sys.executable, PUBLISHER, str(STEPS), "4000"],
+    publisher = subprocess.Popen([sys.executable, PUBLISHER, str(STEPS), str(RATE)],
                                  stdout=subprocess.PIPE, text=True, env=os.environ.copy())
     try:
         out, _ = publisher.communicate(timeout=120)

@@ -99,16 +99,23 @@ def test_a_huge_trajectory_neither_stalls_the_loop_nor_is_lost(node_processes, p
     publisher.publish(big)
     logged(f"trajectory accepted: {POINTS} points", 120.0, "the big trajectory accepted")
     accepted_at = time.monotonic()
-    time.sleep(1.0)
+    # The probe's own inboxes lag behind the loop after its 40 MB publish (its spin thread
+    # shares the interpreter with it), so the swap is waited for, not assumed after a sleep.
+    at_target = lambda r: np.allclose(r.position, target, atol=1e-12)  # noqa: E731
+    probe.wait_for(lambda: any(map(at_target, list(loop.references)[-10:])), 60.0,
+                   "the big trajectory followed")
+    followed_at = time.monotonic()
+    first = next(i for i, r in enumerate(list(loop.references)) if at_target(r))
+    probe.wait_for(lambda: len(loop.references) > first + 100, 30.0, "the loop going on")
     window = np.array([t for t in published if t >= sent_wall])
     gaps = np.diff(window)
     gap, gap_at = float(np.max(gaps)), float(window[np.argmax(gaps)] - sent_wall)
-    references = list(loop.references)[-50:]
     print(f"\n{POINTS} points ({len(big) / 1e6:.0f} MB): accepted {accepted_at - sent_at:.2f} s"
           f" after it was sent; {len(window)} commands meanwhile, the longest gap between "
-          f"two {gap * 1e3:.1f} ms ({gap_at:.2f} s after it was sent)")
+          f"two {gap * 1e3:.1f} ms ({gap_at:.2f} s after it was sent); the probe saw it "
+          f"followed {followed_at - accepted_at:.2f} s after it was accepted")
     assert gap < STATE_TIMEOUT
-    assert all(np.allclose(r.position, target, atol=1e-12) for r in references)
+    assert all(map(at_target, list(loop.references)[first:]))  # swapped once, for good
 
     publisher.publish(too_big)
     logged(f"trajectory rejected: trajectory has {POINTS + 1} points, more than "
@@ -119,7 +126,6 @@ def test_a_huge_trajectory_neither_stalls_the_loop_nor_is_lost(node_processes, p
            30.0, "the negative time refused")
     count = len(loop.references)
     probe.wait_for(lambda: len(loop.references) > count + 100, 30.0, "the loop going on")
-    assert all(np.allclose(r.position, target, atol=1e-12)
-               for r in list(loop.references)[count:])
+    assert all(map(at_target, list(loop.references)[count:]))
     codes = [node_processes.stop(p) for p in loop.processes()]
     assert codes == [0, 0, 0]

@@ -9,7 +9,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import (DescribeParameters, GetParameters, ListParameters,
                                 SetParameters, SetParametersAtomically)
 from rclpy.parameter import Parameter, parameter_value_to_python
-from ros_testing import EVERY_MESSAGE, STARTUP_TIMEOUT
+from ros_testing import EVERY_MESSAGE, STARTUP_TIMEOUT, status_fields
 from torque_control.design import default_values
 from torque_control.laws import gains_class, law_names
 from torque_control.model import RobotModel
@@ -150,7 +150,7 @@ def test_a_valid_atomic_set_takes_effect(controller, probe):
     def law_in_status():
         for msg in diagnostics:
             for status in msg.status:
-                fields = {kv.key: kv.value for kv in status.values}
+                fields = status_fields(status)
                 if fields.get("law") == "passivity":
                     return True
         return False
@@ -172,7 +172,7 @@ def test_diagnostics_name_the_robust_design(controller, probe):
     def robust_fields():
         for msg in diagnostics:
             for status in msg.status:
-                fields = {kv.key: kv.value for kv in status.values}
+                fields = status_fields(status)
                 if fields.get("law") == "robust_inverse_dynamics":
                     return fields
         return None

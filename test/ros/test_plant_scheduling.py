@@ -8,7 +8,7 @@ import os
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from ros_testing import STARTUP_TIMEOUT
+from ros_testing import STARTUP_TIMEOUT, status_fields
 from torque_control_ros.plant_status import STATUS_NAME
 from torque_control_ros.scheduling import fifo_available
 
@@ -17,7 +17,7 @@ def plant_status(inbox) -> dict:
     for msg in reversed(inbox):
         for status in msg.status:
             if status.name == STATUS_NAME:
-                return {kv.key: kv.value for kv in status.values}
+                return status_fields(status)
     return {}
 
 

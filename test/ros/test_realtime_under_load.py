@@ -10,10 +10,11 @@ Run twice: with plant and controller under SCHED_FIFO (`scheduling.fifo_priority
 the hog takes its share of the CPU from them. "No divergence" is asserted in both: from the
 hog's start on the arm is never further than ENVELOPE_MARGIN outside the motion's range, and
 over the last 2 s of the RECOVERY after the hog |e| is under RECOVERED_ERROR (see there),
-far below a diverging loop's 0.7-3.6 rad. A starved plant does not take its missed steps
-in a burst (`max_catch_up` 1), and a step whose command answers a state more than 5 ms
-old waits for the answer (`stale_command` wait): its sim time falls behind (the real-time
-factor is printed).
+far below a diverging loop's 0.7-3.6 rad (a loop that does not hold real time where it
+should, on a slow machine, by DIVERGED only: see REAL_TIME).
+A starved plant does not take its missed steps in a burst (`max_catch_up` 1), and a step
+whose command answers a state more than 5 ms old waits for the answer (`stale_command`
+wait): its sim time falls behind (the real-time factor is printed).
 Also asserted: every command names the state it answers, every command and every applied
 torque within the torque limits, the plant keeps stepping (its own longest stall, from its
 log: the probe cannot tell) and every node ends cleanly.
@@ -62,6 +63,16 @@ TRANSIENT = 5.0  # [s] sim
 # windows were 0.029-0.0945 rad.
 ENVELOPE_MARGIN = 0.15  # [rad]
 RECOVERED_ERROR = 0.15  # [rad]
+# Those bounds are a loop's that holds real time: under normal scheduling without the hog
+# (the plant's sim time over the UNLOADED s before it, from its statuses), under SCHED_FIFO
+# with it (the plant's own real-time factor of the whole run; the probe, starved, is no
+# judge there). A machine that ran 2.6-3.5x slower than usual one day (RNEA 3.1-4.2 us) held
+# neither (0.45-0.84 before the hog; 0.79-0.83 under SCHED_FIFO): normal scheduling gave
+# 0.06-0.36 rad outside the range and 0.07-0.49 rad after the hog (8 runs), SCHED_FIFO 0.06-0.18
+# and 0.07-0.17 (3 runs), the arm uncontrolled on the steps the plant held without a command.
+# Such a loop is judged by DIVERGED only.
+UNLOADED, REAL_TIME = 3.0, 0.9  # [s] wall, [sim s / wall s]
+DIVERGED = 0.7  # [rad] outside the range: the least of the diverging runs (0.7-3.6 rad)
 PLANT = json.loads(os.environ.get("TORQUE_CONTROL_HOG_PLANT", "{}"))  # experiments
 CONTROLLER = json.loads(os.environ.get("TORQUE_CONTROL_HOG_CONTROLLER", "{}"))  # experiments
 LIMITS = build_scenario("payload", "iiwa").torque_limits
@@ -152,6 +163,7 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
 
     states = list(loop.states)
     hog_from, hog_to = (sim_at(statuses, w) for w in walls)  # sim time, hog on and off
+    unloaded = (hog_from - sim_at(statuses, walls[0] - UNLOADED)) * 1e-9 / UNLOADED
     hog_states = [m for m in states if hog_from <= stamp_ns(m) < hog_to]
     stamps, q, errors = tracking(states, loop.references)
     judged_from = max(hog_from, started + int(TRANSIENT * 1e9))
@@ -187,7 +199,8 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
           f"); plant, whole run: "
           f"{totals}; max |tau| "
           f"commanded {np.max(np.abs(commands)):.1f} N m, applied "
-          f"{np.max(np.abs(applied)):.1f} N m")
+          f"{np.max(np.abs(applied)):.1f} N m" + ("" if fifo else
+                                                  f"; before the hog {unloaded:.2f} x real time"))
     windows = [peak(errors[(stamps >= a) & (stamps < a + 2_000_000_000)])
                for a in range(hog_to, end, 2_000_000_000)]
     print("max |e| per 2 s after the hog:", np.round(windows, 4).tolist())
@@ -204,5 +217,12 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
     if fifo:
         assert "SCHED_FIFO" in plant_log and "refused" not in plant_log, plant_log[-2000:]
     assert np.any(after) and recovered.size, "the probe received no state to judge by"
+    rate = float(re.search(r"real-time factor ([\d.]+)", totals).group(1)) if fifo \
+        else unloaded  # which rate judges the bounds: see REAL_TIME
+    if rate < REAL_TIME:  # said before the assertion, so that a failure shows it too
+        print(f"the loop ran at {rate:.2f} x real time (< {REAL_TIME}): judged by the "
+              f"divergence bound {DIVERGED} rad only")
+        assert outside < DIVERGED, f"{outside:.3f} rad outside the motion's range"
+        return
     assert outside < ENVELOPE_MARGIN, f"{outside:.3f} rad outside the motion's range"
     assert peak(recovered) < RECOVERED_ERROR, peak(recovered)

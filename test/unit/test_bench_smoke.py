@@ -20,3 +20,16 @@ def test_compute_section_writes_markdown_and_json(tmp_path):
     assert {row["law"] for row in own} == {"adaptive_inverse_dynamics", "passivity_adaptive"}
     assert all(row["p99_us"] > 0 and row["repairs"] >= 0 for row in own)
     assert "own closed-loop payload run" in md.read_text()
+
+
+def test_the_timer_floor_is_measured_in_a_child_process():
+    """The real-time section's limit: a bare thread's wake-ups against 1 ms deadlines."""
+    from torque_control_ros.bench import timer_floor
+
+    floor = timer_floor.run(0.3, priority=0)
+    assert floor["policy"] == "normal" and floor["periods"] == 300
+    assert 0.0 <= floor["late_p50_us"] <= floor["late_p99_us"] <= floor["late_max_us"]
+    assert 0.0 <= floor["too_late_percent"] <= 100.0
+    # busy for the whole period, every wake-up after the first is too late to finish
+    busy = timer_floor.run(0.1, priority=0, work=2e-3)
+    assert busy["too_late_percent"] > 90.0

@@ -81,6 +81,10 @@ FLOOR = 1e-6
 # The repair lifts to just above the certificate's threshold, so that its result passes the
 # certificate despite rounding (a step of 1e-3 f_b ~ 1e-12 kg m^2 at the edge).
 _REPAIR_ABOVE = 1.001
+# Where the box undoes a repair the body goes back towards its nominal value to this fraction
+# of the largest consistent step: 1e-6 of the nominal's room is left (7 orders above
+# rounding), and the estimate moves by 1e-6 of its distance where the retraction starts.
+_RETRACT = 1.0 - 1e-6
 
 
 class ParameterEstimate:
@@ -100,13 +104,21 @@ class ParameterEstimate:
       per body (it succeeds exactly when m > 0 and Sigma_c > f_b 1), no eigenvalue problem;
     - only for a body it refuses: Sigma_c's eigenvalues raised to 1.001 f_b (`make_consistent`; m
       and h kept, I raised by a positive semidefinite matrix: the first moment a payload
-      needs is not held back), then the box again; where the box undid the repair, the
-      body moves from its previous value towards that result as far as stays consistent
-      (99 % of the largest step: one batched generalized eigenvalue, `_towards`).
+      needs is not held back), then the box again; where the box undid the repair (an
+      inertia at the box's edge), the body's first moment h goes back towards the nominal
+      h_c, m and I kept, as far as they hold it (`_retract`: the root of a quadratic in
+      scalar arithmetic, keeping 1e-6 of the room of (m, h_c, I)); the whole body towards
+      its nominal value where even (m, h_c, I) is not consistent.
     The repair is the identity on the certified set and continuous at its edge (an
-    eigenvalue clamp at the certificate's threshold), so the estimate is a continuous
-    function of the loop's inputs. Neither the repair nor the clip is the Gamma-metric
-    projection onto the consistent set, so the repair may raise pi~^T Gamma pi~ when it acts.
+    eigenvalue clamp at the certificate's threshold; the retraction moves h by 1e-6 of its
+    distance to h_c where it starts), so the estimate is a continuous function of the loop's
+    inputs to that 1e-6, and every step's estimate is certified with room, so that no later
+    step hinges on a rounding error. (Before, the body moved from its previous value
+    towards the repaired one, keeping 1 % of that value's room: at the box it came within
+    1e-16 of the margin in 7-8 steps, and then the sign of a 1e-17 decided whether it
+    restarted from its nominal value or stayed where it was.) Neither the repair nor the
+    retraction is the Gamma-metric projection onto the consistent set, so either may raise
+    pi~^T Gamma pi~ when it acts.
     Why not the log-Cholesky coordinates theta of `inertia_param` (every theta consistent):
     the chain rule with the metric that keeps pi^_dot the designed one reproduces the
     designed flow, which heads out of the set on the payload runs; in theta it stalls at the
@@ -118,8 +130,8 @@ class ParameterEstimate:
     0.45 rad (the box-only estimate explains the payload with an inconsistent last body).
 
     A seeded estimate (`seed`, `restart`: another law's, a replay's, the last good one) goes
-    through the same box, certificate and repair; a body still not consistent takes its
-    nominal value.
+    through the same box, certificate, repair and retraction; a body that is not finite
+    takes its nominal value.
     """
 
     def __init__(self, pi_0: np.ndarray, physically_consistent: bool = True):
@@ -134,6 +146,7 @@ class ParameterEstimate:
         self._floors, self._lifts = self.floor.tolist(), self._lift.tolist()
         self._margin = np.zeros((len(self.floor), 4, 4))
         self._margin[:, 1:, 1:] = self.floor[:, None, None] * np.eye(3)
+        self._center = None  # the retraction's nominal bodies and factors (`configure`)
         self.repairs = 0  # bodies the certificate refused, in total
         self.frozen = 0  # steps whose tracking gradient was dropped, in total
         self.reset()
@@ -149,6 +162,8 @@ class ParameterEstimate:
             self.pi_0, gains.parameter_range, gains.payload_mass_max, gains.payload_radius)
         self._lower_bodies = self.lower.reshape(-1, 10).tolist()  # (the scalar repair's)
         self._upper_bodies = self.upper.reshape(-1, 10).tolist()
+        if self.physically_consistent:
+            self._center = _Center(np.clip(self.pi_0, self.lower, self.upper), self._margin)
         self.seed(self.pi_hat)
 
     def reset(self) -> None:
@@ -191,9 +206,8 @@ class ParameterEstimate:
         if total - total != 0.0:  # NaN or inf somewhere (one reduction, not isfinite + all)
             self.pi_hat += step  # non-finite, as the rate: the caller's guard sees it
         elif dt != 0.0:
-            previous = self.pi_hat.copy()
             self.pi_hat += step
-            self._project(previous)
+            self._project()
         return dt
 
     def certified(self, pi: np.ndarray) -> bool:
@@ -205,25 +219,25 @@ class ParameterEstimate:
         return _consistency.refused(inertia_param.mass_first(pi.reshape(-1, 10))
                                     - self._margin)
 
-    def _project(self, fallback: np.ndarray) -> None:
-        """Box, certificate, repair of refused bodies (`make_consistent`), box, and
-        `fallback`'s bodies for those the box made inconsistent again."""
+    def _project(self) -> None:
+        """Box, certificate, repair of refused bodies (`make_consistent`), box, and the
+        retraction of those the box made inconsistent again."""
         pi = self.pi_hat
         self._clip(pi)
         if not self.physically_consistent:
             return
         refused = self._refused(pi)
-        if refused and not self._repair_bodies(refused, fallback):
-            self._repair_batched(fallback)
+        if refused and not self._repair_bodies(refused):
+            self._repair_batched()
 
-    def _repair_bodies(self, refused: list[int], fallback: np.ndarray) -> bool:
+    def _repair_bodies(self, refused: list[int]) -> bool:
         """`_repair_batched` for the usual case, a refused body with one low eigenvalue of
         Sigma_c: its repair and box in scalar arithmetic (`_consistency.repair`; J from
         the same batched product and the eigenvalues from the same LAPACK kernel, so the
-        same numbers to the last bit), then the same batched certificate and line search.
-        False, with pi^ untouched, where a body needs the general path."""
-        pi = self.pi_hat
-        bodies = pi.reshape(-1, 10)
+        same numbers to the last bit), then its certificate and retraction in one
+        (`_consistency.held`). False, with pi^ untouched, where a body needs the general
+        path."""
+        bodies = self.pi_hat.reshape(-1, 10)
         J = inertia_param.pseudo_inertia(bodies)
         moved = {}
         for b in refused:
@@ -232,72 +246,61 @@ class ParameterEstimate:
             if body is None:
                 return False
             moved[b] = _consistency.clip(body, self._lower_bodies[b], self._upper_bodies[b])
-        for b, body in moved.items():
-            bodies[b] = body
         self.repairs += len(moved)
-        # the others passed and the box leaves them as they were: the moved bodies decide
-        # (by the batched LAPACK factor where the scalar one is too close to call)
-        verdicts = [_consistency.certified(body, self._floors[b]) for b, body in moved.items()]
-        if None in verdicts:
-            verdicts = [self.certified(pi)]
-        if not all(verdicts):  # the box undid a repair: back along the segment
-            idx = list(moved)
-            if len(idx) == 1:  # (views: the same numbers as the index copies, no copy)
-                b = idx[0]
-                self._towards(fallback.reshape(-1, 10)[b:b + 1], bodies[b:b + 1],
-                              slice(b, b + 1))
-            else:
-                changed = bodies[idx]
-                self._towards(fallback.reshape(-1, 10)[idx], changed, idx)
-                bodies[idx] = changed
+        self._retract(bodies, moved)
         return True
 
-    def _repair_batched(self, fallback: np.ndarray) -> None:
+    def _repair_batched(self) -> None:
         """The general path of the repair (any number of refused bodies, non-positive
-        masses, two low eigenvalues, a fallback not certified): batched numpy."""
+        masses, two low eigenvalues): batched numpy."""
         pi = self.pi_hat
         bodies = pi.reshape(-1, 10)
-        repaired: list[int] = []
-        self.repairs += make_consistent(bodies, self.floor, self._lift, repaired)
+        self.repairs += make_consistent(bodies, self.floor, self._lift)
         self._clip(pi)
-        if not self.certified(pi):  # the box undid a repair: back along the segment
-            # (only a repaired body can have changed; all where rounding refused another)
-            idx = repaired or list(range(len(bodies)))
-            moved = bodies[idx]
-            self._towards(fallback.reshape(-1, 10)[idx], moved, idx)
-            bodies[idx] = moved
+        refused = self._refused(pi)  # the box undid a repair, or m <= 0 / not finite
+        if refused:
+            self._retract(bodies, {b: bodies[b].tolist() for b in refused})
 
     def _clip(self, pi: np.ndarray) -> None:
         """pi into the box, in place (two ufuncs: np.clip's wrapper costs 3x that)."""
         np.maximum(pi, self.lower, out=pi)
         np.minimum(pi, self.upper, out=pi)
 
-    def _towards(self, start: np.ndarray, bodies: np.ndarray, idx: list) -> None:
-        """bodies <- start + s (bodies - start), per body the largest s <= 1 (times 0.99)
-        that keeps the certificate's matrix positive definite: A + s B with A = that of
-        `start` (certified), B linear in the difference, so s* = 1 / lambda_max(-L^-1 B L^-T),
-        A = L L^T (one batched eigvalsh). Both ends are in the box, so is the result.
-        `idx`: the bodies' indices or a slice (their margins). numpy's LAPACK kernels
-        without their wrappers (`_consistency.kernels`: the same results, a third of the
-        time)."""
-        cholesky, inv, eigvalsh = _consistency.kernels()
-        margin = self._margin[idx]
-        J_start = inertia_param.mass_first(start)
-        L = cholesky(J_start - margin)
-        total = float(L.sum())
-        if total - total != 0.0:  # a start not certified (rounding at the margin)
-            nominal = np.clip(self.pi_0, self.lower, self.upper).reshape(-1, 10)[idx]
-            start = start.copy()
-            for b in range(len(start)):
-                if not _certified_body(start[b], margin[b]):
-                    start[b] = nominal[b]
-            J_start = inertia_param.mass_first(start)
-            L = np.linalg.cholesky(J_start - margin)
-        B = inertia_param.mass_first(bodies) - J_start
-        L_inv = inv(L)
-        worst = eigvalsh(-(L_inv @ B @ np.swapaxes(L_inv, 1, 2)))[:, -1].tolist()
-        s = [min(1.0, 0.99 / max(w, 1e-300)) if w > 0.0 else 1.0 for w in worst]
-        bodies[:] = start + (s[0] if len(s) == 1 else np.array(s)[:, None]) * (bodies - start)
+    def _retract(self, bodies: np.ndarray, moved: dict) -> None:
+        """`moved` (body index -> its values, in the box) certified and written into
+        `bodies` (all of pi^'s), retracted where the certificate refuses them (the box undid
+        a repair; an inertia at the box's edge):
+        - their first moment h moved back towards the nominal's h_c, mass and inertia kept,
+          as far as those hold it (`_consistency.held`: h_c + s (h - h_c),
+          s = _RETRACT s* from a quadratic's root, scalar arithmetic). The result is in the
+          box, keeps 1e-6 of the room of (m, h_c, I) and is a continuous function of the
+          body; at the box's inertia edge h slides along the consistent set as the update
+          moves it;
+        - where (m, h_c, I) is itself not consistent (an inertia the box let fall far),
+          the whole body moves back towards its nominal value c instead: c + s (pi_b - c),
+          s = _RETRACT min(1, s*), s* = 1 / lambda_max(-L^-1 B L^-T) with A_c = L L^T
+          (c's certificate matrix, factored in `configure`) and B that of pi_b - c."""
+        center = self._center
+        radial = []
+        for b, body in moved.items():
+            kept = _consistency.held(body, center.first_moments[b], self._floors[b], _RETRACT)
+            bodies[b] = body if kept is None else kept
+            if kept is None:
+                radial.append(b)
+        if radial:
+            self._retract_radially(bodies, radial)
+
+    def _retract_radially(self, bodies: np.ndarray, idx: list) -> None:
+        center = self._center
+        c = center.bodies[idx]
+        moved = bodies[idx]
+        bad = ~np.isfinite(moved).all(axis=1)
+        moved[bad] = c[bad]
+        L_inv = center.factor_inverses[idx]
+        B = inertia_param.mass_first(moved) - center.mass_first[idx]
+        worst = _consistency.kernels()[2](-(L_inv @ B @ np.swapaxes(L_inv, 1, 2)))[:, -1]
+        s = [_RETRACT * min(1.0, 1.0 / w) if w > 0.0 else _RETRACT for w in worst.tolist()]
+        bodies[idx] = c + np.array(s)[:, None] * (moved - c)
 
     def seed(self, pi_hat: np.ndarray) -> None:
         """Set the estimate (e.g. from another law at a switch), through the box, the
@@ -308,7 +311,7 @@ class ParameterEstimate:
         bodies = self.pi_hat.reshape(-1, 10)
         bad = ~np.isfinite(bodies).all(axis=1)
         bodies[bad] = self.pi_0.reshape(-1, 10)[bad]
-        self._project(np.clip(self.pi_0, self.lower, self.upper))
+        self._project()
 
     def restart(self, pi_hat: np.ndarray, t: float | None = None) -> None:
         """Continue from an estimate known at time t (a replay after a gap in the recording):
@@ -332,19 +335,25 @@ def _central_trace(bodies: np.ndarray) -> np.ndarray:
     return np.trace(sigma, axis1=1, axis2=2) - np.einsum("bi,bi->b", h, h) / m
 
 
-def _certified_body(body: np.ndarray, margin: np.ndarray) -> bool:
-    return _consistency.positive_definite(inertia_param.mass_first(body[None])[0] - margin)
+class _Center:
+    """The retraction's centres: the nominal bodies in the box, their certificate matrices
+    and the inverses of those matrices' Cholesky factors (made once per box)."""
+
+    def __init__(self, center: np.ndarray, margin: np.ndarray):
+        self.bodies = center.reshape(-1, 10)
+        self.first_moments = [tuple(h) for h in self.bodies[:, 1:4].tolist()]
+        self.mass_first = inertia_param.mass_first(self.bodies)
+        # raises np.linalg.LinAlgError for a nominal body without room (not consistent)
+        self.factor_inverses = np.linalg.inv(np.linalg.cholesky(self.mass_first - margin))
 
 
-def make_consistent(bodies: np.ndarray, floor, lift=None, refused_out: list | None = None
-                    ) -> int:
+def make_consistent(bodies: np.ndarray, floor, lift=None) -> int:
     """Raise the inertia of the bodies (bodies, 10; in place) whose Sigma_c = Sigma - h h^T / m
     has an eigenvalue <= floor (per body): those eigenvalues set to `lift` (default floor),
     m and h kept, I = tr(Sigma) 1 - Sigma (raised by a positive semidefinite matrix). One
     batched eigvalsh; the direction of a single low eigenvalue by scalar arithmetic
     (`direction`), eigh where two are low. Bodies with m <= 0 or non-finite values are left
-    to the caller. Returns the number of bodies changed (their indices appended to
-    `refused_out` if given)."""
+    to the caller. Returns the number of bodies changed."""
     n = len(bodies)
     floor = np.full(n, floor, dtype=float) if np.ndim(floor) == 0 else floor
     lift = floor if lift is None else np.full(n, lift, dtype=float) if np.ndim(lift) == 0 \
@@ -365,8 +374,6 @@ def make_consistent(bodies: np.ndarray, floor, lift=None, refused_out: list | No
     if not refused.any():
         return 0
     slow, refused_idx = [], np.flatnonzero(refused).tolist()
-    if refused_out is not None:
-        refused_out += refused_idx
     for b in refused_idx:
         u = None if lam[b, 1] <= floor[b] else direction(sigma_c[b].tolist(), lam[b, 0])
         if u is None:

@@ -4,14 +4,12 @@
 A body pi_b = (m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) is certified when its
 pseudo-inertia in the mass-first order minus the margin, [[m, h^T], [h, Sigma - f 1]]
 (Sigma = 1/2 tr(I) 1 - I), is positive definite. `refused` says which bodies fail, from one
-batched LAPACK call; `repair` is `make_consistent` on one body in scalar arithmetic, with the
-same products and the same LAPACK eigenvalues, so its numbers are make_consistent's to the
-last bit. That matters: where a line search leaves a body at the margin, whether its
-previous value passes the certificate is decided by rounding, and a different rounding
-anywhere upstream changes the run (B = J(end) - J(start) rewritten as J(end - start) in
-`_towards` moved the payload run's first-period RMS from 0.24 to 0.32 rad). numpy's
-per-call overhead on a 3 x 3 or 4 x 4 (3-8 us a call, most of it the np.linalg wrapper
-around the kernel) was most of a repair step's time.
+batched LAPACK call (every step); `repair` is `make_consistent` on one body in scalar
+arithmetic, with the same products and the same LAPACK eigenvalues, so its numbers are
+make_consistent's to the last bit (one estimate, whichever path a step takes); `held`
+certifies a repaired body and retracts it where the box made it inconsistent again. numpy's
+per-call overhead on a 3 x 3 or 4 x 4 (3-8 us a call, most of it the np.linalg wrapper around
+the kernel) was most of a repair step's time.
 """
 
 from __future__ import annotations
@@ -102,9 +100,9 @@ def kernels() -> tuple:
     return _cholesky_nan, _inv_kernel, _eigvalsh_kernel
 
 
-def _cholesky_nan(a: np.ndarray) -> np.ndarray:
-    with np.errstate(invalid="ignore"):  # the kernel flags a failed factor as invalid
-        return _cholesky_kernel(a)
+@np.errstate(invalid="ignore")  # the kernel flags a failed factor as invalid (decorated:
+def _cholesky_nan(a: np.ndarray) -> np.ndarray:  # 0.5 us less a call than a with-block)
+    return _cholesky_kernel(a)
 
 
 def direction(S, lam: float) -> tuple | None:
@@ -127,37 +125,52 @@ def direction(S, lam: float) -> tuple | None:
     return best[0] * inv, best[1] * inv, best[2] * inv
 
 
-def certified(body: list, floor: float) -> bool | None:
-    """The body's certificate by the Cholesky factor of [[m, h^T], [h, Sigma - f 1]] in
-    scalar arithmetic; None where a pivot is within 1e-12 of its terms of zero (or not
-    finite): only there could LAPACK's factor of the batched product decide otherwise (both
-    are backward stable to ~1e-15 of the entries)."""
+def held(body: list, h0: tuple, floor: float, keep: float) -> list | None:
+    """The certificate and, where it refuses, the retraction of one body (scalar arithmetic):
+    the body itself where certified; else its first moment h moved back towards h0 as far as
+    its mass and inertia hold it, h0 + s (h - h0), s = keep s*, s* the largest step along the
+    segment at which the certificate's matrix is still positive definite. With
+    W = Sigma - f 1 (m and I as they are) that matrix is positive definite exactly when W is
+    and q(s) = m - h(s)^T W^-1 h(s) > 0, a concave quadratic in s: the body is certified
+    where q(1) > 0, s* is the root in (0, 1) otherwise, and q(keep s*) >= (1 - keep) q(0),
+    the room kept. None where neither holds: W not positive definite, or (m, h0, I) not
+    certified either (q(0) <= 0)."""
     m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = body
-    if not m > 0.0:
+    t = 0.5 * (ixx + iyy + izz) - floor
+    d0 = t - ixx  # W's Cholesky factor, row by row
+    if not d0 > 0.0:
         return None
-    t = 0.5 * (ixx + iyy + izz)
-    l00 = math.sqrt(m)
-    l10, l20, l30 = hx / l00, hy / l00, hz / l00
-    d = _pivot(t - ixx - floor, (l10,))
-    if d is None or d < 0.0:
-        return None if d is None else False
-    l11 = math.sqrt(d)
-    l21, l31 = (-ixy - l20 * l10) / l11, (-ixz - l30 * l10) / l11
-    d = _pivot(t - iyy - floor, (l20, l21))
-    if d is None or d < 0.0:
-        return None if d is None else False
-    l22 = math.sqrt(d)
-    d = _pivot(t - izz - floor, (l30, l31, (-iyz - l30 * l20 - l31 * l21) / l22))
-    return None if d is None else d > 0.0
-
-
-def _pivot(a: float, row: tuple) -> float | None:
-    """a - sum(row^2), None if within 1e-12 of its terms of zero or not finite."""
-    squares = 0.0
-    for x in row:
-        squares += x * x
-    d = a - squares
-    return d if abs(d) > 1e-12 * (abs(a) + squares) else None
+    l00 = math.sqrt(d0)
+    l10, l20 = -ixy / l00, -ixz / l00
+    d1 = t - iyy - l10 * l10
+    if not d1 > 0.0:
+        return None
+    l11 = math.sqrt(d1)
+    l21 = (-iyz - l20 * l10) / l11
+    d2 = t - izz - l20 * l20 - l21 * l21
+    if not d2 > 0.0:
+        return None
+    l22 = math.sqrt(d2)
+    ax, ay, az = h0  # a = L^-1 h0, b = L^-1 (h - h0): h(s)^T W^-1 h(s) = |a + s b|^2
+    bx, by, bz = hx - ax, hy - ay, hz - az
+    ax /= l00
+    ay = (ay - l10 * ax) / l11
+    az = (az - l20 * ax - l21 * ay) / l22
+    bx /= l00
+    by = (by - l10 * bx) / l11
+    bz = (bz - l20 * bx - l21 * by) / l22
+    q0 = m - (ax * ax + ay * ay + az * az)
+    q1 = -2.0 * (ax * bx + ay * by + az * bz)  # q(s) = q0 + q1 s - q2 s^2
+    q2 = bx * bx + by * by + bz * bz
+    if q0 + q1 - q2 > 0.0:  # q(1): certified as it is
+        return body
+    if not q0 > 0.0:
+        return None
+    root = math.sqrt(q1 * q1 + 4.0 * q0 * q2)  # q(1) <= 0 < q0: q2 > 0, a root in (0, 1]
+    s = keep * (2.0 * q0 / (root - q1) if q1 < 0.0 else (q1 + root) / (2.0 * q2))
+    h0x, h0y, h0z = h0
+    return [m, h0x + s * (hx - h0x), h0y + s * (hy - h0y), h0z + s * (hz - h0z),
+            ixx, ixy, iyy, ixz, iyz, izz]
 
 
 def clip(body: list, lower: list, upper: list) -> list:

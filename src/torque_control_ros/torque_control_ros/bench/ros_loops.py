@@ -178,6 +178,7 @@ def closed_loop(domain_id: int, executor: str, seconds: float = 10.0) -> dict:
 # SCHED_FIFO priorities of the real-time run where the OS allows it (the plant's above the
 # controller's; both above every normal process, the recorder and the bench included)
 PLANT_PRIORITY, CONTROLLER_PRIORITY = 80, 70
+FLOOR_SECONDS = 15.0  # the timer floor's run, before the real-time one
 
 
 def realtime(domain_id: int, seconds: float, record_path: str, fifo: bool) -> dict:
@@ -255,9 +256,14 @@ def run(sections, args, progress=print) -> dict:
         seconds = args.realtime_seconds
         path = os.path.join(tempfile.mkdtemp(), "bench.mcap")
         fifo = fifo_available()
+        from . import timer_floor
+
+        progress("bench: the machine's timer floor (a bare thread sleeping to 1 ms deadlines)")
+        floor = timer_floor.run(FLOOR_SECONDS, PLANT_PRIORITY if fifo else 0)
         progress(f"bench: real-time run at 1 kHz for {seconds:.0f} s, recorded"
                  + (" (plant and controller SCHED_FIFO)" if fifo else ""))
         rt = realtime(domain, seconds, path, fifo)
+        rt["timer_floor"] = floor
         met = "met" if rt["miss_percent"] < 1.0 else "**not met**"
         out["realtime"] = {
             "title": "3. Real-time mode at 1 kHz",
@@ -274,7 +280,16 @@ def run(sections, args, progress=print) -> dict:
                      f"second {rt['lateness_p99_us_worst_second']:.0f} us), max "
                      f"{rt['lateness_max_us_run']:.0f} us, vs the period 1000 us; steps with "
                      f"a fresh command {rt['applied_percent']:.1f} %; waits for a late "
-                     f"answer {rt['waited']} (each one misses a step or more).", ""]}
+                     f"answer {rt['waited']} (each one misses a step or more). The limit, "
+                     f"the machine's timer floor (`bench.timer_floor`, {FLOOR_SECONDS:.0f} s "
+                     "just before, nothing else running): a bare thread "
+                     f"({floor['policy']}) sleeping to 1 ms deadlines as the plant does, "
+                     f"busy {floor['work_us']:.0f} us after each wake-up (about a plant "
+                     "step), woke too late to finish before the next step on "
+                     f"{floor['too_late_percent']:.2f} % of {floor['periods']} periods "
+                     f"(wake-up lateness p50 {floor['late_p50_us']:.0f} us, p99 "
+                     f"{floor['late_p99_us']:.0f} us, max {floor['late_max_us']:.0f} us).",
+                     ""]}
         from . import recording
 
         out.update(recording.sections(domain, path, seconds, args, progress))

@@ -7,7 +7,8 @@ order does not matter: the start handshake is the nodes' own (with a recorder, p
 controller and trajectory get `wait_for_recorder:=true`: the first step waits until the
 recorder is matched),
 as under `ros2 launch torque_control_ros sim.launch.py`. Prints a progress line about once
-per second (sim time from /clock, tracking error from /controller/tracking_error). At
+per second (sim time from /clock, tracking error from /controller/tracking_error), and one
+at the end of a `--duration` run (a run shorter than a second's wall had none). At
 `--duration` seconds of sim time, on Ctrl-C or SIGTERM, or when a node dies, it stops the
 nodes all at once (SIGINT, then SIGTERM, then SIGKILL after a timeout), as launch does: the
 recorder drains what is in flight, the others wait for its acknowledgements. A recorder that
@@ -206,7 +207,8 @@ def _watch(probe: _Probe, children: dict, duration: float | None, stop) -> str |
         if time.monotonic() >= next_print:
             next_print += PROGRESS_PERIOD
             print(_progress(probe), flush=True)
-        if duration is not None and probe.t >= duration:
+        if duration is not None and probe.t >= duration:  # the last line: where it ended
+            print(_progress(probe), flush=True)
             print(f"bringup: reached {duration:g} s of sim time", flush=True)
             return None
         if time.monotonic() - probe.since > STALL_TIMEOUT:
