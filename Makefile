@@ -2,7 +2,7 @@
 SHELL := /bin/bash
 ENV := source scripts/env.sh &&
 
-.PHONY: setup lint demo test bench fixtures docs clean
+.PHONY: setup lint demo test test-fast bench fixtures docs clean
 
 setup:
 	@bash scripts/setup.sh
@@ -14,7 +14,11 @@ lint: setup
 	@$(ENV) ruff check .
 
 test: setup lint
-	@$(ENV) python -m pytest test $(PYTEST_ARGS)
+	@$(ENV) python -m pytest test --durations=25 $(PYTEST_ARGS)
+
+# The tests that start no ROS process (the core, the ROS-free CLI, MCAP files): for iteration.
+test-fast: setup lint
+	@$(ENV) python -m pytest test -m "not ros" --durations=10 $(PYTEST_ARGS)
 
 bench: setup
 	@$(ENV) torque-control bench --json docs/benchmarks.json

@@ -19,6 +19,15 @@ settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True
 settings.register_profile("explore", deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
+# Every test that starts a ROS process or node asks for a DDS domain of its own: these
+# fixtures (this file's and test/replay's). `make test-fast` runs the others (-m "not ros").
+ROS_FIXTURES = {"ros_domain", "ros_env"}
+
+
+def pytest_collection_modifyitems(items) -> None:
+    for item in items:
+        if ROS_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.ros)
 
 
 @pytest.fixture(scope="session")

@@ -221,6 +221,8 @@ class ControllerNode(LifecycleNode):
         self._error_cdr = cdr_templates.Float64MultiArrayCdr(array_layouts.error_blocks(names))
         self._estimate_cdr = cdr_templates.Float64MultiArrayCdr(array_layouts.estimate_blocks(
             names, self.model.pi.size))
+        # configured (and so active) means a trajectory sent from now on is taken
+        self.trajectories.wait_subscribed(self)
 
     def _topic(self, parameter: str) -> str:
         """The topic name of `parameter`, refused on one line if rcl would not take it."""

@@ -18,19 +18,27 @@ still made gaps of up to 366 ms under load (the worker preempted while it holds 
 
 from __future__ import annotations
 
+import collections
+import copy
 import multiprocessing
 import os
 import pickle
 import tempfile
 import threading
+import time
 
 import numpy as np
+from rclpy.qos import ReliabilityPolicy
 from torque_control.errors import TorqueControlError
 from torque_control.trajectories import check_point_count, from_points
 from torque_control_runs.cdr_decode import trajectory_point_arrays
 from torque_control_runs.contract import NS
 
 INTAKE_POLL = 0.1  # [s] the child looks for a stop (or its parent gone) this often
+# [s] The child's start to its subscription: 0.3 s idle, > 1.5 s under load (it imports
+# rclpy and makes its own DDS participant); past this, configure fails and says so.
+SUBSCRIBE_TIMEOUT = 60.0
+SUBSCRIPTIONS = 2  # the child's on the topic: transient local and volatile
 SHARED_DIR = "/dev/shm" if os.path.isdir("/dev/shm") else None  # else the temp dir
 
 
@@ -82,12 +90,20 @@ def _intake_main(topic: str, node_name: str, namespace: str, joint_names, limits
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.qos import DurabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from trajectory_msgs.msg import JointTrajectory
 
     from .node_runtime import LATCHED_QOS
 
-    def on_raw(raw: bytes) -> None:
+    seen = collections.deque(maxlen=8)  # the samples last taken, by writer-side identity
+
+    def on_raw(raw: bytes, info: dict) -> None:
+        sample = (info["source_timestamp"], info["publication_sequence_number"])
+        if sample in seen:  # a latched writer's sample reaches both subscriptions
+            return
+        seen.append(sample)
         try:
             conn.send(_hand_over(read(raw, joint_names, limits, max_points)))
         except TorqueControlError as exc:
@@ -102,10 +118,29 @@ def _intake_main(topic: str, node_name: str, namespace: str, joint_names, limits
             pass
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(node_name, namespace=namespace, start_parameter_services=False)
-    node.create_subscription(JointTrajectory, topic, on_raw, LATCHED_QOS, raw=True)
+    # A transient-local reader takes a latched writer's message sent before it started (the
+    # trajectory node's) but matches no volatile writer (`ros2 topic pub`'s, a
+    # joint_trajectory_controller client's): one subscription of each.
+    # (The volatile one says it where a writer matches neither: a best-effort one.)
+    volatile = copy.copy(LATCHED_QOS)
+    volatile.durability = DurabilityPolicy.VOLATILE
+    node.create_subscription(JointTrajectory, topic, on_raw, LATCHED_QOS, raw=True,
+                             event_callbacks=SubscriptionEventCallbacks(
+                                 incompatible_qos=lambda event: None))
+    every_writer = node.create_subscription(JointTrajectory, topic, on_raw, volatile, raw=True)
+    conn.send(("subscribed",))  # the parent says ready only from here on (`wait_subscribed`)
+    expected = None  # the writers the parent knows, to be matched before it says ready
     try:
-        while not conn.poll() and os.getppid() == parent_pid:
-            rclpy.spin_once(node, timeout_sec=INTAKE_POLL)
+        while os.getppid() == parent_pid:
+            if conn.poll():
+                what, *rest = conn.recv()
+                if what != "expect":
+                    break  # stop
+                expected = rest[0]
+            if expected is not None and every_writer.get_publisher_count() >= expected:
+                conn.send(("matched",))
+                expected = None
+            rclpy.spin_once(node, timeout_sec=INTAKE_POLL if expected is None else 0.005)
     except (KeyboardInterrupt, ExternalShutdownException, BrokenPipeError, EOFError):
         pass
     finally:
@@ -121,17 +156,47 @@ class TrajectoryLoader:
         self._log_accepted, self._log_rejected = log_accepted, log_rejected
         self._lock = threading.Lock()
         self._ready = None               # (SampledTrajectory, start_ns), read and valid
+        self._topic, self._node_name = topic, f"{node_name}_trajectory_intake"
+        self._seen = set()  # "subscribed", "matched": the child's word (`wait_subscribed`)
         self._conn, child = multiprocessing.Pipe()
         context = multiprocessing.get_context("spawn")  # no forked copy of rclpy's threads
         self._process = context.Process(
-            target=_intake_main, name=f"{node_name}_trajectory_intake", daemon=True,
-            args=(topic, f"{node_name}_trajectory_intake", namespace, list(joint_names),
+            target=_intake_main, name=self._node_name, daemon=True,
+            args=(topic, self._node_name, namespace, list(joint_names),
                   limits, max_points, child, os.getpid()))
         self._process.start()
         child.close()
         self._thread = threading.Thread(target=self._receive, name="trajectory_intake",
                                         daemon=True)
         self._thread.start()
+
+    def wait_subscribed(self, graph, timeout: float = SUBSCRIBE_TIMEOUT) -> None:
+        """Return once the child's subscriptions are in `graph`'s view (the parent node's)
+        and have matched every reliable writer of the topic that view holds: a trajectory
+        sent from then on is taken (a volatile writer's message sent before its reader
+        matched is lost for good). Raises TorqueControlError if the child ends first or this
+        takes over `timeout` s."""
+        deadline = time.monotonic() + timeout
+
+        def wait(done, what: str) -> None:
+            while not done():
+                if not self._process.is_alive():
+                    raise TorqueControlError(f"the trajectory intake for {self._topic} ended "
+                                             f"(exit code {self._process.exitcode}) before "
+                                             f"it {what}")
+                if time.monotonic() > deadline:
+                    raise TorqueControlError(f"the trajectory intake for {self._topic} has "
+                                             f"not {what} within {timeout:g} s")
+                time.sleep(0.005)  # the graph changes by DDS discovery: polled
+
+        wait(lambda: "subscribed" in self._seen and sum(
+            info.node_name == self._node_name
+            for info in graph.get_subscriptions_info_by_topic(self._topic)) >= SUBSCRIPTIONS,
+            "subscribed")
+        writers = sum(info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+                      for info in graph.get_publishers_info_by_topic(self._topic))
+        self._conn.send(("expect", writers))
+        wait(lambda: "matched" in self._seen, f"matched the topic's {writers} writer(s)")
 
     def take(self):
         """The newest valid trajectory read since the last call, or None."""
@@ -147,6 +212,9 @@ class TrajectoryLoader:
                 what, *rest = self._conn.recv()
             except (EOFError, OSError):
                 return
+            if what in ("subscribed", "matched"):
+                self._seen.add(what)
+                continue
             if what == "rejected":
                 self._log_rejected(rest[0])
                 continue
