@@ -14,11 +14,11 @@ lint: setup
 	@$(ENV) ruff check .
 
 test: setup lint
-	@$(ENV) python -m pytest test --durations=25 $(PYTEST_ARGS)
+	@$(ENV) bash scripts/test.sh $(PYTEST_ARGS)
 
 # The tests that start no ROS process (the core, the ROS-free CLI, MCAP files): for iteration.
 test-fast: setup lint
-	@$(ENV) python -m pytest test -m "not ros" --durations=10 $(PYTEST_ARGS)
+	@$(ENV) python -m pytest test -m "not ros" -n 2 --durations=10 $(PYTEST_ARGS)
 
 bench: setup
 	@$(ENV) torque-control bench --json docs/benchmarks.json

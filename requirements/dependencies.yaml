@@ -21,6 +21,8 @@ requirements:
   pytest: python3-pytest              # rosdistro (system package)
   hypothesis: python3-hypothesis      # rosdistro (system package)
   ruff: null                          # the linter `make test` runs before pytest; no package imports it
+  pytest-xdist: null                  # `make test-fast` on both cores; no package's tests need it
+  execnet: null                       # pytest-xdist's own dependency (pinned with it)
 
 # PyPI wheels of ros.txt -> the ROS packages they provide (a system ROS has them as packages)
 ros_wheels:

@@ -72,18 +72,23 @@ def test_fresh_commands_are_applied_and_bad_ones_dropped(plant, node_processes, 
                    "the plant's subscription")
     tau = MODEL.gravity(Q0) + np.linspace(-0.5, 0.5, 7)
     start = len(plant.states)
-    send_for(probe, commands, tau, 0.5)
-    applied = [np.array(m.effort) for m in plant.states[start:]]
-    assert sum(np.array_equal(e, tau) for e in applied) > 100
-    assert "commands are back" in node_processes.log(plant)
+
+    def applied() -> int:  # states the probe has received with tau applied
+        return sum(np.array_equal(m.effort, tau) for m in plant.states[start:])
+
+    # sent until seen: the probe's inbox and the plant's log lag on a loaded machine
+    probe.wait_for(lambda: send_for(probe, commands, tau, 0.1) or applied() > 100,
+                   STARTUP_TIMEOUT, "100 states with the command applied")
+    probe.wait_for(lambda: "commands are back" in node_processes.log(plant), 5.0,
+                   "'commands are back'")
 
     for bad, reason in (([1.0, 2.0], "command has 2 values, expected 7"),
                         (np.where(np.arange(7) == 2, np.nan, tau),
                          "command has a non-finite value")):
-        send_for(probe, commands, bad, 0.2)
-        probe.wait_for(lambda: f"command dropped: {reason}" in node_processes.log(plant), 5.0,
-                       f"the warning '{reason}'")
-        time.sleep(1.0)  # the plant warns about dropped commands at most once a second
+        # the plant warns about dropped commands at most once a second: sent until it does
+        probe.wait_for(lambda: send_for(probe, commands, bad, 0.1) or
+                       f"command dropped: {reason}" in node_processes.log(plant),
+                       STARTUP_TIMEOUT, f"the warning '{reason}'")
     assert all(np.all(np.isfinite(m.effort)) for m in plant.states[start:])
     probe.wait_for(lambda: node_processes.log(plant).count(HOLD_WARNING) >= 2, 5.0,
                    "the next outage's warning")

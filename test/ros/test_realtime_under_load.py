@@ -235,6 +235,7 @@ def test_realtime_under_a_cpu_hog_degrades_instead_of_diverging(node_processes, 
     if not held:  # a host that does not keep the period: see REAL_TIME
         print(f"{regime}: real time not held, so the tracking bounds are not judged")
         return
+    print(f"{regime}: real time held, the tracking bounds judged")
     assert outside < ENVELOPE_MARGIN, (f"{outside:.3f} rad outside the motion's range, "
                                        f"allowed {ENVELOPE_MARGIN}; {regime}")
     assert peak(recovered) < RECOVERED_ERROR, (f"max |e| {peak(recovered):.3f} rad over the "
