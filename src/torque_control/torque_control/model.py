@@ -97,14 +97,6 @@ class RobotModel:
             urdf_edit.scale_inertial(urdf_edit.child_link(root, name), float(f))
         return self._derived(root)
 
-    def write_urdf(self, path: str) -> str:
-        """Write this model's URDF (mesh paths made absolute) for another consumer (PyBullet)."""
-        root = urdf_edit.parse(self.urdf_xml)
-        urdf_edit.absolute_mesh_paths(root, os.path.dirname(os.path.abspath(self.urdf_path)))
-        with open(path, "w", encoding="utf-8") as f:
-            f.write(urdf_edit.to_string(root))
-        return path
-
     # --- parameters ---------------------------------------------------------------------
     def parameters(self) -> np.ndarray:
         """pi: 10 inertial parameters per body (m, m c, I about the joint frame)."""

@@ -96,6 +96,8 @@ class PlantNode(Node):
         self.plant = PyBulletPlant(scenario.truth, p["dt"],
                                    joint_vector("torque_limits", limits, self.n),
                                    scenario.friction, scenario.disturbance, p["gui"])
+        for note in self.plant.notes:
+            self.get_logger().warning(note)
         self.joint_names = model.joint_names
         self.hold = Hold(self.nominal, p["hold_stiffness"], p["hold_damping"], p["dt"],
                          self.plant.torque_limits)

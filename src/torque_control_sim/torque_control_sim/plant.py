@@ -24,15 +24,24 @@ import pybullet as p  # noqa: E402
 from torque_control import urdf_edit
 from torque_control.errors import TorqueControlError
 
+from . import pybullet_urdf
+
 GRAVITY = -9.81  # [m/s^2] along world z
 _NO_VELOCITY_CLAMP = 1e6  # [rad/s]
+# Relative agreement of the plant's and the model's inverse dynamics that `check_agreement`
+# asks for: 1e-14 to 4e-15 N m on the project's arms (docs/claims.md), rounding only.
+AGREEMENT = 1e-9
 
 
 class PyBulletPlant:
     """One PyBullet physics client (DIRECT, or GUI) holding the truth model's robot."""
 
     def __init__(self, truth_model, dt: float = 1e-3, torque_limits=None, friction=None,
-                 disturbance=None, gui: bool = False):
+                 disturbance=None, gui: bool = False, mesh_search_paths=()):
+        """Raises TorqueControlError: dt or a torque limit not > 0, no physics client,
+        PyBullet refuses the URDF (its own messages in the reason), or PyBullet's inverse
+        dynamics differs from the model's (`check_agreement`). `notes`: the one-line
+        remarks of the load (meshes a GUI shows without)."""
         if not dt > 0.0:
             raise TorqueControlError(f"plant time step must be > 0 s, got {dt}")
         self.model = truth_model
@@ -47,27 +56,40 @@ class PyBulletPlant:
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         if self.client < 0:
             raise TorqueControlError("cannot start a PyBullet physics client")
-        self.body, self.joint_indices = self._load(truth_model)
+        self.notes: list[str] = []
+        try:
+            self.body, self.joint_indices = self._load(truth_model, gui, mesh_search_paths)
+            self.check_agreement()
+        except Exception:
+            self.close()
+            raise
         self.applied_torque = np.zeros(self.n)
         self.unmodelled_torque = np.zeros(self.n)
         self.reset(truth_model.neutral(), np.zeros(self.n))
 
     # --- setup --------------------------------------------------------------------------
-    def _load(self, model):
+    def _load(self, model, gui: bool, mesh_search_paths):
         c = self.client
         p.setGravity(0.0, 0.0, GRAVITY, physicsClientId=c)
         p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSubSteps=0, physicsClientId=c)
+        root = urdf_edit.parse(model.urdf_xml)
+        _fix_uncontrolled_joints(root, model.joint_names)
+        urdf_dir = os.path.dirname(os.path.abspath(model.urdf_path))
+        self.notes += pybullet_urdf.prepare(root, urdf_dir, gui, mesh_search_paths)
         fd, path = tempfile.mkstemp(suffix=".urdf", prefix="torque_control_plant_")
         os.close(fd)
+        said: list[str] = []
         try:
-            model.write_urdf(path)
-            with open(path, encoding="utf-8") as f:
-                root = urdf_edit.parse(f.read())
-            _fix_uncontrolled_joints(root, model.joint_names)
             with open(path, "w", encoding="utf-8") as f:
                 f.write(urdf_edit.to_string(root))
-            body = p.loadURDF(path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
-                              physicsClientId=c)
+            with pybullet_urdf.captured_output(said):
+                body = p.loadURDF(path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                                  physicsClientId=c)
+        except p.error as exc:
+            raise TorqueControlError(
+                f"PyBullet cannot load {model.urdf_path} ({exc}): "
+                + " ".join(line for line in said if "b3Warning[" not in line
+                           and "b3Error[" not in line)[:500]) from None
         finally:
             os.remove(path)
         by_name = {}
@@ -148,6 +170,31 @@ class PyBulletPlant:
         tau = p.calculateInverseDynamics(self.body, list(map(float, q)), list(map(float, v)),
                                          list(map(float, a)), physicsClientId=self.client)
         return np.array(tau)
+
+    def check_agreement(self, states: int = 5, seed: int = 0) -> float:
+        """max |tau_pybullet - tau_model| [N m] of inverse dynamics at `states` random states
+        (q within the position limits, |v| and |a| up to the velocity limits and 10 rad/s^2);
+        raises TorqueControlError naming the joint where it is above AGREEMENT times
+        max(1, |tau|): the plant would simulate another arm than the model's."""
+        rng = np.random.default_rng(seed)
+        limits = self.model.limits
+        worst = 0.0
+        for _ in range(states):
+            q = rng.uniform(limits.lower, limits.upper)
+            v = rng.uniform(-1.0, 1.0, self.n) * np.minimum(limits.velocity, 10.0)
+            a = rng.uniform(-10.0, 10.0, self.n)
+            expected = self.model.inverse_dynamics(q, v, a)
+            error = np.abs(self.inverse_dynamics(q, v, a) - expected)
+            worst = max(worst, float(error.max()))
+            j = int(np.argmax(error))
+            if error[j] > AGREEMENT * max(1.0, float(np.max(np.abs(expected)))):
+                raise TorqueControlError(
+                    f"the plant (PyBullet) and the model (pinocchio) disagree on "
+                    f"{self.model.urdf_path}: inverse dynamics differs by {error[j]:.3g} N m "
+                    f"at joint {self.model.joint_names[j]!r} (|tau| up to "
+                    f"{np.max(np.abs(expected)):.3g} N m); the URDF holds something one of "
+                    "them reads otherwise")
+        return worst
 
     def _read(self) -> None:
         states = p.getJointStates(self.body, self.joint_indices, physicsClientId=self.client)
