@@ -123,3 +123,17 @@ def test_sim_json_output_parses_on_a_vendor_like_urdf(tmp_path):
     metrics = json.loads(out.stdout)  # nothing of PyBullet's in it
     assert metrics["robot"].endswith("vendor_like.urdf")
     assert metrics["rms_error"] < 1e-3  # computed torque on its exact model
+
+
+def test_adaptive_inverse_dynamics_refuses_a_massless_body_in_one_line(tmp_path):
+    """(Before: "unexpected LinAlgError: Matrix is not positive definite".)"""
+    out = subprocess.run(
+        [os.path.join(INSTALL_LIB, "torque-control"), "sim", "--controller",
+         "adaptive_inverse_dynamics", "--robot", vendor_like_urdf(tmp_path), "--duration", "0.1"],
+        capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and out.stdout == "", (out.stdout, out.stderr)
+    assert out.stderr.strip().splitlines() == [
+        "torque-control sim: error: adaptive_inverse_dynamics: the body moved by joint(s) "
+        "joint3 is massless in the model (a link without <inertial>?); its estimate is kept "
+        "physically consistent, which needs a mass > 0: give the link an <inertial> in the "
+        "URDF, or use passivity_adaptive"]

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ..errors import ModelError
 from ..gains import AccelerationPDGains, gain_field
 from ..lyapunov import lyapunov_matrix
 from . import register
@@ -109,6 +110,13 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
     STATE_PARTS = ("estimate", "prediction")
 
     def __init__(self, model, gains=None):
+        massless = [name for name, m in zip(model.joint_names, model.pi[0::10]) if not m > 0.0]
+        if massless:  # no consistent estimate (m > 0) starts there, and M^(pi^) needs m > 0
+            raise ModelError(
+                f"adaptive_inverse_dynamics: the body moved by joint(s) {', '.join(massless)} "
+                "is massless in the model (a link without <inertial>?); its estimate is kept "
+                "physically consistent, which needs a mass > 0: give the link an <inertial> "
+                "in the URDF, or use passivity_adaptive")
         self.estimate_model = model.copy()  # holds pi^, updated in place
         self.estimate = ParameterEstimate(model.pi)
         self.reference_pi = model.pi.copy()
