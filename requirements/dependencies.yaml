@@ -23,6 +23,8 @@ requirements:
   ruff: null                          # the linter `make test` runs before pytest; no package imports it
   pytest-xdist: null                  # `make test-fast` on both cores; no package's tests need it
   execnet: null                       # pytest-xdist's own dependency (pinned with it)
+  example-robot-data: example-robot-data  # jazzy: ros-jazzy-example-robot-data; vendors' arm URDFs
+  jrl-cmakemodules: null              # example-robot-data's build dependency (pinned with it)
 
 # PyPI wheels of ros.txt -> the ROS packages they provide (a system ROS has them as packages)
 ros_wheels:

@@ -12,6 +12,7 @@
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>example-robot-data</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -1,0 +1,80 @@
+"""Every law on arms as their manufacturers describe them (issue 21): the URDFs of
+example-robot-data (PyPI, installed by the setup; BSD-3-Clause, each description with its own
+licence beside it), loaded as shipped: package:// meshes that are not resolved (the plant
+needs none), links without <inertial>, fixed frames, grippers. Through the ROS-free harness,
+the `nominal` scenario, 1 s.
+
+Before (2026-12-25): 0 of 112 law runs ran on eight such arms; PyBullet refused seven of them
+("Cannot load URDF file", over their meshes)."""
+
+import os
+import sysconfig
+
+import numpy as np
+import pytest
+from torque_control.errors import ModelError
+from torque_control.laws import law_names
+from torque_control.model import RobotModel
+from torque_control_sim.experiment import prepare_run
+from torque_control_sim.plant import PyBulletPlant
+from torque_control_sim.scenarios import build_scenario
+
+ROBOTS = os.path.join(sysconfig.get_paths()["purelib"], "cmeel.prefix", "share",
+                      "example-robot-data", "robots")
+# name -> (URDF under ROBOTS, manufacturer)
+ARMS = {
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "Universal Robots"),
+    "ur10": ("ur_description/urdf/ur10_robot.urdf", "Universal Robots"),
+    "panda_with_fingers": ("panda_description/urdf/panda.urdf", "Franka Robotics"),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", "UFACTORY"),
+    "so101": ("so_arm_description/urdf/so101.urdf", "The Robot Studio (low-cost, hobby)"),
+    "z1": ("z1_description/urdf/z1.urdf", "Unitree"),
+    "talos_left_arm": ("talos_data/robots/talos_left_arm.urdf", "PAL Robotics (humanoid arm)"),
+}
+# The standard motion and scenarios are still the iiwa's (issue 21, item 5): on the humanoid
+# arm (1-22 N m joints) they ask for more torque than it has.
+TOO_SMALL_FOR_THE_STANDARD_MOTION = {"talos_left_arm"}
+EXACT = 1e-3  # [rad] RMS: a model-based law on its exact model (docs/claims.md)
+
+
+def urdf(name: str) -> str:
+    return os.path.join(ROBOTS, ARMS[name][0])
+
+
+@pytest.fixture(scope="module", params=list(ARMS))
+def arm(request):
+    return request.param, RobotModel.from_urdf(urdf(request.param))
+
+
+def test_the_plant_is_the_model(arm):
+    _, model = arm
+    with PyBulletPlant(model) as plant:
+        assert plant.check_agreement(states=20, seed=1) < 1e-9
+
+
+@pytest.mark.parametrize("name", [
+    pytest.param(name, marks=pytest.mark.xfail(
+        strict=True, reason="the standard motion needs more torque than this arm has "
+        "(issue 21, item 5)") if name in TOO_SMALL_FOR_THE_STANDARD_MOTION else ())
+    for name in ARMS])
+def test_every_law_runs_and_tracks_on_its_exact_model(name):
+    model = RobotModel.from_urdf(urdf(name))
+    for law in law_names():
+        run = prepare_run(law, build_scenario("nominal", model), 1.0)
+        try:
+            metrics = run.simulate().metrics
+        finally:
+            run.close()
+        assert metrics.limit_violations == 0, (law, metrics.limit_violations)
+        assert np.isfinite(metrics.rms_error), law
+        if law != "pd_gravity":  # the one law without the model's feed-forward
+            assert metrics.rms_error < EXACT, (law, metrics.rms_error)
+
+
+def test_continuous_joints_are_refused_naming_them():
+    """Kinova's Jaco: three continuous joints (issue 21, item 3, still to do)."""
+    path = os.path.join(ROBOTS, "kinova_description/robots/kinova.urdf")
+    with pytest.raises(ModelError, match=r"continuous joint\(s\) \['j2s6s200_joint_1', "
+                                         r"'j2s6s200_joint_4', 'j2s6s200_joint_6'\] are not "
+                                         r"supported"):
+        RobotModel.from_urdf(path)
