@@ -34,7 +34,8 @@ def test_sim_table_and_torque_qp():
     out = _cli("sim", "--controller", "pd_gravity", "--scenario", "saturation", "--robot",
                "iiwa", "--duration", "0.2", "--torque-qp", "identity", "--qp-solver", "primal")
     assert out.returncode == 0, out.stderr
-    assert "pd_gravity on saturation (iiwa, 0.2 s, torque QP identity)" in out.stdout
+    assert ("pd_gravity on saturation (iiwa, 0.2 s, torque QP identity; standard motion at 1 "
+            "of its size, payload 0 kg)") in out.stdout
     assert "rms_error" in out.stdout and "qp_fallbacks" in out.stdout
 
 

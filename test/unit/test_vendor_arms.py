@@ -17,7 +17,9 @@ from torque_control.laws import law_names
 from torque_control.model import RobotModel
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.plant import PyBulletPlant
-from torque_control_sim.scenarios import build_scenario
+from torque_control.trajectories import MOTION_TORQUE_FRACTION, motion_scale, standard_sinusoid
+from torque_control_sim.scenarios import (PAYLOAD_COM, PAYLOAD_MASS, build_scenario,
+                                          payload_mass)
 
 ROBOTS = os.path.join(sysconfig.get_paths()["purelib"], "cmeel.prefix", "share",
                       "example-robot-data", "robots")
@@ -31,9 +33,6 @@ ARMS = {
     "z1": ("z1_description/urdf/z1.urdf", "Unitree"),
     "talos_left_arm": ("talos_data/robots/talos_left_arm.urdf", "PAL Robotics (humanoid arm)"),
 }
-# The standard motion and scenarios are still the iiwa's (issue 21, item 5): on the humanoid
-# arm (1-22 N m joints) they ask for more torque than it has.
-TOO_SMALL_FOR_THE_STANDARD_MOTION = {"talos_left_arm"}
 EXACT = 1e-3  # [rad] RMS: a model-based law on its exact model (docs/claims.md)
 
 
@@ -52,13 +51,8 @@ def test_the_plant_is_the_model(arm):
         assert plant.check_agreement(states=20, seed=1) < 1e-9
 
 
-@pytest.mark.parametrize("name", [
-    pytest.param(name, marks=pytest.mark.xfail(
-        strict=True, reason="the standard motion needs more torque than this arm has "
-        "(issue 21, item 5)") if name in TOO_SMALL_FOR_THE_STANDARD_MOTION else ())
-    for name in ARMS])
-def test_every_law_runs_and_tracks_on_its_exact_model(name):
-    model = RobotModel.from_urdf(urdf(name))
+def test_every_law_runs_and_tracks_on_its_exact_model(arm):
+    _, model = arm
     for law in law_names():
         run = prepare_run(law, build_scenario("nominal", model), 1.0)
         try:
@@ -78,3 +72,24 @@ def test_continuous_joints_are_refused_naming_them():
                                          r"'j2s6s200_joint_4', 'j2s6s200_joint_6'\] are not "
                                          r"supported"):
         RobotModel.from_urdf(path)
+
+
+def test_the_motion_and_the_payload_are_sized_to_the_arm(arm):
+    """Where the iiwa-sized motion or 3 kg would need more than the arm has, they shrink
+    (issue 21, item 5): the exact model's torque along the motion within
+    MOTION_TORQUE_FRACTION of the limits, the payload half of what the arm holds."""
+    name, model = arm
+    trajectory = standard_sinusoid(model)
+    peak = np.max([np.abs(model.inverse_dynamics(*trajectory.sample(t)))
+                   for t in np.arange(0.0, 10.0, 0.01)], axis=0)
+    assert np.all(peak <= MOTION_TORQUE_FRACTION * model.limits.effort * 1.01), name
+    payload = payload_mass(model)
+    assert 0.0 < payload <= PAYLOAD_MASS
+    # the arm holds it statically along the motion, within its limits
+    held = model.with_payload(payload, PAYLOAD_COM)
+    gravity = np.max([np.abs(held.gravity(trajectory.sample(t)[0]))
+                      for t in np.arange(0.0, 10.0, 0.05)], axis=0)
+    assert np.all(gravity <= model.limits.effort), name
+    # only the humanoid arm's motion shrinks (the run's header prints the scale)
+    expected_scale = {"talos_left_arm": 0.266}.get(name, 1.0)
+    assert motion_scale(model) == pytest.approx(expected_scale, abs=1e-3)

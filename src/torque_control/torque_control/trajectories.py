@@ -240,16 +240,64 @@ def hold(q, duration: float = 1.0) -> SampledTrajectory:
     return SampledTrajectory([0.0, _positive_duration(duration)], [q, q])
 
 
+# The exact model's torque along the standard motion stays within this fraction of the
+# torque limits (the rest is the feedback's and a payload's).
+MOTION_TORQUE_FRACTION = 0.6
+_SIZING_GRID = np.arange(0.0, 10.0, 0.05)  # [s] where the motion's torque is checked
+_SIZING_STEPS = 12  # bisection steps on the motion's scale s (1/4096)
+
+
 def standard_sinusoid(model, duration: float = 10.0) -> Sinusoid:
-    """The project's reference motion for a model (iiwa, Panda): every joint swings about
-    the middle of its range at its own frequency f_i = 0.2 + 0.05 i Hz (i = 0..n-1), with
-    amplitude 30 % of the half range, capped so that |v_d| <= 40 % of the velocity limit."""
+    """The project's reference motion for a model: every joint swings about the middle c of
+    its range at its own frequency f_i = 0.2 + 0.05 i Hz (i = 0..n-1), with amplitude A =
+    30 % of the half range, capped so that |v_d| <= 40 % of the velocity limit.
+    Sized to the arm: where the exact model's torque tau_d = M a_d + C v_d + g along it
+    would exceed MOTION_TORQUE_FRACTION of the torque limits, the motion is pulled towards
+    the rest pose q_r = clip(0, lower, upper): centre q_r + s (c - q_r), amplitude s A, the
+    largest s in (0, 1] that keeps it within (`motion_scale`). s = 1 on the iiwa, the Panda
+    and the generated arms, whose motions are well within their limits."""
+    centre, amplitude, frequency = _standard_shape(model)
+    scale = motion_scale(model)
+    if scale < 1.0:  # (at 1 the very centre, not rest + (centre - rest) rounded)
+        rest = np.clip(0.0, model.limits.lower, model.limits.upper)
+        centre, amplitude = rest + scale * (centre - rest), scale * amplitude
+    return Sinusoid(centre, amplitude, frequency, 0.0, duration)
+
+
+def _standard_shape(model):
     lim = model.limits
     centre = 0.5 * (lim.lower + lim.upper)
     frequency = 0.2 + 0.05 * np.arange(model.n)
     amplitude = np.minimum(0.3 * 0.5 * (lim.upper - lim.lower),
                            0.4 * lim.velocity / (2.0 * np.pi * frequency))
-    return Sinusoid(centre, amplitude, frequency, 0.0, duration)
+    return centre, amplitude, frequency
+
+
+def motion_scale(model) -> float:
+    """s of `standard_sinusoid`: 1 where max_t |tau_d(t)| <= MOTION_TORQUE_FRACTION tau_max
+    (t on a 0.05 s grid over 10 s), else the largest such s by bisection (resolution
+    1/4096; the smallest, 1/4096, where even the rest pose needs more)."""
+    centre, amplitude, frequency = _standard_shape(model)
+    rest = np.clip(0.0, model.limits.lower, model.limits.upper)
+    allowed = MOTION_TORQUE_FRACTION * model.limits.effort
+    omega = 2.0 * np.pi * frequency
+
+    def fits(s: float) -> bool:
+        for t in _SIZING_GRID:
+            sin, cos = np.sin(omega * t), np.cos(omega * t)
+            q = rest + s * (centre - rest) + s * amplitude * sin
+            v, a = s * amplitude * omega * cos, -s * amplitude * omega ** 2 * sin
+            if np.any(np.abs(model.inverse_dynamics(q, v, a)) > allowed):
+                return False
+        return True
+
+    if fits(1.0):
+        return 1.0
+    low, high = 0.0, 1.0
+    for _ in range(_SIZING_STEPS):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if fits(mid) else (low, mid)
+    return max(low, 1.0 / 2 ** _SIZING_STEPS)
 
 
 _COEFFICIENT_BLOCK = 8192  # segments per block: bounded temporaries, no long numpy call

@@ -1,7 +1,8 @@
 """Scenarios: how the plant's truth differs from the controller's nominal model.
 
 - nominal: exact.
-- payload: unknown 3 kg point mass 5 cm beyond the flange.
+- payload: unknown point mass 5 cm beyond the flange: 3 kg, or half of what the arm holds
+  statically within its limits, whichever is less (`payload_mass`).
 - inertia_error: each link's mass and inertia scaled by a seeded factor in [0.8, 1.2].
 - friction: unmodelled viscous + Coulomb joint friction, b = m_ref 2/s, f_c = m_ref 5 rad/s^2.
 - disturbance: unmodelled external torque pulses, 50 ms, up to M_ii 30 rad/s^2 per joint.
@@ -28,7 +29,8 @@ from torque_control.trajectories import standard_sinusoid
 from .effects import Friction, TorquePulses
 from .plant import PyBulletPlant
 
-PAYLOAD_MASS = 3.0                 # [kg]
+PAYLOAD_MASS = 3.0                 # [kg], or less on an arm that holds less (`payload_mass`)
+PAYLOAD_FRACTION = 0.5             # of the most the arm holds statically
 PAYLOAD_COM = (0.0, 0.0, 0.05)     # [m] in the last joint's frame
 INERTIA_SCALE_RANGE = (0.8, 1.2)
 # Friction per joint scales with its reference inertia m_ref (`bounds.reference_inertia`):
@@ -71,8 +73,33 @@ def _nominal(model, seed):
 
 
 def _payload(model, seed):
-    return dict(truth=model.with_payload(PAYLOAD_MASS, PAYLOAD_COM),
-                uncertainty=Uncertainty(payload_mass=(0.0, PAYLOAD_MASS), payload_com=PAYLOAD_COM))
+    mass = payload_mass(model)
+    return dict(truth=model.with_payload(mass, PAYLOAD_COM),
+                uncertainty=Uncertainty(payload_mass=(0.0, mass), payload_com=PAYLOAD_COM))
+
+
+def payload_mass(model: RobotModel) -> float:
+    """[kg] The payload scenario's mass: PAYLOAD_MASS, or PAYLOAD_FRACTION of the most the
+    arm holds statically at PAYLOAD_COM within its torque limits along the standard motion
+    (min over its poses and joints of (tau_max - |g(q)|) / |g_1(q)|, g_1 a 1 kg payload's
+    gravity torque), whichever is less. Raises TorqueControlError where it holds none."""
+    unit = model.with_payload(1.0, PAYLOAD_COM)
+    trajectory = standard_sinusoid(model)
+    holdable, joint = np.inf, 0
+    for t in np.arange(0.0, trajectory.duration, 0.05):
+        q = trajectory.sample(t)[0]
+        gravity = model.gravity(q)
+        per_kg = np.abs(unit.gravity(q) - gravity)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(per_kg > 1e-12, (model.limits.effort - np.abs(gravity)) / per_kg,
+                            np.inf)
+        if room.min() < holdable:
+            holdable, joint = float(room.min()), int(np.argmin(room))
+    if not holdable > 0.0:
+        raise TorqueControlError(
+            f"payload: the arm holds no payload within its torque limits along the standard "
+            f"motion (joint {model.joint_names[joint]})")
+    return min(PAYLOAD_MASS, PAYLOAD_FRACTION * holdable)
 
 
 def _inertia_error(model, seed):
@@ -102,7 +129,8 @@ def _saturation(model, seed):
 
 SCENARIOS: dict[str, _Spec] = {
     "nominal": _Spec("exact model", _nominal),
-    "payload": _Spec(f"unknown {PAYLOAD_MASS:g} kg payload at the flange", _payload),
+    "payload": _Spec(f"unknown payload at the flange ({PAYLOAD_MASS:g} kg, or half of what the "
+                     "arm holds)", _payload),
     "inertia_error": _Spec("link masses and inertias off by up to 20 %", _inertia_error),
     "friction": _Spec("unmodelled viscous + Coulomb joint friction", _friction),
     "disturbance": _Spec("unmodelled external torque pulses", _disturbance),

@@ -9,6 +9,7 @@ import numpy as np
 
 from torque_control.laws import law_class, law_names
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
+from torque_control.trajectories import motion_scale
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
@@ -61,7 +62,11 @@ def run(args) -> int:
                           robot=args.robot, scenario=args.scenario, seed=args.seed,
                           torque_limits=scenario.torque_limits, torque_qp=sim_run.torque_qp)
     summary = dict(controller=args.controller, scenario=args.scenario, robot=args.robot,
-                   torque_qp=args.torque_qp, seed=args.seed, **result.metrics.as_dict())
+                   torque_qp=args.torque_qp, seed=args.seed,
+                   # the motion and payload sized to the arm (`standard_sinusoid`, `payload_mass`)
+                   motion_scale=motion_scale(scenario.nominal),
+                   payload_mass=float(max(scenario.uncertainty.payload_mass)),
+                   **result.metrics.as_dict())
     if sim_run.torque_qp is not None:
         summary["qp_fallbacks"] = int(sim_run.torque_qp.fallbacks)
     print(json.dumps(summary, indent=2) if args.json else format_table(summary,
@@ -73,7 +78,8 @@ def format_table(summary: dict, model) -> str:
     """Per-joint errors and torques, then the scalar metrics."""
     qp = f", torque QP {summary['torque_qp']}" if summary["torque_qp"] else ""
     lines = [f"{summary['controller']} on {summary['scenario']} ({summary['robot']}, "
-             f"{summary['duration']:g} s{qp})", ""]
+             f"{summary['duration']:g} s{qp}; standard motion at {summary['motion_scale']:.3g} "
+             f"of its size, payload {summary['payload_mass']:.3g} kg)", ""]
     header = f"{'joint':<26}" + "".join(f"{i + 1:>10}" for i in range(model.n))
     lines.append(header)
     for key, label in (("rms_error_per_joint", "rms error [rad]"),
