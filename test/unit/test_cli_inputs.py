@@ -49,7 +49,6 @@ def files(tmp_path_factory) -> dict[str, str]:
     (d / "empty.mcap").write_bytes(b"")
     (d / "a_directory").mkdir()
     (d / "existing.txt").write_text("x")
-    (d / "continuous.urdf").write_text(CONTINUOUS_URDF)
     (d / "no_joints.urdf").write_text(NO_JOINTS_URDF)
     good = str(d / "good.mcap")
     shutil.copy(FIXTURE, good)
@@ -63,7 +62,7 @@ def files(tmp_path_factory) -> dict[str, str]:
             "zstd": damaged(good, d / "zstd.mcap", chunks[0] + 100, 20),
             **{name.split(".")[0]: str(d / name) for name in (
                 "notes.txt", "random.bin", "empty.mcap", "a_directory", "existing.txt",
-                "continuous.urdf", "no_joints.urdf", "half.mcap")}}
+                "no_joints.urdf", "half.mcap")}}
 
 
 # (arguments with {placeholders} from `files`, what the one line says)
@@ -140,8 +139,6 @@ CASES = {
     "sim a URDF that is not text": ([*SIM, "--robot", "{random}"], "not a text file"),
     "sim a URDF without joints": ([*SIM, "--robot", "{no_joints}"],
                                   "no revolute or prismatic joint to control"),
-    "sim a URDF with a continuous joint": ([*SIM, "--robot", "{continuous}"],
-                                           "continuous joint(s) ['wheel'] are not supported"),
     "sim --record into a missing directory": ([*SIM, "--record", "{dir}/nope/run.mcap"],
                                               "directory {dir}/nope does not exist"),
     "sim --record onto a directory": ([*SIM, "--record", "{a_directory}"],

@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
+from torque_control.urdf_edit import CONTINUOUS_RANGE
 from torque_control_runs import params_file
 from torque_control_runs.params_file import ParamsFileError
 
@@ -79,14 +80,13 @@ def test_a_node_finds_only_its_own_sections():
     assert params_file.sections_of(sections, "/ns/controller") == ["/ns/controller"]
 
 
-def test_continuous_joints_are_refused_by_name_and_fine_when_locked(tmp_path):
+def test_continuous_joints_are_controlled_as_unbounded_angles_or_locked(tmp_path):
     urdf = tmp_path / "two.urdf"
     urdf.write_text(CONTINUOUS_URDF)
-    with pytest.raises(TorqueControlError, match=r"continuous joint\(s\) \['wheel'\] are not "
-                                                 "supported"):
-        RobotModel.from_urdf(str(urdf))
-    with pytest.raises(TorqueControlError, match=r"\['wheel'\] are not supported"):
-        RobotModel.from_urdf(str(urdf), joints=["j1", "wheel"])
+    both = RobotModel.from_urdf(str(urdf))
+    assert both.joint_names == ("j1", "wheel") and both.continuous_joints == ("wheel",)
+    assert both.limits.upper[1] == -both.limits.lower[1] == CONTINUOUS_RANGE
+    assert both.limits.effort[1] == 20.0 and both.limits.velocity[1] == 3.0  # kept
     locked = RobotModel.from_urdf(str(urdf), joints=["j1"])  # the wheel locked at angle 0
     assert locked.joint_names == ("j1",) and locked.n == 1
 

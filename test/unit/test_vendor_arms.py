@@ -12,11 +12,11 @@ import sysconfig
 
 import numpy as np
 import pytest
-from torque_control.errors import ModelError
 from torque_control.laws import law_names
 from torque_control.model import RobotModel
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.plant import PyBulletPlant
+from torque_control.urdf_edit import CONTINUOUS_RANGE
 from torque_control.trajectories import MOTION_TORQUE_FRACTION, motion_scale, standard_sinusoid
 from torque_control_sim.scenarios import (PAYLOAD_COM, PAYLOAD_MASS, build_scenario,
                                           payload_mass)
@@ -32,6 +32,7 @@ ARMS = {
     "so101": ("so_arm_description/urdf/so101.urdf", "The Robot Studio (low-cost, hobby)"),
     "z1": ("z1_description/urdf/z1.urdf", "Unitree"),
     "talos_left_arm": ("talos_data/robots/talos_left_arm.urdf", "PAL Robotics (humanoid arm)"),
+    "jaco": ("kinova_description/robots/kinova.urdf", "Kinova (3 continuous joints)"),
 }
 EXACT = 1e-3  # [rad] RMS: a model-based law on its exact model (docs/claims.md)
 
@@ -51,28 +52,47 @@ def test_the_plant_is_the_model(arm):
         assert plant.check_agreement(states=20, seed=1) < 1e-9
 
 
-def test_every_law_runs_and_tracks_on_its_exact_model(arm):
-    _, model = arm
-    for law in law_names():
-        run = prepare_run(law, build_scenario("nominal", model), 1.0)
-        try:
-            metrics = run.simulate().metrics
-        finally:
-            run.close()
-        assert metrics.limit_violations == 0, (law, metrics.limit_violations)
-        assert np.isfinite(metrics.rms_error), law
-        if law != "pd_gravity":  # the one law without the model's feed-forward
-            assert metrics.rms_error < EXACT, (law, metrics.rms_error)
+# The velocity-feedback laws' designed gains ask the Jaco's 40 N m base for 58 N m in the
+# start transient (the arm starts at rest, the motion does not): 93-99 clipped samples in the
+# first 0.1 s (passivity: then 1.6e-4 rad RMS over the last 20 %).
+START_SATURATES = {("jaco", law) for law in ("passivity", "passivity_robust",
+                                             "passivity_adaptive", "pd_gravity")}
 
 
-def test_continuous_joints_are_refused_naming_them():
-    """Kinova's Jaco: three continuous joints (issue 21, item 3, still to do)."""
-    path = os.path.join(ROBOTS, "kinova_description/robots/kinova.urdf")
-    with pytest.raises(ModelError, match=r"continuous joint\(s\) \['j2s6s200_joint_1', "
-                                         r"'j2s6s200_joint_4', 'j2s6s200_joint_6'\] are not "
-                                         r"supported"):
-        RobotModel.from_urdf(path)
+@pytest.mark.parametrize("name, law", [
+    pytest.param(name, law, marks=pytest.mark.xfail(
+        strict=True, reason="saturates in the start transient") if (name, law) in
+        START_SATURATES else ())
+    for name in ARMS for law in law_names()])
+def test_every_law_runs_and_tracks_on_its_exact_model(name, law):
+    model = RobotModel.from_urdf(urdf(name))
+    run = prepare_run(law, build_scenario("nominal", model), 1.0)
+    try:
+        metrics = run.simulate().metrics
+    finally:
+        run.close()
+    assert metrics.limit_violations == 0
+    assert np.isfinite(metrics.rms_error)
+    if law != "pd_gravity":  # the one law without the model's feed-forward
+        assert metrics.rms_error < EXACT
 
+def test_continuous_joints_are_unbounded_revolute_joints():
+    """Kinova's Jaco: joints 1, 4 and 6 are continuous; one angle each, no position limit near
+    (issue 21, item 3; before: refused)."""
+    model = RobotModel.from_urdf(urdf("jaco"))
+    assert model.continuous_joints == ("j2s6s200_joint_1", "j2s6s200_joint_4",
+                                       "j2s6s200_joint_6")
+    assert model.n == model.model.nq == model.model.nv == 6  # (not nq = 9: cos, sin pairs)
+    for name in model.continuous_joints:
+        i = model.joint_names.index(name)
+        assert -model.limits.lower[i] == model.limits.upper[i] == CONTINUOUS_RANGE
+    q = np.full(model.n, 7.0)  # past a turn: the same dynamics one turn back
+    q_back = q.copy()
+    for name in model.continuous_joints:
+        q_back[model.joint_names.index(name)] -= 2.0 * np.pi
+    v, a = np.linspace(-1.0, 1.0, 6), np.linspace(2.0, -2.0, 6)
+    np.testing.assert_allclose(model.inverse_dynamics(q, v, a),
+                               model.inverse_dynamics(q_back, v, a), rtol=0, atol=1e-9)
 
 def test_the_motion_and_the_payload_are_sized_to_the_arm(arm):
     """Where the iiwa-sized motion or 3 kg would need more than the arm has, they shrink

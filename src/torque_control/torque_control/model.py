@@ -2,7 +2,8 @@
 
 Built once from a URDF; every per-step call reuses one `pinocchio.Data`. Joints that are not
 controlled (e.g. the Panda's fingers) are locked at their reference position and their
-inertia merged into the parent body.
+inertia merged into the parent body. A continuous joint is read as a revolute joint with
+limits -/+ `urdf_edit.CONTINUOUS_RANGE` (the same dynamics; one angle per joint everywhere).
 """
 
 from __future__ import annotations
@@ -35,6 +36,12 @@ class RobotModel:
     """Dynamics of the controlled joints; see module docstring. Not thread safe (one Data)."""
 
     def __init__(self, urdf_xml: str, urdf_path: str, joints=None, limits: dict | None = None):
+        self.continuous_joints: tuple[str, ...] = ()
+        if "continuous" in urdf_xml:  # (else the text as given: recordings keep it)
+            root = urdf_edit.parse(urdf_xml)
+            self.continuous_joints = tuple(urdf_edit.continuous_as_revolute(root))
+            if self.continuous_joints:
+                urdf_xml = urdf_edit.to_string(root)
         self.urdf_xml = urdf_xml
         self.urdf_path = urdf_path
         full = _build(urdf_xml, urdf_path)
@@ -60,8 +67,7 @@ class RobotModel:
         Raises:
             ModelError: the file is missing or not a loadable URDF, a joint is unknown, a limit
                 kind is unknown, a joint lacks a limit (and no override gives it), a lower
-                position limit is not below the upper one, there is no joint to control, or a
-                controlled joint is continuous (refused by name: not supported).
+                position limit is not below the upper one, or there is no joint to control.
         """
         path, default_joints = resolve_robot(path)
         if not os.path.isfile(path):
@@ -170,16 +176,7 @@ def _build(urdf_xml: str, path: str) -> pin.Model:
 
 def _controlled_joints(full: pin.Model, joints, path: str) -> tuple[str, ...]:
     names = list(full.names[1:])
-    # Continuous joints are pinocchio's unit-circle joints (nq = 2: cos, sin; nv = 1); the
-    # laws, limits and samplers work with one angle per joint, so they are refused by name
-    # (locked, with `joints` leaving them out, they are fine).
-    continuous = [n for n in names if full.joints[full.getJointId(n)].nq == 2
-                  and full.joints[full.getJointId(n)].nv == 1]
     if joints is None:
-        if continuous:
-            raise ModelError(f"{path}: continuous joint(s) {continuous} are not supported "
-                             "(give them position limits as revolute joints, or leave them "
-                             "out of `joints`)")
         chosen = tuple(n for n in names
                        if full.joints[full.getJointId(n)].shortname().startswith(_ACTUATED_NQ1)
                        and full.joints[full.getJointId(n)].nq == 1)
@@ -190,10 +187,6 @@ def _controlled_joints(full: pin.Model, joints, path: str) -> tuple[str, ...]:
     unknown = [j for j in joints if j not in names]
     if unknown:
         raise ModelError(f"unknown joint(s) {unknown} in {path}; joints are {names}")
-    refused = [j for j in joints if j in continuous]
-    if refused:
-        raise ModelError(f"{path}: continuous joint(s) {refused} are not supported (give them "
-                         "position limits as revolute joints, or leave them out of `joints`)")
     if not joints:
         raise ModelError(f"{path}: no joint to control (`joints` is empty)")
     return tuple(n for n in names if n in set(joints))  # pinocchio (tree) order

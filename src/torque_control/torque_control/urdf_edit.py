@@ -108,5 +108,28 @@ def absolute_mesh_paths(root: ET.Element, urdf_dir: str) -> None:
             mesh.set("filename", os.path.join(urdf_dir, name))
 
 
+# [rad] A continuous joint's position limits as a revolute joint (159 000 turns): the same
+# dynamics, one angle per joint (pinocchio's continuous joint has nq = 2: cos, sin).
+CONTINUOUS_RANGE = 1e6
+
+
+def continuous_as_revolute(root: ET.Element) -> list[str]:
+    """Make every continuous joint a revolute one with limits -/+ CONTINUOUS_RANGE (its
+    effort and velocity limits kept), in place; returns their names. Its angle is not
+    wrapped, and no position limit is ever near."""
+    names = []
+    for joint in root.iter("joint"):
+        if joint.get("type") != "continuous":
+            continue
+        joint.set("type", "revolute")
+        limit = joint.find("limit")
+        if limit is None:
+            limit = ET.SubElement(joint, "limit")
+        limit.set("lower", repr(-CONTINUOUS_RANGE))
+        limit.set("upper", repr(CONTINUOUS_RANGE))
+        names.append(joint.get("name"))
+    return names
+
+
 def to_string(root: ET.Element) -> str:
     return ET.tostring(root, encoding="unicode")
