@@ -1,25 +1,32 @@
-"""A full disk (a real tmpfs of 512 KiB): the recorder ends the recording with one line, the
-other nodes keep running to the end, bringup reports it, and the file is readable and
-replays to 1e-9 N m up to the cut."""
+"""A full disk (a real tmpfs): the recorder ends the recording with one line, the other nodes
+keep running to the end, bringup reports it, and the file is readable and replays to 1e-9 N m
+up to the cut.
+
+The disk is filled up by the test once the recorder says it has every node's parameters (a
+recording without them cannot be replayed): before, a 512 KiB disk filled about a second
+into the run, and a CI run once filled it before the controller's parameters had come."""
 
 import os
 import subprocess
 import sys
+import threading
 
 import pytest
 from torque_control_runs import offline_replay
 
-from process_helpers import ROOT
+from process_helpers import ROOT, wait_for
 
 CONFIG = os.path.join(ROOT, "config", "sim.yaml")
-DURATION = 3.0  # [s] sim time: the 512 KiB are full after about a second
+DURATION = 6.0  # [s] sim time (the run records ~0.5 MB a second: 8 MiB do not fill by then)
+NODES = ("controller", "plant", "trajectory")
+RECORDED_FIRST = 512 * 1024  # [bytes] of the run on disk before it is filled (> 200 steps)
 
 
 @pytest.fixture
 def small_disk(tmp_path):
     mount = tmp_path / "disk"
     mount.mkdir()
-    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512k", "tmpfs", str(mount)],
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8m", "tmpfs", str(mount)],
                           capture_output=True, text=True)
     if made.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {made.stderr.strip()}")
@@ -29,13 +36,26 @@ def small_disk(tmp_path):
 
 def test_a_full_disk_ends_the_recording_not_the_run(ros_domain, small_disk):
     path = str(small_disk / "run.mcap")
-    out = subprocess.run([sys.executable, "-m", "torque_control_ros.cli", "bringup",
-                          "--config", CONFIG, "--duration", str(DURATION), "--output", path],
-                         capture_output=True, text=True, cwd=ROOT, timeout=300)
-    text = out.stdout + out.stderr
+    proc = subprocess.Popen([sys.executable, "-m", "torque_control_ros.cli", "bringup",
+                             "--config", CONFIG, "--duration", str(DURATION), "--output", path],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            cwd=ROOT)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    # filled once the recorder has every node's parameters and the run's first chunks
+    wait_for(lambda: proc.poll() is not None or (
+        os.path.exists(path) and os.path.getsize(path) > RECORDED_FIRST and all(
+            any(f"parameters of /{node}:" in line for line in list(lines)) for node in NODES)),
+        120, "every node's parameters and the first chunks on disk")
+    filled = proc.poll() is None and fill(small_disk)
+    proc.wait(timeout=300)
+    reader.join(timeout=30)
+    text = "".join(lines)
+    assert filled is True, f"the run ended before the disk was filled:\n{text}"
     assert f"bringup: reached {DURATION:g} s of sim time" in text, text  # the run went on
     assert "bringup: the recording ended early: the disk was full" in text, text
-    assert out.returncode == 1, text
+    assert proc.returncode == 1, text
     full = [line for line in text.splitlines() if "No space left on device" in line]
     assert len(full) == 1 and "the recording" in full[0], text  # one clear line
     assert "Traceback" not in text, text
@@ -50,3 +70,14 @@ def test_a_full_disk_ends_the_recording_not_the_run(ros_domain, small_disk):
     replay = subprocess.run(["torque-control", "replay", path], capture_output=True, text=True,
                             timeout=120)
     assert replay.returncode == 0 and "file truncated" in replay.stdout, replay.stderr
+
+
+def fill(disk) -> bool:
+    """Take every free byte of the disk: the recorder's next write fails."""
+    with open(disk / "filler", "wb") as f:
+        try:
+            while True:
+                f.write(b"\0" * 65536)
+                f.flush()
+        except OSError:
+            return True

@@ -97,7 +97,7 @@ def run(args) -> int:
         codes = _stop_all(children, signal.SIGTERM if at_start else signal.SIGINT)
         probe.close()
     recording_cut = codes.get(RECORDER) == EXIT_DISK_FULL
-    if at_start:  # the node's own reason (its last stderr line), at once
+    if at_start:  # the node's own reason (its last stderr error line), at once
         proc = children[died]
         proc.forwarder.join(timeout=2.0)  # its last lines
         print(f"torque-control bringup: error: {died} exited at start with {codes[died]}: "
@@ -129,7 +129,8 @@ def _check_config(path: str, allow_unknown: bool) -> None:
 
 
 def _start(executable: str, config: str, *extra: str) -> subprocess.Popen:
-    """The node with its stderr passed through; `last_line`: its last non-empty line."""
+    """The node with its stderr passed through; `last_line`: its last [ERROR] line, else its
+    last non-empty one (a line logged while it exits must not hide the reason)."""
     proc = subprocess.Popen([executable, "--ros-args", "--params-file", config, *extra],
                             env=dict(os.environ), start_new_session=True,
                             stderr=subprocess.PIPE, text=True, errors="replace")
@@ -139,7 +140,9 @@ def _start(executable: str, config: str, *extra: str) -> subprocess.Popen:
         for line in proc.stderr:
             sys.stderr.write(line)
             sys.stderr.flush()
-            if line.strip():
+            if line.strip() and not (proc.last_line or "").startswith("[ERROR]"):
+                proc.last_line = line.strip()
+            elif line.startswith("[ERROR]"):
                 proc.last_line = line.strip()
     proc.forwarder = threading.Thread(target=forward, daemon=True)
     proc.forwarder.start()
