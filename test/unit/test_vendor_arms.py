@@ -7,7 +7,9 @@ the `nominal` scenario, 1 s.
 Before (2026-12-25): 0 of 112 law runs ran on eight such arms; PyBullet refused seven of them
 ("Cannot load URDF file", over their meshes)."""
 
+import json
 import os
+import subprocess
 import sysconfig
 
 import numpy as np
@@ -18,6 +20,7 @@ from torque_control_sim.experiment import prepare_run
 from torque_control_sim.plant import PyBulletPlant
 from torque_control.urdf_edit import CONTINUOUS_RANGE
 from torque_control.trajectories import MOTION_TORQUE_FRACTION, motion_scale, standard_sinusoid
+from process_helpers import INSTALL_LIB
 from torque_control_sim.scenarios import (PAYLOAD_COM, PAYLOAD_MASS, build_scenario,
                                           payload_mass)
 
@@ -113,3 +116,17 @@ def test_the_motion_and_the_payload_are_sized_to_the_arm(arm):
     # only the humanoid arm's motion shrinks (the run's header prints the scale)
     expected_scale = {"talos_left_arm": 0.266}.get(name, 1.0)
     assert motion_scale(model) == pytest.approx(expected_scale, abs=1e-3)
+
+
+def test_sim_controls_the_arm_without_its_gripper():
+    """`sim --joints` (issue 21, item 4): the Panda's 7 arm joints, its two finger joints held
+    in the model and the plant alike."""
+    arm = ",".join(f"panda_joint{i}" for i in range(1, 8))
+    out = subprocess.run([os.path.join(INSTALL_LIB, "torque-control"), "sim", "--controller",
+                          "computed_torque", "--robot", urdf("panda_with_fingers"), "--joints",
+                          arm, "--duration", "1", "--json"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    metrics = json.loads(out.stdout)
+    assert len(metrics["rms_error_per_joint"]) == 7
+    assert metrics["rms_error"] < EXACT and metrics["limit_violations"] == 0

@@ -3,11 +3,13 @@ prints the tracking metrics as a table or as JSON."""
 
 from __future__ import annotations
 
+import argparse
 import json
 
 import numpy as np
 
 from torque_control.laws import law_class, law_names
+from torque_control.model import RobotModel
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
 from torque_control.trajectories import motion_scale
 from torque_control_sim.experiment import prepare_run
@@ -27,6 +29,11 @@ def add_arguments(parser) -> None:
                              "(default: %(default)s)")
     parser.add_argument("--robot", default="iiwa", metavar="ROBOT",
                         help="iiwa, panda or a URDF path (default: %(default)s)")
+    parser.add_argument("--joints", metavar="J1,J2,...", type=joint_names,
+                        help="the controlled joints, e.g. an arm's without its gripper "
+                             "(default: every revolute and prismatic joint, or the robot's "
+                             "own list); the others are held at 0 within their limits, in "
+                             "the model and the plant alike")
     parser.add_argument("--duration", type=number(MIN_SIM_DURATION, MAX_SIM_DURATION, unit="s"),
                         default=10.0, metavar="S",
                         help="simulated time [s] (default: %(default)s)")
@@ -48,7 +55,9 @@ def run(args) -> int:
     law_class(args.controller)  # an unknown name fails before the models are built
     if args.record:  # before the run, not after it
         output_file(args.record, "--record")
-    scenario = build_scenario(args.scenario, args.robot, args.seed)
+    robot = args.robot if args.joints is None else RobotModel.from_urdf(args.robot,
+                                                                         args.joints)
+    scenario = build_scenario(args.scenario, robot, args.seed)
     sim_run = prepare_run(args.controller, scenario, args.duration, args.torque_qp,
                           args.qp_solver)
     try:
@@ -72,6 +81,15 @@ def run(args) -> int:
     print(json.dumps(summary, indent=2) if args.json else format_table(summary,
                                                                     scenario.nominal))
     return 0
+
+
+def joint_names(text: str) -> list[str]:
+    """`--joints`: comma-separated names, none empty or repeated."""
+    names = [name.strip() for name in text.split(",")]
+    if not all(names) or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"expected distinct joint names separated by commas, "
+                                         f"got {text!r}")
+    return names
 
 
 def format_table(summary: dict, model) -> str:
