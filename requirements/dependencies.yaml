@@ -18,6 +18,7 @@ requirements:
   rosbags: python3-rosbags-pip        # rosdistro (pip key); the recorder tests' second reader
   matplotlib: python3-matplotlib      # rosdistro (system package)
   pyyaml: python3-yaml                # rosdistro (system package)
+  xacro: xacro                        # jazzy: ros-jazzy-xacro; vendors' .urdf.xacro descriptions
   pytest: python3-pytest              # rosdistro (system package)
   hypothesis: python3-hypothesis      # rosdistro (system package)
   ruff: null                          # the linter `make test` runs before pytest; no package imports it
@@ -54,6 +55,7 @@ imports:
   mcap_ros2: mcap-ros2-support
   matplotlib: python3-matplotlib
   yaml: python3-yaml
+  xacro: xacro
   setuptools: python3-setuptools
   rclpy: rclpy
   rcl_interfaces: rcl_interfaces

@@ -137,3 +137,44 @@ def test_adaptive_inverse_dynamics_refuses_a_massless_body_in_one_line(tmp_path)
         "joint3 is massless in the model (a link without <inertial>?); its estimate is kept "
         "physically consistent, which needs a mass > 0: give the link an <inertial> in the "
         "URDF, or use passivity_adaptive"]
+
+
+XACRO = """<?xml version="1.0"?>
+<robot name="two" xmlns:xacro="http://www.ros.org/wiki/xacro">
+  <xacro:arg name="link_mass" default="1.0"/>
+  <xacro:macro name="arm_link" params="name">
+    <link name="${name}"><inertial><origin xyz="0 0 0.15"/><mass value="$(arg link_mass)"/>
+      <inertia ixx="0.01" iyy="0.01" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  </xacro:macro>
+  <link name="base"/>
+  <xacro:arm_link name="l1"/>
+  <xacro:arm_link name="l2"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="100" velocity="2"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><axis xyz="0 1 0"/>
+    <origin xyz="0 0 0.3"/><limit lower="-2" upper="2" effort="100" velocity="2"/></joint>
+</robot>
+"""
+
+
+def test_a_xacro_description_is_expanded_with_its_arguments(tmp_path):
+    """Vendors ship .urdf.xacro (issue 21, item 7): expanded by the xacro package, its
+    <xacro:arg> values given as --xacro-arg name:=value."""
+    path = tmp_path / "two.urdf.xacro"
+    path.write_text(XACRO)
+    assert RobotModel.from_urdf(str(path)).parameters()[0::10].tolist() == [1.0, 1.0]
+    heavy = RobotModel.from_urdf(str(path), xacro_args={"link_mass": "2.5"})
+    assert heavy.parameters()[0::10].tolist() == [2.5, 2.5]
+    sim = [os.path.join(INSTALL_LIB, "torque-control"), "sim", "--controller",
+           "computed_torque", "--robot", str(path), "--duration", "0.2", "--json"]
+    out = subprocess.run([*sim, "--xacro-arg", "link_mass:=2.5"], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["rms_error"] < 1e-3
+    bad = subprocess.run([*sim, "--xacro-arg", "link_mass=2.5"], capture_output=True,
+                         text=True, timeout=120)
+    assert bad.returncode == 2 and "expected NAME:=VALUE, got 'link_mass=2.5'" in bad.stderr
+    path.write_text(XACRO.replace('<xacro:arg name="link_mass" default="1.0"/>', ""))
+    with pytest.raises(TorqueControlError, match=r"cannot expand xacro .*two.urdf.xacro: "
+                                                 r".*link_mass"):
+        RobotModel.from_urdf(str(path))

@@ -58,26 +58,33 @@ class RobotModel:
 
     # --- construction -------------------------------------------------------------------
     @classmethod
-    def from_urdf(cls, path: str, joints=None, limits: dict | None = None) -> "RobotModel":
-        """Load a URDF file, or a robot name of `torque_control.robots.ROBOTS`.
+    def from_urdf(cls, path: str, joints=None, limits: dict | None = None,
+                  xacro_args: dict | None = None) -> "RobotModel":
+        """Load a URDF file (a `.xacro` one expanded with `xacro_args`, name -> value), or a
+        robot name of `torque_control.robots.ROBOTS`.
 
         `joints`: the controlled joint names (default: every revolute/prismatic joint, or the
         robot's own list). `limits`: overrides {"lower"|"upper"|"velocity"|"effort": value}.
 
         Raises:
-            ModelError: the file is missing or not a loadable URDF, a joint is unknown, a limit
-                kind is unknown, a joint lacks a limit (and no override gives it), a lower
-                position limit is not below the upper one, or there is no joint to control.
+            ModelError: the file is missing or not a loadable URDF, a xacro that does not
+                expand, a joint is unknown, a limit kind is unknown, a joint lacks a limit
+                (and no override gives it), a lower position limit is not below the upper
+                one, or there is no joint to control.
         """
         path, default_joints = resolve_robot(path)
         if not os.path.isfile(path):
             raise ModelError(f"URDF file not found: {path} (or a robot name: "
                              f"{', '.join(ROBOTS)})")
-        try:
-            with open(path, encoding="utf-8") as f:
-                xml = f.read()
-        except UnicodeDecodeError:
-            raise ModelError(f"cannot load URDF {path}: not a text file (not UTF-8)") from None
+        if path.endswith(".xacro"):
+            xml = urdf_edit.expand_xacro(path, xacro_args or {})
+        else:
+            try:
+                with open(path, encoding="utf-8") as f:
+                    xml = f.read()
+            except UnicodeDecodeError:
+                raise ModelError(f"cannot load URDF {path}: not a text file (not UTF-8)") \
+                    from None
         return cls(xml, path, joints if joints is not None else default_joints, limits)
 
     def _derived(self, root) -> "RobotModel":

@@ -131,5 +131,19 @@ def continuous_as_revolute(root: ET.Element) -> list[str]:
     return names
 
 
+def expand_xacro(path: str, args: dict) -> str:
+    """The URDF text of a xacro file (the `xacro` package, as vendors ship their
+    descriptions), with its <xacro:arg> values from `args`; raises ModelError in one line
+    where it does not expand ($(find PKG) needs PKG in the ament index)."""
+    import xacro  # only for .xacro files
+
+    try:
+        return xacro.process_file(path, mappings={str(k): str(v) for k, v in args.items()}) \
+            .toxml()
+    except Exception as exc:  # noqa: BLE001 - xacro raises several kinds, each with the reason
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise ModelError(f"cannot expand xacro {path}: {reason}") from None
+
+
 def to_string(root: ET.Element) -> str:
     return ET.tostring(root, encoding="unicode")

@@ -34,6 +34,9 @@ def add_arguments(parser) -> None:
                              "(default: every revolute and prismatic joint, or the robot's "
                              "own list); the others are held at 0 within their limits, in "
                              "the model and the plant alike")
+    parser.add_argument("--xacro-arg", metavar="NAME:=VALUE", type=xacro_arg,
+                        action="append", default=[],
+                        help="a <xacro:arg> of a --robot .xacro file (repeatable)")
     parser.add_argument("--duration", type=number(MIN_SIM_DURATION, MAX_SIM_DURATION, unit="s"),
                         default=10.0, metavar="S",
                         help="simulated time [s] (default: %(default)s)")
@@ -55,8 +58,8 @@ def run(args) -> int:
     law_class(args.controller)  # an unknown name fails before the models are built
     if args.record:  # before the run, not after it
         output_file(args.record, "--record")
-    robot = args.robot if args.joints is None else RobotModel.from_urdf(args.robot,
-                                                                         args.joints)
+    robot = args.robot if args.joints is None and not args.xacro_arg else \
+        RobotModel.from_urdf(args.robot, args.joints, xacro_args=dict(args.xacro_arg))
     scenario = build_scenario(args.scenario, robot, args.seed)
     sim_run = prepare_run(args.controller, scenario, args.duration, args.torque_qp,
                           args.qp_solver)
@@ -90,6 +93,14 @@ def joint_names(text: str) -> list[str]:
         raise argparse.ArgumentTypeError(f"expected distinct joint names separated by commas, "
                                          f"got {text!r}")
     return names
+
+
+def xacro_arg(text: str) -> tuple[str, str]:
+    """`--xacro-arg NAME:=VALUE`, as xacro's own command line takes it."""
+    name, sep, value = text.partition(":=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME:=VALUE, got {text!r}")
+    return name.strip(), value
 
 
 def format_table(summary: dict, model) -> str:
