@@ -50,6 +50,7 @@ and logged at most once a second; the totals are logged at exit.
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 
@@ -95,7 +96,8 @@ class PlantNode(Node):
             "the scenario's)", read_only=True, dynamic_typing=True))])["torque_limits"]
         self.plant = PyBulletPlant(scenario.truth, p["dt"],
                                    joint_vector("torque_limits", limits, self.n),
-                                   scenario.friction, scenario.disturbance, p["gui"])
+                                   scenario.friction, scenario.disturbance, p["gui"],
+                                   [d for d in p["mesh_search_paths"].split(os.pathsep) if d])
         for note in self.plant.notes:
             self.get_logger().warning(note)
         self.joint_names = model.joint_names
@@ -182,6 +184,10 @@ class PlantNode(Node):
             ("dt", 1e-3, describe("simulation step [s]", lower=1e-5, upper=0.1, **ro)),
             ("mode", "realtime", describe(f"stepping: {', '.join(MODES)}", **ro)),
             ("gui", False, describe("open the PyBullet GUI", **ro)),
+            ("mesh_search_paths", "", describe(
+                "gui: where package://PKG/... meshes are looked for first, as PKG/... (paths "
+                "separated by ':'; then the ament index and ROS_PACKAGE_PATH). Without the "
+                "GUI the plant loads no geometry", **ro)),
             ("command_topic", contract.COMMAND_TOPIC,
              describe("effort command topic (Float64MultiArray in joints order)", **ro)),
             ("command_timeout", 0.05, describe(
