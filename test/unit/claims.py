@@ -26,6 +26,8 @@ ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, HERE)
 
 import arms  # noqa: E402
+import vendor_arms  # noqa: E402
+import vendor_claims  # noqa: E402
 
 DURATION = 10.0
 SCENARIOS = ("nominal", "payload")
@@ -35,14 +37,15 @@ ADAPTIVE = ("adaptive_inverse_dynamics", "passivity_adaptive")
 EXACT_RMS = 1e-3      # [rad] computed torque and passivity on the exact model
 HIGH_FREQUENCY = 100.0  # [Hz] chattering: the torque spectrum above this
 # The sources whose change can change a figure (the fingerprint's inputs).
-INPUTS = ["test/unit/claims.py", "test/unit/arms.py"] + [
+INPUTS = ["test/unit/claims.py", "test/unit/arms.py", "test/unit/vendor_arms.py",
+          "test/unit/vendor_claims.py"] + [
     f"src/torque_control/torque_control/{f}" for f in (
         "bounds.py", "design.py", "gains.py", "inertia_param.py", "lyapunov.py", "metrics.py",
         "model.py",
         "robots.py", "torque_qp.py", "trajectories.py", "urdf_edit.py")] + [
     f"src/torque_control_sim/torque_control_sim/{f}" for f in (
         "effects.py", "harness.py", "plant.py", "experiment.py", "scenarios.py",
-        "generated_arms.py")]
+        "generated_arms.py", "pybullet_urdf.py")]
 LAWS_DIR = "src/torque_control/torque_control/laws"
 
 
@@ -75,6 +78,8 @@ def fingerprint() -> str:
 
 
 def robot_path(arm: str, directory: str) -> str:
+    if arm in vendor_arms.ARMS:
+        return vendor_arms.urdf(arm)
     return arm if arm in ("iiwa", "panda") else arms.write_arm(directory, arm)
 
 
@@ -231,7 +236,7 @@ def cases() -> list[Case]:
             for a in ARMS for law in ROBUST]
     out += [Case(a, "saturation", "computed_torque", (), qp)
             for a in ARMS for qp in (None, "mass_inverse")]
-    return out
+    return out + vendor_claims.cases(Case, law_names())
 
 
 def measure(workers: int = 2) -> tuple[dict, dict]:
@@ -440,6 +445,7 @@ def markdown(results: dict, checks: dict) -> str:
               "capped. Passivity robust's layer is capped at dt (rho/eps) lambda_max(M^-1 Y "
               "Y^T) < 2 (the design takes a fifth of it), the weakness the implicit term "
               "removes."]
+    lines += vendor_claims.markdown(lambda a, s, law: results[Case(a, s, law)], _f, law_names())
     lines += ["", f"<!-- inputs: {fingerprint()} -->", ""]
     return "\n".join(lines)
 

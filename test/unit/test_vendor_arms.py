@@ -1,8 +1,6 @@
-"""Every law on arms as their manufacturers describe them (issue 21): the URDFs of
-example-robot-data (PyPI, installed by the setup; BSD-3-Clause, each description with its own
-licence beside it), loaded as shipped: package:// meshes that are not resolved (the plant
-needs none), links without <inertial>, fixed frames, grippers. Through the ROS-free harness,
-the `nominal` scenario, 1 s.
+"""Every law on arms as their manufacturers describe them (issue 21; `vendor_arms.py`),
+through the ROS-free harness, the `nominal` scenario, 1 s (docs/claims.md has their 10 s
+claims).
 
 Before (2026-12-25): 0 of 112 law runs ran on eight such arms; PyBullet refused seven of them
 ("Cannot load URDF file", over their meshes)."""
@@ -10,38 +8,22 @@ Before (2026-12-25): 0 of 112 law runs ran on eight such arms; PyBullet refused 
 import json
 import os
 import subprocess
-import sysconfig
 
 import numpy as np
 import pytest
 from torque_control.laws import law_names
 from torque_control.model import RobotModel
+from torque_control.trajectories import MOTION_TORQUE_FRACTION, motion_scale, standard_sinusoid
+from torque_control.urdf_edit import CONTINUOUS_RANGE
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.plant import PyBulletPlant
-from torque_control.urdf_edit import CONTINUOUS_RANGE
-from torque_control.trajectories import MOTION_TORQUE_FRACTION, motion_scale, standard_sinusoid
-from process_helpers import INSTALL_LIB
 from torque_control_sim.scenarios import (PAYLOAD_COM, PAYLOAD_MASS, build_scenario,
                                           payload_mass)
 
-ROBOTS = os.path.join(sysconfig.get_paths()["purelib"], "cmeel.prefix", "share",
-                      "example-robot-data", "robots")
-# name -> (URDF under ROBOTS, manufacturer)
-ARMS = {
-    "ur5": ("ur_description/urdf/ur5_robot.urdf", "Universal Robots"),
-    "ur10": ("ur_description/urdf/ur10_robot.urdf", "Universal Robots"),
-    "panda_with_fingers": ("panda_description/urdf/panda.urdf", "Franka Robotics"),
-    "xarm7": ("xarm_description/urdf/xarm7.urdf", "UFACTORY"),
-    "so101": ("so_arm_description/urdf/so101.urdf", "The Robot Studio (low-cost, hobby)"),
-    "z1": ("z1_description/urdf/z1.urdf", "Unitree"),
-    "talos_left_arm": ("talos_data/robots/talos_left_arm.urdf", "PAL Robotics (humanoid arm)"),
-    "jaco": ("kinova_description/robots/kinova.urdf", "Kinova (3 continuous joints)"),
-}
+from process_helpers import INSTALL_LIB
+from vendor_arms import ARMS, urdf
+
 EXACT = 1e-3  # [rad] RMS: a model-based law on its exact model (docs/claims.md)
-
-
-def urdf(name: str) -> str:
-    return os.path.join(ROBOTS, ARMS[name][0])
 
 
 @pytest.fixture(scope="module", params=list(ARMS))
