@@ -67,3 +67,10 @@ def test_scenarios_writes_table_and_plot(tmp_path):
     progress = [line for line in out.stderr.splitlines() if line.startswith("[")]
     assert len(progress) == len(law_names()) * (len(scenario_names()) + 1)
     assert (tmp_path / "scenarios.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_sim_takes_an_absolute_payload():
+    out = _cli("sim", "--controller", "computed_torque", "--scenario", "payload",
+               "--payload-mass", "1.5", "--duration", "0.2", "--json")
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["payload_mass"] == 1.5

@@ -72,8 +72,8 @@ def _nominal(model, seed):
     return {}
 
 
-def _payload(model, seed):
-    mass = payload_mass(model)
+def _payload(model, seed, mass=None):
+    mass = payload_mass(model) if mass is None else mass
     return dict(truth=model.with_payload(mass, PAYLOAD_COM),
                 uncertainty=Uncertainty(payload_mass=(0.0, mass), payload_com=PAYLOAD_COM))
 
@@ -152,15 +152,22 @@ def required_torque_peaks(model: RobotModel, duration: float = 10.0, dt: float =
             np.max([np.abs(model.gravity(x[0])) for x in samples], axis=0))
 
 
-def build_scenario(name: str, robot: str | RobotModel = "iiwa", seed: int = 0) -> Scenario:
+def build_scenario(name: str, robot: str | RobotModel = "iiwa", seed: int = 0,
+                   payload: float | None = None) -> Scenario:
     """The scenario `name` on a robot (name of `torque_control.robots.ROBOTS`, URDF path, or
-    a model); `seed` draws the random parts (inertia factors, disturbance schedule)."""
+    a model); `seed` draws the random parts (inertia factors, disturbance schedule);
+    `payload` [kg] replaces `payload_mass(robot)` (the `payload` scenario only). Raises
+    TorqueControlError: an unknown name, a payload for another scenario or not > 0 kg."""
     spec = SCENARIOS.get(name)
     if spec is None:
         raise TorqueControlError(f"unknown scenario {name!r}; valid names: "
                                  f"{', '.join(SCENARIOS)}")
+    if payload is not None and name != "payload":
+        raise TorqueControlError(f"a payload mass applies to the payload scenario only, not "
+                                 f"to {name!r}")
     nominal = robot if isinstance(robot, RobotModel) else RobotModel.from_urdf(robot)
     fields = dict(truth=nominal, torque_limits=nominal.limits.effort.copy(), friction=None,
                   disturbance=None, uncertainty=Uncertainty())
-    fields.update(spec.build(nominal, seed))
+    fields.update(spec.build(nominal, seed) if payload is None else
+                  _payload(nominal, seed, payload))
     return Scenario(name, spec.description, nominal, **fields)

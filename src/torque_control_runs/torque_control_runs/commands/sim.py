@@ -27,6 +27,10 @@ def add_arguments(parser) -> None:
                         type=choice("scenario", scenario_names()),
                         help=f"plant truth vs model: {', '.join(scenario_names())} "
                              "(default: %(default)s)")
+    parser.add_argument("--payload-mass", metavar="KG",
+                        type=number(0.0, 1000.0, lower_inclusive=False, unit="kg"),
+                        help="--scenario payload: this mass instead of the one sized to the "
+                             "arm (3 kg, or half of what it holds statically)")
     parser.add_argument("--robot", default="iiwa", metavar="ROBOT",
                         help="iiwa, panda or a URDF path (default: %(default)s)")
     parser.add_argument("--joints", metavar="J1,J2,...", type=joint_names,
@@ -60,7 +64,7 @@ def run(args) -> int:
         output_file(args.record, "--record")
     robot = args.robot if args.joints is None and not args.xacro_arg else \
         RobotModel.from_urdf(args.robot, args.joints, xacro_args=dict(args.xacro_arg))
-    scenario = build_scenario(args.scenario, robot, args.seed)
+    scenario = build_scenario(args.scenario, robot, args.seed, args.payload_mass)
     sim_run = prepare_run(args.controller, scenario, args.duration, args.torque_qp,
                           args.qp_solver)
     try:
