@@ -140,10 +140,10 @@ def _start(executable: str, config: str, *extra: str) -> subprocess.Popen:
         for line in proc.stderr:
             sys.stderr.write(line)
             sys.stderr.flush()
-            if line.strip() and not (proc.last_line or "").startswith("[ERROR]"):
-                proc.last_line = line.strip()
-            elif line.startswith("[ERROR]"):
-                proc.last_line = line.strip()
+            text = line.strip()
+            if text and (text.startswith("[ERROR]")
+                         or not (proc.last_line or "").startswith("[ERROR]")):
+                proc.last_line = text
     proc.forwarder = threading.Thread(target=forward, daemon=True)
     proc.forwarder.start()
     return proc
