@@ -104,6 +104,11 @@ def start_loop(node_processes, probe, controller: dict, plant: dict | None = Non
                     "wait_for_subscribers": 2,  # the controller and the probe see step 0
                     "initial_positions": q0.tolist(), "initial_velocities": v0.tolist(),
                     **(plant or {})}
+    # The run starts the moment the controller is active and has the trajectory: the probe
+    # takes its outputs from the first step only once it has matched its publishers
+    probe.wait_for(lambda: all(inbox.subscription.get_publisher_count() > 0
+                               for inbox in (commands, references)), STARTUP_TIMEOUT,
+                   "the probe matched with the controller's commands and references")
     plant_node = node_processes.start("plant", params=plant_params)
     sent.close()
     return Loop(plant_node, trajectory_node, controller_node, sampled, commands, references,

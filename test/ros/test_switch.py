@@ -7,19 +7,24 @@ The laws' torques are recomputed offline from the received states and references
 are deterministic), so the blend is checked step by step."""
 
 import numpy as np
+from rcl_interfaces.msg import ParameterEvent
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from ros_testing import STARTUP_TIMEOUT, start_loop, stamp_ns
 from torque_control.design import default_gains
 from torque_control.laws import make_law
 from torque_control.model import RobotModel
+from torque_control_runs import contract
 from torque_control_sim.scenarios import build_scenario
 
 BLEND_TIME = 0.05  # [s], the controller's default
 DT = 1e-3
 SWITCH_AFTER = 1.0  # [s] of sim time
-GAINS_AFTER = 1.5   # [s] of sim time after the switch: new gains of the new law
+GAINS_AFTER = 2.5   # [s] of sim time after the switch: new gains of the new law
 RUN_AFTER = 1.0     # [s] of sim time after that
+APPLIED = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE,
+                     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)  # the node's
 
 
 def by_stamp(messages) -> dict:
@@ -73,8 +78,16 @@ def test_switch_to_passivity_adaptive_and_new_gains_are_bumpless(node_processes,
     # 4x: the composite adaptation leaves ~1e-3 rad by then, and the jump of a smaller change
     # (1.5x: 0.17 N m) is not above the torque's own step (0.11 N m) for the blend to show.
     kp = (4.0 * np.asarray(designed("passivity_adaptive").gains.kp)).tolist()
+    applied = probe.collect(ParameterEvent, "/controller/applied_parameters", APPLIED)
     set_at(probe, loop, SWITCH_AFTER, {"controller_type": "passivity_adaptive"})
-    t_law = loop.sim_time()
+    # GAINS_AFTER from the switch's own step (its stamp on applied_parameters), not from the
+    # probe's view of the sim time, which lags by a varying amount (once the adaptation had
+    # too little time before the judged window)
+    switched = probe.wait_for(lambda: [e for e in list(applied) if any(
+        p.name == "controller_type" and p.value.string_value == "passivity_adaptive"
+        for p in e.changed_parameters)], STARTUP_TIMEOUT,
+        "the switch on /controller/applied_parameters")
+    t_law = contract.stamp_ns(switched[0].stamp) * 1e-9
     set_at(probe, loop, t_law + GAINS_AFTER, {"passivity_adaptive.kp": kp})
     t_gains = loop.sim_time()
     probe.wait_for(lambda: loop.sim_time() >= t_gains + RUN_AFTER, 120, "the run after it")
