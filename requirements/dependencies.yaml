@@ -12,6 +12,7 @@ requirements:
   numpy: python3-numpy                # rosdistro (system package)
   scipy: python3-scipy                # rosdistro (system package)
   osqp: python3-osqp-pip              # local: rosdistro has no osqp key
+  toppra: python3-toppra-pip          # local: rosdistro has no toppra key (time scaling)
   pybullet: python3-pybullet-pip      # rosdistro (pip key)
   mcap: python3-mcap-pip              # local: rosdistro has no key for the mcap reader/writer
   mcap-ros2-support: mcap-ros2-support  # rosdistro (pip key, spelled without python3-)
@@ -49,6 +50,7 @@ imports:
   scipy: python3-scipy
   pinocchio: pinocchio
   osqp: python3-osqp-pip
+  toppra: python3-toppra-pip
   pybullet: python3-pybullet-pip
   pybullet_data: python3-pybullet-pip
   mcap: python3-mcap-pip

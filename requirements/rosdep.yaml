@@ -1,4 +1,4 @@
-# rosdep definitions for the two Python packages that ros/rosdistro has no key for (neither a
+# rosdep definitions for the three Python packages that ros/rosdistro has no key for (neither a
 # system package nor a *-pip key in rosdep/python.yaml). Register once, then rosdep resolves them:
 #   echo "yaml file://$PWD/requirements/rosdep.yaml" \
 #     | sudo tee /etc/ros/rosdep/sources.list.d/50-torque-control.list && rosdep update
@@ -28,3 +28,16 @@ python3-mcap-pip:
   ubuntu:
     pip:
       packages: [mcap]
+python3-toppra-pip:
+  debian:
+    pip:
+      packages: [toppra]
+  fedora:
+    pip:
+      packages: [toppra]
+  osx:
+    pip:
+      packages: [toppra]
+  ubuntu:
+    pip:
+      packages: [toppra]
