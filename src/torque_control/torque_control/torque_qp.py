@@ -2,11 +2,15 @@
 
     min 1/2 (tau - tau_0)^T Pi (tau - tau_0)   s.t.   tau_min <= tau <= tau_max  (N tau <= c).
 
-Pi is the identity, a constant diagonal, or M(q)^-1 (Gauss: least change of acceleration in
-the kinetic-energy metric). Solvers: "primal" (OSQP, set up once, updated and warm started
-each step) and "dual": min_{lambda >= 0} 1/2 lambda^T N W N^T lambda + lambda^T (c - N tau_0),
-W = Pi^-1, tau = tau_0 - W N^T lambda, by a primal-dual active-set iteration on lambda: guess
-the active joints A, solve the equality problem on them exactly (W_AA mu = tau_0,A - bound_A,
+Pi is the identity, a constant diagonal, M(q)^-1 (Gauss: least change of acceleration in
+the kinetic-energy metric), or `lyapunov`: Pi = M^-1 + k g g^T / (g^T M g), g = dV_dot/dtau
+the law's (its `lyapunov_torque_gradient()`, read through `gradient`): the least change of
+the law's V_dot, regularised by M^-1 (a CLF-QP with the slack eliminated); W = Pi^-1 =
+M - k/(1 + k) (M g)(M g)^T / (g^T M g) by Sherman-Morrison, no inversion.
+Solvers: "primal" (OSQP, set up once, updated and warm started each step) and "dual":
+min_{lambda >= 0} 1/2 lambda^T N W N^T lambda + lambda^T (c - N tau_0), W = Pi^-1,
+tau = tau_0 - W N^T lambda, by a primal-dual active-set iteration on lambda: guess the active
+joints A, solve the equality problem on them exactly (W_AA mu = tau_0,A - bound_A,
 mu = lambda_up - lambda_low), keep the joints whose multiplier has the right sign, add the
 violated bounds, until the KKT conditions hold; guessed from the last step's active set, then
 from the violated bounds. Exact face solves do not mind the conditioning of W (M(q): ~4000 on
@@ -27,10 +31,14 @@ import pinocchio as pin
 
 from .errors import TorqueControlError
 
-WEIGHTINGS = ("identity", "diagonal", "mass_inverse")
+METRICS = ("identity", "diagonal", "mass_inverse", "lyapunov")  # what TorqueQP solves
+# The setting's choices: "default" is the law's own metric (`resolve_weighting`).
+WEIGHTINGS = (*METRICS, "default")
+LYAPUNOV_WEIGHT = 100.0  # k: the V_dot change against M^-1's (docs/math.md section 7)
 _OSQP_MAX_ITER = 10000
 SOLVERS = ("primal", "dual")
 _HILDRETH_SWEEPS = 3  # the warm start of the dual's monotone active-set method
+_STATE_METRICS = ("mass_inverse", "lyapunov")  # Pi depends on q (and g): solved iteratively
 
 
 class TorqueQP:
@@ -38,19 +46,28 @@ class TorqueQP:
     `fallbacks`, `steps` are counters. `tol`: solver tolerance (OSQP eps, dual multiplier
     sign); `max_iter`: iteration budget of the dual (active-set steps beyond the first solve
     of each guess, and Hildreth sweeps). `weights`: the diagonal of Pi for
-    weighting="diagonal". Limits default to the model's effort limits.
+    weighting="diagonal". `gradient`: for weighting="lyapunov", a callable giving the law's
+    g = dV_dot/dtau [1/s] at the state of its last compute (`lyapunov_torque_gradient`);
+    g = 0 gives mass_inverse. Limits default to the model's effort limits.
 
     Raises:
-        TorqueControlError: (constructor) unknown `weighting` or `solver`, `tau_min` not below
-            `tau_max` for every joint, or a diagonal weight <= 0.
+        TorqueControlError: (constructor) unknown `weighting` (one of METRICS: "default" is
+            resolved per law first, `resolve_weighting`) or `solver`, lyapunov without
+            `gradient`, `tau_min` not below `tau_max` for every joint, or a diagonal weight <= 0.
     """
 
     def __init__(self, model, weighting: str = "mass_inverse", solver: str = "dual",
                  tau_min=None, tau_max=None, weights=None, tol: float = 1e-10,
-                 max_iter: int = 200):
-        if weighting not in WEIGHTINGS:
+                 max_iter: int = 200, gradient=None):
+        if weighting not in METRICS:
             raise TorqueControlError(f"unknown weighting {weighting!r}; use "
-                                     f"{', '.join(WEIGHTINGS)}")
+                                     f"{', '.join(METRICS)}" + (
+                                         " (default: resolve_weighting with the law)"
+                                         if weighting == "default" else ""))
+        if weighting == "lyapunov" and gradient is None:
+            raise TorqueControlError("weighting lyapunov: needs the law's gradient "
+                                     "(gradient=law.lyapunov_torque_gradient)")
+        self.gradient = gradient
         if solver not in SOLVERS:
             raise TorqueControlError(f"unknown solver {solver!r}; use {', '.join(SOLVERS)}")
         n = model.n
@@ -103,18 +120,45 @@ class TorqueQP:
         self._lam[:] = state["_lam"]
 
     # --- weighting ---------------------------------------------------------------------
-    def inverse_weight(self, q: np.ndarray) -> np.ndarray:
-        """W = Pi^-1 (for mass_inverse simply M(q))."""
-        if self.weighting == "mass_inverse":
-            return self._symmetric(pin.crba(self.model.model, self.model.data, q))
-        return np.diag(1.0 / self.weights) if self.weighting == "diagonal" else np.eye(self.n)
+    def inverse_weight(self, q: np.ndarray, g: np.ndarray | None = None) -> np.ndarray:
+        """W = Pi^-1 (for mass_inverse simply M(q)); `g`: lyapunov's gradient (None: the
+        law's now)."""
+        if self.weighting in _STATE_METRICS:  # lyapunov: regularised by M^-1
+            W = self._symmetric(pin.crba(self.model.model, self.model.data, q))
+        elif self.weighting == "diagonal":
+            W = np.diag(1.0 / self.weights)
+        else:
+            W = np.eye(self.n)
+        rank_one = self._rank_one(W, g)
+        if rank_one is not None:  # Sherman-Morrison of M^-1 + k g g^T / s
+            h, s = rank_one
+            W -= (LYAPUNOV_WEIGHT / ((1.0 + LYAPUNOV_WEIGHT) * s)) * np.outer(h, h)
+        return W
 
-    def weight(self, q: np.ndarray) -> np.ndarray:
-        """Pi."""
-        if self.weighting == "mass_inverse":
-            m = self.model
-            return self._symmetric(pin.computeMinverse(m.model, m.data, q))
-        return np.diag(self.weights) if self.weighting == "diagonal" else np.eye(self.n)
+    def weight(self, q: np.ndarray, g: np.ndarray | None = None) -> np.ndarray:
+        """Pi; `g` as for `inverse_weight`."""
+        m = self.model
+        if self.weighting in _STATE_METRICS:
+            Pi = self._symmetric(pin.computeMinverse(m.model, m.data, q))
+        elif self.weighting == "diagonal":
+            Pi = np.diag(self.weights)
+        else:
+            Pi = np.eye(self.n)
+        if self.weighting == "lyapunov":
+            rank_one = self._rank_one(self._symmetric(pin.crba(m.model, m.data, q)), g)
+            if rank_one is not None:
+                g = self._g
+                Pi += (LYAPUNOV_WEIGHT / rank_one[1]) * np.outer(g, g)
+        return Pi
+
+    def _rank_one(self, M: np.ndarray, g):
+        """(h = M g, s = g^T M g) of lyapunov's term, or None (another metric, or g = 0)."""
+        if self.weighting != "lyapunov":
+            return None
+        self._g = g = np.asarray(self.gradient() if g is None else g, dtype=float)
+        h = M @ g
+        s = float(g @ h)
+        return (h, s) if s > 0.0 and np.isfinite(s) else None
 
     def _symmetric(self, upper: np.ndarray) -> np.ndarray:
         # pinocchio fills the upper triangle only; index copy is cheaper than np.triu.
@@ -129,7 +173,7 @@ class TorqueQP:
             self.active_limits = 0
             self._lam[:] = 0.0
             return np.array(tau_0, dtype=float)
-        if self.weighting != "mass_inverse":  # separable: the closed form
+        if self.weighting not in _STATE_METRICS:  # separable: the closed form
             return self._finish(self._clip(tau_0))
         return self._iterative(q, tau_0)
 
@@ -156,7 +200,7 @@ class TorqueQP:
         import scipy.sparse as sp
 
         self._solved = osqp.SolverStatus.OSQP_SOLVED
-        Pi = self.weight(self.model.neutral())
+        Pi = self.weight(self.model.neutral(), np.zeros(self.n))
         P = sp.csc_matrix((Pi[self._csc], self._csc), shape=(self.n, self.n))
         self._osqp = osqp.OSQP()
         self._osqp.setup(P, np.zeros(self.n), sp.identity(self.n, format="csc"), self.tau_min,
@@ -171,7 +215,7 @@ class TorqueQP:
 
     def _primal(self, q, tau_0):
         Pi = self.weight(q)
-        Px = Pi[self._csc] if self.weighting == "mass_inverse" else None
+        Px = Pi[self._csc] if self.weighting in _STATE_METRICS else None
         ext = self._ext
         if ext is None:
             self._osqp.update(q=-Pi @ tau_0, **({} if Px is None else {"Px": Px}))
@@ -307,3 +351,9 @@ class TorqueQP:
 
 def _vector(value, n: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+
+
+def resolve_weighting(weighting: str, law) -> str:
+    """The metric a setting names: "default" is the law's (class or instance)
+    `default_qp_weighting`, any other name itself."""
+    return law.default_qp_weighting if weighting == "default" else weighting

@@ -36,6 +36,10 @@ class SlotineLi:
         """Kp e + Kv ed (= Kv r)."""
         return self.kp * self.e + self.kv * self.ed
 
+    def torque_gradient(self) -> np.ndarray:
+        """g = dV_dot/dtau = -r: M r_dot = tau_0 - tau + ... for an applied torque tau."""
+        return -self.r
+
     def lyapunov(self, model) -> float:
         return float(0.5 * self.r @ model.mass_matrix(self.q) @ self.r
                      + self.e @ (self.kp * self.e))

@@ -106,7 +106,8 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
 
     name = "adaptive_inverse_dynamics"
     Gains = AdaptiveInverseDynamicsGains
-    STATE = ("reference_pi", "_zeta", "_a", "_v_prev", "_fallback", "_w_norm")
+    default_qp_weighting = "lyapunov"
+    STATE = ("reference_pi", "_zeta", "_a", "_v_prev", "_fallback", "_w_norm", "_Minv_w")
     STATE_PARTS = ("estimate", "prediction")
 
     def __init__(self, model, gains=None):
@@ -141,6 +142,7 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
         self._v_prev = None
         self.prediction.reset()
         self._fallback, self._w_norm = False, 0.0
+        self._Minv_w = np.zeros(self.n)  # M^^-1 B^T P zeta of the last compute
 
     def _measured_acceleration(self, v: np.ndarray, dt: float) -> np.ndarray:
         if dt > 0.0:
@@ -173,7 +175,8 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
         w = self._BtP @ self._zeta
         self._w_norm = math.sqrt(float(w @ w))
         # Phi^T w = Y^T M^-1 w (M symmetric): one solve with a vector, not with Y.
-        Phi_T_w = self.model.regressor(q, v, a).T @ self._solve_guarded(q, w)
+        self._Minv_w = self._solve_guarded(q, w)
+        Phi_T_w = self.model.regressor(q, v, a).T @ self._Minv_w
         self.estimate.set_rate(self.estimate.gamma_inv * Phi_T_w,
                                self.prediction.rate(q, v, dt, self.estimate, self.gains))
         y = a_d + self.kv * ed + self.kp * e
@@ -187,6 +190,11 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
     def lyapunov(self) -> float:
         return float(self._zeta @ self.P @ self._zeta) + self.estimate.lyapunov_term(
             self.reference_pi)
+
+    def lyapunov_torque_gradient(self) -> np.ndarray:
+        """g = -2 M^^-1 B^T P zeta with the estimate's M^ (or the nominal M where it fails
+        the guard), as the update uses it; no solve of its own."""
+        return -2.0 * self._Minv_w
 
     def state(self) -> dict:
         return {"V": self.lyapunov(), "pi_hat": self.estimate.pi_hat.copy(),

@@ -16,6 +16,9 @@ class ControlLaw:
 
     Subclasses set `name` (registry key), `Gains` (their frozen gain dataclass) and implement
     `compute` and `lyapunov`. `state()` exposes the internal signals worth logging.
+    `lyapunov_torque_gradient()` is g = dV_dot/dtau at the last `compute` state (V_dot is affine
+    in the applied torque), which the torque QP's `lyapunov` metric keeps; `default_qp_weighting`
+    is the law's metric for `torque_qp.weighting: default` (docs/math.md section 7).
     `get_state()` / `set_state()` take and put back everything `reset()` initializes and
     `compute()` changes (and the gains): subclasses list those attributes in `STATE` and
     their stateful parts (objects with their own get_state/set_state) in `STATE_PARTS`.
@@ -23,6 +26,7 @@ class ControlLaw:
 
     name: ClassVar[str]
     Gains: ClassVar[type[Gains]]
+    default_qp_weighting: ClassVar[str]  # one of torque_qp.METRICS, chosen by measurement
     STATE: ClassVar[tuple[str, ...]] = ()
     STATE_PARTS: ClassVar[tuple[str, ...]] = ()
 
@@ -78,6 +82,11 @@ class ControlLaw:
 
     def lyapunov(self) -> float:
         """The law's Lyapunov function V at the state of the last `compute` call."""
+        raise NotImplementedError
+
+    def lyapunov_torque_gradient(self) -> np.ndarray:
+        """g = dV_dot/dtau [1/s] at the state of the last `compute`: V_dot(tau) =
+        V_dot(tau_0) + g^T (tau - tau_0) for an applied torque tau, with the law's model."""
         raise NotImplementedError
 
     def state(self) -> dict:

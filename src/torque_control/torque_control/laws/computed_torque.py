@@ -27,7 +27,8 @@ class ComputedTorque(ControlLaw):
 
     name = "computed_torque"
     Gains = ComputedTorqueGains
-    STATE = ("_zeta",)
+    default_qp_weighting = "lyapunov"
+    STATE = ("_zeta", "_q")
 
     def _configure(self) -> None:
         self.kp = self.gains.vector("kp", self.n)
@@ -36,11 +37,18 @@ class ComputedTorque(ControlLaw):
 
     def reset(self) -> None:
         self._zeta = np.zeros(2 * self.n)
+        self._q = np.zeros(self.n)
 
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
         e, ed = q_d - q, v_d - v
         self._zeta[:self.n], self._zeta[self.n:] = e, ed
+        self._q[:] = q
         return self.model.inverse_dynamics(q, v, a_d + self.kv * ed + self.kp * e)
 
     def lyapunov(self) -> float:
         return float(self._zeta @ self.P @ self._zeta)
+
+    def lyapunov_torque_gradient(self) -> np.ndarray:
+        """g = -2 M^-1 B^T P zeta: the applied tau adds M^-1 (tau - tau_0) to a, so
+        -M^-1 (tau - tau_0) to ed_dot (docs/math.md section 7)."""
+        return -2.0 * np.linalg.solve(self.model.mass_matrix(self._q), self.P[self.n:] @ self._zeta)

@@ -27,6 +27,7 @@ class Passivity(ControlLaw):
     """
 
     name = "passivity"
+    default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)
     Gains = PassivityGains
     STATE_PARTS = ("slotine_li",)
 
@@ -43,3 +44,7 @@ class Passivity(ControlLaw):
 
     def lyapunov(self) -> float:
         return self.slotine_li.lyapunov(self.model)
+
+    def lyapunov_torque_gradient(self) -> np.ndarray:
+        """g = -r (docs/math.md section 7)."""
+        return self.slotine_li.torque_gradient()

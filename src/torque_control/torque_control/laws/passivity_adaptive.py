@@ -41,6 +41,7 @@ class PassivityAdaptive(WithParameterEstimate, ControlLaw):
     """
 
     name = "passivity_adaptive"
+    default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)
     Gains = PassivityAdaptiveGains
     STATE = ("reference_pi",)
     STATE_PARTS = ("estimate", "prediction", "slotine_li")
@@ -74,6 +75,10 @@ class PassivityAdaptive(WithParameterEstimate, ControlLaw):
     def lyapunov(self) -> float:
         return self.slotine_li.lyapunov(self.model) + 0.5 * self.estimate.lyapunov_term(
             self.reference_pi)
+
+    def lyapunov_torque_gradient(self) -> np.ndarray:
+        """g = -r (docs/math.md section 7)."""
+        return self.slotine_li.torque_gradient()
 
     def state(self) -> dict:
         return {"V": self.lyapunov(), "pi_hat": self.estimate.pi_hat.copy(),

@@ -71,6 +71,7 @@ class PassivityRobust(ControlLaw):
     """
 
     name = "passivity_robust"
+    default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)
     Gains = PassivityRobustGains
     STATE = ("_dpi", "_w_norm", "_inside")
     STATE_PARTS = ("slotine_li",)
@@ -123,6 +124,10 @@ class PassivityRobust(ControlLaw):
 
     def lyapunov(self) -> float:
         return self.slotine_li.lyapunov(self.model)
+
+    def lyapunov_torque_gradient(self) -> np.ndarray:
+        """g = -r (docs/math.md section 7)."""
+        return self.slotine_li.torque_gradient()
 
     def describe(self) -> dict:
         return {"robust term": self.gains.robust_term}

@@ -25,6 +25,7 @@ class PDGravity(ControlLaw):
     """
 
     name = "pd_gravity"
+    default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)
     Gains = PDGravityGains
     STATE = ("_q", "_v", "_e")
 
@@ -42,3 +43,7 @@ class PDGravity(ControlLaw):
     def lyapunov(self) -> float:
         M = self.model.mass_matrix(self._q)
         return float(0.5 * self._v @ M @ self._v + 0.5 * self._e @ (self.kp * self._e))
+
+    def lyapunov_torque_gradient(self) -> np.ndarray:
+        """g = v: V_dot = v^T (tau - g) + ... (docs/math.md section 8)."""
+        return self._v.copy()

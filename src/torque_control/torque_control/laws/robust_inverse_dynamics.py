@@ -86,7 +86,8 @@ class RobustInverseDynamics(ControlLaw):
 
     name = "robust_inverse_dynamics"
     Gains = RobustInverseDynamicsGains
-    STATE = ("_zeta", "_dy", "_w_norm", "_rho", "_inside")
+    default_qp_weighting = "lyapunov"
+    STATE = ("_zeta", "_q", "_dy", "_w_norm", "_rho", "_inside")
 
     def _configure(self) -> None:
         n, g = self.n, self.gains
@@ -105,12 +106,14 @@ class RobustInverseDynamics(ControlLaw):
 
     def reset(self) -> None:
         self._zeta = np.zeros(2 * self.n)
+        self._q = np.zeros(self.n)
         self._dy = np.zeros(self.n)
         self._w_norm, self._rho, self._inside = 0.0, self.gains.rho, True
 
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
         e, ed = q_d - q, v_d - v
         self._zeta[:self.n], self._zeta[self.n:] = e, ed
+        self._q[:] = q
         feedback = self.kv * ed + self.kp * e
         w = self._BtP @ self._zeta
         self._w_norm = float(np.linalg.norm(w))
@@ -143,6 +146,10 @@ class RobustInverseDynamics(ControlLaw):
 
     def lyapunov(self) -> float:
         return float(self._zeta @ self.P @ self._zeta)
+
+    def lyapunov_torque_gradient(self) -> np.ndarray:
+        """g = -2 M^-1 B^T P zeta (M nominal, the plant's best guess also for M^ = c I)."""
+        return -2.0 * np.linalg.solve(self.model.mass_matrix(self._q), self._BtP @ self._zeta)
 
     def describe(self) -> dict:
         g = self.gains
