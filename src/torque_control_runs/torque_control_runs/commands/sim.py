@@ -8,8 +8,10 @@ import json
 
 import numpy as np
 
+from torque_control.errors import TorqueControlError
 from torque_control.laws import law_class, law_names
 from torque_control.model import RobotModel
+from torque_control.time_scaling import DEFAULT_TORQUE_MARGIN, TIME_SCALINGS
 from torque_control.torque_qp import SOLVERS, WEIGHTINGS
 from torque_control.trajectories import motion_scale
 from torque_control_sim.experiment import prepare_run
@@ -50,6 +52,16 @@ def add_arguments(parser) -> None:
     parser.add_argument("--qp-solver", default="dual", metavar="SOLVER",
                         type=choice("QP solver", SOLVERS),
                         help="torque QP solver: primal (OSQP) or dual (default: %(default)s)")
+    parser.add_argument("--time-scaling", default="none", metavar="NAME",
+                        type=choice("time scaling", TIME_SCALINGS),
+                        help="limits: retime the motion along its path (TOPP-RA) so that the "
+                             "model's torque stays within the margin x the torque limits "
+                             "(default: %(default)s)")
+    parser.add_argument("--time-scaling-margin", metavar="M",
+                        type=number(0.0, 1.0, lower_inclusive=False),
+                        help="--time-scaling limits: the fraction of the torque limits the "
+                             f"retimed motion may need, in (0, 1] (default: "
+                             f"{DEFAULT_TORQUE_MARGIN:g})")
     parser.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
                         help="seed of the scenario's random parts (default: %(default)s)")
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON")
@@ -60,13 +72,17 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     law_class(args.controller)  # an unknown name fails before the models are built
+    if args.time_scaling_margin is not None and args.time_scaling != "limits":
+        raise TorqueControlError("--time-scaling-margin needs --time-scaling limits")
+    margin = DEFAULT_TORQUE_MARGIN if args.time_scaling_margin is None \
+        else args.time_scaling_margin
     if args.record:  # before the run, not after it
         output_file(args.record, "--record")
     robot = args.robot if args.joints is None and not args.xacro_arg else \
         RobotModel.from_urdf(args.robot, args.joints, xacro_args=dict(args.xacro_arg))
     scenario = build_scenario(args.scenario, robot, args.seed, args.payload_mass)
     sim_run = prepare_run(args.controller, scenario, args.duration, args.torque_qp,
-                          args.qp_solver)
+                          args.qp_solver, time_scaling=args.time_scaling, torque_margin=margin)
     try:
         result = sim_run.simulate()
     finally:
@@ -82,12 +98,21 @@ def run(args) -> int:
                    # the motion and payload sized to the arm (`standard_sinusoid`, `payload_mass`)
                    motion_scale=motion_scale(scenario.nominal),
                    payload_mass=float(max(scenario.uncertainty.payload_mass)),
+                   time_scaling=args.time_scaling, **_stretch(sim_run.retimed),
                    **result.metrics.as_dict())
     if sim_run.torque_qp is not None:
         summary["qp_fallbacks"] = int(sim_run.torque_qp.fallbacks)
     print(json.dumps(summary, indent=2) if args.json else format_table(summary,
                                                                     scenario.nominal))
     return 0
+
+
+def _stretch(retimed) -> dict:
+    """The retiming's figures for the summary (none without time scaling)."""
+    if retimed is None:
+        return {}
+    return dict(stretch=retimed.stretch, path_duration=retimed.original_duration,
+                retimed_duration=retimed.duration, torque_margin=retimed.margin)
 
 
 def joint_names(text: str) -> list[str]:
@@ -112,7 +137,12 @@ def format_table(summary: dict, model) -> str:
     qp = f", torque QP {summary['torque_qp']}" if summary["torque_qp"] else ""
     lines = [f"{summary['controller']} on {summary['scenario']} ({summary['robot']}, "
              f"{summary['duration']:g} s{qp}; standard motion at {summary['motion_scale']:.3g} "
-             f"of its size, payload {summary['payload_mass']:.3g} kg)", ""]
+             f"of its size, payload {summary['payload_mass']:.3g} kg)"]
+    if "stretch" in summary:
+        lines.append(f"time scaling: stretch {summary['stretch']:.3g} "
+                     f"({summary['path_duration']:g} s -> {summary['retimed_duration']:.3g} s), "
+                     f"torque margin {summary['torque_margin']:g}")
+    lines.append("")
     header = f"{'joint':<26}" + "".join(f"{i + 1:>10}" for i in range(model.n))
     lines.append(header)
     for key, label in (("rms_error_per_joint", "rms error [rad]"),
