@@ -54,7 +54,7 @@ from .gains import Gains
 from .laws import gains_class, law_class, law_names, make_law
 from .state_guard import (DEFAULT_MAX_STAMP_JUMP, DEFAULT_VELOCITY_FACTOR, EstimateWatch,
                           StateGuard, default_margin)
-from .torque_qp import SOLVERS, WEIGHTINGS, TorqueQP
+from .torque_qp import SOLVERS, WEIGHTINGS, TorqueQP, resolve_weighting
 
 _QP = inspect.signature(TorqueQP).parameters
 DEFAULTS = {"controller_type": "pd_gravity", "torque_qp.enabled": False,
@@ -200,6 +200,11 @@ def controller_settings(values: dict, n: int,
                               np.where(rate > 0.0, rate, np.inf), period)
 
 
+def _qp_metric(settings: ControllerSettings) -> str:
+    """The QP's metric: "default" resolved to the active law's."""
+    return resolve_weighting(settings.qp_weighting, law_class(settings.controller_type))
+
+
 def _finite(x: np.ndarray) -> bool:
     """Every element finite: a finite sum of Python floats says so in one pass (NaN and
     inf propagate); only a non-finite sum (or an overflowing one) is tested elementwise."""
@@ -286,8 +291,8 @@ class Controller:
         blend = law != old.controller_type or settings.gains[law] != old.gains[law]
         if blend:
             self.switch.switch_to(self._make_law(settings))
-        if (settings.qp_enabled, settings.qp_weighting, settings.qp_solver) != (
-                old.qp_enabled, old.qp_weighting, old.qp_solver) or not np.array_equal(
+        if (settings.qp_enabled, _qp_metric(settings), settings.qp_solver) != (
+                old.qp_enabled, _qp_metric(old), old.qp_solver) or not np.array_equal(
                 settings.torque_limits, old.torque_limits):
             self.qp = self._make_qp(settings)
         return blend
@@ -304,8 +309,13 @@ class Controller:
     def _make_qp(self, settings: ControllerSettings):
         if not settings.qp_enabled:
             return None
-        return TorqueQP(self.model, settings.qp_weighting, settings.qp_solver,
-                        -settings.torque_limits, settings.torque_limits)
+        return TorqueQP(self.model, _qp_metric(settings), settings.qp_solver,
+                        -settings.torque_limits, settings.torque_limits,
+                        gradient=self._lyapunov_torque_gradient)
+
+    def _lyapunov_torque_gradient(self) -> np.ndarray:
+        """The active law's g (in a blend the incoming law's) for the lyapunov metric."""
+        return self.switch.law.lyapunov_torque_gradient()
 
     # --- state ---------------------------------------------------------------------------
     def snapshot(self) -> ControllerState:
