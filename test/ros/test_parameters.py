@@ -84,7 +84,7 @@ def test_descriptors_come_from_the_gain_specs(controller, probe):
             assert all(c in d.description for c in spec.choices)
             assert not d.dynamic_typing and not d.floating_point_range
             continue
-        assert d.read_only == spec.read_only and d.dynamic_typing
+        assert d.read_only == spec.read_only and d.dynamic_typing == spec.per_joint
         op = ">=" if spec.lower_inclusive else ">"
         rule = f"{op} {float(spec.lower)!r} and <= {float(spec.upper)!r}"
         assert d.additional_constraints == rule

@@ -39,8 +39,6 @@ switch or new gains are undone), so a what-if can be tried and taken back.
 
 from __future__ import annotations
 
-import inspect
-import math
 from dataclasses import dataclass
 from operator import le
 
@@ -50,57 +48,17 @@ from .blend import BumplessSwitch
 from .design import default_values
 from .errors import GainError, TorqueControlError
 from .gain_limits import GainLimits
+from . import settings
 from .gains import Gains
 from .laws import gains_class, law_class, law_names, make_law
 from .state_guard import (DEFAULT_MAX_STAMP_JUMP, DEFAULT_VELOCITY_FACTOR, EstimateWatch,
                           StateGuard, default_margin)
-from .torque_qp import SOLVERS, WEIGHTINGS, TorqueQP, resolve_weighting
+from .torque_qp import TorqueQP, resolve_weighting
+from .value_rules import number_or_numbers
 
-_QP = inspect.signature(TorqueQP).parameters
-DEFAULTS = {"controller_type": "pd_gravity", "torque_qp.enabled": False,
-            "torque_qp.weighting": _QP["weighting"].default,
-            "torque_qp.solver": _QP["solver"].default, "blend_time": 0.05,
-            "state_guard.velocity_factor": DEFAULT_VELOCITY_FACTOR,
-            "state_guard.max_stamp_jump": DEFAULT_MAX_STAMP_JUMP,
-            "torque_rate_limit": 0.0, "control_period": 1e-3}
+DEFAULTS = settings.defaults()
 EVENTS = ("rejected states", "estimate resets", "law failures", "clipped", "rate limited",
           "clock restarts")
-
-
-def number_or_numbers(name: str, value):
-    """A parameter value as float or tuple of floats; anything else (a bool, an array with a
-    bool: bools are not numbers) is a GainError."""
-    bad = GainError(f"{name}: must be a number or an array of numbers, got {value!r}")
-    if isinstance(value, (bool, np.bool_, str)) or value is None:
-        raise bad
-    if isinstance(value, (int, float, np.integer, np.floating)):
-        return float(value)
-    try:
-        items = list(value)
-    except TypeError:
-        raise bad from None
-    if any(isinstance(x, (bool, np.bool_, str)) for x in items) or getattr(
-            value, "dtype", None) == np.bool_:
-        raise bad
-    try:
-        return tuple(float(x) for x in items)
-    except (TypeError, ValueError):
-        raise bad from None
-
-
-def joint_vector(name: str, value, n: int) -> np.ndarray:
-    """A per-joint value: 1 (for every joint) or n finite values."""
-    values = np.asarray(number_or_numbers(name, value), dtype=float).ravel()
-    if values.size not in (1, n) or not np.all(np.isfinite(values)):
-        raise TorqueControlError(f"{name}: expected 1 or {n} finite values, got "
-                                 f"{values.tolist()}")
-    return np.broadcast_to(values, (n,)).copy()
-
-
-def positive_seconds(key: str, x) -> float:
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not 0.0 < x < math.inf:
-        raise TorqueControlError(f"{key}: must be a finite number > 0 s, got {x!r}")
-    return float(x)
 
 
 def gain_value(name: str, spec, value):
@@ -150,58 +108,38 @@ class ControllerSettings:
         object.__setattr__(self, "limit_list", np.asarray(self.torque_limits, float).tolist())
 
 
-def _nonnegative_joint_vector(key: str, value, n: int) -> np.ndarray:
-    out = joint_vector(key, value, n)
-    if np.any(out < 0.0):
-        raise TorqueControlError(f"{key}: must be >= 0, got {out.tolist()}")
-    return out
-
-
 def controller_settings(values: dict, n: int,
                         gain_limits: GainLimits | None = None) -> ControllerSettings:
-    """Validate a full set of values; raise TorqueControlError with the first reason (the
-    parameter's name first). With `gain_limits` (built for `control_period`) kp, kv must
-    also keep the sampled loop stable."""
+    """Validate a full set of values (`settings.CONTROLLER`: each by its rule; the node's own
+    ones too, so that the offline replay refuses what the node refuses); raise
+    TorqueControlError with the first reason (the parameter's name first). With
+    `gain_limits` (built for `control_period`) kp, kv must also keep the sampled loop
+    stable."""
     values = {**DEFAULTS, **values}
-    law = values["controller_type"]
-    if law not in law_names():
-        raise TorqueControlError(f"controller_type: unknown controller {law!r}; valid names: "
-                                 f"{', '.join(law_names())}")
-    gains = {name: gains_from_values(name, values, n) for name in law_names()}
-    for key, choices in (("torque_qp.weighting", WEIGHTINGS), ("torque_qp.solver", SOLVERS)):
-        if values[key] not in choices:
-            raise TorqueControlError(f"{key}: unknown {values[key]!r}; valid: "
-                                     f"{', '.join(choices)}")
     if "torque_limits" not in values:
         raise TorqueControlError("torque_limits: not set")
-    limits = joint_vector("torque_limits", values["torque_limits"], n)
-    if np.any(limits <= 0.0):
-        raise TorqueControlError(f"torque_limits: must be > 0 N m, got {limits.tolist()}")
-    period = positive_seconds("control_period", values["control_period"])
+    checked = settings.check_known(values, n)
+    gains = {name: gains_from_values(name, values, n) for name in law_names()}
+    period = checked["control_period"]
     if gain_limits is not None:
         if gain_limits.period != period:
             gain_limits = GainLimits(period, gain_limits.inertia_min)
         for name in law_names():
             gain_limits.check(name, law_class(name), gains[name], n)
-    margin = values.get("state_guard.position_margin")
-    margin = None if margin is None else _nonnegative_joint_vector(
-        "state_guard.position_margin", margin, n)
-    factor = number_or_numbers("state_guard.velocity_factor",
-                               values["state_guard.velocity_factor"])
-    if not isinstance(factor, float) or not 0.0 < factor < math.inf:
-        raise TorqueControlError(f"state_guard.velocity_factor: must be a finite number > 0, "
-                                 f"got {factor!r}")
-    rate = _nonnegative_joint_vector("torque_rate_limit", values["torque_rate_limit"], n)
-    return ControllerSettings(law, gains, bool(values["torque_qp.enabled"]),
-                              values["torque_qp.weighting"], values["torque_qp.solver"], limits,
-                              positive_seconds("blend_time", values["blend_time"]), margin,
-                              factor, positive_seconds("state_guard.max_stamp_jump",
-                                                       values["state_guard.max_stamp_jump"]),
-                              np.where(rate > 0.0, rate, np.inf), period)
+    margin = checked.get("state_guard.position_margin")
+    rate = np.broadcast_to(np.asarray(checked["torque_rate_limit"], float), (n,))
+    return ControllerSettings(
+        checked["controller_type"], gains, checked["torque_qp.enabled"],
+        checked["torque_qp.weighting"], checked["torque_qp.solver"],
+        np.broadcast_to(np.asarray(checked["torque_limits"], float), (n,)).copy(),
+        checked["blend_time"],
+        None if margin is None else np.broadcast_to(np.asarray(margin, float), (n,)).copy(),
+        checked["state_guard.velocity_factor"], checked["state_guard.max_stamp_jump"],
+        np.where(rate > 0.0, rate, np.inf), period)
 
 
 def _qp_metric(settings: ControllerSettings) -> str:
-    """The QP's metric: "default" resolved to the active law's."""
+    """The metric the QP solves: `torque_qp.weighting`, "default" resolved for the law."""
     return resolve_weighting(settings.qp_weighting, law_class(settings.controller_type))
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import GainError
+from .value_rules import Bounds
 
 
 @dataclass(frozen=True)
@@ -80,11 +81,10 @@ class Gains:
                 raise GainError(f"{spec.name}: expected {want}, got {values.size} values")
             if not np.all(np.isfinite(values)):
                 raise GainError(f"{spec.name}: must be finite, got {value}")
-            low_ok = values >= spec.lower if spec.lower_inclusive else values > spec.lower
-            if not np.all(low_ok) or not np.all(values <= spec.upper):
-                op = ">=" if spec.lower_inclusive else ">"
-                raise GainError(f"{spec.name}: must be {op} {spec.lower:g} and <= {spec.upper:g}"
-                                f", got {value}")
+            reason = Bounds(spec.lower, spec.upper, spec.lower_inclusive).violation(
+                spec.name, value)
+            if reason:
+                raise GainError(reason)
         self._validate_structure(n)
         return self
 

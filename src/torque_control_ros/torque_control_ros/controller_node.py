@@ -63,19 +63,17 @@ import traceback
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import IntegerRange, ParameterEvent, SetParametersResult
+from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from torque_control.controller import DEFAULTS, Controller, positive_seconds
+from torque_control import settings
+from torque_control.controller import Controller
 from torque_control.design import default_values
 from torque_control.errors import TorqueControlError
-from torque_control.laws import gains_class, law_names
 from torque_control.state_guard import StateRejected, default_margin
-from torque_control.torque_qp import SOLVERS, WEIGHTINGS
-from torque_control.trajectories import DEFAULT_MAX_POINTS
 from torque_control_runs import array_layouts, cdr_templates, contract
 
 from . import node_runtime, scheduling
@@ -83,15 +81,19 @@ from .plant_status import CriticalPath
 from .controller_status import ControllerStatus
 from .conversions import JointStateReader, command_order, set_stamp
 from .newest_state import NEWEST_STATE_QOS, SkippedStates
-from .params import (CONFIGURE_TIME, RobotDefaults, declare, declare_robot_source,
-                     declare_uncertainty, describe, gain_parameters, load_robot)
+from .params import (RobotDefaults, declare, declare_robot_source, declare_uncertainty,
+                     descriptor, gain_parameters, load_robot, parameters)
 from .trajectory_loader import TrajectoryLoader
 
 STATUS_PERIOD = 1.0     # [s] wall
 WATCHDOG_PERIOD = 0.02  # [s] wall: how often the state timeout is checked
 # Read at configure, so they change only while unconfigured.
-CONFIGURE_PARAMETERS = ("robot", "robot_description", "joints", "command_joints", "state_topic",
-                        "command_topic")
+CONFIGURE_PARAMETERS = tuple(s.name for s in settings.CONTROLLER if s.when == "configure")
+# Declared at start; their values go to the core (`Controller`), which checks them all.
+VALUE_PARAMETERS = tuple(s.name for s in settings.CONTROLLER if s.default is not None and (
+    s.when == "live" and not settings.is_gain(s.name) or s.name == "max_trajectory_points"))
+# Declared by configure: their defaults come from the loaded robot.
+ROBOT_PARAMETERS = ("torque_limits", "state_guard.position_margin")
 CONFIGURE_ERRORS = (TorqueControlError, ParameterException, NameValidationException)
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
@@ -100,22 +102,16 @@ class ControllerNode(LifecycleNode):
     def __init__(self):
         super().__init__("controller")
         self.executor_name = node_runtime.declare_executor(self)
-        autostart = self.declare_parameter("autostart", True, describe(
-            "configure and activate at start (false: wait for the lifecycle services)",
-            read_only=True)).value
+        start = declare(self, parameters(("autostart", "wait_for_recorder",
+                                          "state_publish_period")))
+        autostart, self._await_recorder = start["autostart"], start["wait_for_recorder"]
+        self.state_publish_period = settings.BY_NAME["state_publish_period"].check(
+            start["state_publish_period"])
         declare_robot_source(self)
         self.uncertainty = declare_uncertainty(self)
-        self._await_recorder = self.declare_parameter("wait_for_recorder", False, describe(
-            "answer no state before the recorder is matched on the per-step topics",
-            read_only=True)).value
-        self.state_publish_period = declare(self, [("state_publish_period", 1, describe(
-            "publish ~/reference, ~/tracking_error and ~/parameter_estimates every this many "
-            "answered states (1: every one; the command goes out every state, first)",
-            read_only=True, integer_range=[IntegerRange(from_value=1, to_value=1_000_000,
-                                                        step=1)]))])["state_publish_period"]
         self.scheduling = scheduling.declare(self)
-        declare(self, self._topic_parameters())
-        declare(self, self._live_parameters())
+        declare(self, parameters(("state_topic", "command_topic")))
+        declare(self, parameters(VALUE_PARAMETERS))
         self.robot_defaults = RobotDefaults(self)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
@@ -165,17 +161,15 @@ class ControllerNode(LifecycleNode):
     def _configure(self) -> None:
         self.model = load_robot(self, self.robot_defaults)
         self.n = self.model.n
-        self.values = {name: self.get_parameter(name).value
-                       for name, _, _ in self._live_parameters()}
-        for name, default, descriptor in self._robot_parameters():
-            self.values[name] = self.robot_defaults.value(name, default, descriptor)
+        self.values = {name: self.get_parameter(name).value for name in VALUE_PARAMETERS}
+        for name, default, described in self._robot_parameters():
+            self.values[name] = self.robot_defaults.value(name, default, described)
         self.command_joint_names = list(self.robot_defaults.value(
-            "command_joints", list(self.model.joint_names), describe(
-                "the commanded controller's joint order (e.g. a ros2_control "
-                "JointGroupEffortController's joints; default: `joints`)" + CONFIGURE_TIME)))
+            "command_joints", list(self.model.joint_names),
+            descriptor(settings.BY_NAME["command_joints"])))
         self.command_order = command_order(self.model.joint_names, self.command_joint_names)
-        self.state_timeout = positive_seconds("state_timeout", self.values["state_timeout"])
-        self.controller = Controller(self.model, self.values)
+        self.controller = Controller(self.model, self.values)  # checks every value
+        self.state_timeout = self.values["state_timeout"]
         # Parameter messages applied, not yet stamped with a state; the first stamped event
         # carries every live value: the run's start set, whenever the recorder reads them
         self._applied = [Parameter(name, value=value).to_parameter_msg()
@@ -200,9 +194,6 @@ class ControllerNode(LifecycleNode):
             setattr(self, attribute, made[-1])
         self.skipped = SkippedStates(contract.seconds_to_ns(self.values["control_period"]))
         points = self.values["max_trajectory_points"]
-        if not (isinstance(points, int) and not isinstance(points, bool) and points >= 1):
-            raise TorqueControlError("max_trajectory_points: must be an integer >= 1, got "
-                                     f"{points!r}")
         self.trajectories = TrajectoryLoader(  # taken, read and validated off the control path
             self.model.joint_names, self.model.limits, points, self._trajectory_accepted,
             self._trajectory_rejected, self.resolve_topic_name(f"~/{contract.JOINT_TRAJECTORY}"),
@@ -274,70 +265,19 @@ class ControllerNode(LifecycleNode):
 
     # --- parameters ---------------------------------------------------------------------
     @staticmethod
-    def _topic_parameters():
-        return [
-            ("state_topic", contract.STATE_TOPIC, describe(
-                "sensor_msgs/JointState input (e.g. ros2_control's joint_state_broadcaster)"
-                + CONFIGURE_TIME)),
-            ("command_topic", f"~/{contract.COMMANDS}", describe(
-                "std_msgs/Float64MultiArray torque output (e.g. a ros2_control "
-                "JointGroupEffortController's /<name>/commands)" + CONFIGURE_TIME)),
-        ]
-
-    @staticmethod
     def declared_at_configure() -> list[str]:
         """The names configure declares (`_robot_parameters`, `joints`, `command_joints`):
         known before it, for the params-file check (`param_check`)."""
-        gains = [f"{law}.{spec.name}" for law in law_names()
-                 for spec in gains_class(law).field_specs()]
-        return [*gains, "torque_limits", "state_guard.position_margin", "joints",
-                "command_joints"]
+        gains = [s.name for s in settings.gain_settings()]
+        return [*gains, *ROBOT_PARAMETERS, "joints", "command_joints"]
 
     def _robot_parameters(self):
         """The live parameters whose defaults come from the loaded robot (the gains are
         designed from its model and the stated uncertainty)."""
-        return [
-            *gain_parameters(default_values(self.model, self.uncertainty)),
-            ("torque_limits", self.model.limits.effort.tolist(), describe(
-                "symmetric torque limits [N m], 1 or n values (default: the robot "
-                "description's effort limits)",
-                dynamic_typing=True)),
-            ("state_guard.position_margin", default_margin(self.model).tolist(), describe(
-                "a state further than this outside the joint limits is dropped [rad], 1 or n"
-                " values (default: 10 % of each joint's range)", dynamic_typing=True)),
-        ]
-
-    def _live_parameters(self):
-        return [
-            ("controller_type", DEFAULTS["controller_type"],
-             describe(f"control law: {', '.join(law_names())}",
-                      additional_constraints=f"one of {law_names()}")),
-            ("torque_qp.enabled", DEFAULTS["torque_qp.enabled"],
-             describe("project the torque onto the limits (QP)")),
-            ("torque_qp.weighting", DEFAULTS["torque_qp.weighting"],
-             describe(f"QP metric Pi: {', '.join(WEIGHTINGS)}")),
-            ("torque_qp.solver", DEFAULTS["torque_qp.solver"],
-             describe(f"QP solver: {', '.join(SOLVERS)}")),
-            ("state_timeout", 0.25, describe("no JointState for this long [s] (wall) -> stop "
-                                            "commanding", lower=1e-3, upper=60.0)),
-            ("blend_time", DEFAULTS["blend_time"], describe(
-                "bumpless blend of a law or gain change [s]", lower=0.0, upper=10.0,
-                lower_inclusive=False)),
-            ("state_guard.velocity_factor", DEFAULTS["state_guard.velocity_factor"], describe(
-                "a state with |v| above this times the velocity limit is dropped",
-                lower=1e-3, upper=1e3)),
-            ("state_guard.max_stamp_jump", DEFAULTS["state_guard.max_stamp_jump"], describe(
-                "a state stamped more than this after the last one is dropped [s]",
-                lower=1e-6, upper=3600.0)),
-            ("torque_rate_limit", [DEFAULTS["torque_rate_limit"]], describe(
-                "max |d tau/dt| [N m/s] of the command, 1 or n values; 0: off",
-                dynamic_typing=True)),
-            ("max_trajectory_points", DEFAULT_MAX_POINTS, describe(
-                "a trajectory with more points is refused (read only)", read_only=True)),
-            ("control_period", DEFAULTS["control_period"], describe(
-                "period the gains must keep stable [s] (gains that would not are refused)",
-                lower=1e-6, upper=1.0)),
-        ]
+        return [*gain_parameters(default_values(self.model, self.uncertainty)),
+                *parameters(ROBOT_PARAMETERS, {
+                    "torque_limits": self.model.limits.effort.tolist(),
+                    "state_guard.position_margin": default_margin(self.model).tolist()})]
 
     def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate the whole candidate set; the old values stay unless it is valid.
@@ -354,8 +294,7 @@ class ControllerNode(LifecycleNode):
                 candidate[p.name] = p.value
         try:
             self.controller.validate(candidate)
-            self._pending = (candidate, positive_seconds("state_timeout",
-                                                         candidate["state_timeout"]))
+            self._pending = (candidate, float(candidate["state_timeout"]))
         except TorqueControlError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)

@@ -17,58 +17,19 @@ scalars and on every element of a list, with the same one-line reason as the cor
 
 from __future__ import annotations
 
-import math
-import re
 import weakref
-from dataclasses import dataclass
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
+from torque_control.value_rules import Bounds
 
-_RULE = re.compile(r"^(>=|>) (\S+) and <= (\S+)$")
 
-
-@dataclass(frozen=True)
-class Bounds:
-    """lower < x (or lower <= x with lower_inclusive) and x <= upper."""
-
-    lower: float
-    upper: float = math.inf
-    lower_inclusive: bool = True
-
-    def text(self) -> str:
-        """The rule, with the bounds in Python's shortest round-trip form (parse(text) is
-        exactly this rule)."""
-        op = ">=" if self.lower_inclusive else ">"
-        return f"{op} {float(self.lower)!r} and <= {float(self.upper)!r}"
-
-    @classmethod
-    def parse(cls, text: str) -> "Bounds | None":
-        match = _RULE.match(text)
-        if not match:
-            return None
-        return cls(float(match[2]), float(match[3]), match[1] == ">=")
-
-    def ranges(self) -> list[FloatingPointRange]:
-        """A FloatingPointRange only where it is the rule (closed at both ends)."""
-        if not self.lower_inclusive:
-            return []
-        return [FloatingPointRange(from_value=float(self.lower), to_value=float(self.upper),
-                                   step=0.0)]
-
-    def violation(self, name: str, value) -> str | None:
-        """The reason `value` (number or list of numbers) breaks the rule, else None.
-        Non-numbers pass: their type is someone else's check."""
-        numbers = value if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else [value]
-        for x in numbers:
-            if isinstance(x, bool) or not isinstance(x, (int, float)):
-                return None
-        for x in numbers:
-            low_ok = x >= self.lower if self.lower_inclusive else x > self.lower
-            if not (low_ok and x <= self.upper):
-                shown = list(value) if not isinstance(value, (int, float)) else value
-                return f"{name}: must be {self.text()}, got {shown}"
-        return None
+def ranges(bounds: Bounds) -> list[FloatingPointRange]:
+    """A FloatingPointRange only where it is the rule (closed at both ends)."""
+    if not bounds.lower_inclusive:
+        return []
+    return [FloatingPointRange(from_value=float(bounds.lower), to_value=float(bounds.upper),
+                               step=0.0)]
 
 
 def is_number(default) -> bool:

@@ -1,6 +1,7 @@
-"""ROS parameters generated from the core: law names from the registry, gain descriptors from
-`Gains.field_specs()`, validation by the core (`torque_control.controller`: its `GainError`
-message is the reason a SetParameters call returns). Nothing here lists a law or a gain by hand.
+"""ROS parameters generated from the core's settings (`torque_control.settings`: names, kinds,
+defaults, bounds, choices, descriptions, when they are read), validated by the core
+(`Controller.validate`: its message is the reason a SetParameters call returns). Nothing here
+lists a law, a gain or a bound by hand.
 
 Gains are namespaced by law (`computed_torque.kp`) and take a scalar or one value per joint,
 so they are dynamically typed (double or double array; integers are accepted as numbers).
@@ -13,14 +14,14 @@ import math
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
-from torque_control.controller import number_or_numbers
+from torque_control.value_rules import Bounds, number_or_numbers
+from rcl_interfaces.msg import IntegerRange
+from torque_control import settings
 from torque_control.design import Uncertainty
 from torque_control.errors import TorqueControlError
-from torque_control.gains import FieldSpec
-from torque_control.laws import gains_class, law_names
 from torque_control.model import RobotModel
 
-from .param_numbers import Bounds, declare_parameter
+from .param_numbers import declare_parameter, ranges
 
 
 def describe(description: str, read_only: bool = False, lower: float | None = None,
@@ -33,7 +34,7 @@ def describe(description: str, read_only: bool = False, lower: float | None = No
         return ParameterDescriptor(description=description, read_only=read_only, **kw)
     bounds = Bounds(float(lower), float(upper), lower_inclusive)
     return ParameterDescriptor(description=description, read_only=read_only,
-                               floating_point_range=bounds.ranges(),
+                               floating_point_range=ranges(bounds),
                                additional_constraints=bounds.text(), **kw)
 
 
@@ -58,8 +59,8 @@ def declare_robot(node, with_description: bool = False) -> RobotModel:
     return model if tuple(joints) == model.joint_names else _load(robot, xml, list(joints))
 
 
-ROBOT_HELP = "robot name (torque_control.robots: iiwa, panda) or URDF path"
-DESCRIPTION_HELP = "URDF XML; overrides `robot` when set"
+ROBOT_HELP = settings.BY_NAME["robot"].description
+DESCRIPTION_HELP = settings.BY_NAME["robot_description"].description
 JOINTS_HELP = "controlled joints (default: the robot's own)"
 CONFIGURE_TIME = "; read at configure: changes only while unconfigured"
 
@@ -142,25 +143,43 @@ def declare_uncertainty(node) -> Uncertainty:
         raise TorqueControlError(f"uncertainty.{exc}") from None
 
 
-def gain_descriptor(spec: FieldSpec) -> ParameterDescriptor:
-    if spec.choices:
-        return describe(f"{spec.description}; one of {', '.join(spec.choices)}",
-                        spec.read_only, additional_constraints=f"one of {list(spec.choices)}")
-    shape = "scalar or one value per joint" if spec.per_joint else "scalar"
-    rule = Bounds(spec.lower, spec.upper, spec.lower_inclusive).text()
-    return describe(f"{spec.description}; {shape}; {rule}", spec.read_only, spec.lower,
-                    spec.upper, spec.lower_inclusive, dynamic_typing=True)
+def descriptor(setting: settings.Setting) -> ParameterDescriptor:
+    """The ROS descriptor of a core setting: its description with the rule, read only for
+    a setting read at start, the bounds enforced (`param_numbers`), dynamically typed where
+    it takes one value or one per joint."""
+    text = setting.description
+    if setting.when == "configure":
+        text += CONFIGURE_TIME
+    read_only = setting.when == "start"
+    if setting.choices:
+        return describe(f"{text}; one of {', '.join(setting.choices)}", read_only,
+                        additional_constraints=f"one of {list(setting.choices)}")
+    if setting.kind == "int":
+        b = setting.bounds
+        return describe(f"{text}; {b.text()}", read_only, integer_range=[IntegerRange(
+            from_value=int(b.lower), to_value=int(b.upper), step=1)])
+    if setting.bounds is None:
+        return describe(text, read_only)
+    b, per_joint = setting.bounds, setting.kind == "floats"
+    shape = "; scalar or one value per joint" if per_joint else ""
+    return describe(f"{text}{shape}; {b.text()}", read_only, b.lower, b.upper,
+                    b.lower_inclusive, dynamic_typing=per_joint)
+
+
+def parameters(names, defaults: dict | None = None) -> list[tuple]:
+    """(name, default, descriptor) of the named settings; `defaults` for those whose
+    default is the model's. Tuples become lists (ROS arrays)."""
+    out = []
+    for name in names:
+        setting = settings.BY_NAME[name]
+        default = (defaults or {}).get(name, setting.default)
+        out.append((name, list(default) if isinstance(default, tuple) else default,
+                    descriptor(setting)))
+    return out
 
 
 def gain_parameters(defaults: dict) -> list[tuple[str, object, ParameterDescriptor]]:
     """(name, default, descriptor) of every gain of every law in the registry; `defaults`
     {"<law>.<gain>": value} are the model's designed ones (`design.default_values`), one value
     per joint where the gain is per joint (a scalar set later still means every joint)."""
-    out = []
-    for law in law_names():
-        for spec in gains_class(law).field_specs():
-            name = f"{law}.{spec.name}"
-            default = defaults.get(name, spec.default)
-            default = list(default) if isinstance(default, tuple) else default
-            out.append((name, default, gain_descriptor(spec)))
-    return out
+    return parameters([s.name for s in settings.gain_settings()], defaults)

@@ -60,7 +60,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from torque_control.controller import joint_vector
+from torque_control.value_rules import joint_vector
 from torque_control.errors import TorqueControlError
 from torque_control.hold import DEFAULT_DAMPING, DEFAULT_STIFFNESS, Hold
 from torque_control.model import RobotModel

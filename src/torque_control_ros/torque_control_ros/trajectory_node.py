@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 from rclpy.node import Node
-from torque_control.controller import joint_vector
+from torque_control.value_rules import joint_vector
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
 from torque_control.trajectories import Sinusoid, hold, point_to_point, standard_sinusoid
