@@ -1,17 +1,34 @@
-"""docs/controllers.md is what the registry says (regenerate with `make docs`)."""
+"""docs/controllers.md is what the registry says, docs/parameters.md what the settings table
+says (regenerate both with `make docs`)."""
 
 import os
 
+from torque_control import settings
 from torque_control.laws import _catalog, law_names
 
-DOC = os.path.join(os.path.dirname(__file__), "..", "..", "docs", "controllers.md")
+DOCS = os.path.join(os.path.dirname(__file__), "..", "..", "docs")
+
+
+def read(name: str) -> str:
+    with open(os.path.join(DOCS, name), encoding="utf-8") as f:
+        return f.read()
 
 
 def test_controllers_doc_is_generated_from_the_registry():
-    with open(DOC, encoding="utf-8") as f:
-        assert f.read() == _catalog.markdown(), "docs/controllers.md is stale: run `make docs`"
+    assert read("controllers.md") == _catalog.markdown(), \
+        "docs/controllers.md is stale: run `make docs`"
 
 
 def test_every_registered_law_is_documented():
     text = _catalog.markdown()
     assert all(f"## `{name}`" in text for name in law_names())
+
+
+def test_parameters_doc_is_generated_from_the_settings():
+    assert read("parameters.md") == settings.markdown(), \
+        "docs/parameters.md is stale: run `make docs`"
+
+
+def test_every_setting_is_documented_once():
+    text = settings.markdown()
+    assert all(text.count(f"| `{s.name}` |") == 1 for s in settings.CONTROLLER)
