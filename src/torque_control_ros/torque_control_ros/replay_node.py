@@ -244,9 +244,9 @@ def main(args=None) -> int:
         deviation = np.max(np.abs(tau - recorded), axis=0, initial=0.0)
         print("max |live - recorded| torque per joint [N m]")
         print(offline_replay.table(rec.model.joint_names, {"max deviation": deviation}))
-        ok, line = offline_replay.verdict(
+        ok, line = offline_replay.ReplayResult.of_arrays(
             rec.model.joint_names, np.array([node.steps[k].stamp_ns for k in compared]) * 1e-9,
-            tau, recorded, node.tolerance)
+            tau, recorded, node.tolerance).verdict(node.tolerance)
         print(line, flush=True)
         return 0 if ok else 1
 
