@@ -129,8 +129,8 @@ def test_blend_time_1_as_ros2_param_set_sends_it(clients, probe):
 
 
 def test_ranges_say_what_is_enforced(clients, probe):
-    """A rule `> lower` shows no FloatingPointRange (it is inclusive); `>= lower` shows it;
-    both ends refuse or accept exactly as the rule says."""
+    """No descriptor has a FloatingPointRange (rclpy would check it first, with its own
+    message); both ends of every rule refuse or accept exactly as the rule says."""
     client = clients["controller"]
     seen = {"open": 0, "closed": 0}
     for name, (value, d) in parameters(probe, client).items():
@@ -138,13 +138,8 @@ def test_ranges_say_what_is_enforced(clients, probe):
             continue
         op, lower, _and, _le, upper = d.additional_constraints.split()
         lower, upper = float(lower), float(upper)
-        if op == ">":
-            seen["open"] += 1
-            assert not d.floating_point_range, f"{name}: a range would admit {lower}"
-        else:
-            seen["closed"] += 1
-            (r,) = d.floating_point_range
-            assert (r.from_value, r.to_value, r.step) == (lower, upper, 0.0)
+        seen["open" if op == ">" else "closed"] += 1
+        assert not d.floating_point_range, name
         if d.read_only or value.type != ParameterType.PARAMETER_DOUBLE:
             continue
         at_lower = set_one(probe, client, name, lower)

@@ -2,7 +2,6 @@
 specs, a YAML params file, atomic sets, and invalid sets rejected with the core's reason while
 every value stays as it was."""
 
-import math
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -88,12 +87,8 @@ def test_descriptors_come_from_the_gain_specs(controller, probe):
         op = ">=" if spec.lower_inclusive else ">"
         rule = f"{op} {float(spec.lower)!r} and <= {float(spec.upper)!r}"
         assert d.additional_constraints == rule
-        if not spec.lower_inclusive:  # FloatingPointRange is inclusive: it would admit lower
-            assert not d.floating_point_range, d.name
-            continue
-        (r,) = d.floating_point_range
-        assert (r.from_value, r.step) == (spec.lower, 0.0)
-        assert r.to_value == spec.upper or (math.isinf(spec.upper) and math.isinf(r.to_value))
+        # rclpy would check a range first, with its own message: the rule is the callback's
+        assert not d.floating_point_range, d.name
     (law,) = probe.call(DescribeParameters, "/controller/describe_parameters",
                         DescribeParameters.Request(names=["controller_type"])).descriptors
     assert all(name in law.description for name in law_names())

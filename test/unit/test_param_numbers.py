@@ -9,21 +9,15 @@ import math
 from hypothesis import given
 from hypothesis import strategies as st
 from torque_control.value_rules import Bounds
-from torque_control_ros.param_numbers import as_doubles, is_number, ranges
+from torque_control_ros.param_numbers import as_doubles, is_number
 
 finite = st.floats(-1e6, 1e6, allow_nan=False)
 
 
 @given(lower=finite, width=st.floats(0.0, 1e6), inclusive=st.booleans(), inf=st.booleans())
-def test_rule_text_round_trips_and_range_only_when_closed(lower, width, inclusive, inf):
+def test_rule_text_round_trips(lower, width, inclusive, inf):
     bounds = Bounds(lower, math.inf if inf else lower + width, inclusive)
     assert Bounds.parse(bounds.text()) == bounds
-    offered = ranges(bounds)
-    if inclusive:
-        (r,) = offered
-        assert (r.from_value, r.to_value, r.step) == (bounds.lower, bounds.upper, 0.0)
-    else:
-        assert offered == []  # FloatingPointRange is inclusive: it would admit `lower`
 
 
 @given(lower=finite, width=st.floats(0.0, 1e3), inclusive=st.booleans(), x=finite)

@@ -212,8 +212,12 @@ class Controller:
 
     # --- settings -----------------------------------------------------------------------
     def validate(self, changes: dict) -> ControllerSettings:
-        """The settings `changes` would give; raises (with the reason) if they are invalid."""
-        return controller_settings({**self.values, **changes}, self.n, self.gain_limits)
+        """The settings `changes` would give; raises (with the reason) if they are invalid,
+        also where the law they make active cannot be built (e.g. gains so small that no
+        Lyapunov matrix exists for them), so that `apply` cannot fail."""
+        settings = controller_settings({**self.values, **changes}, self.n, self.gain_limits)
+        self._make_law(settings)
+        return settings
 
     def apply(self, changes: dict) -> bool:
         """Validate, then apply all of `changes` from the next step on (nothing if invalid).

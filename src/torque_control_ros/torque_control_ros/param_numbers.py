@@ -9,27 +9,20 @@ and applies parameter overrides at declaration without the pre-set callbacks. So
 - declaration: a dynamically typed probe declaration reads the override as given, then the
   parameter is declared for good with that value as doubles (ignore_override).
 
-Bounds: rclpy's FloatingPointRange is inclusive at both ends (and checks scalar doubles only),
-so a descriptor carries one only for a closed rule `>= lower and <= upper`; every rule is in
-`additional_constraints` ("> 0 and <= 10"), and one on-set callback per node enforces it on
-scalars and on every element of a list, with the same one-line reason as the core's gains.
+Bounds: a descriptor carries no FloatingPointRange. rclpy checks one before any callback, on
+scalar doubles only, with its own message ("out of range Min: ..."), and it cannot say "> 0".
+Every rule is in `additional_constraints` ("> 0.0 and <= 10.0"), and one on-set callback per
+node enforces it on scalars and on every element of a list, with the core's message
+(`torque_control.value_rules.Bounds`), so the node and the offline replay give one reason.
 """
 
 from __future__ import annotations
 
 import weakref
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 from torque_control.value_rules import Bounds
-
-
-def ranges(bounds: Bounds) -> list[FloatingPointRange]:
-    """A FloatingPointRange only where it is the rule (closed at both ends)."""
-    if not bounds.lower_inclusive:
-        return []
-    return [FloatingPointRange(from_value=float(bounds.lower), to_value=float(bounds.upper),
-                               step=0.0)]
 
 
 def is_number(default) -> bool:

@@ -21,20 +21,18 @@ from torque_control.design import Uncertainty
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
 
-from .param_numbers import declare_parameter, ranges
+from .param_numbers import declare_parameter
 
 
 def describe(description: str, read_only: bool = False, lower: float | None = None,
              upper: float = math.inf, lower_inclusive: bool = True,
              **kw) -> ParameterDescriptor:
     """A descriptor; with `lower` the rule `>= lower (> lower) and <= upper` in
-    additional_constraints, enforced on declaration and every set, and a FloatingPointRange
-    only where the rule is closed (see `param_numbers`)."""
+    additional_constraints, enforced on declaration and every set (see `param_numbers`)."""
     if lower is None:
         return ParameterDescriptor(description=description, read_only=read_only, **kw)
     bounds = Bounds(float(lower), float(upper), lower_inclusive)
     return ParameterDescriptor(description=description, read_only=read_only,
-                               floating_point_range=ranges(bounds),
                                additional_constraints=bounds.text(), **kw)
 
 
