@@ -15,158 +15,26 @@ reference the recorder did not get at the end of the file (the stop) is a traili
 command: reported, and replayed when its state is recorded.
 
 Memory is bounded: a step is given out `LAG` steps after it (with what arrived by then),
-so a replay of any length holds a few thousand steps.
+so a replay of any length holds a few thousand steps. The messages are read by
+`recorded_messages`; the steps, losses and figures are `recorded_steps`' types.
 """
 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
 from functools import partial
-from typing import Callable
-
-import numpy as np
 
 from torque_control.errors import TorqueControlError
 
-from .cdr_decode import (Float64ArrayData, JointStateArrays, float64_array_data,
-                         trajectory_point_arrays)
-from .contract import (APPLIED_TOPIC, COMMAND_STATE_LABEL, COMMAND_TOPIC, CONTROLLER,
-                       ERROR_TOPIC, ESTIMATES_TOPIC, EVENTS_TOPIC, FLOAT_ARRAY, JOINT_STATE,
-                       REFERENCE_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC, answered_state_ns,
-                       stamp_ns)
+from .cdr_decode import Float64ArrayData, JointStateArrays
+from .contract import (APPLIED_TOPIC, COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, ESTIMATES_TOPIC,
+                       EVENTS_TOPIC, FLOAT_ARRAY, REFERENCE_TOPIC, STATE_TOPIC,
+                       TRAJECTORY_TOPIC, stamp_ns)
+from .recorded_messages import (Channel, parameter_changes, read_array, read_command,
+                                read_joint_state, read_trajectory)
+from .recorded_steps import Loss, Step, StreamStats  # noqa: F401 (the stream's API)
 
 LAG = 5000  # [steps] a step's late parts are waited for this long (the recorder's backlog)
-
-# rcl_interfaces/ParameterValue type -> field holding the value
-_VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value",
-                 5: "byte_array_value", 6: "bool_array_value", 7: "integer_array_value",
-                 8: "double_array_value", 9: "string_array_value"}
-
-
-def parameter_value(parameter_value):
-    name = _VALUE_FIELDS.get(parameter_value.type)
-    value = getattr(parameter_value, name) if name else None
-    return list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
-
-
-@dataclass(frozen=True)
-class Channel:
-    """What a message's handler knows of its channel: the fallbacks decode with it."""
-    topic: str
-    type: str
-    installed: bool   # its schema is the installed definition (cdr_decode reads it)
-    decoder: Callable  # CDR bytes -> message (mcap_ros2's, or the fast one)
-    arrays: Callable | None = None  # a Float64MultiArray's data (`Float64ArrayData`)
-
-
-def _trajectory(ch: Channel, data: bytes):
-    """The trajectory as the controller node reads it (`cdr_decode.trajectory_point_arrays`:
-    (stamp, joint names, times, positions, velocities, accelerations)), else decoded."""
-    if ch.installed:
-        try:
-            return trajectory_point_arrays(data)
-        except ValueError:
-            pass
-    return ch.decoder(data)
-
-
-def _array(ch: Channel, data: bytes) -> np.ndarray:
-    """A recorded Float64MultiArray's data: read at its offsets (`cdr_decode`) when its schema
-    is the installed one and the bytes parse whole, else decoded."""
-    if ch.installed and ch.type == FLOAT_ARRAY:
-        try:
-            return ch.arrays(data) if ch.arrays is not None else float64_array_data(data)[0]
-        except ValueError:
-            pass
-    return np.asarray(ch.decoder(data).data, dtype=float)
-
-
-_LABEL = COMMAND_STATE_LABEL.encode()
-
-
-def _command(ch: Channel, data: bytes) -> tuple[np.ndarray, int | None]:
-    """A recorded command's torques and the stamp [ns] of the state it answers (its layout's
-    `state_ns:` label; None without one)."""
-    if ch.installed and ch.type == FLOAT_ARRAY:
-        try:
-            values, label = float64_array_data(data, _LABEL)
-            return values, (int(label) if label and label.isdigit() else None)
-        except ValueError:
-            pass
-    msg = ch.decoder(data)
-    return np.asarray(msg.data, dtype=float), answered_state_ns(msg.layout)
-
-
-def _joint_state(ch: Channel, data: bytes, arrays: JointStateArrays) -> tuple:
-    """(stamp [ns], names, position, velocity, effort) of a recorded JointState."""
-    if ch.installed and ch.type == JOINT_STATE:
-        try:
-            return arrays(data)
-        except ValueError:
-            pass
-    msg = ch.decoder(data)
-    return (stamp_ns(msg.header.stamp), tuple(msg.name), np.asarray(msg.position, float),
-            np.asarray(msg.velocity, float), np.asarray(msg.effort, float))
-
-
-def _changes(msg) -> dict:
-    return {p.name: parameter_value(p.value)
-            for p in list(msg.new_parameters) + list(msg.changed_parameters)}
-
-
-@dataclass
-class Step:
-    stamp_ns: int
-    q: np.ndarray | None            # None: a hole (the state is lost, not recoverable)
-    v: np.ndarray | None
-    tau: np.ndarray | None          # recorded command [N m]; None: lost
-    reference: tuple | None         # recorded (q_d, v_d, a_d); None: lost
-    state_data: bytes | None        # the recorded JointState (CDR); None: rebuilt or lost
-    # before this step: ("trajectory", msg, CDR), ("parameters", {name: value}, None) from
-    # /parameter_events (placed by the replay), ("applied", {name: value}, None) from the
-    # controller's ~/applied_parameters (exactly here)
-    events: list = field(default_factory=list)
-    estimate_message: object = None  # the recorded pi^ after this step: (Channel, CDR),
-    #                                  decoded on use
-    sequence: int = 0
-
-    @property
-    def estimate(self) -> np.ndarray | None:
-        """The recorded pi^ after this step, or None."""
-        m = self.estimate_message
-        if m is not None and not isinstance(m, np.ndarray):
-            m = self.estimate_message = _array(*m)
-        return m
-
-
-@dataclass
-class Loss:
-    topic: str
-    sequence: int        # the publisher's number of the lost message (= the step)
-    t: float | None      # [s] stamp of the step it belonged to, where known
-    what: str
-
-    def line(self) -> str:
-        at = f"t = {self.t:.3f} s" if self.t is not None else "t unknown"
-        return f"{self.topic} #{self.sequence} ({at}): {self.what}"
-
-
-@dataclass
-class StreamStats:
-    steps: int = 0
-    reconstructed: int = 0       # states rebuilt from the tracking error
-    inferred: int = 0            # steps whose reference was lost, state found by stamp
-    holes: int = 0               # steps without any state
-    trailing: int = 0            # commands at the end whose reference was not recorded
-    losses: list = field(default_factory=list)
-    references: int = 0
-
-    @property
-    def unpaired(self) -> int:
-        """Commands or references recorded without their companion."""
-        return sum(1 for loss in self.losses if loss.topic in (COMMAND_TOPIC,
-                                                               REFERENCE_TOPIC))
 
 
 class StepStream:
@@ -229,7 +97,7 @@ class StepStream:
         return partial(take, Channel(topic, msg_type, installed, decoder, arrays))
 
     def _on_state(self, ch, sequence, log_time, publish_time, data):
-        stamp, names, position, velocity, _ = _joint_state(ch, data, self._state_arrays)
+        stamp, names, position, velocity, _ = read_joint_state(ch, data, self._state_arrays)
         if not len(position) == len(velocity) == len(names):
             return ()
         if names != self._order[0]:
@@ -252,7 +120,7 @@ class StepStream:
     def _on_command(self, ch, sequence, log_time, publish_time, data):
         if self.next is not None and sequence < self.next:
             return ()
-        tau, answered = _command(ch, data) if self.decimated else (_array(ch, data), None)
+        tau, answered = read_command(ch, data) if self.decimated else (read_array(ch, data), None)
         self.commands[sequence] = (tau, publish_time, self.pending, answered)
         self.pending = []
         return self._seen(sequence)
@@ -260,7 +128,7 @@ class StepStream:
     def _on_reference(self, ch, sequence, log_time, publish_time, data):
         if self.next is not None and sequence < self.next:
             return ()
-        stamp, _, q_d, v_d, a_d = _joint_state(ch, data, self._reference_arrays)
+        stamp, _, q_d, v_d, a_d = read_joint_state(ch, data, self._reference_arrays)
         self.stats.references += 1
         if self.decimated:
             self.by_stamp[stamp] = ((stamp, q_d, v_d, a_d), sequence)
@@ -281,7 +149,7 @@ class StepStream:
         return ()
 
     def _on_trajectory(self, ch, sequence, log_time, publish_time, data):
-        event = ("trajectory", _trajectory(ch, data), data)
+        event = ("trajectory", read_trajectory(ch, data), data)
         if not self.trajectory_seen and not self.emitted:
             self.head.append(event)  # the first one reached the controller first
         else:
@@ -291,14 +159,14 @@ class StepStream:
 
     def _on_applied(self, ch, sequence, log_time, publish_time, data):
         msg = ch.decoder(data)
-        self.applied.append((stamp_ns(msg.stamp), _changes(msg)))
+        self.applied.append((stamp_ns(msg.stamp), parameter_changes(msg)))
         return self._ready()
 
     def _on_parameter_event(self, ch, sequence, log_time, publish_time, data):
         if log_time > self.snapshot_ns:
             msg = ch.decoder(data)
             if msg.node == "/" + CONTROLLER:
-                self.pending.append(("parameters", _changes(msg), None))
+                self.pending.append(("parameters", parameter_changes(msg), None))
         return self._ready()
 
     def finish(self):
@@ -406,7 +274,7 @@ class StepStream:
             if reference is None and references_every_step:
                 stats.inferred += 1
         elif reference is not None and error is not None:
-            error = _array(*error)
+            error = read_array(*error)
             q, v = reference[1] - error[:self.n], reference[2] - error[self.n:]
             stats.reconstructed += 1
         if trailing and q is None:
