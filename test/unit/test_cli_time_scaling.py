@@ -38,8 +38,9 @@ def test_limits_retimes_and_reports_the_stretch():
     table = _sim("--duration", "1", "--time-scaling", "limits", "--time-scaling-margin",
                  "0.95")
     assert table.returncode == 0, table.stderr
-    assert (f"time scaling: stretch {summary['stretch']:.3g} (1 s -> "
-            f"{summary['retimed_duration']:.3g} s), torque margin 0.95") in table.stdout
+    assert (f"time scaling: stretch {summary['stretch']:.3g} (1.0 s -> "
+            f"{summary['retimed_duration']:.1f} s), torque margin 0.95") in table.stdout
+    assert summary["time_scaling_summary"] in table.stdout
 
 
 def test_none_is_the_default_and_reports_no_stretch():

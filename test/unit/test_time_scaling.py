@@ -151,7 +151,8 @@ def test_infeasible_at_rest_names_the_joint_and_the_point(iiwa_saturation):
 @pytest.mark.parametrize("margin", [0.0, -0.5, 1.2, float("nan"), "high", True, None])
 def test_bad_margin_is_refused(iiwa_saturation, margin):
     model = iiwa_saturation.nominal
-    with pytest.raises(TorqueControlError, match=r"torque margin must be in \(0, 1\]"):
+    with pytest.raises(TorqueControlError,
+                       match=r"time_scaling.torque_margin: must be in \(0, 1\]"):
         retime(standard_sinusoid(model, 1.0), model, margin=margin)
 
 

@@ -62,6 +62,11 @@ class Retimed:
         """[s] of one retimed period (None: not periodic)."""
         return float(self._times[-1]) if self.period is not None else None
 
+    def summary(self) -> str:
+        """The one line the node logs and `sim` prints."""
+        return (f"time scaling: stretch {self.stretch:.3g} ({self.original_duration:.1f} s -> "
+                f"{self.duration:.1f} s), torque margin {self.margin:g}")
+
     def path_time(self, t: float) -> float:
         """s(t): the path time [s] the retimed motion is at, at its time t [s]."""
         return _path_state(self, t)[0]
@@ -288,7 +293,7 @@ def _margin(margin) -> float:
     except (TypeError, ValueError):
         value = float("nan")
     if not (0.0 < value <= 1.0) or isinstance(margin, bool):
-        raise TorqueControlError(f"time scaling torque margin must be in (0, 1], got {margin!r}")
+        raise TorqueControlError(f"time_scaling.torque_margin: must be in (0, 1], got {margin!r}")
     return value
 
 

@@ -15,6 +15,8 @@ recorder drains what is in flight, the others wait for its acknowledgements. A r
 ends on a full disk ends the recording only: the run goes on, and bringup reports it at the
 end (exit code 1). Exit code 0 only if every node ran to the end and exited with 0.
 The children run in their own process groups with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
+`--time-scaling` and `--time-scaling-margin` are the trajectory node's `time_scaling` and
+`time_scaling.torque_margin` (over the config's).
 """
 
 from __future__ import annotations
@@ -28,9 +30,10 @@ import time
 
 import numpy as np
 from torque_control.errors import TorqueControlError
+from torque_control.time_scaling import TIME_SCALINGS
 
 from torque_control_runs import contract, params_file
-from torque_control_runs.cli_args import number, output_file
+from torque_control_runs.cli_args import choice, number, output_file
 
 from ..param_check import ALLOW_UNKNOWN
 
@@ -59,6 +62,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--allow-unknown", action="store_true",
                         help="warn about unknown node or parameter names in the config "
                              "instead of refusing it")
+    parser.add_argument("--time-scaling", metavar="NAME", type=choice("time scaling",
+                                                                      TIME_SCALINGS),
+                        help="the trajectory node's time_scaling: none, or limits (retimed "
+                             "within the margin x its torque_limits; default: the config's)")
+    parser.add_argument("--time-scaling-margin", metavar="M",
+                        type=number(0.0, 1.0, lower_inclusive=False),
+                        help="the trajectory node's time_scaling.torque_margin, in (0, 1]")
 
 
 def run(args) -> int:
@@ -84,7 +94,9 @@ def run(args) -> int:
             print(f"bringup: recording into {output}", flush=True)
         handshake = ("-p", "wait_for_recorder:=true") if record else ()
         for name in NODES:
-            children[name] = _start(os.path.join(lib, name), config, *handshake, *allow)
+            extra = _time_scaling(args) if name == "trajectory" else ()
+            children[name] = _start(os.path.join(lib, name), config, *handshake, *allow,
+                                    *extra)
         print("bringup: started " + ", ".join(f"{n} (pid {p.pid})"
                                               for n, p in children.items()), flush=True)
         died = _exited(children) or _watch(probe, children, args.duration, stop)
@@ -113,6 +125,14 @@ def run(args) -> int:
               f"up to the cut: {output})", flush=True)
         return 1
     return 1 if died or any(codes.values()) else 0
+
+
+def _time_scaling(args) -> tuple[str, ...]:
+    """The trajectory node's `-p` overrides of --time-scaling, --time-scaling-margin."""
+    out = ("-p", f"time_scaling:={args.time_scaling}") if args.time_scaling else ()
+    if args.time_scaling_margin is not None:
+        out += ("-p", f"time_scaling.torque_margin:={args.time_scaling_margin!r}")
+    return out
 
 
 def _check_config(path: str, allow_unknown: bool) -> None:

@@ -112,7 +112,8 @@ def _stretch(retimed) -> dict:
     if retimed is None:
         return {}
     return dict(stretch=retimed.stretch, path_duration=retimed.original_duration,
-                retimed_duration=retimed.duration, torque_margin=retimed.margin)
+                retimed_duration=retimed.duration, torque_margin=retimed.margin,
+                time_scaling_summary=retimed.summary())
 
 
 def joint_names(text: str) -> list[str]:
@@ -139,9 +140,7 @@ def format_table(summary: dict, model) -> str:
              f"{summary['duration']:g} s{qp}; standard motion at {summary['motion_scale']:.3g} "
              f"of its size, payload {summary['payload_mass']:.3g} kg)"]
     if "stretch" in summary:
-        lines.append(f"time scaling: stretch {summary['stretch']:.3g} "
-                     f"({summary['path_duration']:g} s -> {summary['retimed_duration']:.3g} s), "
-                     f"torque margin {summary['torque_margin']:g}")
+        lines.append(summary["time_scaling_summary"])
     lines.append("")
     header = f"{'joint':<26}" + "".join(f"{i + 1:>10}" for i in range(model.n))
     lines.append(header)
