@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 from rclpy.parameter import Parameter, parameter_value_to_python
 from ros_testing import STARTUP_TIMEOUT
 from torque_control import settings
@@ -76,3 +76,11 @@ def test_node_and_core_agree_at_every_bound(controller, probe, setting):
             assert node_answer == (False, rule)
         if node_answer[0]:  # put it back, for the next probe and the next setting
             assert node_set(probe, setting.name, original) == (True, "")
+
+
+def test_the_node_declares_the_settings_table(controller, probe):
+    """Every parameter the node has is in the table or its short list of others: the table
+    is the one place `sim --params-file` and the docs learn the names from."""
+    names = set(probe.call(ListParameters, "/controller/list_parameters",
+                           ListParameters.Request()).result.names)
+    assert names == {*settings.BY_NAME, *settings.OTHER_NODE_PARAMETERS}

@@ -164,6 +164,12 @@ CONTROLLER: tuple[Setting, ...] = (
 ) + gain_settings()
 
 BY_NAME = {s.name: s for s in CONTROLLER}
+# The controller node's other parameters: declared by rclpy itself, the process's scheduling
+# and executor (`torque_control_ros`), and what the default gains are designed for.
+OTHER_NODE_PARAMETERS = ("use_sim_time", "start_type_description_service", "executor",
+                         "scheduling.fifo_priority", "scheduling.cpus",
+                         "uncertainty.payload_mass", "uncertainty.payload_com",
+                         "uncertainty.inertia_scale")
 # The values `Controller` takes from the settings (the rest are the node's)
 CORE = ("controller_type", "torque_qp.enabled", "torque_qp.weighting", "torque_qp.solver",
         "torque_limits", "blend_time", "state_guard.position_margin",

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 import numpy as np
 
+from torque_control import settings
 from torque_control.errors import TorqueControlError
 from torque_control.laws import law_class, law_names
 from torque_control.model import RobotModel
@@ -17,6 +19,7 @@ from torque_control.trajectories import motion_scale
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import build_scenario, scenario_names
 
+from torque_control_runs import sim_settings
 from torque_control_runs.cli_args import (MAX_SEED, MAX_SIM_DURATION, MIN_SIM_DURATION, choice,
                                           integer, number, output_file)
 
@@ -49,9 +52,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--torque-qp", metavar="WEIGHTING", type=choice("weighting", WEIGHTINGS),
                         help="optimise the torque within the limits after the law: "
                              f"{', '.join(WEIGHTINGS)} (default: none, the actuators clip)")
-    parser.add_argument("--qp-solver", default="dual", metavar="SOLVER",
-                        type=choice("QP solver", SOLVERS),
-                        help="torque QP solver: primal (OSQP) or dual (default: %(default)s)")
+    parser.add_argument("--qp-solver", metavar="SOLVER", type=choice("QP solver", SOLVERS),
+                        help="torque QP solver: primal (OSQP) or dual (default: "
+                             f"{settings.BY_NAME['torque_qp.solver'].default})")
     parser.add_argument("--time-scaling", default="none", metavar="NAME",
                         type=choice("time scaling", TIME_SCALINGS),
                         help="limits: retime the motion along its path (TOPP-RA) so that the "
@@ -64,6 +67,7 @@ def add_arguments(parser) -> None:
                              f"{DEFAULT_TORQUE_MARGIN:g})")
     parser.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
                         help="seed of the scenario's random parts (default: %(default)s)")
+    sim_settings.add_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON")
     parser.add_argument("--record", metavar="RUN.mcap",
                         help="also write the run as the ROS nodes' recording (MCAP), for "
@@ -81,8 +85,13 @@ def run(args) -> int:
     robot = args.robot if args.joints is None and not args.xacro_arg else \
         RobotModel.from_urdf(args.robot, args.joints, xacro_args=dict(args.xacro_arg))
     scenario = build_scenario(args.scenario, robot, args.seed, args.payload_mass)
-    sim_run = prepare_run(args.controller, scenario, args.duration, args.torque_qp,
-                          args.qp_solver, time_scaling=args.time_scaling, torque_margin=margin)
+    chosen = sim_settings.resolve(args, scenario.nominal, scenario.torque_limits)
+    if chosen.ignored:
+        print(f"sim: note: {args.params_file}: not used by sim: {', '.join(chosen.ignored)}",
+              file=sys.stderr)
+    sim_run = prepare_run(chosen.controller, scenario, args.duration, chosen.torque_qp,
+                          chosen.qp_solver, time_scaling=args.time_scaling,
+                          torque_margin=margin, **chosen.gains)
     try:
         result = sim_run.simulate()
     finally:
@@ -93,8 +102,8 @@ def run(args) -> int:
         record_simulation(args.record, result, sim_run.law, sim_run.trajectory,
                           robot=args.robot, scenario=args.scenario, seed=args.seed,
                           torque_limits=scenario.torque_limits, torque_qp=sim_run.torque_qp)
-    summary = dict(controller=args.controller, scenario=args.scenario, robot=args.robot,
-                   torque_qp=args.torque_qp, seed=args.seed,
+    summary = dict(controller=chosen.controller, scenario=args.scenario, robot=args.robot,
+                   torque_qp=chosen.torque_qp, seed=args.seed,
                    # the motion and payload sized to the arm (`standard_sinusoid`, `payload_mass`)
                    motion_scale=motion_scale(scenario.nominal),
                    payload_mass=float(max(scenario.uncertainty.payload_mass)),
