@@ -77,7 +77,7 @@ from torque_control.state_guard import StateRejected, default_margin
 from torque_control_runs import array_layouts, cdr_templates, contract
 
 from . import node_runtime, scheduling
-from .plant_status import CriticalPath
+from .critical_path import CriticalPath
 from .controller_status import ControllerStatus
 from .conversions import JointStateReader, command_order, set_stamp
 from .newest_state import NEWEST_STATE_QOS, SkippedStates

@@ -51,7 +51,6 @@ and logged at most once a second; the totals are logged at exit.
 from __future__ import annotations
 
 import os
-import threading
 import time
 
 import numpy as np
@@ -62,38 +61,37 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from torque_control.value_rules import joint_vector
 from torque_control.errors import TorqueControlError
-from torque_control.hold import DEFAULT_DAMPING, DEFAULT_STIFFNESS, Hold
-from torque_control.model import RobotModel
+from torque_control.hold import Hold
 from torque_control_sim.plant import PyBulletPlant
 from torque_control_runs import cdr_templates, contract
-from torque_control_sim.scenarios import build_scenario, scenario_names
+from torque_control_sim.scenarios import build_scenario
 
 from . import node_runtime, plant_status, scheduling
 from .conversions import read_command
-from .params import declare, declare_robot, describe
+from .critical_path import CriticalPath
+from .params import declare_robot
+from .plant_parameters import declare_plant, declare_torque_limits
+from .plant_realtime import RealtimeSteps
 from .robot_state import RobotStatePublisher
 
-MODES = ("realtime", "lockstep")
-STALE_COMMAND = ("wait", "hold")  # realtime: what a step whose command is too old does
 LOCKSTEP_RESEND_PERIOD = 0.05  # [s] wall time
 STATUS_PERIOD = 1.0  # [s] wall, /diagnostics
 
 
-class PlantNode(Node):
+class PlantNode(RealtimeSteps, Node):
+    """The node: parameters (`plant_parameters`), the lockstep hot path (command in ->
+    step -> /joint_states), the realtime schedule (`plant_realtime`), the 1 Hz status."""
+
     def __init__(self):
         super().__init__("plant")
         self.executor_name = node_runtime.declare_executor(self)
         self.scheduling = scheduling.declare(self)  # applied before rclpy.init
         model = declare_robot(self)
-        p = self._declare(model)
-        if p["mode"] not in MODES:
-            raise TorqueControlError(f"mode: unknown {p['mode']!r}; use one of {MODES}")
+        p = declare_plant(self, model)
         scenario = build_scenario(p["scenario"], model, p["seed"])
         self.nominal = scenario.nominal
         self.n = model.n
-        limits = declare(self, [("torque_limits", scenario.torque_limits.tolist(), describe(
-            "actuator limits [N m] the applied torque is clipped to, 1 or n values (default: "
-            "the scenario's)", read_only=True, dynamic_typing=True))])["torque_limits"]
+        limits = declare_torque_limits(self, scenario)
         self.plant = PyBulletPlant(scenario.truth, p["dt"],
                                    joint_vector("torque_limits", limits, self.n),
                                    scenario.friction, scenario.disturbance, p["gui"],
@@ -105,14 +103,7 @@ class PlantNode(Node):
                          self.plant.torque_limits)
         self.command_timeout = p["command_timeout"]
         self.max_catch_up = p["max_catch_up"]
-        if isinstance(self.max_catch_up, bool) or not isinstance(self.max_catch_up, int) or \
-                self.max_catch_up < 1:
-            raise TorqueControlError(f"max_catch_up: expected an integer >= 1, got "
-                                     f"{self.max_catch_up!r}")
         self.command_max_age_ns = contract.seconds_to_ns(p["command_max_age"])
-        if p["stale_command"] not in STALE_COMMAND:
-            raise TorqueControlError(f"stale_command: unknown {p['stale_command']!r}; use one "
-                                     f"of {STALE_COMMAND}")
         self.wait_for_answer = p["stale_command"] == "wait"
         self.max_wait = p["max_wait"]
         self.lockstep = p["mode"] == "lockstep"
@@ -141,25 +132,12 @@ class PlantNode(Node):
                        "waited": 0}
         self.lockstep_steps = 0
         self._command_in = None  # when the command being stepped came (lockstep)
-        self.critical = plant_status.CriticalPath()
+        self.critical = CriticalPath()
         self.last_publish = time.perf_counter()
         if self.lockstep:
             self.create_timer(LOCKSTEP_RESEND_PERIOD / 2, self.resend_if_unanswered)
         else:
-            self.dt = p["dt"]
-            self.steps_due_from = None  # the wall-clock schedule: step k at + k dt
-            self.steps_taken = 0
-            self.schedule = plant_status.Schedule(self.dt)  # measured by the plant itself
-            self._command_lock = threading.Lock()  # on_command (executor) vs the steps
-            self._answered = threading.Event()  # a command came (wakes a waiting step)
-            self._waiting = False  # the next step waits for an answer (counted once)
-            self._wait_started = 0.0
-            self._wait_ran_out = False  # holds, not waits, until a fresh command is applied
-            self._stop = threading.Event()
-            self._stepper = threading.Thread(target=self._run_schedule, name="plant steps",
-                                             daemon=True)
-            self._step_error = None
-            self.create_timer(0.1, self._check_steps)
+            self.start_schedule(p["dt"])
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC,
                                                      10)
         self.create_timer(STATUS_PERIOD, self.publish_status)
@@ -174,63 +152,6 @@ class PlantNode(Node):
             self._stepper.start()
         if not self.lockstep:
             self.publish_state()
-
-    def _declare(self, model: RobotModel) -> dict:
-        ro = dict(read_only=True)
-        return declare(self, [
-            ("scenario", "nominal",
-             describe(f"truth vs nominal model: {', '.join(scenario_names())}", **ro)),
-            ("seed", 0, describe("seed of the scenario's random parts", **ro)),
-            ("dt", 1e-3, describe("simulation step [s]", lower=1e-5, upper=0.1, **ro)),
-            ("mode", "realtime", describe(f"stepping: {', '.join(MODES)}", **ro)),
-            ("gui", False, describe("open the PyBullet GUI", **ro)),
-            ("mesh_search_paths", "", describe(
-                "gui: where package://PKG/... meshes are looked for first, as PKG/... (paths "
-                "separated by ':'; then the ament index and ROS_PACKAGE_PATH). Without the "
-                "GUI the plant loads no geometry", **ro)),
-            ("command_topic", contract.COMMAND_TOPIC,
-             describe("effort command topic (Float64MultiArray in joints order)", **ro)),
-            ("command_timeout", 0.05, describe(
-                "no command for this long [s] (wall) -> hold: gravity compensation + damping",
-                lower=1e-3, upper=10.0, **ro)),
-            ("command_max_age", 0.005, describe(
-                "realtime: a command answering a state older than this (sim time) [s] than "
-                "the step's is not applied (see stale_command)", lower=0.0, upper=10.0, **ro)),
-            ("stale_command", "wait", describe(
-                "realtime, a step whose command is older than command_max_age: wait (sim "
-                "time waits for the answer, up to max_wait) or hold (at once; "
-                "sim time keeps to the wall clock)", **ro)),
-            ("max_wait", 0.5, describe(
-                "realtime, stale_command wait: the longest a step waits for a late answer "
-                "[s] (wall; then the steps hold until a fresh command is applied). Longer "
-                "than command_timeout: the arm does not move while sim time waits, and a "
-                "hold entered at speed kicks it",
-                lower=1e-3, upper=10.0, **ro)),
-            ("hold_stiffness", DEFAULT_STIFFNESS, describe(
-                "hold: tau = g(q) + M(q) (hold_stiffness (q_h - q) - hold_damping v) [1/s^2] "
-                "around the position where the hold started (nominal model)", lower=0.0,
-                upper=1e8, **ro)),
-            ("hold_damping", DEFAULT_DAMPING, describe(
-                "hold: the velocity gain [1/s] (see hold_stiffness); the hold's sampled loop "
-                "must be stable at dt", lower=0.0, upper=1e4, **ro)),
-            ("max_catch_up", 1, describe(
-                "realtime: most steps a late tick takes at once to catch up with the wall "
-                "clock (open loop: the controller cannot answer in between); further behind, "
-                "the schedule restarts and sim time falls behind wall time (1: no catch-up)",
-                **ro)),
-            ("wait_for_subscribers", 1, describe(
-                "lockstep: the first state goes out once /joint_states has this many matched "
-                "subscriptions (the controller, and a recorder that should see every step)",
-                **ro)),
-            ("wait_for_recorder", False, describe(
-                "lockstep: the first state goes out once the recorder node is matched on "
-                "/joint_states as well", **ro)),
-            ("initial_positions", model.neutral().tolist(), describe(
-                "q0 [rad], 1 or n values (default: the neutral posture)", dynamic_typing=True,
-                **ro)),
-            ("initial_velocities", [0.0], describe("v0 [rad/s], 1 or n values",
-                                                   dynamic_typing=True, **ro)),
-        ])
 
     # --- stepping -----------------------------------------------------------------------
     def on_command(self, msg: Float64MultiArray) -> None:
@@ -251,11 +172,8 @@ class PlantNode(Node):
         if self.lockstep:
             self.command, self.command_time, self.command_state_ns = (tau, time.monotonic(),
                                                                       state_ns)
-        else:  # the three together: the step thread judges them as one
-            with self._command_lock:
-                self.command, self.command_time, self.command_state_ns = (
-                    tau, time.monotonic(), state_ns)
-            self._answered.set()
+        else:
+            self.take_command(tau, state_ns)
         if self.holding:
             self.holding = False
             self.get_logger().info("commands are back: watchdog hold released")
@@ -264,125 +182,6 @@ class PlantNode(Node):
             self.step(tau)
             self.critical.add(self.last_publish - self._command_in[0],
                               self.last_publish_cpu - self._command_in[1])
-
-    def _run_schedule(self) -> None:
-        """Realtime: the steps on their own thread, asleep until the next step is due
-        (clock_nanosleep), instead of an executor timer, whose callback waits behind the
-        executor's other work (commands, /diagnostics) and its wait set."""
-        try:
-            while not self._stop.is_set():
-                due = (time.monotonic() if self.steps_due_from is None else
-                       self.steps_due_from + self.steps_taken * self.dt)
-                delay = due - time.monotonic()
-                if delay > 0.0:
-                    time.sleep(delay)
-                with self._command_lock:
-                    self._answered.clear()
-                    waiting = self._waits()
-                    if not waiting:
-                        self.realtime_tick()
-                if waiting:  # until the answer comes, or a step later to look again
-                    self._answered.wait(self.dt)
-        except Exception as exc:  # raised in the executor (`_check_steps`) unless stopping
-            if self.context.ok() and not self._stop.is_set():
-                self._step_error = exc
-
-    def _check_steps(self) -> None:
-        if self._step_error is not None:
-            raise self._step_error
-
-    def _waits(self) -> bool:
-        """Whether the next step waits for the answer to a newer state (`stale_command`):
-        up to max_wait per wait; after a wait ran out, the steps hold until a fresh command
-        is applied (a controller that keeps answering old states does not stop sim time)."""
-        self.tick_state_ns = self.state_ns
-        if self._wait_ran_out or not (self.wait_for_answer and self._stale()):
-            self._waiting = False
-            return False
-        now = time.monotonic()
-        if self._waiting and now - self._wait_started > self.max_wait:
-            self._waiting, self._wait_ran_out = False, True
-            self.get_logger().warn(f"no answer within max_wait {self.max_wait:g} s: holding "
-                                   "the arm until a fresh command comes")
-            return False
-        if not self._waiting:
-            self._waiting, self._wait_started = True, now
-            self.counts["waited"] += 1
-            if self._wait_log.due():
-                self.get_logger().warn(
-                    f"waiting for the controller: the latest command answers the state of "
-                    f"{(self.state_ns - self.command_state_ns) * 1e-6:.0f} ms ago "
-                    f"(command_max_age {self.command_max_age_ns * 1e-9:g} s); "
-                    f"{self.counts['waited']} of {self.counts['steps']} steps waited so far")
-        return True
-
-    def realtime_tick(self) -> None:
-        """The steps due by now on the wall-clock schedule: one, or after a late wake-up
-        the ones missed while they are at most `max_catch_up` (default 1: none); further
-        behind, the schedule restarts at this tick and sim time falls behind wall time."""
-        # Step k is due at steps_due_from + k dt (the step thread wakes then); a tick before
-        # the next step's due time moves the schedule there, so a step's lateness is its
-        # wake-up's jitter plus the steps before it.
-        now = time.monotonic()
-        if self.steps_due_from is None or now < self.steps_due_from + self.steps_taken * self.dt:
-            self.steps_due_from = now - self.steps_taken * self.dt
-        due = int((now - self.steps_due_from) / self.dt) + 1 - self.steps_taken
-        due_at = self.steps_due_from + self.steps_taken * self.dt  # the next step's
-        if due > self.max_catch_up:  # too far behind: restart the schedule at this tick
-            self.schedule.restart(due - 1)
-            self.steps_due_from = now - self.steps_taken * self.dt
-            due = 1  # its lateness is still taken against when it was due (due_at)
-        # Catch-up steps follow each other at once: the controller cannot answer the states
-        # between them, so a command's age is taken against the state this tick started from
-        self.tick_state_ns = self.state_ns
-        for k in range(due):
-            if k:
-                due_at = self.steps_due_from + self.steps_taken * self.dt
-            self.steps_taken += 1
-            self.realtime_step()
-            self.schedule.step(now - due_at, time.monotonic() - due_at)
-            now = time.monotonic()
-
-    def realtime_step(self) -> None:
-        self.counts["steps"] += 1
-        _, q, v = self.plant.state()
-        why = self._why_hold()
-        if why is None:
-            self.counts["applied"] += 1
-            self.held = None
-            self._wait_ran_out = False
-            self.step(self.command)
-            return
-        self.counts[why] += 1
-        if why == "timeout" and not self.holding:
-            self.holding = True
-            if not self._wait_ran_out:  # (else its warning named the cause)
-                self.get_logger().warn(
-                    f"no command for {self.command_timeout} s: holding the arm (gravity "
-                    f"compensation + stiffness {self.hold.kp:g} 1/s^2, damping "
-                    f"{self.hold.kd:g} 1/s)")
-        elif why == "stale" and self._stale_log.due():
-            self.get_logger().warn(
-                f"holding: the latest command answers the state of "
-                f"{(self.state_ns - self.command_state_ns) * 1e-6:.0f} ms ago (command_max_age"
-                f" {self.command_max_age_ns * 1e-9:g} s); {self.counts['stale']} of "
-                f"{self.counts['steps']} steps held so far")
-        if self.held is None:
-            self.hold.start(q)  # around where the arm is when the hold begins
-        self.held = why
-        self.step(self.hold.torque(q, v))
-
-    def _why_hold(self) -> str | None:
-        """None when the latest command is fresh (see the module docstring), else why not."""
-        if time.monotonic() - self.command_time > self.command_timeout:
-            return "timeout"
-        return "stale" if self._stale() else None
-
-    def _stale(self) -> bool:
-        """The latest command answers a state more than command_max_age older than the
-        tick's."""
-        return self.command_state_ns is not None and not (
-            0 <= self.tick_state_ns - self.command_state_ns <= self.command_max_age_ns)
 
     def resend_if_unanswered(self) -> None:
         if self.waiting_for:  # not started yet: the first answer must not be lost either
@@ -441,8 +240,7 @@ class PlantNode(Node):
         """The last step, before the flush (`node_runtime.run`): a step thread publishing
         on during it blocked there for 2-3 s, and that stall was the run's worst lateness."""
         if not self.lockstep:
-            self._stop.set()
-            self._stepper.join(timeout=1.0)
+            self.stop_schedule()
 
     def destroy_node(self):
         self.quiesce()

@@ -1,5 +1,5 @@
 """The plant's own schedule, measured by the plant (realtime mode), and its 1 Hz
-`/diagnostics` status.
+`/diagnostics` status (the lockstep share of a loop step: `critical_path`).
 
 Step k of the realtime schedule is due at t_0 + k dt (wall, monotonic). Per step:
 - its lateness: when it starts minus when it was due (the schedule's jitter);
@@ -118,31 +118,6 @@ class Schedule:
         self._period_start = now if self._start is not None else None
         self.period.reset()
         return out, bad
-
-
-class CriticalPath:
-    """A node's share of one loop step, per status period: the plant's from a command's
-    arrival to the next state's publish (lockstep), the controller's from a state's arrival
-    to its command's publish; wall time and this thread's CPU time [s]."""
-
-    def __init__(self):
-        self.sum = self.max = self.cpu = 0.0
-        self.n = 0
-
-    def add(self, seconds: float, cpu: float) -> None:
-        self.sum += seconds
-        self.cpu += cpu
-        self.max = max(self.max, seconds)
-        self.n += 1
-
-    def values(self) -> dict:
-        n = max(self.n, 1)
-        out = {"critical path mean [us] (period)": f"{1e6 * self.sum / n:.1f}",
-               "critical path max [us] (period)": f"{1e6 * self.max:.1f}",
-               "critical path CPU mean [us] (period)": f"{1e6 * self.cpu / n:.1f}"}
-        self.sum = self.max = self.cpu = 0.0
-        self.n = 0
-        return out
 
 
 def status(stamp, hardware_id: str, message: str, level: int, values: dict) -> DiagnosticArray:
