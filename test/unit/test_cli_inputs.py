@@ -99,6 +99,9 @@ CASES = {
                                           "mean 'torque_qp.enabled'?)"),
     "replay --set a gain of an unknown law": (["replay", "{good}", "--set", "pd.kp=1"],
                                               "--set pd.kp: unknown parameter"),
+    "replay --set a setting read at configure": (["replay", "{good}", "--set", "robot=panda"],
+                                                  "--set robot: read at configure, not a live "
+                                                  "setting"),
     "report a text file": (["report", "{notes}"], "not an MCAP file"),
     "report random bytes": (["report", "{random}"], "not an MCAP file"),
     "report a corrupted chunk (CRC)": (["report", "{crc}", "--out", "{dir}/r1"],

@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 import yaml
 
+from torque_control import settings
 from torque_control.controller import Controller
 from torque_control.errors import TorqueControlError
 from torque_control.laws import gains_class, law_names
@@ -98,7 +99,7 @@ def parse_overrides(items: list[str], law: str) -> dict:
         if not sep or not key:
             raise TorqueControlError(f"--set {item!r}: expected key=value")
         known = {f"{law}.{s.name}" for s in gains_class(law).field_specs()}
-        name = key if "." in key or key in ("torque_limits",) else f"{law}.{key}"
+        name = key if "." in key or key in settings.BY_NAME else f"{law}.{key}"
         if name.startswith(f"{law}.") and name not in known:
             raise TorqueControlError(f"--set {key}: {law} has no gain {name.split('.', 1)[1]!r}"
                                      f"; gains are {sorted(k.split('.', 1)[1] for k in known)}")

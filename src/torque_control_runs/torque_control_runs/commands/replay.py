@@ -12,9 +12,9 @@ import time
 
 import yaml
 
-from torque_control.controller import DEFAULTS
+from torque_control import settings
 from torque_control.errors import TorqueControlError
-from torque_control.laws import gains_class, law_names
+from torque_control.laws import law_names
 
 from torque_control_runs import offline_replay
 from torque_control_runs.cli_args import MAX_TOLERANCE, choice, load_checked, number, reading
@@ -118,7 +118,8 @@ def _replay(args) -> int:
 
 
 def _numbers(overrides: dict) -> dict:
-    """YAML reads 1e300 and nan as strings; a number is what a user means by them."""
+    """YAML reads 1e300 and nan as strings; a number is what a user means by them, where the
+    setting is a number (`torque_control.settings`)."""
     def number(value):
         if isinstance(value, str):
             try:
@@ -126,17 +127,19 @@ def _numbers(overrides: dict) -> dict:
             except ValueError:
                 return value
         return [number(x) for x in value] if isinstance(value, list) else value
-    return {k: v if k == "controller_type" or k.startswith("torque_qp.") else number(v)
+    kinds = {name: s.kind for name, s in settings.BY_NAME.items()}
+    return {k: number(v) if kinds.get(k) in ("float", "floats") else v
             for k, v in overrides.items()}
 
 
 def _check_names(overrides: dict) -> None:
-    """A `--set` name the controller does not know would be ignored: refuse it, with the
-    closest known one."""
-    known = {*DEFAULTS, "torque_limits", "state_guard.position_margin",
-             *(f"{law}.{spec.name}" for law in law_names()
-               for spec in gains_class(law).field_specs())}
+    """A `--set` name the controller does not take live would be ignored: refuse it, with the
+    closest live one."""
+    live = [name for name, s in settings.BY_NAME.items() if s.when == "live"]
     for name in overrides:
-        if name not in known:
-            raise TorqueControlError(f"--set {name}: unknown parameter{did_you_mean(name, known)}"
+        if name in settings.BY_NAME and name not in live:
+            raise TorqueControlError(f"--set {name}: read at {settings.BY_NAME[name].when}, "
+                                     "not a live setting: no what-if of a replay")
+        if name not in live:
+            raise TorqueControlError(f"--set {name}: unknown parameter{did_you_mean(name, live)}"
                                      "; e.g. blend_time, torque_limits, <law>.<gain>")
