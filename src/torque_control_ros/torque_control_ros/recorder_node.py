@@ -7,7 +7,7 @@ through their parameter services as soon as they are up; later changes are on
 `/parameter_events`. SIGINT/SIGTERM first drain what is still in flight (until the streams
 are quiet for `DRAIN_QUIET`), then finalize the file; after SIGKILL the written chunks stay
 readable (see `torque_control_runs.mcap_writer`). Subscriptions are reliable with a history
-of `_DEPTH` samples, so a recorder that falls behind is caught up by DDS, not dropped.
+of `DEPTH` samples, so a recorder that falls behind is caught up by DDS, not dropped.
 Each message keeps its publisher's sequence number and source time (MCAP `sequence`,
 `publish_time`): the offline replay pairs the controller's streams by them and locates any
 message that is missing. A full disk ends the recording with one line (exit code
@@ -53,7 +53,7 @@ DEFAULT_TOPICS = contract.RECORDED_TOPICS
 DEFAULT_DESCRIBED_NODES = ["controller", "plant", "trajectory"]
 # 10 s at 1 kHz wait in the reader's history instead of being lost (Fast DDS's own cap of
 # 5000 is lifted by node_runtime.use_reader_profile)
-_DEPTH = 10000
+DEPTH = 10000
 # After a stop: the streams are done once no message came for DRAIN_QUIET and their
 # publishers are gone (they wait for this recorder's acknowledgements before they exit, up
 # to node_runtime.FLUSH_TIMEOUT: a sample the recorder missed is sent again meanwhile).
@@ -136,7 +136,7 @@ class Recorder(Node):
             self._hooks[contract.STATE_TOPIC] = self._stamps.take  # a state at its own stamp
         elif self._stamps is not None:  # no states recorded: /clock tells the time
             self._subscribe(contract.CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", QoSProfile(
-                depth=_DEPTH), record=False)
+                depth=DEPTH), record=False)
         self._now = self._clock_ns()
         if contract.TF_TOPIC in missing and contract.STATE_TOPIC in self.wanted:
             derived = DerivedTf(self.writer)
@@ -146,7 +146,7 @@ class Recorder(Node):
         for topic, msg_type in self.wanted.items():
             if msg_type:
                 self._subscribe(topic, msg_type, QoSProfile(
-                    depth=_DEPTH, durability=DurabilityPolicy.TRANSIENT_LOCAL
+                    depth=DEPTH, durability=DurabilityPolicy.TRANSIENT_LOCAL
                     if topic in contract.LATCHED_TOPICS else DurabilityPolicy.VOLATILE))
         self._discovery = self.create_timer(0.05, self._discover)
         self.get_logger().info(f"recording {len(self.wanted)} topics into {output}")
@@ -381,7 +381,7 @@ def _adapted_qos(publishers) -> QoSProfile:
     offers = [p.qos_profile for p in publishers]
     reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offers)
     latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offers)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=_DEPTH,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE if reliable
                       else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched

@@ -54,7 +54,8 @@ def _array(values, layout: dict) -> dict:
     return {"layout": layout, "data": np.asarray(values, float).tolist()}
 
 
-def _trajectory(trajectory, joint_names) -> dict:
+def trajectory_message(trajectory, joint_names) -> dict:
+    """A SampledTrajectory as the JointTrajectory fields `cdr_encode` writes (stamp 0)."""
     points = [{"positions": q.tolist(), "velocities": v.tolist(), "accelerations": a.tolist(),
                "effort": [], "time_from_start": {"sec": s["sec"], "nanosec": s["nanosec"]}}
               for t, q, v, a, s in zip(trajectory.times, trajectory.positions,
@@ -86,7 +87,7 @@ def record_simulation(path: str, result, law, trajectory, *, robot: str, scenari
         w.write(ROBOT_DESCRIPTION_TOPIC,
                 robot_frames.string_message(robot_frames.description_urdf(law.model)), 0)
         w.write_cdr(TF_STATIC_TOPIC, frames.static_cdr(0), 0)
-        w.write(TRAJECTORY_TOPIC, _trajectory(trajectory, names), 0)
+        w.write(TRAJECTORY_TOPIC, trajectory_message(trajectory, names), 0)
         command_layout = array_layouts.layout(array_layouts.command_blocks(names))
         error_layout = array_layouts.layout(array_layouts.error_blocks(names))
         estimate_layout = None if estimates is None else array_layouts.layout(

@@ -27,7 +27,7 @@ from . import array_layouts, run_info
 from .contract import (COMMAND_TOPIC, CONTROLLER, ERROR_TOPIC, ESTIMATES_TOPIC, STATE_TOPIC,
                        TRAJECTORY_TOPIC, command_label, split_ns)
 from .mcap_writer import McapRunWriter
-from .sim_record import TOPICS, _trajectory, controller_parameters
+from .sim_record import TOPICS, controller_parameters, trajectory_message
 
 MOTION = 10.0  # [s] of the standard motion; the rest holds its last point
 
@@ -61,7 +61,7 @@ def write(path: str, seconds: float, law_name: str = "pd_gravity", every: int = 
         for topic in (STATE_TOPIC, COMMAND_TOPIC, "/controller/reference", ERROR_TOPIC,
                       TRAJECTORY_TOPIC) + ((ESTIMATES_TOPIC,) if adaptive else ()):
             w.add_topic(topic, *TOPICS[topic])
-        w.write(TRAJECTORY_TOPIC, _trajectory(trajectory, names), 0)
+        w.write(TRAJECTORY_TOPIC, trajectory_message(trajectory, names), 0)
         command_layout = array_layouts.layout(array_layouts.command_blocks(names))
         command_layout["dim"].append({"label": "", "size": 1, "stride": 1})  # as the node's
         error_layout = array_layouts.layout(array_layouts.error_blocks(names))

@@ -138,12 +138,12 @@ def take() -> None:
     from torque_control_runs.contract import STATE_TOPIC
 
     from torque_control_ros import node_runtime
-    from torque_control_ros.recorder_node import _DEPTH
+    from torque_control_ros.recorder_node import DEPTH
 
     node_runtime.use_reader_profile()
     rclpy.init()
     node = rclpy.create_node("bench_taker")
-    qos = QoSProfile(depth=_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+    qos = QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.RELIABLE)
     subs = [node.create_subscription(cls, t, lambda _: None, qos, raw=True)
             for t, cls in _topic_types().items()]
     taken, checked = 0, time.monotonic()
@@ -195,12 +195,12 @@ def _against_publisher(domain_id: int, seconds: float, reader: list, log) -> dic
 def recorder_run(domain_id: int, seconds: float) -> dict:
     """The recorder node against `publish`: CPU per message over the publishing, published
     vs written per topic."""
-    from .ros_loops import _exe
+    from .transport import executable
 
     folder = tempfile.mkdtemp()
     path = os.path.join(folder, "recorder.mcap")
     with open(os.path.join(folder, "recorder.log"), "w") as log:
-        out = _against_publisher(domain_id, seconds, [_exe("recorder"), "--ros-args", "-p",
+        out = _against_publisher(domain_id, seconds, [executable("recorder"), "--ros-args", "-p",
                                                       f"output:={path}"], log)
     from torque_control_runs.mcap_reader import McapRun
 
@@ -241,10 +241,10 @@ def timed(*cmd) -> dict:
 
 
 def replay_and_report(path: str, sim_seconds: float) -> dict:
-    from .ros_loops import _exe
+    from .transport import executable
 
-    replay = timed(_exe("torque-control"), "replay", path)
-    report = timed(_exe("torque-control"), "report", path, "--out",
+    replay = timed(executable("torque-control"), "replay", path)
+    report = timed(executable("torque-control"), "report", path, "--out",
                    tempfile.mkdtemp(prefix="bench_report_"))
     return {"sim_seconds": sim_seconds, "replay": replay, "report": report,
             "replay_times_real_time": sim_seconds / replay["wall_s"],

@@ -10,24 +10,16 @@ one more reader is one more write on the plant's critical path).
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import tempfile
 import time
 
 import numpy as np
 
-from .transport import peak_rss_mib, pingpong, ros_env, stop
+from .transport import executable, peak_rss_mib, pingpong, ros_env, stop
 
 HEAVY_LAW = "passivity_adaptive"  # the most expensive law without the QP (see section 1)
 QP = ("mass_inverse", "primal")
-
-
-def _exe(name: str) -> str:
-    path = shutil.which(name)
-    if path is None:
-        raise RuntimeError(f"executable {name!r} not on PATH: source scripts/env.sh")
-    return path
 
 
 def _config() -> str:
@@ -68,7 +60,7 @@ class Nodes:
         self.procs = {}
         for name, args in specs.items():
             log = open(os.path.join(self.logs.name, name + ".log"), "w")
-            self.procs[name] = subprocess.Popen([_exe(name)] + args, env=env, stdout=log,
+            self.procs[name] = subprocess.Popen([executable(name)] + args, env=env, stdout=log,
                                                 stderr=subprocess.STDOUT)
 
     def peak_rss(self) -> dict:

@@ -4,8 +4,17 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
+
+
+def executable(name: str) -> str:
+    """The installed executable `name` (a node, `torque-control`) on PATH."""
+    path = shutil.which(name)
+    if path is None:
+        raise RuntimeError(f"executable {name!r} not on PATH: source scripts/env.sh")
+    return path
 
 
 def ros_env(domain_id: int) -> dict:
