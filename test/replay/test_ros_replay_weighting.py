@@ -1,5 +1,5 @@
 """The torque QP's metric switched live through the controller node's parameter service
-(`default` -> `mass_inverse` -> `lyapunov`, computed torque, whose default is lyapunov) on a
+(`default` -> `lyapunov` -> `default`, computed torque, whose default is mass_inverse) on a
 lockstep run whose torque limits the law exceeds, recorded, then replayed offline from the
 file alone to the replay tolerance (1e-9 N m), each change placed where the controller
 stamped it."""
@@ -14,13 +14,13 @@ from torque_control_runs.mcap_reader import McapRun
 # gravity there up to 2.9): the QP is active in each stretch, the arm still held (RMS 0.03
 # rad; tighter limits on joints 2 and 4 lost the arm within 2 s with either metric).
 LIMITS = "[300.0, 300.0, 300.0, 3.5, 300.0, 300.0, 300.0]"
-CHANGES = ((500, "torque_qp.weighting", "mass_inverse"),
-           (1000, "torque_qp.weighting", "lyapunov"))
+CHANGES = ((500, "torque_qp.weighting", "lyapunov"),
+           (1000, "torque_qp.weighting", "default"))
 TOTAL = 1500
 
 
 def test_a_live_metric_switch_replays_offline(processes, tmp_path):
-    assert law_class("computed_torque").default_qp_weighting == "lyapunov"
+    assert law_class("computed_torque").default_qp_weighting == "mass_inverse"
     path = str(tmp_path / "weighting.mcap")
     handshake = ["-p", "wait_for_recorder:=true"]
     plant = processes.start("plant", "--ros-args", "-p", "robot:=iiwa", "-p", "mode:=lockstep",
@@ -43,8 +43,8 @@ def test_a_live_metric_switch_replays_offline(processes, tmp_path):
     applied = [(p.name, p.value.string_value) for m in run.topic("/controller/applied_parameters")
                for p in m.decode().changed_parameters if p.name == "torque_qp.weighting"]
     assert applied == [("torque_qp.weighting", "default"),  # the start values
-                       ("torque_qp.weighting", "mass_inverse"),
-                       ("torque_qp.weighting", "lyapunov")]
+                       ("torque_qp.weighting", "lyapunov"),
+                       ("torque_qp.weighting", "default")]
     recording = offline_replay.load(path)
     steps = recording.steps[:TOTAL]
     assert len(steps) == TOTAL

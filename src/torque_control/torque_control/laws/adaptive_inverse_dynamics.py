@@ -106,7 +106,7 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
 
     name = "adaptive_inverse_dynamics"
     Gains = AdaptiveInverseDynamicsGains
-    default_qp_weighting = "lyapunov"
+    default_qp_weighting = "mass_inverse"  # measured best of the QPs (docs/math.md 7)
     STATE = ("reference_pi", "_zeta", "_a", "_v_prev", "_fallback", "_w_norm", "_Minv_w")
     STATE_PARTS = ("estimate", "prediction")
 

@@ -27,7 +27,7 @@ class ComputedTorque(ControlLaw):
 
     name = "computed_torque"
     Gains = ComputedTorqueGains
-    default_qp_weighting = "lyapunov"
+    default_qp_weighting = "mass_inverse"  # measured best of the QPs (docs/math.md 7)
     STATE = ("_zeta", "_q")
 
     def _configure(self) -> None:

@@ -86,7 +86,7 @@ class RobustInverseDynamics(ControlLaw):
 
     name = "robust_inverse_dynamics"
     Gains = RobustInverseDynamicsGains
-    default_qp_weighting = "lyapunov"
+    default_qp_weighting = "mass_inverse"  # measured best of the QPs (docs/math.md 7)
     STATE = ("_zeta", "_q", "_dy", "_w_norm", "_rho", "_inside")
 
     def _configure(self) -> None:
