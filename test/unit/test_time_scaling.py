@@ -169,6 +169,13 @@ def test_bad_acceleration_limits_are_refused(iiwa_saturation):
         retime(standard_sinusoid(model, 1.0), model, acceleration_limits=[1.0, -1.0])
 
 
+@pytest.mark.parametrize("dt", [0.0, -1e-3, float("nan")])
+def test_bad_sampling_period_is_refused(iiwa_saturation, dt):
+    model = iiwa_saturation.nominal
+    with pytest.raises(TorqueControlError, match=r"sampling period must be > 0 s"):
+        retime(standard_sinusoid(model, 1.0), model, dt=dt)
+
+
 def test_common_period():
     assert common_period(Sinusoid([0.0, 0.0], [1.0, 1.0], [0.2, 0.25], duration=20.0)) == \
         pytest.approx(20.0)

@@ -90,11 +90,13 @@ def retime(trajectory: Trajectory, model, torque_limits=None,
     `acceleration_limits` [rad/s^2] per joint or None (unbounded); `grid_step` [s] of path time.
 
     Raises:
-        TorqueControlError: a margin outside (0, 1], limits of the wrong size or not > 0, a path
-            infeasible even at rest (one line: the joint, the path time, q, the gravity torque
-            vs the bound), or no timing found.
+        TorqueControlError: a margin outside (0, 1], limits of the wrong size or not > 0, dt
+            not > 0, a path infeasible even at rest (one line: the joint, the path time, q,
+            the gravity torque vs the bound), or no timing found.
     """
     margin = _margin(margin)
+    if not dt > 0.0:
+        raise TorqueControlError(f"time scaling: sampling period must be > 0 s, got {dt}")
     n = trajectory.n
     limits = _positive("torque_limits", model.limits.effort if torque_limits is None
                        else torque_limits, n)
@@ -259,8 +261,6 @@ def _path_state(out: Retimed, t: float) -> tuple[float, float, float]:
 
 
 def _sample(out: Retimed, path: _Path, dt: float) -> SampledTrajectory:
-    if not dt > 0.0:
-        raise TorqueControlError(f"sampling period must be > 0 s, got {dt}")
     times = np.arange(int(np.floor(out.duration / dt + 1e-6)) + 1) * dt
     if out.duration - times[-1] > 1e-3 * dt:
         times = np.append(times, out.duration)
