@@ -205,3 +205,45 @@ def test_default_follows_the_law_live(model):
     for k in range(50):  # the gradient is the active law's (and in a blend the new one's)
         tau = c.compute(k * 1_000_000, q, v)
         assert np.all(np.abs(tau) <= 20.0)
+
+
+class CheckedLyapunovQP:
+    """Along a closed loop: the dual solves, the primal solves the same problem alongside,
+    and each step with an active limit checks the bound against mass_inverse (|g^T d*| <=
+    |g^T d_m|, the bracket of the bound being <= 0 there)."""
+
+    def __init__(self, model, limits, law):
+        self.gradient = law.lyapunov_torque_gradient
+        self.dual, self.primal = (TorqueQP(model, "lyapunov", s, -limits, limits,
+                                           gradient=self.gradient) for s in ("dual", "primal"))
+        self.mass_inverse = TorqueQP(model, "mass_inverse", "dual", -limits, limits)
+        self.max_difference = self.max_excess = 0.0
+
+    def solve(self, q, tau_0):
+        tau = self.dual.solve(q, tau_0)
+        self.max_difference = max(self.max_difference,
+                                  float(np.max(np.abs(tau - self.primal.solve(q, tau_0)))))
+        if self.dual.active_limits:
+            g = self.gradient()
+            kept = abs(g @ (tau - tau_0))
+            allowed = abs(g @ (self.mass_inverse.solve(q, tau_0) - tau_0))
+            self.max_excess = max(self.max_excess, (kept - allowed) / (1.0 + allowed))
+        return tau
+
+
+@pytest.mark.parametrize("name", ["computed_torque", "passivity", "pd_gravity"])
+def test_along_a_saturated_run_the_solvers_agree_and_the_bound_holds(name):
+    from torque_control_sim.harness import simulate
+    from torque_control_sim.scenarios import build_scenario
+
+    scenario = build_scenario("saturation")
+    model = scenario.nominal
+    law = make_law(name, model)
+    qp = CheckedLyapunovQP(model, scenario.torque_limits, law)
+    result = simulate(law, scenario.make_plant(), standard_sinusoid(model, 4.0), 4.0,
+                      torque_qp=qp)
+    assert qp.dual.steps_with_active_limits > 100  # the scenario does saturate
+    assert result.metrics.limit_violations == 0
+    assert qp.max_difference < 1e-6
+    assert qp.max_excess < 1e-6
+    assert qp.dual.fallbacks == qp.primal.fallbacks == 0
