@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -54,6 +55,31 @@ class StandInPlant:
 
     def answered(self, stamp: int) -> bool:
         return any(stamp_ns(ref) == stamp for ref in self.references)
+
+
+class HeldStandInPlant(StandInPlant):
+    """The stand-in plant of a controller that holds a posture: with the trajectory topic
+    (latched) and /diagnostics; `start` starts the controller against it."""
+
+    def __init__(self, probe):
+        super().__init__(probe)
+        self.trajectories = probe.node.create_publisher(
+            JointTrajectory, "/controller/joint_trajectory", LATCHED)
+        self.diagnostics = probe.collect(DiagnosticArray, "/diagnostics", EVERY_MESSAGE)
+        self.controller = None
+
+    def start(self, node_processes, params: dict, trajectory: JointTrajectory, send_state):
+        """The controller process with `params`, the trajectory sent, then `send_state()`
+        (which returns the stamp it sent) re-sent, as the lockstep plant does, until the
+        controller answers one: it has the trajectory."""
+        self.controller = node_processes.start("controller", params=params)
+        self.probe.wait_for(lambda: self.states.get_subscription_count() > 0, STARTUP_TIMEOUT,
+                            "the controller's subscription")
+        self.trajectories.publish(trajectory)
+        sent = []
+        self.probe.wait_for(lambda: sent.append(send_state()) or any(
+            self.answered(s) for s in sent[:-1]), STARTUP_TIMEOUT, "a first answer")
+        return self.controller
 
 
 @dataclass

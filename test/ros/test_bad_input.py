@@ -5,15 +5,13 @@ trajectory is rejected with a log line and the previous one stays active."""
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from ros_testing import (EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, StandInPlant, stamp_ns,
-                         status_fields)
+from diagnostic_msgs.msg import DiagnosticStatus
+from ros_testing import HeldStandInPlant, stamp_ns, status_fields
 from sensor_msgs.msg import JointState
 from torque_control.laws import make_law
 from torque_control.model import RobotModel
 from torque_control.trajectories import hold
 from torque_control_ros.conversions import joint_state, trajectory_msg
-from trajectory_msgs.msg import JointTrajectory
 
 STATE_TIMEOUT = 0.5  # [s]
 MODEL = RobotModel.from_urdf("iiwa")
@@ -22,14 +20,8 @@ Q_HOLD = 0.3 * (MODEL.limits.upper + MODEL.limits.lower) + 0.1
 RNG = np.random.default_rng(4)
 
 
-class Plant(StandInPlant):
-    """The stand-in plant, with the trajectory topic and /diagnostics."""
-
-    def __init__(self, probe):
-        super().__init__(probe)
-        self.trajectories = probe.node.create_publisher(
-            JointTrajectory, "/controller/joint_trajectory", LATCHED)
-        self.diagnostics = probe.collect(DiagnosticArray, "/diagnostics", EVERY_MESSAGE)
+class Plant(HeldStandInPlant):
+    """The stand-in plant; `answer` waits for the command and reference of a state."""
 
     def send(self, msg: JointState) -> int:
         return self.publish(msg)
@@ -62,16 +54,11 @@ def random_state():
 
 @pytest.fixture(scope="module")
 def plant(node_processes, probe):
-    controller = node_processes.start("controller", params={
-        "controller_type": "pd_gravity", "state_timeout": STATE_TIMEOUT})
     fake = Plant(probe)
-    probe.wait_for(lambda: fake.states.get_subscription_count() > 0, STARTUP_TIMEOUT,
-                   "the controller's subscription")
-    fake.trajectories.publish(trajectory_msg(hold(Q_HOLD, 5.0), NAMES))
-    sent = []  # re-sent, as the lockstep plant does, until the controller has the trajectory
-    probe.wait_for(lambda: sent.append(fake.send(state(*random_state()))) or any(
-        fake.answered(s) for s in sent[:-1]), STARTUP_TIMEOUT, "a first answer")
-    fake.controller = controller
+    controller = fake.start(node_processes, {"controller_type": "pd_gravity",
+                                             "state_timeout": STATE_TIMEOUT},
+                            trajectory_msg(hold(Q_HOLD, 5.0), NAMES),
+                            lambda: fake.send(state(*random_state())))
     yield fake
     assert node_processes.stop(controller) == 0, node_processes.log(controller)
 

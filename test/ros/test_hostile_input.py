@@ -9,11 +9,10 @@ import time
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from ros_testing import (EVERY_MESSAGE, LATCHED, STARTUP_TIMEOUT, StandInPlant, stamp_ns,
-                         status_fields)
+from ros_testing import EVERY_MESSAGE, HeldStandInPlant, stamp_ns, status_fields
 from std_msgs.msg import Float64MultiArray
 from torque_control.controller import Controller
 from torque_control.model import RobotModel
@@ -21,7 +20,6 @@ from torque_control.state_guard import StateRejected
 from torque_control.trajectories import hold
 from torque_control_ros.conversions import joint_state, read_trajectory, trajectory_msg
 from torque_control_sim.scenarios import build_scenario
-from trajectory_msgs.msg import JointTrajectory
 
 LAW = "passivity_adaptive"
 SCENARIO = build_scenario("nominal", RobotModel.from_urdf("iiwa"))
@@ -32,16 +30,13 @@ RNG = np.random.default_rng(10)
 NS = 1_000_000_000
 
 
-class Plant(StandInPlant):
+class Plant(HeldStandInPlant):
     """The stand-in plant; every state sent is kept (stamp, q, v) for the twin."""
 
     def __init__(self, probe):
         super().__init__(probe)
-        self.trajectories = probe.node.create_publisher(
-            JointTrajectory, "/controller/joint_trajectory", LATCHED)
         self.estimates = probe.collect(Float64MultiArray, "/controller/parameter_estimates",
                                        EVERY_MESSAGE)
-        self.diagnostics = probe.collect(DiagnosticArray, "/diagnostics", EVERY_MESSAGE)
         self.sent = []      # (stamp, q, v) in order
 
     def send(self, q, v, stamp=None) -> int:
@@ -75,19 +70,12 @@ def set_parameters(probe, values: dict):
 
 @pytest.fixture(scope="module")
 def plant(node_processes, probe):
-    controller = node_processes.start("controller", params={
-        "controller_type": LAW, "state_timeout": 30.0})
     fake = Plant(probe)
-    probe.wait_for(lambda: fake.states.get_subscription_count() > 0, STARTUP_TIMEOUT,
-                   "the controller's subscription")
     msg = trajectory_msg(hold(Q_HOLD, 60.0), NAMES)
     fake.trajectory = read_trajectory(msg, MODEL.joint_names, MODEL.limits)[0]
-    fake.trajectories.publish(msg)
-    sent = []  # re-sent, as the lockstep plant does, until the controller has the trajectory
-    probe.wait_for(lambda: sent.append(fake.send(Q_HOLD, np.zeros(7))) or any(
-        fake.answered(s) for s in sent[:-1]), STARTUP_TIMEOUT, "a first answer")
+    controller = fake.start(node_processes, {"controller_type": LAW, "state_timeout": 30.0},
+                            msg, lambda: fake.send(Q_HOLD, np.zeros(7)))
     probe.wait_for(lambda: fake.answered(fake.stamp), 10.0, "the last start-up state")
-    fake.controller = controller
     yield fake
     assert node_processes.stop(controller) == 0, node_processes.log(controller)
 

@@ -1,8 +1,8 @@
 """A received trajectory's intake (issue 10, item 5): `from_points` refuses negative times
 and more than `max_points` points, reads (N, n) arrays as it reads per-point rows; the
 quintic coefficients computed in blocks equal the whole-array formula; the CDR reader of
-`cdr_decode` gives a JointTrajectory's points exactly as rclpy deserializes them, for
-uniform points (strided arrays) and ragged ones (lists)."""
+`cdr_decode` gives a JointTrajectory's points exactly as rclpy deserializes them (strided
+arrays), and refuses a ragged point by its index and field wherever it is."""
 
 import numpy as np
 import pytest
@@ -81,19 +81,27 @@ def message(count, width, with_rates=True, ragged_at=None, frame_id="ab"):
 @pytest.mark.parametrize("count, width, with_rates, ragged_at, frame_id", [
     (5, 7, True, None, "ab"), (6, 7, False, None, "ab"), (1, 7, True, None, ""),
     (2, 3, True, None, "abc"), (3, 3, False, None, "a"), (7, 2, True, None, "abcd"),
-    (6, 1, False, None, "abcd"), (9, 7, True, 4, "ab"), (0, 7, True, None, "")])
+    (6, 1, False, None, "abcd"), (0, 7, True, None, "")])
 def test_the_cdr_reader_gives_the_points_rclpy_gives(count, width, with_rates, ragged_at,
                                                      frame_id):
     msg = message(count, width, with_rates, ragged_at, frame_id)
     stamp, names, times, q, v, a = trajectory_point_arrays(bytes(serialize_message(msg)))
     assert stamp == (3, 5) and names == list(msg.joint_names)
-    assert isinstance(q, np.ndarray) == (ragged_at is None and count > 1)
+    assert all(isinstance(rows, np.ndarray) and len(rows) == count for rows in (q, v, a))
     for k, point in enumerate(msg.points):
         assert times[k] == (point.time_from_start.sec * 10**9
                             + point.time_from_start.nanosec) * 1e-9
         for got, want in ((q, point.positions), (v, point.velocities),
                           (a, point.accelerations)):
             assert_array_equal(np.asarray(got[k]), np.asarray(want))
+
+
+@pytest.mark.parametrize("count, ragged_at", [(9, 4), (9, 8), (9, 1), (9, 2), (3, 2), (2, 1)])
+def test_a_ragged_point_is_refused_by_its_index_wherever_it_is(count, ragged_at):
+    raw = bytes(serialize_message(message(count, 7, ragged_at=ragged_at)))
+    with pytest.raises(TorqueControlError, match=f"trajectory velocities: point {ragged_at} "
+                       "has 1 values, point 0 has 7"):
+        trajectory_point_arrays(raw)
 
 
 def test_the_count_is_checked_before_the_points_are_read():

@@ -11,6 +11,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from torque_control.errors import TorqueControlError
+
 from .msg_definitions import normalize_type
 
 
@@ -302,97 +304,80 @@ def _point_layout(cdr: _Cdr) -> tuple[list, int, int]:
 
 
 def trajectory_point_arrays(data: bytes, check_count=None):
-    """The one JointTrajectory reader (the controller's intake and the replays): see
-    `_trajectory_point_arrays`; bytes cut short raise ValueError."""
+    """The one JointTrajectory reader (the controller's intake and the replays): its CDR
+    bytes as (stamp (sec, nanosec), joint_names, times [s], positions, velocities,
+    accelerations), the last three (N, width) arrays read with strided numpy views (no
+    per-point Python). `check_count(N)` is called with the number of points before they are
+    read (a size limit). Raises TorqueControlError for a ragged point (one whose sizes are
+    not point 0's), ValueError for bytes too short for what they announce (bytes after the
+    last point are ignored: rclpy's serialize_message leaves some)."""
     try:
-        return _trajectory_point_arrays(data, check_count)
+        return _point_arrays(data, check_count)
     except (struct.error, IndexError, UnicodeDecodeError) as exc:
         raise ValueError(f"not a whole JointTrajectory ({exc})") from None
 
 
-def _trajectory_point_arrays(data: bytes, check_count=None):
-    """A JointTrajectory's CDR bytes as (stamp (sec, nanosec), joint_names, times [s],
-    positions, velocities, accelerations): (N, width) arrays when every point has the same
-    sizes (read with strided numpy views: no per-point Python), else lists of arrays (for
-    `from_points` to name the ragged field). `check_count(N)` is called with the number of
-    points before they are read (a size limit). Raises ValueError on bytes too short for
-    what they announce (bytes after the last point are ignored: rclpy's serialize_message
-    leaves some)."""
+def _point_arrays(data: bytes, check_count):
     cdr = _Cdr(data)
     header = _header(cdr)
+    stamp = (header.stamp.sec, header.stamp.nanosec)
     names = [cdr.string() for _ in range(cdr.u32())]
     count = cdr.u32()
     if check_count is not None:
         check_count(count)
     if count == 0:
-        return (header.stamp.sec, header.stamp.nanosec), names, np.zeros(0), [], [], []
-    first = cdr.pos
+        return stamp, names, np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0))
     head = _point_layout(cdr)  # point 0 alone: from point 1 on the layouts repeat
-    rest = count - 1
-    if rest == 0 or len(data) < head[2]:
-        return _sequential_points(data, header, names, count, first)
-    layouts = [_point_layout(cdr)]
-    size1 = layouts[0][2] - head[2]
-    if size1 % 8 and rest > 1:
+    layouts = [_point_layout(cdr)] if count > 1 else []
+    if count > 2 and (layouts[0][2] - head[2]) % 8:
         layouts.append(_point_layout(cdr))  # phases alternate: period of two points
     starts = [head[2]] + ([layouts[0][2]] if len(layouts) == 2 else [])
-    period = layouts[-1][2] - head[2]
+    period = layouts[-1][2] - head[2] if layouts else 0
     buffer = np.frombuffer(data, dtype=np.uint8)
 
     def column(offset, dtype, shape, rows):
         return np.ndarray(shape=(rows, *shape), dtype=dtype, buffer=buffer, offset=offset,
                           strides=(period, *([8] if shape else [])))
 
-    parts = []  # per phase: each field's rows, the times
-    for phase, start in enumerate(starts):
-        rows = len(range(phase, rest, len(starts)))
-        fields, time_at, end = layouts[phase]
+    sizes = [n for _, n, _ in head[0]]
+    phases = [(phase, len(range(phase, count - 1, len(layouts))), layout)
+              for phase, layout in enumerate(layouts)]
+    _refuse_ragged(data, sizes, phases, column, period)
+    for (phase, rows, (_, _, end)), start in zip(phases, starts):
         if start + (rows - 1) * period + (end - start) > len(data):
             raise ValueError("short trajectory")
-        part = {}
-        for name, (count_at, n, data_at) in zip(_POINT_FIELDS, fields):
-            if not np.all(column(count_at, "<u4", (), rows) == n):
-                return _sequential_points(data, header, names, count, first)
-            part[name] = column(data_at, "<f8", (n,), rows)
-        part["sec"] = column(time_at, "<i4", (), rows)
-        part["nanosec"] = column(time_at + 4, "<u4", (), rows)
-        parts.append(part)
-    head_values = _sequential_points(data, header, names, 1, first)
-
-    def merged(name, dtype=float):
-        shapes = {part[name].shape[1:] for part in parts}
-        if len(shapes) != 1:
-            return None
-        out = np.empty((count, *shapes.pop()), dtype=dtype)
-        for phase, part in enumerate(parts):
-            out[1 + phase::len(parts)] = part[name]
-        return out
-
-    arrays = {}
-    for k, name in enumerate(("positions", "velocities", "accelerations")):
-        column_rows, first_row = merged(name), head_values[3 + k][0]
-        if column_rows is None or column_rows.shape[1:] != first_row.shape:
-            return _sequential_points(data, header, names, count, first)
-        column_rows[0] = first_row
-        arrays[name] = column_rows
-    times = (merged("sec", np.int64) * _NS + merged("nanosec", np.int64)) * 1e-9
-    times[0] = head_values[2][0]
-    return ((header.stamp.sec, header.stamp.nanosec), names, times, arrays["positions"],
-            arrays["velocities"], arrays["accelerations"])
-
-
-def _sequential_points(data, header, names, count, first):
-    """Points of different sizes, one at a time (lists of arrays)."""
-    cdr = _Cdr(data)
-    cdr.pos = first
-    columns = {name: [] for name in _POINT_FIELDS}
+    out = {}
+    for k, name in enumerate(_POINT_FIELDS[:3]):
+        rows = np.empty((count, sizes[k]))
+        rows[0] = np.frombuffer(data, "<f8", sizes[k], head[0][k][2])
+        for phase, n_rows, (fields, _, _) in phases:
+            rows[1 + phase::len(phases)] = column(fields[k][2], "<f8", (sizes[k],), n_rows)
+        out[name] = rows
     times = np.empty(count)
-    for k in range(count):
-        for name in _POINT_FIELDS:
-            columns[name].append(np.array(cdr.doubles()))
-        cdr.pos += -(cdr.pos - 4) % 4
-        sec, nanosec = _STAMP.unpack_from(data, cdr.pos)
-        cdr.pos += 8
-        times[k] = (sec * _NS + nanosec) * 1e-9
-    return ((header.stamp.sec, header.stamp.nanosec), names, times, columns["positions"],
-            columns["velocities"], columns["accelerations"])
+    sec, nanosec = _STAMP.unpack_from(data, head[1])
+    times[0] = (sec * _NS + nanosec) * 1e-9
+    for phase, rows, (_, time_at, _) in phases:
+        times[1 + phase::len(phases)] = (column(time_at, "<i4", (), rows).astype(np.int64)
+                                         * _NS + column(time_at + 4, "<u4", (), rows)) * 1e-9
+    return stamp, names, times, out["positions"], out["velocities"], out["accelerations"]
+
+
+def _refuse_ragged(data: bytes, sizes: list, phases: list, column, period: int) -> None:
+    """Raise TorqueControlError naming the first point whose sizes are not point 0's (up to
+    it the layout repeats, so its counts are read where they are)."""
+    first = None
+    for phase, rows, (fields, _, _) in phases:
+        for field, ((count_at, _, _), size) in enumerate(zip(fields, sizes)):
+            room = len(data) - count_at - 4  # the rows whose count is in the bytes
+            readable = min(rows, room // period + 1) if room >= 0 else 0
+            counts = column(count_at, "<u4", (), readable)
+            off = np.flatnonzero(counts != size)
+            if off.size:
+                point = 1 + phase + int(off[0]) * len(phases)
+                if first is None or (point, field) < first[:2]:
+                    first = (point, field, int(counts[off[0]]))
+    if first is not None:
+        point, field, got = first
+        raise TorqueControlError(f"trajectory {_POINT_FIELDS[field]}: point {point} has {got} "
+                                 f"values, point 0 has {sizes[field]} (a ragged point: every "
+                                 "point needs as many as point 0)")
