@@ -247,3 +247,21 @@ def test_along_a_saturated_run_the_solvers_agree_and_the_bound_holds(name):
     assert qp.max_difference < 1e-6
     assert qp.max_excess < 1e-6
     assert qp.dual.fallbacks == qp.primal.fallbacks == 0
+
+
+@pytest.mark.parametrize("name", ["computed_torque", "passivity"])
+def test_sim_torque_qp_default_runs_the_laws_metric(name):
+    """`torque-control sim --torque-qp default`, as a user runs it: the metric is the law's."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "torque_control_ros.cli", "sim", "--controller",
+                          name, "--scenario", "saturation", "--duration", "0.2", "--torque-qp",
+                          "default", "--json"], capture_output=True, text=True, timeout=120,
+                         env=dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"))
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert summary["torque_qp"] == "default"
+    assert summary["qp_metric"] == law_class(name).default_qp_weighting

@@ -111,6 +111,7 @@ def run(args) -> int:
                    **result.metrics.as_dict())
     if sim_run.torque_qp is not None:
         summary["qp_fallbacks"] = int(sim_run.torque_qp.fallbacks)
+        summary["qp_metric"] = sim_run.torque_qp.weighting  # "default" resolved for the law
     print(json.dumps(summary, indent=2) if args.json else format_table(summary,
                                                                     scenario.nominal))
     return 0
@@ -145,6 +146,8 @@ def xacro_arg(text: str) -> tuple[str, str]:
 def format_table(summary: dict, model) -> str:
     """Per-joint errors and torques, then the scalar metrics."""
     qp = f", torque QP {summary['torque_qp']}" if summary["torque_qp"] else ""
+    if summary.get("qp_metric", summary["torque_qp"]) != summary["torque_qp"]:
+        qp += f" ({summary['qp_metric']})"
     lines = [f"{summary['controller']} on {summary['scenario']} ({summary['robot']}, "
              f"{summary['duration']:g} s{qp}; standard motion at {summary['motion_scale']:.3g} "
              f"of its size, payload {summary['payload_mass']:.3g} kg)"]
