@@ -11,6 +11,7 @@ from torque_control import bounds, design
 from torque_control.errors import GainError, TorqueControlError
 from torque_control.gains import Gains, pd_from_frequency
 from torque_control.laws import gains_class, law_names, make_law
+from torque_control.laws._adaptation_gains import MIN_PARAMETER_RANGE
 from torque_control.laws.passivity_robust import PassivityRobustGains
 from torque_control.laws.robust_inverse_dynamics import RobustInverseDynamicsGains
 from torque_control.model import RobotModel
@@ -104,7 +105,7 @@ def test_acceleration_defaults_are_the_bandwidth_per_joint(iiwa):
 def test_robust_defaults_are_the_computed_bound(iiwa):
     unc = design.Uncertainty(inertia_scale=(0.9, 1.1))
     g = design.default_gains(iiwa, "robust_inverse_dynamics", unc)
-    _, v_d, a_d = design._samples(iiwa, None, 1e-3)
+    _, v_d, a_d = design.DesignContext(iiwa).samples
     computed = RobustInverseDynamicsGains.from_uncertainty(
         iiwa, float(np.max(np.linalg.norm(a_d, axis=1))), inertia_scale=(0.9, 1.1),
         velocity_limit=design.VELOCITY_MARGIN * np.max(np.abs(v_d), axis=0))
@@ -125,7 +126,7 @@ def test_adaptation_gains_scale_with_each_body(iiwa, law):
     half_mass = 0.5 * (upper - lower)[::10]
     rate = 1.0 / np.asarray(g.gamma_mass)
     assert_allclose(rate / rate[0], (half_mass / half_mass[0]) ** 2, rtol=1e-9)
-    assert g.payload_mass_max == 3.0 and g.parameter_range == design.MIN_PARAMETER_RANGE
+    assert g.payload_mass_max == 3.0 and g.parameter_range == MIN_PARAMETER_RANGE
 
 
 def test_default_values_are_parameter_values_of_the_model_length(iiwa):

@@ -17,7 +17,7 @@ from .errors import GainError
 from .model import RobotModel
 
 # pinocchio dynamic parameters per body: m, m c (3), Ixx, Ixy, Iyy, Ixz, Iyz, Izz.
-_MASS, _FIRST_MOMENT, _INERTIA_DIAG, _INERTIA_OFF = [0], [1, 2, 3], [4, 6, 9], [5, 7, 8]
+MASS, FIRST_MOMENT, INERTIA_DIAG, INERTIA_OFF = [0], [1, 2, 3], [4, 6, 9], [5, 7, 8]
 PARAMETERS_PER_BODY = 10
 
 
@@ -125,12 +125,12 @@ def parameter_box(pi_0: np.ndarray, relative_range: float, payload_mass_max: flo
     upper = np.maximum((1.0 - relative_range) * pi_0, (1.0 + relative_range) * pi_0)
     last = len(pi_0) - PARAMETERS_PER_BODY
     m, r2 = payload_mass_max, payload_radius ** 2
-    upper[last + np.array(_MASS)] += m
-    lower[last + np.array(_FIRST_MOMENT)] -= m * payload_radius
-    upper[last + np.array(_FIRST_MOMENT)] += m * payload_radius
-    upper[last + np.array(_INERTIA_DIAG)] += m * r2
-    lower[last + np.array(_INERTIA_OFF)] -= 0.5 * m * r2
-    upper[last + np.array(_INERTIA_OFF)] += 0.5 * m * r2
+    upper[last + np.array(MASS)] += m
+    lower[last + np.array(FIRST_MOMENT)] -= m * payload_radius
+    upper[last + np.array(FIRST_MOMENT)] += m * payload_radius
+    upper[last + np.array(INERTIA_DIAG)] += m * r2
+    lower[last + np.array(INERTIA_OFF)] -= 0.5 * m * r2
+    upper[last + np.array(INERTIA_OFF)] += 0.5 * m * r2
     return lower, upper
 
 

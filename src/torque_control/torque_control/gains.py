@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import bounds
 from .errors import GainError
 from .value_rules import Bounds
 
@@ -91,6 +92,17 @@ class Gains:
     def _validate_structure(self, n: int) -> None:
         """Checks across fields (e.g. alpha < 1); subclasses override."""
 
+    @classmethod
+    def design_fields(cls, model, context) -> dict:
+        """The fields this family designs from the model (`design_basis.DesignContext`);
+        each family adds its own to its bases' (cooperatively, through super())."""
+        return {}
+
+    @classmethod
+    def design(cls, model, context) -> "Gains":
+        """The gains designed for `model` (the class defaults where nothing is designed)."""
+        return cls(**cls.design_fields(model, context))
+
     def vector(self, name: str, n: int) -> np.ndarray:
         """A per-joint field as an (n,) array."""
         return np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (n,)).copy()
@@ -137,6 +149,11 @@ class AccelerationPDGains(Gains):
     kp: float | tuple = gain_field(400.0, "Kp = w^2, position gain [1/s^2]")
     kv: float | tuple = gain_field(40.0, "Kv = 2 zeta w, velocity gain [1/s]")
 
+    @classmethod
+    def design_fields(cls, model, context) -> dict:
+        kp, kv = pd_from_frequency(np.full(model.n, context.bandwidth), context.damping)
+        return {**super().design_fields(model, context), "kp": kp, "kv": kv}
+
 
 @dataclass(frozen=True)
 class TorquePDGains(Gains):
@@ -147,3 +164,9 @@ class TorquePDGains(Gains):
 
     kp: float | tuple = gain_field(400.0, "Kp, position gain [N m/rad or N/m]")
     kv: float | tuple = gain_field(40.0, "Kv, velocity gain [N m s/rad or N s/m]")
+
+    @classmethod
+    def design_fields(cls, model, context) -> dict:
+        kp, kv = pd_from_frequency(np.full(model.n, context.bandwidth), context.damping,
+                                   bounds.reference_inertia(model))
+        return {**super().design_fields(model, context), "kp": kp, "kv": kv}

@@ -1,78 +1,18 @@
-"""What the two adaptive laws share: Gamma, the projection box, the consistency certificate
-and the Euler update of pi^."""
+"""What the two adaptive laws share at run time: the projection box, the consistency
+certificate, the Euler update of pi^ and the prediction-error term (their gains and their
+design: `_adaptation_gains`)."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from .. import bounds, inertia_param
 from . import _consistency
+from ._adaptation_gains import AdaptationGains, per_parameter
 from ._consistency import direction
-from ..gains import Gains, gain_field
 from .base import copied_attributes, put_attributes
-
-
-def per_parameter(mass, first_moment, inertia) -> np.ndarray:
-    """(10 per body,) from per-body values of the three kinds (m; m c; inertia entries)."""
-    return np.concatenate([np.repeat([m, c, i], [1, 3, 6])
-                           for m, c, i in zip(mass, first_moment, inertia)])
-
-
-@dataclass(frozen=True)
-class AdaptationGains(Gains):
-    """Gamma = diag per body and kind of parameter (their units differ); rate = Gamma^-1.
-    `design.default_gains` sets Gamma^-1 = gamma S^2 per body (S the box's half widths)."""
-
-    gamma_mass: float | tuple = gain_field(1.0, "Gamma entry of each body's mass; rate 1/Gamma")
-    gamma_first_moment: float | tuple = gain_field(1.0, "Gamma entry of each body's m c")
-    gamma_inertia: float | tuple = gain_field(1.0, "Gamma entry of each body's inertia entries")
-    parameter_range: float = gain_field(0.1, "projection box: each body's parameters within"
-                                        " [1 - f, 1 + f] times the nominal", upper=0.99,
-                                        lower_inclusive=True, per_joint=False)
-    payload_mass_max: float = gain_field(0.0, "projection box: payload at the flange up to"
-                                         " this mass [kg]", lower_inclusive=True,
-                                         per_joint=False)
-    payload_radius: float = gain_field(0.0, "projection box: payload centre of mass within"
-                                       " this distance of the last joint frame [m]",
-                                       lower_inclusive=True, per_joint=False)
-    prediction_rate: float = gain_field(0.0, "beta of the prediction-error term [1/s] (0: "
-                                        "off)", lower_inclusive=True, per_joint=False,
-                                        upper=1000.0)
-    prediction_normalization: float = gain_field(
-        1.0, "nu of the prediction-error term, in units of tr(Y Gamma^-1 Y^T)",
-        per_joint=False)
-
-    @classmethod
-    def adaptation_rate(cls, model, scale: dict, samples, pd_fields: dict) -> float:
-        """gamma of Gamma^-1 = gamma S^2 (Slotine-Li update pi^_dot = Gamma^-1 Y^T r).
-
-        In normalized units theta = S^-1 pi the loop M r_dot + (C + Kv) r = -Y S theta~,
-        theta~_dot = gamma (Y S)^T r is a spring of stiffness gamma (Y S)(Y S)^T on the
-        integral of r: gamma puts the fastest mode of M^-1/2 K M^-1/2 at the adaptation
-        frequency (ADAPTATION_BANDWIDTH w), K the mean of (Y S)(Y S)^T along the motion."""
-        from .. import design
-
-        S = per_parameter(scale["gamma_mass"], scale["gamma_first_moment"],
-                          scale["gamma_inertia"])
-        K = _mean_excitation(model, S, samples)
-        m = bounds.reference_inertia(model)
-        lam = np.linalg.eigvalsh(K / np.sqrt(np.outer(m, m)))[-1]
-        w_a = design.ADAPTATION_BANDWIDTH * design.BANDWIDTH
-        return float(w_a ** 2 / lam)
-
-
-def _mean_excitation(model, S, samples, count: int = 50) -> np.ndarray:
-    """Mean of (Y S)(Y S)^T over `count` points of the motion, Y = Y(q_d, v_d, a_d)."""
-    q, v, a = samples
-    idx = np.linspace(0, len(q) - 1, count).astype(int)
-    K = np.zeros((model.n, model.n))
-    for k in idx:
-        YS = model.regressor(q[k], v[k], a[k]) * S
-        K += YS @ YS.T
-    return K / len(idx)
 
 
 # The consistency margin: each body's Sigma_c (the centre-of-mass part of its pseudo-inertia)

@@ -13,15 +13,15 @@ from ..errors import ModelError
 from ..gains import AccelerationPDGains, gain_field
 from ..lyapunov import lyapunov_matrix
 from . import register
-from ._adaptive import (AdaptationGains, WithParameterEstimate, ParameterEstimate,
-                        PredictionError)
+from ._adaptation_gains import AdaptationGains, mean_excitation, scale_vector
+from ._adaptive import ParameterEstimate, PredictionError, WithParameterEstimate
 from .base import ControlLaw
 
 
 @dataclass(frozen=True)
 class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
     # Gamma, the box, prediction_rate and prediction_normalization are designed per body
-    # (`design.default_gains`, `adaptation_rate`); the class values are placeholders.
+    # (`AdaptationGains.design_fields`, `adaptation_rate`); the class values are placeholders.
     accel_cutoff: float = gain_field(100.0, "cutoff of the low-pass on the differentiated v"
                                      " (the measured a) [rad/s]", per_joint=False)
     max_condition: float = gain_field(1e6, "M^ is used only if positive definite with"
@@ -29,27 +29,17 @@ class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
                                       lower=1.0, per_joint=False)
 
     @classmethod
-    def adaptation_rate(cls, model, scale: dict, samples, pd_fields: dict) -> float:
+    def adaptation_rate(cls, model, scale: dict, samples, pd_fields: dict, w_a: float) -> float:
         """gamma of Gamma^-1 = gamma S^2 for the tracking term Phi^T B^T P zeta: with
         Phi = M^-1 Y the error zeta_dot = A zeta - B Phi S theta~ sees the spring
-        gamma P22 (Phi S)(Phi S)^T; gamma puts its fastest mode at the adaptation frequency.
-        The prediction-error term (normalized, rate beta) does the identification."""
-        from .. import design
-        from ._adaptive import per_parameter
-
-        S = per_parameter(scale["gamma_mass"], scale["gamma_first_moment"],
-                          scale["gamma_inertia"])
-        q, v, a = samples
-        idx = np.linspace(0, len(q) - 1, 50).astype(int)
-        K = np.zeros((model.n, model.n))
-        for k in idx:
-            PhiS = np.linalg.solve(model.mass_matrix(q[k]), model.regressor(q[k], v[k], a[k]) * S)
-            K += PhiS @ PhiS.T / len(idx)
+        gamma P22 (Phi S)(Phi S)^T; gamma puts its fastest mode at the adaptation frequency
+        w_a [rad/s]. The prediction-error term (normalized, rate beta) does the
+        identification."""
+        K = mean_excitation(model, scale_vector(scale), samples, through_mass=True)
         kp = np.asarray(pd_fields["kp"], float)
         kv = np.asarray(pd_fields["kv"], float)
         p22 = np.diag(lyapunov_matrix(kp, kv)[model.n:, model.n:])
         lam = np.linalg.eigvalsh(np.sqrt(np.outer(p22, p22)) * K)[-1]
-        w_a = design.ADAPTATION_BANDWIDTH * design.BANDWIDTH
         return float(w_a ** 2 / lam)
 
 

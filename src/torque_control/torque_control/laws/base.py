@@ -7,6 +7,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..design_basis import DesignContext
 from ..gains import Gains
 from ..model import RobotModel
 
@@ -34,9 +35,7 @@ class ControlLaw:
         self.model = model
         self.n = model.n
         if gains is None:  # designed from this model (exact, no stated uncertainty)
-            from ..design import default_gains
-
-            gains = default_gains(model, self.name)
+            gains = self.Gains.design(model, DesignContext(model))
         self.gains = self._checked(gains)
         self._configure()
         self.reset()

@@ -8,8 +8,8 @@ import numpy as np
 
 from ..gains import TorquePDGains
 from . import register
-from ._adaptive import (AdaptationGains, WithParameterEstimate, ParameterEstimate,
-                        PredictionError)
+from ._adaptation_gains import AdaptationGains
+from ._adaptive import ParameterEstimate, PredictionError, WithParameterEstimate
 from ._slotine_li import SlotineLi
 from .base import ControlLaw
 

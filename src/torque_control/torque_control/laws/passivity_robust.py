@@ -19,6 +19,8 @@ from ._slotine_li import SlotineLi
 from .base import ControlLaw
 from .robust_inverse_dynamics import ROBUST_TERMS
 
+LAYER_MARGIN = 5.0  # eps of the boundary layer, times its stability limit (`design`)
+
 
 @functools.cache
 def _dsygv():
@@ -29,7 +31,7 @@ def _dsygv():
 
 @dataclass(frozen=True)
 class PassivityRobustGains(TorquePDGains):
-    # Designed by `design.default_gains` (`from_uncertainty` of the stated uncertainty).
+    # Designed (`design`) from the stated uncertainty (`from_uncertainty`).
     rho: float = gain_field(0.0, "rho >= ||pi - pi_0||, bound on the parameter error",
                             lower_inclusive=True, per_joint=False)
     robust_term: str = gain_field("implicit", "discretization of rho w/||w||: implicit "
@@ -38,7 +40,7 @@ class PassivityRobustGains(TorquePDGains):
                                   choices=ROBUST_TERMS)
     # Inside the layer (rho/eps) Y Y^T is a gain on r, and lambda_max(M^-1 Y Y^T) reaches 7e5
     # on the iiwa's standard motion: the 1 kHz loop diverged there at rho/eps = 5e-4 and
-    # 1e-3 and held at 3e-4. The design sets eps from the model (`design.default_gains`);
+    # 1e-3 and held at 3e-4. The design sets eps from the model (`design`);
     # this cap is what the implicit term removes.
     eps: float = gain_field(1.0, "boundary layer thickness on ||Y^T r||", per_joint=False)
     eps_floor: ClassVar[float] = 1e-6  # the designed eps when rho = 0 (no robust term)
@@ -52,6 +54,34 @@ class PassivityRobustGains(TorquePDGains):
         lower, upper = bounds.parameter_box(model.pi, parameter_range, payload_mass_max,
                                             payload_radius)
         return cls(rho=bounds.parameter_error_bound(model.pi, lower, upper), **others)
+
+    @classmethod
+    def design(cls, model, context) -> "PassivityRobustGains":
+        """rho from the stated uncertainty's box (`from_uncertainty`); the boundary layer
+        (when chosen) eps = LAYER_MARGIN rho dt max lambda_max(M^-1 Y Y^T) over the joint
+        space (`max_regressor_gain`): a fifth of the per-step stability limit."""
+        unc = context.uncertainty
+        g = cls.from_uncertainty(model, unc.relative_range, max(unc.payload_mass),
+                                 float(np.linalg.norm(unc.payload_com)), period=context.dt,
+                                 **cls.design_fields(model, context))
+        return g.replace(eps=max(g.eps_floor, LAYER_MARGIN * g.rho * context.dt
+                                 * max_regressor_gain(model, context)))
+
+
+def max_regressor_gain(model, context, samples: int = 300) -> float:
+    """max of lambda_max(M^-1 Y Y^T), Y = Y(q, v, v, a) [1/(kg m^2) (N m / unit of pi)^2],
+    over q in the joint limits, |v| up to 1.5 max_t |v_d| and |a| up to max_t |a_d| per joint
+    (not only along the motion: a run that strays meets the rest). Inside passivity
+    robust's boundary layer (rho/eps) Y Y^T is a gain on r, stable per step while
+    dt (rho/eps) lambda_max(M^-1 Y Y^T) < 2."""
+    a_d = context.samples[2]
+    qs, vs = bounds.sample_joint_space(model, samples, 1, context.velocity_range)
+    accs = np.random.default_rng(2).uniform(-1.0, 1.0, qs.shape) * np.max(np.abs(a_d), axis=0)
+    worst = 0.0
+    for q, v, a in zip(qs, vs, accs):
+        F = np.linalg.solve(np.linalg.cholesky(model.mass_matrix(q)), model.regressor(q, v, a))
+        worst = max(worst, float(np.linalg.eigvalsh(F @ F.T)[-1]))
+    return worst
 
 
 @register

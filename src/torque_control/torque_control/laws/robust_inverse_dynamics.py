@@ -25,8 +25,8 @@ def robust_lyapunov_matrix(kp: np.ndarray, kv: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RobustInverseDynamicsGains(AccelerationPDGains):
-    # Designed by `design.default_gains` from the bounds of the stated uncertainty
-    # (`from_uncertainty`); the class defaults are the exact model's (no robust term).
+    # Designed (`design`) from the bounds of the stated uncertainty (`from_uncertainty`);
+    # the class defaults are the exact model's (no robust term).
     rho: float = gain_field(0.0, "constant part of rho, (alpha Q_M + M_M Phi) / (1 - alpha)"
                             " [rad/s^2]", lower_inclusive=True, per_joint=False)
     alpha: float = gain_field(0.0, "alpha >= ||M^-1 M^ - I|| (< 1): weight of the state"
@@ -63,6 +63,20 @@ class RobustInverseDynamicsGains(AccelerationPDGains):
         b = bounds.inverse_dynamics_bounds(model, truths, samples, seed, velocity_limit)
         return cls(rho=b.rho(qdd_max), alpha=b.alpha, mass_model=b.mass_model,
                    mass_scale=b.mass_scale, **others)
+
+    @classmethod
+    def design(cls, model, context) -> "RobustInverseDynamicsGains":
+        """From the bounds of the stated uncertainty (`from_uncertainty`), Q_M = max_t ||a_d||,
+        |v| sampled up to the context's velocity range; the boundary layer (when chosen)
+        eps >= (1 + alpha) rho ||P22|| dt."""
+        unc, (_, _, a_d), n = context.uncertainty, context.samples, model.n
+        g = cls.from_uncertainty(model, float(np.max(np.linalg.norm(a_d, axis=1))),
+                                 unc.payload_mass, unc.payload_com, unc.inertia_scale,
+                                 velocity_limit=context.velocity_range, period=context.dt,
+                                 **cls.design_fields(model, context))
+        p22 = np.linalg.norm(robust_lyapunov_matrix(g.vector("kp", n), g.vector("kv", n))[n:, n:],
+                             2)
+        return g.replace(eps=max(g.eps, (1.0 + g.alpha) * g.rho * p22 * context.dt))
 
 
 @register

@@ -1,0 +1,110 @@
+"""The adaptive laws' gains and their design from the model: the projection box of the
+stated uncertainty, Gamma per body and kind of parameter, the prediction-error term
+(docs/math.md sections 3 and 6; the rules in `torque_control.design`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import bounds
+from ..gains import Gains, gain_field
+
+MIN_PARAMETER_RANGE = 0.1  # adaptive box: each body's parameters within +-10 % at least
+PAYLOAD_RADIUS_FACTOR = 2.0  # adaptive box: payload centre within 2 x the stated distance
+ADAPTATION_BANDWIDTH = 0.5  # adaptation frequency, times w (each law's `adaptation_rate`)
+PREDICTION_RATE = 100.0  # beta [1/s] of the prediction-error term (beta dt < 2)
+
+
+def per_parameter(mass, first_moment, inertia) -> np.ndarray:
+    """(10 per body,) from per-body values of the three kinds (m; m c; inertia entries)."""
+    return np.concatenate([np.repeat([m, c, i], [1, 3, 6])
+                           for m, c, i in zip(mass, first_moment, inertia)])
+
+
+@dataclass(frozen=True)
+class AdaptationGains(Gains):
+    """Gamma = diag per body and kind of parameter (their units differ); rate = Gamma^-1,
+    designed as Gamma^-1 = gamma S^2 per body (S the box's half widths, `design_fields`)."""
+
+    gamma_mass: float | tuple = gain_field(1.0, "Gamma entry of each body's mass; rate 1/Gamma")
+    gamma_first_moment: float | tuple = gain_field(1.0, "Gamma entry of each body's m c")
+    gamma_inertia: float | tuple = gain_field(1.0, "Gamma entry of each body's inertia entries")
+    parameter_range: float = gain_field(0.1, "projection box: each body's parameters within"
+                                        " [1 - f, 1 + f] times the nominal", upper=0.99,
+                                        lower_inclusive=True, per_joint=False)
+    payload_mass_max: float = gain_field(0.0, "projection box: payload at the flange up to"
+                                         " this mass [kg]", lower_inclusive=True,
+                                         per_joint=False)
+    payload_radius: float = gain_field(0.0, "projection box: payload centre of mass within"
+                                       " this distance of the last joint frame [m]",
+                                       lower_inclusive=True, per_joint=False)
+    prediction_rate: float = gain_field(0.0, "beta of the prediction-error term [1/s] (0: "
+                                        "off)", lower_inclusive=True, per_joint=False,
+                                        upper=1000.0)
+    prediction_normalization: float = gain_field(
+        1.0, "nu of the prediction-error term, in units of tr(Y Gamma^-1 Y^T)",
+        per_joint=False)
+
+    @classmethod
+    def design_fields(cls, model, context) -> dict:
+        """Box, per-body Gamma and the prediction-error term (see `torque_control.design`):
+        Gamma^-1 = gamma S^2, S the box's half width of each kind of parameter per body."""
+        fields = super().design_fields(model, context)
+        unc = context.uncertainty
+        box = dict(parameter_range=max(MIN_PARAMETER_RANGE, unc.relative_range),
+                   payload_mass_max=float(max(unc.payload_mass)),
+                   payload_radius=PAYLOAD_RADIUS_FACTOR * float(np.linalg.norm(unc.payload_com)))
+        lower, upper = bounds.parameter_box(model.pi, *box.values())
+        half = 0.5 * (upper - lower).reshape(-1, bounds.PARAMETERS_PER_BODY)
+        scale = {"gamma_mass": half[:, bounds.MASS].max(axis=1),
+                 "gamma_first_moment": half[:, bounds.FIRST_MOMENT].max(axis=1),
+                 "gamma_inertia": half[:, bounds.INERTIA_DIAG + bounds.INERTIA_OFF].max(axis=1)}
+        floor = 1e-9 * max(float(s.max()) for s in scale.values())
+        scale = {k: np.maximum(s, floor) for k, s in scale.items()}
+        gamma = cls.adaptation_rate(model, scale, context.samples, fields,
+                                    ADAPTATION_BANDWIDTH * context.bandwidth)
+        fields.update(box)
+        fields.update({k: tuple(float(x) for x in 1.0 / (gamma * s ** 2))
+                       for k, s in scale.items()})
+        # Prediction-error term: nu = the mean of tr(Y Gamma^-1 Y^T) along the motion, so
+        # the normalization halves the step at typical excitation and bounds it where large.
+        K = mean_excitation(model, scale_vector(scale), context.samples)
+        fields["prediction_normalization"] = float(gamma * np.trace(K))
+        fields["prediction_rate"] = PREDICTION_RATE
+        return fields
+
+    @classmethod
+    def adaptation_rate(cls, model, scale: dict, samples, pd_fields: dict, w_a: float) -> float:
+        """gamma of Gamma^-1 = gamma S^2 (Slotine-Li update pi^_dot = Gamma^-1 Y^T r).
+
+        In normalized units theta = S^-1 pi the loop M r_dot + (C + Kv) r = -Y S theta~,
+        theta~_dot = gamma (Y S)^T r is a spring of stiffness gamma (Y S)(Y S)^T on the
+        integral of r: gamma puts the fastest mode of M^-1/2 K M^-1/2 at the adaptation
+        frequency w_a [rad/s], K the mean of (Y S)(Y S)^T along the motion."""
+        K = mean_excitation(model, scale_vector(scale), samples)
+        m = bounds.reference_inertia(model)
+        lam = np.linalg.eigvalsh(K / np.sqrt(np.outer(m, m)))[-1]
+        return float(w_a ** 2 / lam)
+
+
+def mean_excitation(model, S, samples, through_mass: bool = False,
+                    count: int = 50) -> np.ndarray:
+    """Mean of (Y S)(Y S)^T over `count` points of the motion, Y = Y(q_d, v_d, a_d); with
+    `through_mass` of (M^-1 Y S)(M^-1 Y S)^T."""
+    q, v, a = samples
+    idx = np.linspace(0, len(q) - 1, count).astype(int)
+    K = np.zeros((model.n, model.n))
+    for k in idx:
+        YS = model.regressor(q[k], v[k], a[k]) * S
+        if through_mass:
+            YS = np.linalg.solve(model.mass_matrix(q[k]), YS)
+        K += YS @ YS.T
+    return K / len(idx)
+
+
+def scale_vector(scale: dict) -> np.ndarray:
+    """S (10 per body,) from the per-body half widths {"gamma_mass": .., ...}."""
+    return per_parameter(scale["gamma_mass"], scale["gamma_first_moment"],
+                         scale["gamma_inertia"])
