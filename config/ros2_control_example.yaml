@@ -1,6 +1,8 @@
 # The controller driving a ros2_control robot (KUKA iiwa joints): it reads joint_state_broadcaster's
 # /joint_states (position and velocity by joint name: extra, uncontrolled joints in any order are
-# fine) and writes the torques to an effort_controllers/JointGroupEffortController, whose
+# fine) and writes the torques to a forward_command_controller/ForwardCommandController with
+# `interface_name: effort` (or, before ros2_controllers deprecated it, an
+# effort_controllers/JointGroupEffortController: the same topic and message), whose
 # /effort_controller/commands (std_msgs/Float64MultiArray) take one effort per joint in THAT
 # controller's `joints` order: `command_joints` below must be that list (here deliberately not
 # the URDF's order, to show that it need not be).
@@ -38,7 +40,9 @@ controller:
 #     joint_state_broadcaster:
 #       type: joint_state_broadcaster/JointStateBroadcaster
 #     effort_controller:
-#       type: effort_controllers/JointGroupEffortController
+#       type: forward_command_controller/ForwardCommandController
+#       # or: effort_controllers/JointGroupEffortController (deprecated in newer ros2_controllers;
+#       # its command interface is always effort, so it takes no interface_name)
 #
 # joint_state_broadcaster:
 #   ros__parameters: {}  # every joint of the robot's ros2_control tag, with position, velocity
@@ -54,7 +58,7 @@ controller:
 #       - lbr_iiwa_joint_3
 #       - lbr_iiwa_joint_2
 #       - lbr_iiwa_joint_1
-#     # interface_name: effort  (JointGroupEffortController's fixed command interface)
+#     interface_name: effort  # ForwardCommandController: the command interface of every joint
 #
 #   ros2 control load_controller --set-state active joint_state_broadcaster
 #   ros2 control load_controller --set-state active effort_controller

@@ -15,7 +15,11 @@ COPY . /ws
 SHELL ["/bin/bash", "-c"]
 RUN source /opt/ros/jazzy/setup.bash && bash scripts/setup.sh
 
-ENV ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# Discovery on this host by default; `docker build --build-arg ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`
+# or `docker run -e ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET` reaches a robot on another host
+# (scripts/env.sh keeps it; the tests set LOCALHOST themselves).
+ARG ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+ENV ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE}
 RUN printf '%s\n' 'source /opt/ros/jazzy/setup.bash' 'source /ws/scripts/env.sh' >> /root/.bashrc
 ENTRYPOINT ["/bin/bash", "-c", "source /opt/ros/jazzy/setup.bash && source /ws/scripts/env.sh && exec \"$@\"", "--"]
 CMD ["make", "test"]

@@ -3,7 +3,7 @@
 # ROS, then (appended by the ROS part) the same loop through the ROS nodes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 
 echo "demo: every law on every scenario (PyBullet, 1 kHz, no ROS); table and plot in reports/"
 torque-control scenarios --out reports --duration "${DEMO_DURATION:-5}"

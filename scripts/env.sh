@@ -1,7 +1,9 @@
-# Sourced by every entry point (make, CI, tests, docker): venv, workspace overlay, local-only DDS.
+# Sourced by every entry point (make, CI, tests, docker): venv, workspace overlay, DDS
+# discovery on this host unless the user says otherwise (SUBNET: a controller and a robot on
+# two hosts). The tests set LOCALHOST themselves (test/conftest.py).
 # shellcheck shell=bash
 _tc_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
 if [ -x "$_tc_root/.venv/bin/python" ]; then
   export VIRTUAL_ENV="$_tc_root/.venv"

@@ -19,6 +19,11 @@ settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True
 settings.register_profile("explore", deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
+# Local discovery only, for this process and every child a test starts, whatever the shell
+# says (scripts/env.sh keeps a user's ROS_AUTOMATIC_DISCOVERY_RANGE: SUBNET reaches other
+# hosts, whose nodes a test must not see).
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
 # Every test that starts a ROS process or node asks for a DDS domain of its own: these
 # fixtures (this file's and test/replay's). `make test-fast` runs the others (-m "not ros").
 ROS_FIXTURES = {"ros_domain", "ros_env"}
