@@ -1,6 +1,6 @@
 """The adaptive laws learn from the torque the actuators applied, not from their command.
 
-The prediction error eps_p = Y_p pi^ - tau_p (`laws._adaptive.PredictionError`) is Y_p pi~
+The prediction error eps_p = Y_p pi^ - tau_p (`laws._prediction_error.PredictionError`) is Y_p pi~
 only when tau_p caused the measured acceleration. Where the actuators clip the command,
 that is the applied torque (`observe_applied`, called by the harness and by the
 controller after its last stage). With the exact model and one clipped step, eps_p is then

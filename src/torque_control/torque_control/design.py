@@ -19,7 +19,7 @@ the controller node all run with. Nothing here knows a robot.
   gamma fits every body and every arm; gamma puts the adaptation's fastest mode at
   ADAPTATION_BANDWIDTH w for the excitation of the reference motion (each law's
   `adaptation_rate`). Both adaptive laws add the normalized prediction-error term
-  (`laws._adaptive.PredictionError`) with beta = PREDICTION_RATE and nu the mean of
+  (`laws._prediction_error.PredictionError`) with beta = PREDICTION_RATE and nu the mean of
   tr(Y Gamma^-1 Y^T) along the motion.
 
 `Uncertainty` is what the controller is told about the truth; none stated: the exact model.

@@ -4,14 +4,13 @@ design: `_adaptation_gains`)."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .. import bounds, inertia_param
 from . import _consistency
 from ._adaptation_gains import AdaptationGains, per_parameter
 from ._consistency import direction
+from ._prediction_error import PredictionError
 from .base import copied_attributes, put_attributes
 
 
@@ -329,89 +328,6 @@ def make_consistent(bodies: np.ndarray, floor, lift=None) -> int:
         J[slow, :3, :3] = np.einsum("bij,bj,bkj->bik", U, lam_s, U) + hh[slow]
         bodies[slow] = inertia_param.parameters(J[slow])
     return int(refused.sum())
-
-
-# A joint this close to a position limit [rad or m] may be on its stop, whose constraint
-# torque no rigid-body model holds (PyBullet's stops: up to 25000 N m of prediction error).
-STOP_MARGIN = 1e-3
-
-
-class PredictionError:
-    """The normalized prediction-error gradient both adaptive laws add (composite update):
-
-        pi^_dot += -beta Gamma^-1 Y_p^T eps_p / (nu + tr(Y_p Gamma^-1 Y_p^T)),
-        eps_p = Y_p pi^ - tau_p,  Y_p = Y(q_-, v_-, (v - v_-)/dt),
-
-    (q_-, v_-) the previous state and tau_p the torque applied there (`applied`: after the
-    QP and the limits; the law's own command until then). PyBullet's semi-implicit Euler
-    makes (v - v_-)/dt exactly the acceleration tau_p caused, so eps_p = Y_p pi~ (on
-    hardware both sides would be filtered alike). With the command instead, every clipped
-    step drives pi^ to explain a torque that was never applied (the saturation scenario).
-    The step is stable for beta dt < 2 whatever the size of Y_p (the normalization), and V gains
-    -beta eps_p^T eps_p / (nu + ...) <= 0: the torque error drives pi^ directly, not only the
-    tracking error the feedback keeps small.
-
-    Off where the model does not hold: a step from or to a state with a joint within
-    STOP_MARGIN of a position limit (a stop's constraint torque is in (v - v_-)/dt but in
-    no Y pi). On the compute bench's states every eps_p above 1e-6 N m was such a step
-    (537 on the iiwa, up to 25188 N m; 7833 of 10000 on the 6-joint arm)."""
-
-    def __init__(self, model):
-        self.model = model
-        lower, upper = model.limits.lower, model.limits.upper
-        margin = np.minimum(STOP_MARGIN, 0.25 * (upper - lower))
-        self._off_stops = list(zip((lower + margin).tolist(), (upper - margin).tolist()))
-        self.reset()
-
-    def reset(self) -> None:
-        self._prev = None
-        self._at_stop = False  # of the state of the last `rate` call
-        self.norm = 0.0  # ||eps_p|| of the last step [N m]
-
-    def get_state(self) -> dict:
-        return copied_attributes(self, ("_prev", "_at_stop", "norm"))
-
-    def set_state(self, state: dict) -> None:
-        put_attributes(self, state)
-
-    def at_stop(self, q) -> bool:
-        # a Python loop: a quarter of the time of the numpy comparisons on a few joints
-        for x, (lo, hi) in zip(q.tolist(), self._off_stops):
-            if not lo < x < hi:
-                return True
-        return False
-
-    def rate(self, q, v, dt, estimate: "ParameterEstimate", gains) -> np.ndarray | None:
-        """The term's contribution to pi^_dot (None on the first step, when off, or at a
-        stop)."""
-        self._at_stop = self.at_stop(q)
-        if self._prev is None or not dt > 0.0 or gains.prediction_rate == 0.0:
-            return None
-        q_p, v_p, tau_p, stop_p = self._prev
-        if stop_p or self._at_stop:
-            return None
-        Y = self.model.regressor(q_p, v_p, (v - v_p) / dt)
-        eps = Y @ estimate.pi_hat - tau_p
-        self.norm = math.sqrt(float(eps @ eps))  # (np.linalg.norm: 5x the time here)
-        Ys = Y * estimate.gamma_inv_sqrt  # tr(Y Gamma^-1 Y^T) = ||Y Gamma^-1/2||_F^2
-        norm = gains.prediction_normalization + float(np.vdot(Ys, Ys))
-        return (-gains.prediction_rate / norm) * (estimate.gamma_inv * (Y.T @ eps))
-
-    def remember(self, q, v, tau) -> None:
-        """The state of this step's `rate` call and its command."""
-        self._prev = (q.copy(), v.copy(), np.array(tau, dtype=float), self._at_stop)
-
-    def applied(self, tau) -> bool:
-        """The torque applied for the last remembered state (it replaces the command).
-        Returns whether the model held there: the command applied unchanged (not clipped,
-        rate limited, changed by the QP or blended) and no joint at a stop."""
-        if self._prev is None:
-            return True
-        command = self._prev[2]
-        # exact: the controller and the plant pass an unchanged command on bit for bit
-        held = not (self._prev[3] or (tau != command).any())
-        command[:] = tau
-        return held
 
 
 class WithParameterEstimate:

@@ -14,7 +14,8 @@ from ..gains import AccelerationPDGains, gain_field
 from ..lyapunov import lyapunov_matrix
 from . import register
 from ._adaptation_gains import AdaptationGains, mean_excitation, scale_vector
-from ._adaptive import ParameterEstimate, PredictionError, WithParameterEstimate
+from ._adaptive import ParameterEstimate, WithParameterEstimate
+from ._prediction_error import PredictionError
 from .base import ControlLaw
 
 

@@ -9,7 +9,8 @@ import numpy as np
 from ..gains import TorquePDGains
 from . import register
 from ._adaptation_gains import AdaptationGains
-from ._adaptive import ParameterEstimate, PredictionError, WithParameterEstimate
+from ._adaptive import ParameterEstimate, WithParameterEstimate
+from ._prediction_error import PredictionError
 from ._slotine_li import SlotineLi
 from .base import ControlLaw
 
