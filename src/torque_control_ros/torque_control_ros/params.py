@@ -164,12 +164,14 @@ def descriptor(setting: settings.Setting) -> ParameterDescriptor:
                     b.lower_inclusive, dynamic_typing=per_joint)
 
 
-def parameters(names, defaults: dict | None = None) -> list[tuple]:
-    """(name, default, descriptor) of the named settings; `defaults` for those whose
-    default is the model's. Tuples become lists (ROS arrays)."""
+def parameters(names, defaults: dict | None = None, table=None) -> list[tuple]:
+    """(name, default, descriptor) of the named settings of `table` ({name: Setting};
+    default the controller's, `settings.BY_NAME`); `defaults` for those whose default is
+    the model's. Tuples become lists (ROS arrays)."""
+    table = settings.BY_NAME if table is None else table
     out = []
     for name in names:
-        setting = settings.BY_NAME[name]
+        setting = table[name]
         default = (defaults or {}).get(name, setting.default)
         out.append((name, list(default) if isinstance(default, tuple) else default,
                     descriptor(setting)))
