@@ -92,6 +92,15 @@ def read(path: str, replay: bool = False):
 
 
 # --- summary ----------------------------------------------------------------------------
+def scenario(run) -> str:
+    """The run's scenario: the run description's (`sim --record`), else the recorded plant
+    parameters' (a bringup recording), else unknown."""
+    described = run.metadata.get(run_info.RUN, {}).get("scenario")
+    plant = run.metadata.get(run_info.PARAMETERS + "plant")
+    recorded = run_info.read_parameters(plant)[0].get("scenario") if plant else None
+    return described or recorded or "unknown"
+
+
 def summary(data: RunData, result, plots: list[str]) -> str:
     model = data.recording.model
     p = data.recording.parameters
@@ -101,11 +110,12 @@ def summary(data: RunData, result, plots: list[str]) -> str:
     versions = data.run.metadata.get(run_info.VERSIONS, {})
     lines = [f"# Run report: {os.path.basename(data.recording.path)}", "",
              f"- recorded by: {described.get('recorded_by', 'unknown')}",
-             f"- controller: {p.get('controller_type')} on {p.get('robot')} "
-             f"({model.n} joints), scenario {described.get('scenario', 'nominal')}",
+             f"- controller: {p.get('controller_type', 'unknown')} on {p.get('robot', 'unknown')} "
+             f"({model.n} joints), scenario {scenario(data.run)}",
              f"- duration: {f['last_t'] - f['first_t']:.3f} s, {f['steps']} control steps, "
              f"period {1e3 * dt:.3f} ms",
-             "- versions: " + ", ".join(f"{k} {v}" for k, v in sorted(versions.items())),
+             "- versions: " + (", ".join(f"{k} {v}" for k, v in sorted(versions.items()))
+                               or "unknown"),
              "", "## Tracking", "",
              "| joint | RMS error [rad] | max error [rad] | max abs torque [N m] | limit [N m] "
              "| time in saturation [s] |", "|---|---|---|---|---|---|"]
@@ -115,6 +125,7 @@ def summary(data: RunData, result, plots: list[str]) -> str:
                      f"{f['saturated'][i] * dt:.3f} |")
     d = data.diagnostics
     fallbacks = {k: v for k, v in d.items() if "fallback" in k}
+    qp = {True: "on", False: "off"}.get(p.get("torque_qp.enabled"), "unknown")
     stats = data.recording.stats
     lines += ["", f"Over all joints: RMS ||e|| = {f['rms_norm']:.3e} rad, "
               f"max ||e|| = {f['max_norm']:.3e} rad; time with any joint in saturation "
@@ -130,11 +141,10 @@ def summary(data: RunData, result, plots: list[str]) -> str:
               f"- dropped / bad messages (controller diagnostics): "
               f"{d.get('dropped messages (total)', 'not reported')}"
               + (f" (last reason: {d['last drop reason']})" if d.get("last drop reason") else ""),
-              "- solver fallbacks: " + (", ".join(fallbacks.values()) + " (torque QP "
-                                         + ("on" if p.get("torque_qp.enabled") else "off") + ")"
-                                         if fallbacks else "not reported (no torque QP)"),
-              f"- controller loop time: mean {d.get('loop time mean [ms]', 'n/a')} ms, "
-              f"max {d.get('loop time max [ms]', 'n/a')} ms (last diagnostics period)",
+              "- solver fallbacks: " + (", ".join(fallbacks.values()) if fallbacks else
+                                        "not reported") + f" (torque QP {qp})",
+              f"- controller loop time: mean {d.get('loop time mean [ms]', 'unknown')} ms, "
+              f"max {d.get('loop time max [ms]', 'unknown')} ms (last diagnostics period)",
               "- file: " + ("TRUNCATED (writer killed); " if data.run.truncated else "")
               + ", ".join(f"{t} {c}" for t, c in sorted(data.counts.items())), ""]
     if result is not None:
