@@ -12,9 +12,12 @@ from torque_control_runs import cli as runs_cli
 COMMANDS = {
     **runs_cli.COMMANDS,
     "bringup": ("torque_control_ros.commands.bringup",
-                "Start plant, trajectory, controller and recorder nodes from a config file."),
+                "Starts the plant, trajectory, controller and recorder nodes from a params "
+                "file and records the run.",
+                "torque-control bringup --config config/sim.yaml --duration 10"),
     "bench": ("torque_control_ros.commands.bench",
-              "Benchmarks: compute time, loop rate, recorder, replay, memory."),
+              "Runs the benchmarks: compute time, loop rate, recorder, replay and memory.",
+              "torque-control bench --only compute --steps 1000"),
 }
 
 

@@ -1,7 +1,11 @@
-"""`torque-control`: the command line. Each subcommand is a module with
-`add_arguments(parser)` and `run(args) -> int`, imported only when used (so the ROS-free
-subcommands start without rclpy). This module holds the ROS-free ones; the `torque-control`
-entry point (`torque_control_ros.cli`) adds `bringup` and `bench`."""
+"""`torque-control` simulates a torque-controlled arm without ROS, replays a recorded run
+through its controller and reports on it; with ROS it also brings the nodes up and
+benchmarks them.
+
+Each subcommand is a module with `add_arguments(parser)` and `run(args) -> int`, imported
+only when used (so the ROS-free subcommands start without rclpy). This module holds the
+ROS-free ones; the `torque-control` entry point (`torque_control_ros.cli`) adds `bringup`
+and `bench`. The help of each lists one example (`COMMANDS`)."""
 
 from __future__ import annotations
 
@@ -9,18 +13,23 @@ import argparse
 import importlib
 import os
 import sys
+import textwrap
 
 from torque_control.errors import TorqueControlError
 
-COMMANDS = {  # name: (module, help)
+COMMANDS = {  # name: (module, help: whole sentences, example)
     "sim": ("torque_control_runs.commands.sim",
-            "Closed-loop simulation without ROS; prints metrics."),
+            "Simulates one law on one scenario without ROS and prints the tracking metrics.",
+            "torque-control sim --controller passivity_adaptive --scenario payload --duration 10"),
     "scenarios": ("torque_control_runs.commands.scenarios",
-                  "Every law on every scenario: markdown table and PNG plot."),
+                  "Runs every law on every scenario and writes a markdown table and a PNG plot.",
+                  "torque-control scenarios --out reports --duration 5"),
     "replay": ("torque_control_runs.commands.replay",
-               "Replay a recorded MCAP run through the controller and compare torques."),
+               "Replays a recorded MCAP run through the controller and compares the torques.",
+               "torque-control replay RUN.mcap --set kp=50"),
     "report": ("torque_control_runs.commands.report",
-               "PNG plots and a markdown summary of a recorded MCAP run."),
+               "Writes PNG plots and a markdown summary of a recorded MCAP run.",
+               "torque-control report RUN.mcap --out reports/run"),
 }
 
 
@@ -39,15 +48,25 @@ def _one_line(exc: BaseException) -> str:
     return lines[0].strip() if lines else type(exc).__name__
 
 
+def description() -> str:
+    """The first paragraph of this module's docstring (whole sentences), wrapped."""
+    return textwrap.fill(" ".join(__doc__.split("\n\n")[0].split()), 88)
+
+
 def main(argv=None, commands: dict | None = None) -> int:
     commands = COMMANDS if commands is None else commands
-    parser = _Parser(prog="torque-control", description=__doc__.split("\n")[0])
+    parser = _Parser(prog="torque-control", description=description(),
+                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                     epilog="examples:\n" + "\n".join(f"  {example}" for _, _, example
+                                                       in commands.values()))
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     argv = sys.argv[1:] if argv is None else argv
     chosen = next((a for a in argv if not a.startswith("-")), None)
     modules = {}
-    for name, (module, help_text) in commands.items():
-        p = sub.add_parser(name, help=help_text, description=help_text)
+    for name, (module, help_text, example) in commands.items():
+        p = sub.add_parser(name, help=help_text, description=help_text,
+                           epilog=f"example:\n  {example}",
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
         if name == chosen:  # import only the module of the command that runs
             modules[name] = importlib.import_module(module)
             modules[name].add_arguments(p)
