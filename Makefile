@@ -28,7 +28,7 @@ fixtures: setup
 
 docs: setup
 	@$(ENV) python -m torque_control.laws._catalog > docs/controllers.md
-	@$(ENV) python -m torque_control.settings > docs/parameters.md
+	@$(ENV) python -m torque_control_runs.parameters_doc > docs/parameters.md
 	@$(ENV) python test/unit/claims.py > docs/claims.md.tmp && mv docs/claims.md.tmp docs/claims.md
 
 clean:

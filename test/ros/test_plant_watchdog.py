@@ -131,5 +131,5 @@ def test_a_command_for_an_old_state_makes_the_plant_wait_for_the_answer(plant, n
 def test_an_unknown_stale_command_policy_is_refused_by_name(node_processes):
     proc = node_processes.start("plant", params={"mode": "realtime", "stale_command": "later"})
     assert proc.wait(timeout=STARTUP_TIMEOUT) == 2, node_processes.log(proc)
-    assert "stale_command: unknown 'later'; use one of ('wait', 'hold')" in \
+    assert "stale_command: unknown 'later'; valid names: wait, hold" in \
         node_processes.log(proc)

@@ -191,32 +191,3 @@ def check_known(values: dict, n: int | None = None) -> dict:
     the gains are their laws' check (`Gains.validate`). Unknown names are left alone."""
     return {name: BY_NAME[name].check(value, n) for name, value in values.items()
             if name in BY_NAME and not is_gain(name)}
-
-
-def markdown() -> str:
-    """docs/parameters.md: every setting of the controller node (`make docs`)."""
-    when = {"live": "live", "configure": "at configure", "start": "at start (read only)"}
-    lines = ["# Parameters of the controller node", "",
-             "Generated from `torque_control/settings.py` by `make docs`: the node's "
-             "descriptors, its checks and the offline replay's `--set` come from the same "
-             "table. Per joint: one value for every joint, or one per joint.", "",
-             "| name | type | default | rule | read | description |",
-             "|---|---|---|---|---|---|"]
-    for s in CONTROLLER:
-        default = s.model_default if s.model_default else s.default
-        if isinstance(default, tuple):
-            default = list(default)
-        kind = {"floats": "float, per joint", "texts": "string list",
-                "choice": "string", "text": "string"}.get(s.kind, s.kind)
-        if isinstance(default, bool):
-            default = str(default).lower()
-        cells = [f"`{s.name}`", kind, str(default), s.rule, when[s.when], s.description]
-        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
-    lines += ["", "Also declared: `uncertainty.*` (what the default gains are designed for), "
-              "`scheduling.fifo_priority`, `scheduling.cpus`, `executor` (the process's), and "
-              "`allow_unknown_parameters` (read from the command line only); see README."]
-    return "\n".join(lines) + "\n"
-
-
-if __name__ == "__main__":
-    print(markdown(), end="")
