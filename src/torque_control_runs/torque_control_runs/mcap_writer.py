@@ -4,7 +4,19 @@ format), `cdr` messages, the offered QoS of each topic in the channel metadata
 (`offered_qos_profiles`, rosbag2 metadata version 9), a `rosbag2` metadata record
 (`serialized_metadata`), chunked and compressed (`chunk_writer`). Messages are written
 either as received CDR bytes (the recorder node) or encoded from plain objects (the ROS-free
-harness, `cdr_encode`).
+harness, `cdr_encode`). The records are mcap's own (`mcap.records`, serialized by its
+`RecordBuilder` in `chunk_writer`); mcap_ros2's decoder reads the files back.
+
+Where the project keeps its own code instead of mcap_ros2's public `Writer`, and the figure
+that needs it (docs/benchmarks_analysis.md, section 4):
+- `chunk_writer`, the per-message path: mcap's `Writer` built a Message object per message,
+  a third of the recorder's CPU a message (its main thread: 27 us a message before, 13 us
+  after, with raw subscriptions); the budget is 20 us a message, which the bare DDS take
+  alone already uses (20.4 us); the MCAP writing is now 0.95 us of it.
+- `cdr_encode`: the nodes' per-step messages are CDR templates it encodes once
+  (`cdr_templates`, 13-31 us less CPU a publish on the loop's critical path); off the hot
+  path (`write`: sim --record, synthetic) it is byte for byte mcap_ros2's encoding at 16 us
+  a JointState against 26 us through mcap_ros2's `Writer.write_message`.
 """
 
 from __future__ import annotations
