@@ -46,6 +46,7 @@ def test_each_example_parses(name, tmp_path, monkeypatch):
     monkeypatch.chdir(ROOT)  # the examples' relative paths (config/sim.yaml)
     parser = argparse.ArgumentParser(prog=f"torque-control {name}")
     importlib.import_module(module).add_arguments(parser)
-    argv = [RUN if a == "RUN.mcap" else str(tmp_path / a) if a.startswith("reports")
-            else a for a in shlex.split(example)[2:]]
+    words = shlex.split(example)[2:]  # output directories go to a fresh one here
+    argv = [RUN if a == "RUN.mcap" else str(tmp_path / a) if k and words[k - 1] == "--out"
+            else a for k, a in enumerate(words)]
     assert parser.parse_args(argv) is not None
