@@ -71,6 +71,21 @@ class Retimed:
         """s(t): the path time [s] the retimed motion is at, at its time t [s]."""
         return _path_state(self, t)[0]
 
+    def path_state(self, t: float) -> tuple[float, float, float]:
+        """(s, sd, sdd) at its time t [s] (clamped to [0, duration])."""
+        return _path_state(self, t)
+
+    def time_at(self, s: float) -> float:
+        """The inverse of `path_time`: its time [s] at path time s (clamped to the path)."""
+        s = min(max(float(s), 0.0), self.original_duration)
+        span = self._grid[-1]
+        periods = int(np.floor(s / span + 1e-12)) if self.period is not None else 0
+        periods = min(periods, int(np.floor(self.original_duration / span + 1e-9)))
+        rest = s - periods * span
+        start = periods * self._times[-1]
+        return float(min(start + (_span_time(self, rest) if rest > 1e-12 else 0.0),
+                         self.duration))
+
 
 def retime(trajectory: Trajectory, model, torque_limits=None,
            margin: float = DEFAULT_TORQUE_MARGIN, acceleration_limits=None,

@@ -1,4 +1,4 @@
-"""`trajectory`: sends the configured motion once, as a joint_trajectory_controller client.
+"""`trajectory`: sends the configured motion, as a joint_trajectory_controller client.
 
 `trajectory_msgs/JointTrajectory` (positions, velocities, accelerations, time_from_start;
 header stamp 0 = "start at the controller's next state") on `topic`, reliable and transient
@@ -8,15 +8,20 @@ local so that a controller started later still receives it. Motions (`motion`):
 - `waypoints`: `waypoints.positions` (N x n, row-major) reached at `waypoints.times`, at rest
   at each, quintic in between (default: stay at the neutral posture);
 - `hold`: stay at `hold.positions` for `duration`.
-The motion is checked against the joint limits, then sampled every `sample_dt` with its
-analytic q, v, a (`to_points`); with `time_scaling: limits` it is retimed along its path
-(`torque_control.time_scaling.retime`, TOPP-RA) so that the model's torque stays within
-`time_scaling.torque_margin` x `torque_limits`, and the stretch is logged. Setting either at
-runtime sends the motion again, retimed or not (a new trajectory: the controller follows it
-from its next state, from the path's start); a value the motion cannot be retimed with is
-refused with the reason. With `wait_for_recorder` it is sent once the recorder is matched on
-the topic (the start handshake: a live sample, not a late joiner's history, which a busy
-recorder was seen to miss).
+Every parameter is a setting of `torque_control.trajectory_settings` (declared from it,
+checked by it). The motion is checked against the joint limits, then sampled every
+`sample_dt` with its analytic q, v, a; with `time_scaling: limits` it is retimed along its
+path (`torque_control.time_scaling.retime`, TOPP-RA) so that the model's torque stays within
+`time_scaling.torque_margin` x `torque_limits`, and the stretch is logged.
+
+Live: a new `time_scaling` or margin is retimed at once (a value the motion cannot be retimed
+with is refused with the reason). Once the controller follows the motion (its `~/reference`,
+read on `reference_topic`, gives the state clock and the trajectory's start), the new
+trajectory continues from the path point reached (`timing_switch.switch`): the old points
+from `time_scaling.switch_lead` before the newest reference to as long after it, then the
+new timing; stamped where its first point is on the state clock, so q_d does not jump
+(docs/math.md section 10). Before that it is sent whole, stamped 0. With
+`wait_for_recorder` the first is sent once the recorder is matched on the topic.
 """
 
 from __future__ import annotations
@@ -24,20 +29,24 @@ from __future__ import annotations
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from torque_control.value_rules import joint_vector
+from sensor_msgs.msg import JointState
+from torque_control import trajectory_settings as table
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
-from torque_control.time_scaling import DEFAULT_TORQUE_MARGIN, TIME_SCALINGS, retime
+from torque_control.time_scaling import retime
+from torque_control.timing_switch import Unscaled, switch, timed
 from torque_control.trajectories import Sinusoid, hold, point_to_point, standard_sinusoid
+from torque_control.value_rules import joint_vector
 from torque_control_runs import contract
+from torque_control_runs.cdr_decode import JointStateArrays
 from trajectory_msgs.msg import JointTrajectory
 
 from . import node_runtime
 from .conversions import trajectory_msg
-from .params import declare, declare_robot, describe
+from .params import declare, parameters
 
-MOTIONS = ("sinusoid", "waypoints", "hold")
-SCALING = ("time_scaling", "time_scaling.torque_margin")  # the live parameters
+SCALING = ("time_scaling", "time_scaling.torque_margin")  # a change retimes
+NS = 1_000_000_000
 
 
 def build_motion(model: RobotModel, p: dict):
@@ -54,114 +63,145 @@ def build_motion(model: RobotModel, p: dict):
             raise TorqueControlError(f"waypoints.positions: expected {times.size} x {n} "
                                      f"values (one row per time), got {positions.size}")
         return point_to_point(times, positions.reshape(times.size, n))
-    if p["motion"] == "hold":
-        return hold(joint_vector("hold.positions", p["hold.positions"], n), p["duration"])
-    raise TorqueControlError(f"motion: unknown {p['motion']!r}; use one of {MOTIONS}")
+    return hold(joint_vector("hold.positions", p["hold.positions"], n), p["duration"])
+
+
+def declare_settings(node) -> tuple[RobotModel, dict]:
+    """Declare every setting of `trajectory_settings` on `node`, checked: (model, values)."""
+    robot = table.BY_NAME["robot"].check(declare(node, parameters(
+        ("robot",), table=table.BY_NAME))["robot"])
+    model = RobotModel.from_urdf(robot)
+    joints = table.BY_NAME["joints"].check(declare(node, parameters(
+        ("joints",), {"joints": list(model.joint_names)}, table.BY_NAME))["joints"])
+    if tuple(joints) != model.joint_names:
+        model = RobotModel.from_urdf(robot, list(joints))
+    first = declare(node, parameters(("duration",), table=table.BY_NAME))
+    duration = table.BY_NAME["duration"].check(first["duration"])
+    standard, neutral = standard_sinusoid(model, duration), model.neutral().tolist()
+    defaults = {
+        "topic": contract.TRAJECTORY_TOPIC, "reference_topic": contract.REFERENCE_TOPIC,
+        "torque_limits": model.limits.effort.tolist(),
+        "sinusoid.center": standard.q0.tolist(), "sinusoid.amplitude": standard.amplitude.tolist(),
+        "sinusoid.frequency": (standard.omega / (2 * np.pi)).tolist(),
+        "waypoints.times": [0.0, duration], "waypoints.positions": neutral + neutral,
+        "hold.positions": neutral}
+    rest = [s.name for s in table.TRAJECTORY if s.name not in ("robot", "joints", "duration")]
+    values = {**first, **declare(node, parameters(rest, defaults, table.BY_NAME))}
+    return model, {"robot": robot, "joints": joints, **table.check(values, model.n)}
 
 
 class TrajectoryNode(Node):
     def __init__(self):
         super().__init__("trajectory")
         self.executor_name = node_runtime.declare_executor(self)
-        model = declare_robot(self)
-        p = self._declare(model)
+        model, p = declare_settings(self)
         self.model, self.p = model, p
         self.motion = build_motion(model, p)
         self.motion.check_limits(model.limits, joint_names=model.joint_names)
         self.torque_limits = joint_vector("torque_limits", p["torque_limits"], model.n)
         self.scaling = tuple(p[name] for name in SCALING)
-        self.trajectory, self.stretch_line = self.prepare(*self.scaling)
+        self.timing, self.stretch_line = self.prepare(*self.scaling)
+        self.lead = p["time_scaling.switch_lead"]
+        self.sent = None         # the Timed last sent
+        self.sent_start = None   # its start on the state clock [ns]; None: not known yet
+        self.newest_ns = None    # the controller's newest reference stamp [ns]
+        self._pending = None
         self.publisher = self.create_publisher(JointTrajectory, p["topic"],
                                                node_runtime.LATCHED_QOS)
-        self.sent_once, self._pending = False, None
+        self._decode = JointStateArrays()
+        self.create_subscription(JointState, p["reference_topic"], self.on_reference,
+                                 node_runtime.SUBSCRIBE_QOS, raw=True)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
         if p["wait_for_recorder"]:
             self.handshake = self.create_timer(0.05, self.send_once_recorded)
         else:
-            self.send()
+            self.send_whole()
 
     def prepare(self, scaling: str, margin: float):
-        """(the trajectory to send, the stretch's log line or None) for a time scaling."""
-        if scaling not in TIME_SCALINGS:
-            raise TorqueControlError(f"time_scaling: unknown {scaling!r}; valid names: "
-                                     f"{', '.join(TIME_SCALINGS)}")
+        """(the timing, Unscaled or Retimed; the stretch's log line or None)."""
         if scaling == "none":
-            return self.motion.to_points(self.p["sample_dt"]), None
+            return Unscaled(self.motion.duration), None
         retimed = retime(self.motion, self.model, self.torque_limits, margin,
                          dt=self.p["sample_dt"])
-        return retimed.trajectory, retimed.summary()
+        return retimed, retimed.summary()
 
-    def send(self) -> None:
-        self.publisher.publish(trajectory_msg(self.trajectory, self.model.joint_names))
-        self.sent_once = True
+    def _sampled(self):
+        if isinstance(self.timing, Unscaled):
+            return self.motion.to_points(self.p["sample_dt"])
+        return self.timing.trajectory
+
+    def send_whole(self) -> None:
+        """The motion from its start, stamped 0 (the controller's next state)."""
+        self.sent, self.sent_start = timed(self._sampled(), self.timing), None
+        self._publish(0, f"{self.p['motion']} over {self.sent.trajectory.duration:g} s")
+
+    def send_switched(self) -> None:
+        """The new timing from the path point the controller's newest reference reached."""
+        elapsed = (self.newest_ns - self.sent_start) * 1e-9
+        switched = switch(self.motion, self.sent, elapsed, self.timing, self.lead,
+                          self.p["sample_dt"])
+        start = max(self.sent_start + round(switched.offset * NS), 1)  # 0: next state
+        self.sent, self.sent_start = switched.timed, start
+        self._publish(start, f"{self.scaling[0]} timing from path time "
+                             f"{switched.path_time:.3f} s at state time "
+                             f"{(start * 1e-9 + switched.switch):.3f} s")
+
+    def _publish(self, start_ns: int, what: str) -> None:
+        trajectory = self.sent.trajectory
+        self.publisher.publish(trajectory_msg(trajectory, self.model.joint_names, start_ns))
         if self.stretch_line:
             self.get_logger().info(self.stretch_line)
-        self.get_logger().info(f"{self.p['motion']} over {self.trajectory.duration:g} s "
-                               f"({self.trajectory.times.size} points) sent on "
-                               f"{self.p['topic']}")
+        self.get_logger().info(f"{what} ({trajectory.times.size} points over "
+                               f"{trajectory.duration:g} s) sent on {self.p['topic']}")
+
+    def on_reference(self, raw: bytes) -> None:
+        """The state clock, and the start of a trajectory sent stamped 0: the stamp of the
+        first reference at its first point."""
+        stamp, names, position = self._decode(raw)[:3]
+        if self.sent is None or tuple(names) != self.model.joint_names:
+            return
+        if self.sent_start is None:
+            if not np.allclose(position, self.sent.trajectory.positions[0], rtol=0.0,
+                               atol=1e-9):
+                return
+            self.sent_start = stamp
+        self.newest_ns = stamp if self.newest_ns is None else max(self.newest_ns, stamp)
 
     def on_set_parameters(self, params) -> SetParametersResult:
-        """A new time scaling or margin: retime now; refused (nothing changes) if it fails."""
-        changes = {p.name: p.value for p in params if p.name in SCALING}
-        if not changes:
-            return SetParametersResult(successful=True)
-        scaling = tuple(changes.get(name, old) for name, old in zip(SCALING, self.scaling))
+        """A live setting checked (`Setting.check`); a new time scaling or margin retimed
+        now: refused (nothing changes) if it fails."""
         try:
-            self._pending = (scaling, *self.prepare(*scaling))
+            values = table.check({p.name: p.value for p in params if p.name in table.LIVE},
+                                 self.model.n)
+            changes = {name: value for name, value in values.items() if name in SCALING}
+            if changes:
+                scaling = tuple(changes.get(name, old)
+                                for name, old in zip(SCALING, self.scaling))
+                self._pending = (scaling, *self.prepare(*scaling))
         except TorqueControlError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def on_parameters_set(self, params) -> None:
-        """Send the motion again with the accepted time scaling (once sent at all)."""
+        """Send the motion with the accepted time scaling (once sent at all)."""
+        for p in params:
+            if p.name == "time_scaling.switch_lead":
+                self.lead = float(p.value)
         if self._pending is None or not any(p.name in SCALING for p in params):
             return
-        (self.scaling, self.trajectory, self.stretch_line), self._pending = self._pending, None
-        if self.sent_once:
-            self.send()
+        (self.scaling, self.timing, self.stretch_line), self._pending = self._pending, None
+        if self.sent is None:
+            return
+        if self.sent_start is None or self.newest_ns is None:
+            self.send_whole()
+        else:
+            self.send_switched()
 
     def send_once_recorded(self) -> None:
         if node_runtime.matched_with(self, self.publisher, contract.RECORDER):
             self.destroy_timer(self.handshake)
-            self.send()
-
-    def _declare(self, model: RobotModel) -> dict:
-        ro = dict(read_only=True)
-        numbers = dict(read_only=True, dynamic_typing=True)
-        p = declare(self, [
-            ("topic", contract.TRAJECTORY_TOPIC, describe("where to send it", **ro)),
-            ("motion", "sinusoid", describe(f"one of {', '.join(MOTIONS)}", **ro)),
-            ("duration", 10.0, describe("length of the sinusoid or hold [s]",
-                                        lower=1e-3, upper=1e6, **ro)),
-            ("sample_dt", 0.01, describe("spacing of the trajectory points [s]",
-                                         lower=1e-4, upper=10.0, **ro)),
-            ("wait_for_recorder", False, describe("send once the recorder is matched",
-                                                  **ro)),
-            ("time_scaling", "none", describe(
-                f"one of {', '.join(TIME_SCALINGS)}; limits: retimed so that the model's "
-                "torque stays within time_scaling.torque_margin x torque_limits")),
-            ("time_scaling.torque_margin", DEFAULT_TORQUE_MARGIN, describe(
-                "fraction of torque_limits the retimed motion may need", lower=0.0,
-                upper=1.0, lower_inclusive=False)),
-            ("torque_limits", model.limits.effort.tolist(), describe(
-                "symmetric torque limits of the time scaling [N m], 1 or n", lower=0.0,
-                lower_inclusive=False, **numbers)),
-        ])
-        standard = standard_sinusoid(model, p["duration"])
-        neutral = model.neutral().tolist()
-        return {**p, **declare(self, [
-            ("sinusoid.center", standard.q0.tolist(), describe("[rad], 1 or n", **numbers)),
-            ("sinusoid.amplitude", standard.amplitude.tolist(),
-             describe("[rad], 1 or n", **numbers)),
-            ("sinusoid.frequency", (standard.omega / (2 * np.pi)).tolist(),
-             describe("[Hz], 1 or n", **numbers)),
-            ("sinusoid.phase", [0.0], describe("[rad], 1 or n", **numbers)),
-            ("waypoints.times", [0.0, p["duration"]], describe("[s], increasing", **numbers)),
-            ("waypoints.positions", neutral + neutral,
-             describe("[rad], N x n row-major", **numbers)),
-            ("hold.positions", neutral, describe("[rad], 1 or n", **numbers)),
-        ])}
+            self.send_whole()
 
 
 def main(args=None) -> int:
