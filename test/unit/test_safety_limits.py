@@ -8,7 +8,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from torque_control.controller import Controller, controller_settings
+from torque_control.controller import Controller
+from torque_control.validated_settings import controller_settings
 from torque_control.design import default_values
 from torque_control.errors import GainError, TorqueControlError
 from torque_control.gain_limits import GainLimits

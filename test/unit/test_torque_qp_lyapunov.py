@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from torque_control import torque_qp
-from torque_control.controller import Controller, controller_settings
+from torque_control.controller import Controller
+from torque_control.validated_settings import controller_settings
 from torque_control.errors import TorqueControlError
 from torque_control.laws import law_class, law_names, make_law
 from torque_control.model import RobotModel

@@ -1,15 +1,9 @@
 """The controller, one step per state, without ROS: what the `controller` node and the offline
 replay both run, so that they cannot drift apart.
 
-Settings are parameter-style values `{"controller_type": ..., "<law>.<gain>": ...,
-"torque_qp.enabled"/"weighting"/"solver": ..., "torque_limits": [N m] (1 or n), "blend_time":
-[s]}`, validated as a whole (`controller_settings`); a missing one takes its default (every
-gain its design from the model, `design.default_values`), except `torque_limits`; keys the
-core does not know are ignored. Safety settings: `state_guard.position_margin` [rad] (1 or n;
-default 10 % of each joint's range), `state_guard.velocity_factor`,
-`state_guard.max_stamp_jump` [s] (see `state_guard`), `torque_rate_limit` [N m/s] (1 or n,
-0: off, the default), `control_period` [s] (the period the gains must be stable at,
-`gain_limits`).
+Settings are parameter-style values {name: value} (`torque_control.settings`), validated as
+a whole (`validated_settings.controller_settings`); a missing one takes its default (every
+gain its design from the model, `design.default_values`), except `torque_limits`.
 
     c = Controller(model, values)
     c.set_trajectory(sampled, start_ns)  # 0 or None: it starts at the next state
@@ -46,101 +40,16 @@ import numpy as np
 
 from .blend import BumplessSwitch
 from .design import default_values
-from .errors import GainError, TorqueControlError
+from .errors import TorqueControlError
 from .gain_limits import GainLimits
-from . import settings
-from .gains import Gains
-from .laws import gains_class, law_class, law_names, make_law
-from .state_guard import (DEFAULT_MAX_STAMP_JUMP, DEFAULT_VELOCITY_FACTOR, EstimateWatch,
-                          StateGuard, default_margin)
-from .torque_qp import TorqueQP, resolve_weighting
-from .value_rules import number_or_numbers
+from .laws import gains_class, law_names, make_law
+from .laws.base import copied
+from .state_guard import EstimateWatch, StateGuard, default_margin
+from .torque_qp import TorqueQP
+from .validated_settings import ControllerSettings, controller_settings, qp_metric
 
-DEFAULTS = settings.defaults()
 EVENTS = ("rejected states", "estimate resets", "law failures", "clipped", "rate limited",
           "clock restarts")
-
-
-def gain_value(name: str, spec, value):
-    """A parameter value for a gain field: one of its names for a choice field, else
-    `number_or_numbers`."""
-    if not spec.choices:
-        return number_or_numbers(name, value)
-    if not isinstance(value, str) or value not in spec.choices:
-        raise GainError(f"{name}: must be one of {', '.join(spec.choices)}, got {value!r}")
-    return value
-
-
-def gains_from_values(law: str, values: dict, n: int) -> Gains:
-    """The law's validated gains from {"<law>.<field>": value} (missing: the class default;
-    `Controller` fills in the model's designed defaults first)."""
-    cls = gains_class(law)
-    fields = {spec.name: gain_value(f"{law}.{spec.name}", spec, values[f"{law}.{spec.name}"])
-              for spec in cls.field_specs() if f"{law}.{spec.name}" in values}
-    try:
-        return cls(**fields).validate(n)
-    except GainError as exc:
-        raise GainError(f"{law}.{exc}") from None
-
-
-@dataclass(frozen=True)
-class ControllerSettings:
-    """Everything the settings decide, validated as a whole."""
-
-    controller_type: str
-    gains: dict                # law name -> Gains
-    qp_enabled: bool
-    qp_weighting: str
-    qp_solver: str
-    torque_limits: np.ndarray  # [N m], symmetric, (n,)
-    blend_time: float          # [s]
-    position_margin: np.ndarray | None = None  # [rad] (n,); None: the model's default
-    velocity_factor: float = DEFAULT_VELOCITY_FACTOR
-    max_stamp_jump: float = DEFAULT_MAX_STAMP_JUMP   # [s]
-    torque_rate_limit: np.ndarray | None = None      # [N m/s] (n,), inf: off
-    control_period: float = 1e-3                     # [s]
-
-    def __post_init__(self):
-        rate = self.torque_rate_limit
-        object.__setattr__(self, "rate_limited",
-                           rate is not None and bool(np.any(np.isfinite(rate))))
-        # The limits as Python floats: the per-step checks of `Controller` compare on them
-        object.__setattr__(self, "limit_list", np.asarray(self.torque_limits, float).tolist())
-
-
-def controller_settings(values: dict, n: int,
-                        gain_limits: GainLimits | None = None) -> ControllerSettings:
-    """Validate a full set of values (`settings.CONTROLLER`: each by its rule; the node's own
-    ones too, so that the offline replay refuses what the node refuses); raise
-    TorqueControlError with the first reason (the parameter's name first). With
-    `gain_limits` (built for `control_period`) kp, kv must also keep the sampled loop
-    stable."""
-    values = {**DEFAULTS, **values}
-    if "torque_limits" not in values:
-        raise TorqueControlError("torque_limits: not set")
-    checked = settings.check_known(values, n)
-    gains = {name: gains_from_values(name, values, n) for name in law_names()}
-    period = checked["control_period"]
-    if gain_limits is not None:
-        if gain_limits.period != period:
-            gain_limits = GainLimits(period, gain_limits.inertia_min)
-        for name in law_names():
-            gain_limits.check(name, law_class(name), gains[name], n)
-    margin = checked.get("state_guard.position_margin")
-    rate = np.broadcast_to(np.asarray(checked["torque_rate_limit"], float), (n,))
-    return ControllerSettings(
-        checked["controller_type"], gains, checked["torque_qp.enabled"],
-        checked["torque_qp.weighting"], checked["torque_qp.solver"],
-        np.broadcast_to(np.asarray(checked["torque_limits"], float), (n,)).copy(),
-        checked["blend_time"],
-        None if margin is None else np.broadcast_to(np.asarray(margin, float), (n,)).copy(),
-        checked["state_guard.velocity_factor"], checked["state_guard.max_stamp_jump"],
-        np.where(rate > 0.0, rate, np.inf), period)
-
-
-def _qp_metric(settings: ControllerSettings) -> str:
-    """The metric the QP solves: `torque_qp.weighting`, "default" resolved for the law."""
-    return resolve_weighting(settings.qp_weighting, law_class(settings.controller_type))
 
 
 def _finite(x: np.ndarray) -> bool:
@@ -148,15 +57,6 @@ def _finite(x: np.ndarray) -> bool:
     inf propagate); only a non-finite sum (or an overflowing one) is tested elementwise."""
     total = sum(x.tolist())
     return total - total == 0.0 or bool(np.all(np.isfinite(x)))
-
-
-def _copied(value):
-    """Arrays (also inside tuples) copied; the rest is immutable or shared by design."""
-    if isinstance(value, np.ndarray):
-        return value.copy()
-    if isinstance(value, tuple):
-        return tuple(_copied(x) for x in value)
-    return value
 
 
 # Controller attributes a step or `apply` may rebind or change (held by value in a snapshot).
@@ -233,8 +133,8 @@ class Controller:
         blend = law != old.controller_type or settings.gains[law] != old.gains[law]
         if blend:
             self.switch.switch_to(self._make_law(settings))
-        if (settings.qp_enabled, _qp_metric(settings), settings.qp_solver) != (
-                old.qp_enabled, _qp_metric(old), old.qp_solver) or not np.array_equal(
+        if (settings.qp_enabled, qp_metric(settings), settings.qp_solver) != (
+                old.qp_enabled, qp_metric(old), old.qp_solver) or not np.array_equal(
                 settings.torque_limits, old.torque_limits):
             self.qp = self._make_qp(settings)
         return blend
@@ -251,7 +151,7 @@ class Controller:
     def _make_qp(self, settings: ControllerSettings):
         if not settings.qp_enabled:
             return None
-        return TorqueQP(self.model, _qp_metric(settings), settings.qp_solver,
+        return TorqueQP(self.model, qp_metric(settings), settings.qp_solver,
                         -settings.torque_limits, settings.torque_limits,
                         gradient=self._lyapunov_torque_gradient)
 
@@ -262,7 +162,7 @@ class Controller:
     # --- state ---------------------------------------------------------------------------
     def snapshot(self) -> ControllerState:
         """The whole state, copied (see the module docstring)."""
-        attributes = {name: _copied(getattr(self, name)) for name in _STATE}
+        attributes = {name: copied(getattr(self, name)) for name in _STATE}
         attributes["values"] = dict(self.values)
         return ControllerState(attributes, dict(self.events), dict(self.event_reasons),
                                self.switch.get_state(),
@@ -273,7 +173,7 @@ class Controller:
     def restore(self, state: ControllerState) -> None:
         """Put back the state of `snapshot()` (the snapshot stays usable)."""
         for name, value in state.attributes.items():
-            setattr(self, name, _copied(value))
+            setattr(self, name, copied(value))
         self.values = dict(state.attributes["values"])
         self.events, self.event_reasons = dict(state.events), dict(state.event_reasons)
         self.switch.set_state(state.switch)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import yaml
 from torque_control import settings
-from torque_control.controller import controller_settings
+from torque_control.validated_settings import controller_settings
 from torque_control.design import default_values
 from torque_control.errors import TorqueControlError
 from torque_control.gain_limits import GainLimits
