@@ -27,6 +27,8 @@ requirements:
   execnet: null                       # pytest-xdist's own dependency (pinned with it)
   example-robot-data: example-robot-data  # jazzy: ros-jazzy-example-robot-data; vendors' arm URDFs
   jrl-cmakemodules: null              # example-robot-data's build dependency (pinned with it)
+  ray: python3-ray-pip                # local: rosdistro has no ray key (sweeps, tune, replay of many)
+  optuna: python3-optuna-pip          # local: rosdistro has no optuna key (tune's TPE searcher)
 
 # PyPI wheels of ros.txt -> the ROS packages they provide (a system ROS has them as packages)
 ros_wheels:
@@ -58,6 +60,8 @@ imports:
   matplotlib: python3-matplotlib
   yaml: python3-yaml
   xacro: xacro
+  ray: python3-ray-pip
+  optuna: python3-optuna-pip
   setuptools: python3-setuptools
   rclpy: rclpy
   rcl_interfaces: rcl_interfaces

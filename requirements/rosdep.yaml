@@ -1,4 +1,4 @@
-# rosdep definitions for the three Python packages that ros/rosdistro has no key for (neither a
+# rosdep definitions for the Python packages that ros/rosdistro has no key for (neither a
 # system package nor a *-pip key in rosdep/python.yaml). Register once, then rosdep resolves them:
 #   echo "yaml file://$PWD/requirements/rosdep.yaml" \
 #     | sudo tee /etc/ros/rosdep/sources.list.d/50-torque-control.list && rosdep update
@@ -41,3 +41,29 @@ python3-toppra-pip:
   ubuntu:
     pip:
       packages: [toppra]
+python3-ray-pip:
+  debian:
+    pip:
+      packages: [ray]
+  fedora:
+    pip:
+      packages: [ray]
+  osx:
+    pip:
+      packages: [ray]
+  ubuntu:
+    pip:
+      packages: [ray]
+python3-optuna-pip:
+  debian:
+    pip:
+      packages: [optuna]
+  fedora:
+    pip:
+      packages: [optuna]
+  osx:
+    pip:
+      packages: [optuna]
+  ubuntu:
+    pip:
+      packages: [optuna]

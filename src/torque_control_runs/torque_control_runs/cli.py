@@ -30,6 +30,10 @@ COMMANDS = {  # name: (module, help: whole sentences, example)
     "report": ("torque_control_runs.commands.report",
                "Writes PNG plots and a markdown summary of a recorded MCAP run.",
                "torque-control report RUN.mcap --out reports/run"),
+    "sweep": ("torque_control_runs.commands.sweep",
+              "Runs every combination of a spec's arms, laws, scenarios, seeds and gains on Ray "
+              "into one table.",
+              "torque-control sweep config/sweeps/quick.yaml --out sweeps"),
 }
 
 
