@@ -74,7 +74,7 @@ CASES = {
     "replay a corrupted chunk (zstd)": (["replay", "{zstd}"], "ZstdError"),
     "replay a file cut in its header": (["replay", "{half}"], "half.mcap"),
     "replay a missing file": (["replay", "{dir}/missing.mcap"], "no such file"),
-    "replay a directory": (["replay", "{a_directory}"], "is a directory"),
+    "replay a directory": (["replay", "{a_directory}"], "a folder without *.mcap files"),
     "replay --tolerance nan": (["replay", "{good}", "--tolerance", "nan"],
                                "argument --tolerance: expected a finite number in [0,"),
     "replay --tolerance -1": (["replay", "{good}", "--tolerance", "-1"],

@@ -3,10 +3,12 @@
 Without `--controller`/`--set` it is a regression check: every replayed torque must match the
 recorded command within `--tolerance`, else exit 1. With them it is a what-if (open loop:
 the recorded states through other gains or another law): it reports how the torques differ.
+Several files (or folders) are `commands/replay_files`: in parallel, a verdict each.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -24,7 +26,14 @@ EXIT_MISMATCH = 1
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("run", metavar="RUN.mcap", help="a recorded run (bringup or sim --record)")
+    parser.add_argument("run", metavar="RUN.mcap", nargs="+",
+                        help="a recorded run (bringup or sim --record); several files or "
+                             "folders of *.mcap replay in parallel on Ray, a verdict per file")
+    parser.add_argument("--junit", metavar="OUT.xml",
+                        help="also write the verdicts as a JUnit XML report (for CI)")
+    from torque_control_runs.commands.sweep import add_engine_arguments
+
+    add_engine_arguments(parser)
     parser.add_argument("--tolerance", type=number(0.0, MAX_TOLERANCE, unit="N m"),
                         default=offline_replay.DEFAULT_TOLERANCE,
                         help="max |replayed - recorded| torque [N m] (default %(default)g)")
@@ -78,6 +87,11 @@ def _describe_segments(result) -> None:
 
 
 def run(args) -> int:
+    if len(args.run) > 1 or args.junit or os.path.isdir(args.run[0]):
+        from torque_control_runs.commands.replay_files import run as run_many
+
+        return run_many(args)
+    args.run = args.run[0]
     with reading(args.run):  # the file streams through the replay: a damaged chunk is one line
         return _replay(args)
 
