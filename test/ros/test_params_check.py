@@ -126,7 +126,7 @@ def test_bringup_stops_at_once_on_a_parameter_typo_and_allow_unknown_goes_on(
 @pytest.mark.parametrize("node, name, value, reason", [
     ("controller", "blend_time", "fast", "Trying to set parameter 'blend_time' to 'fast' of "
                                          "type 'STRING', expecting type 'DOUBLE'"),
-    ("plant", "dt", -1.0, "Parameter dt out of range"),
+    ("plant", "dt", -1.0, "dt: must be >= 1e-05 and <= 0.1, got -1.0"),
     ("trajectory", "duration", "long", "Trying to set parameter 'duration' to 'long'"),
 ])
 def test_a_node_that_exits_at_start_stops_bringup_at_once_with_its_reason(

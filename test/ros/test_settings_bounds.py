@@ -15,7 +15,7 @@ from torque_control import settings
 from torque_control.controller import Controller
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
-from torque_control_ros.controller_node import ROBOT_PARAMETERS, VALUE_PARAMETERS
+from torque_control_ros.controller_parameters import ROBOT_PARAMETERS, VALUE_PARAMETERS
 
 LIVE = [s for s in settings.CONTROLLER
         if s.when == "live" and s.bounds is not None and s.kind in ("float", "floats")]

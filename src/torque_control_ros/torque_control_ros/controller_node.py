@@ -62,8 +62,8 @@ import time
 import traceback
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import ParameterEvent, SetParametersResult
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
@@ -71,34 +71,27 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from torque_control import settings
 from torque_control.controller import Controller
-from torque_control.design import default_values
 from torque_control.errors import TorqueControlError
-from torque_control.state_guard import StateRejected, default_margin
+from torque_control.state_guard import StateRejected
 from torque_control_runs import array_layouts, cdr_templates, contract
 
 from . import node_runtime, scheduling
 from .critical_path import CriticalPath
+from .controller_diagnostics import STATUS_PERIOD, ControllerDiagnostics
+from .controller_parameters import VALUE_PARAMETERS, ControllerParameters
 from .controller_status import ControllerStatus
 from .conversions import JointStateReader, command_order, set_stamp
 from .newest_state import NEWEST_STATE_QOS, SkippedStates
 from .params import (RobotDefaults, declare, declare_robot_source, declare_uncertainty,
-                     descriptor, gain_parameters, load_robot, parameters)
+                     descriptor, load_robot, parameters)
 from .trajectory_loader import TrajectoryLoader
 
-STATUS_PERIOD = 1.0     # [s] wall
 WATCHDOG_PERIOD = 0.02  # [s] wall: how often the state timeout is checked
-# Read at configure, so they change only while unconfigured.
-CONFIGURE_PARAMETERS = tuple(s.name for s in settings.CONTROLLER if s.when == "configure")
-# Declared at start; their values go to the core (`Controller`), which checks them all.
-VALUE_PARAMETERS = tuple(s.name for s in settings.CONTROLLER if s.default is not None and (
-    s.when == "live" and not settings.is_gain(s.name) or s.name == "max_trajectory_points"))
-# Declared by configure: their defaults come from the loaded robot.
-ROBOT_PARAMETERS = ("torque_limits", "state_guard.position_margin")
 CONFIGURE_ERRORS = (TorqueControlError, ParameterException, NameValidationException)
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
 
-class ControllerNode(LifecycleNode):
+class ControllerNode(ControllerParameters, ControllerDiagnostics, LifecycleNode):
     def __init__(self):
         super().__init__("controller")
         self.executor_name = node_runtime.declare_executor(self)
@@ -263,56 +256,6 @@ class ControllerNode(LifecycleNode):
         self.finalized = True
         return super().on_shutdown(state)
 
-    # --- parameters ---------------------------------------------------------------------
-    @staticmethod
-    def declared_at_configure() -> list[str]:
-        """The names configure declares (`_robot_parameters`, `joints`, `command_joints`):
-        known before it, for the params-file check (`param_check`)."""
-        gains = [s.name for s in settings.gain_settings()]
-        return [*gains, *ROBOT_PARAMETERS, "joints", "command_joints"]
-
-    def _robot_parameters(self):
-        """The live parameters whose defaults come from the loaded robot (the gains are
-        designed from its model and the stated uncertainty)."""
-        return [*gain_parameters(default_values(self.model, self.uncertainty)),
-                *parameters(ROBOT_PARAMETERS, {
-                    "torque_limits": self.model.limits.effort.tolist(),
-                    "state_guard.position_margin": default_margin(self.model).tolist()})]
-
-    def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate the whole candidate set; the old values stay unless it is valid.
-        Unconfigured, anything goes: the next configure validates."""
-        if self.controller is None:
-            return SetParametersResult(successful=True)
-        for p in params:
-            if p.name in CONFIGURE_PARAMETERS and p.value != self.get_parameter(p.name).value:
-                return SetParametersResult(successful=False, reason=(
-                    f"{p.name}: read-only while configured (cleanup, set, configure)"))
-        candidate = dict(self.values)
-        for p in params:
-            if p.name in candidate:
-                candidate[p.name] = p.value
-        try:
-            self.controller.validate(candidate)
-            self._pending = (candidate, float(candidate["state_timeout"]))
-        except TorqueControlError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
-
-    def on_parameters_set(self, params: list[Parameter]) -> None:
-        """Apply a validated set from the next step on (see `Controller.apply`)."""
-        if self.controller is None:
-            return
-        params = [p for p in params if p.name in self.values]  # a later declaration
-        if not params:  # (allow_unknown_parameters, at start) is no change
-            return
-        self.values, self.state_timeout = self._pending
-        self._applied += [p.to_parameter_msg() for p in params]
-        if self.controller.apply(self.values):
-            settings = self.controller.settings
-            self.get_logger().info(f"blending into {settings.controller_type} over "
-                                   f"{settings.blend_time} s")
-
     # --- inputs -------------------------------------------------------------------------
     def _trajectory_rejected(self, reason: str) -> None:  # the loader's thread
         kept = ("the previous one stays active" if self.controller.trajectory
@@ -394,87 +337,6 @@ class ControllerNode(LifecycleNode):
     def close(self) -> None:  # node_runtime.run calls it before destroy_node
         if getattr(self, "trajectories", None) is not None:
             self.trajectories.close()
-
-    # --- timers -------------------------------------------------------------------------
-    def check_state_timeout(self) -> None:
-        if not self.active or self.state_lost or self.last_state_wall is None:
-            return
-        if time.monotonic() - self.last_state_wall > self.state_timeout:
-            self.state_lost = True
-            self.get_logger().warn(f"no JointState for {self.state_timeout} s: "
-                                   "stopped commanding")
-
-    def publish_status(self) -> None:
-        if self.controller is None:
-            self._publish_unconfigured()
-            return
-        drops, implausible = self.status.period_drops(), self.status.period_implausible()
-        controller = self.controller
-        events = self.status.period_events(controller.events)
-        if drops:
-            self.get_logger().warn(f"dropped {drops} input message(s) in the last "
-                                   f"{STATUS_PERIOD:g} s: {self.status.last_drop_reason}")
-        for kind in ("estimate resets", "law failures"):
-            if events[kind]:
-                self.get_logger().error(f"{controller.event_reasons[kind]} ({events[kind]} "
-                                        f"{kind} in the last {STATUS_PERIOD:g} s)")
-        if events["clock restarts"]:
-            self.get_logger().warn(controller.event_reasons["clock restarts"])
-        problems = []  # (level, what), all of them in the message
-        if not self.active:
-            problems.append((DiagnosticStatus.WARN, "inactive: not commanding"))
-        elif self.state_lost:
-            problems.append((DiagnosticStatus.ERROR, f"no JointState for "
-                             f"{self.state_timeout} s: not commanding"))
-        elif self.last_state_wall is None:
-            problems.append((DiagnosticStatus.WARN, "waiting for joint states"))
-        qp = controller.qp
-        if controller.trajectory is None:
-            problems.append((DiagnosticStatus.WARN, "waiting for a trajectory"))
-        if implausible:
-            problems.append((DiagnosticStatus.ERROR, f"implausible states: dropped "
-                             f"{implausible} ({self.status.last_drop_reason})"))
-        if drops > implausible:
-            problems.append((DiagnosticStatus.WARN, f"dropped {drops - implausible} "
-                             "message(s)"))
-        if events["estimate resets"]:
-            problems.append((DiagnosticStatus.ERROR, f"{events['estimate resets']} estimate "
-                             "reset(s) to the last good one"))
-        if events["law failures"]:
-            problems.append((DiagnosticStatus.ERROR, f"{events['law failures']} step(s) "
-                             "without a finite law torque: g(q) commanded"))
-        if events["clock restarts"]:  # a gap, a restarted plant, a replayed bag: left
-            problems.append((DiagnosticStatus.WARN, f"{events['clock restarts']} new state "
-                             f"clock(s) accepted ({controller.event_reasons['clock restarts']})"))
-        level = max((lvl for lvl, _ in problems), default=DiagnosticStatus.OK)
-        message = "; ".join(what for _, what in problems) or "tracking"
-        law_state = controller.law_state() if self.status.steps else {}
-        inside = law_state.get("in_boundary_layer")
-        values = {"lifecycle": "active" if self.active else "inactive",
-                  "law": controller.settings.controller_type,
-                  "blending": controller.blending,
-                  "boundary layer": "n/a" if inside is None else
-                  ("inside" if inside else "outside"),
-                  **controller.switch.law.describe(),
-                  "torque_qp": controller.settings.qp_enabled,
-                  "skipped states (total)": self.skipped.total,
-                  "scheduling": self.scheduling,
-                  "state_publish_period": self.state_publish_period,
-                  **self.critical.values(),
-                  "solver fallbacks": qp.fallbacks if qp else 0,
-                  "active torque limits": qp.active_limits if qp else 0}
-        self.diagnostics_pub.publish(self.status.build(
-            self.get_clock().now().to_msg(), level, message, values, controller.events))
-
-
-    def _publish_unconfigured(self) -> None:
-        error, state = self.configure_error, "finalized" if self.finalized else "unconfigured"
-        level, message = ((DiagnosticStatus.ERROR, f"unconfigured: configure failed: {error}")
-                          if error else (DiagnosticStatus.WARN, state))
-        self.status.hardware_id = self.get_parameter("robot").value
-        self.diagnostics_pub.publish(self.status.build(
-            self.get_clock().now().to_msg(), level, message, {"lifecycle": state}))
-
 
 def main(args=None) -> int:
     return node_runtime.run(ControllerNode, args, scheduled="controller")
