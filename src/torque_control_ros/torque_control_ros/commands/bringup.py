@@ -14,7 +14,8 @@ nodes all at once (SIGINT, then SIGTERM, then SIGKILL after a timeout), as launc
 recorder drains what is in flight, the others wait for its acknowledgements. A recorder that
 ends on a full disk ends the recording only: the run goes on, and bringup reports it at the
 end (exit code 1). Exit code 0 only if every node ran to the end and exited with 0.
-The children run in their own process groups with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
+The children run in their own process groups with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+unless the user's environment sets it (a controller and a robot on two hosts).
 `--time-scaling` and `--time-scaling-margin` are the trajectory node's `time_scaling` and
 `time_scaling.torque_margin` (over the config's).
 """
@@ -80,7 +81,8 @@ def run(args) -> int:
     from ament_index_python.packages import get_package_prefix
 
     lib = os.path.join(get_package_prefix("torque_control_ros"), "lib", "torque_control_ros")
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # this process and children
+    # this process and its children: on this host unless the user chose otherwise
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     stop = StopFlag.install()
     probe = _Probe()
     children: dict[str, subprocess.Popen] = {}
