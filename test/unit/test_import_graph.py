@@ -1,7 +1,6 @@
 """The packages' import graph, read from the source (every import, also those inside
 functions): no module imports another module's private name (`from m import _x`), and no
-modules import each other in a circle. The core's laws/ and design.py/bounds.py are left
-out (their circle is issue 22's item 3, worked on apart)."""
+modules import each other in a circle."""
 
 import ast
 import pathlib
@@ -10,7 +9,6 @@ import pytest
 
 SRC = pathlib.Path(__file__).resolve().parents[2] / "src"
 PACKAGES = ("torque_control", "torque_control_sim", "torque_control_runs", "torque_control_ros")
-EXEMPT = ("torque_control.laws", "torque_control.design", "torque_control.bounds")
 
 
 def _modules() -> dict:
@@ -46,10 +44,6 @@ def _imports(name: str, path: pathlib.Path):
                     yield base, alias.name, node.lineno
 
 
-def _exempt(name: str) -> bool:
-    return name.startswith(EXEMPT)
-
-
 def test_the_graph_is_read():
     assert "torque_control_runs.offline_replay" in MODULES
     edges = {m for m, _, _ in _imports("torque_control_runs.offline_replay",
@@ -59,7 +53,7 @@ def test_the_graph_is_read():
 
 def test_no_module_imports_another_modules_private_names():
     found = [f"{path.relative_to(SRC)}:{line}: {name} from {module}"
-             for importer, path in MODULES.items() if not _exempt(importer)
+             for importer, path in MODULES.items()
              for module, name, line in _imports(importer, path)
              if name is not None and name.startswith("_") and module in MODULES]
     assert not found, found
@@ -105,9 +99,8 @@ def test_circles_are_found(graph, circles):
 
 
 def test_no_import_circle():
-    graph = {name: {m for m, _, _ in _imports(name, path) if m in MODULES and m != name
-                    and not _exempt(m)}
-             for name, path in MODULES.items() if not _exempt(name)}
+    graph = {name: {m for m, _, _ in _imports(name, path) if m in MODULES and m != name}
+             for name, path in MODULES.items()}
     # a package's __init__ importing its own modules is no circle
     for name in graph:
         graph[name] = {m for m in graph[name] if not name.startswith(m + ".")}
