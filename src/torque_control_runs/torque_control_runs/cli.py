@@ -30,10 +30,22 @@ COMMANDS = {  # name: (module, help: whole sentences, example)
     "report": ("torque_control_runs.commands.report",
                "Writes PNG plots and a markdown summary of a recorded MCAP run.",
                "torque-control report RUN.mcap --out reports/run"),
+    "excitation": ("torque_control_runs.commands.excitation",
+                   "Writes an excitation trajectory for identification, optimised for the "
+                   "condition number of the base regressor.",
+                   "torque-control excitation --robot iiwa --duration 30 --out traj.yaml"),
+    "identify": ("torque_control_runs.commands.identify",
+                 "Identifies payload, link inertias and joint friction from recorded runs and "
+                 "writes a params file and a URDF.",
+                 "torque-control identify RUN.mcap --holdout RUN2.mcap --out model.yaml"),
     "sweep": ("torque_control_runs.commands.sweep",
               "Runs every combination of a spec's arms, laws, scenarios, seeds and gains on Ray "
               "into one table.",
               "torque-control sweep config/sweeps/quick.yaml --out sweeps"),
+    "tune": ("torque_control_runs.commands.tune",
+             "Searches a law's gains with Ray Tune and Optuna across a spec's scenarios and "
+             "writes the best as a params file.",
+             "torque-control tune config/sweeps/tune_computed_torque.yaml --trials 20"),
 }
 
 
