@@ -11,10 +11,9 @@ import numpy as np
 
 from torque_control import settings
 from torque_control.errors import TorqueControlError
-from torque_control.laws import law_class, law_names
+from torque_control.laws import law_class
 from torque_control.model import RobotModel
 from torque_control.time_scaling import DEFAULT_TORQUE_MARGIN, TIME_SCALINGS
-from torque_control.torque_qp import SOLVERS, WEIGHTINGS
 from torque_control.trajectories import motion_scale
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import build_scenario, scenario_names
@@ -24,10 +23,16 @@ from torque_control_runs.cli_args import (MAX_SEED, MAX_SIM_DURATION, MIN_SIM_DU
                                           integer, number, output_file)
 
 
+# the choices of the controller's settings (`torque_control.settings`), by the same names
+LAWS = settings.BY_NAME["controller_type"].choices
+WEIGHTINGS = settings.BY_NAME["torque_qp.weighting"].choices
+SOLVERS = settings.BY_NAME["torque_qp.solver"].choices
+
+
 def add_arguments(parser) -> None:
     parser.add_argument("--controller", required=True, metavar="NAME",
-                        type=choice("controller", law_names()),
-                        help=f"control law: {', '.join(law_names())}")
+                        type=choice("controller", LAWS),
+                        help=f"control law: {', '.join(LAWS)}")
     parser.add_argument("--scenario", default="nominal", metavar="NAME",
                         type=choice("scenario", scenario_names()),
                         help=f"plant truth vs model: {', '.join(scenario_names())} "
@@ -67,6 +72,9 @@ def add_arguments(parser) -> None:
                              f"{DEFAULT_TORQUE_MARGIN:g})")
     parser.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
                         help="seed of the scenario's random parts (default: %(default)s)")
+    parser.add_argument("--excitation", metavar="traj.yaml",
+                        help="track this excitation (`torque-control excitation`) instead of "
+                             "the standard motion, e.g. to record a run for `identify`")
     sim_settings.add_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON")
     parser.add_argument("--record", metavar="RUN.mcap",
@@ -89,9 +97,14 @@ def run(args) -> int:
     if chosen.ignored:
         print(f"sim: note: {args.params_file}: not used by sim: {', '.join(chosen.ignored)}",
               file=sys.stderr)
+    motion = None
+    if args.excitation:
+        from torque_control_runs.commands.excitation import load
+
+        motion = load(args.excitation, scenario.nominal)
     sim_run = prepare_run(chosen.controller, scenario, args.duration, chosen.torque_qp,
                           chosen.qp_solver, time_scaling=args.time_scaling,
-                          torque_margin=margin, **chosen.gains)
+                          torque_margin=margin, motion=motion, **chosen.gains)
     try:
         result = sim_run.simulate()
     finally:
