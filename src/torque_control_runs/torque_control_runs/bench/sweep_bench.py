@@ -1,0 +1,164 @@
+"""The engine's figures (docs/sweeps.md, "Measured"): 64 sweep runs serial in this process
+vs on Ray with 2 workers, in the same bench run; a shell loop of `torque-control sim` (one
+process per run) on a subset; the engine's overhead per task against a 10 s run; the peak
+memory of a worker; optionally a 2-node Ray cluster on loopback (`ray start --head` and a
+second `ray start --address`, 1 CPU each) whose table must equal the serial one.
+
+    python -m torque_control_runs.bench.sweep_bench [--runs 64] [--shell 8] [--cluster]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+from torque_control_runs import ray_engine, sweep_spec
+from torque_control_runs.sweep import run_sweep
+from torque_control_runs.sweep_run import METRIC_COLUMNS, execute
+from torque_control_runs.sweep_table import read
+
+RUN_SECONDS = 2.0
+
+
+def spec(runs: int) -> dict:
+    """`runs` distinct computed-torque runs of RUN_SECONDS (a kp grid on two scenarios)."""
+    kp = [100.0 + 10.0 * i for i in range(runs // 2)]
+    return dict(laws=["computed_torque"], scenarios=["nominal", "payload"],
+                durations=[RUN_SECONDS], gains=dict(values={"computed_torque.kp": kp}))
+
+
+def _noop(x):
+    return x
+
+
+def _peak_rss(config) -> tuple[int, float]:
+    """A run in a worker, then the worker's peak resident memory [KiB]."""
+    execute(config)
+    return os.getpid(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
+def _same(a: str, b: str) -> bool:
+    keep = [c for c in METRIC_COLUMNS if c != "compute_time_per_step"] + ["status", "error"]
+    rows_a = {r["run_id"]: [r[c] for c in keep] for r in read(a)}
+    rows_b = {r["run_id"]: [r[c] for c in keep] for r in read(b)}
+    return rows_a == rows_b
+
+
+def throughput(configs, work: str) -> dict:
+    t0 = time.perf_counter()
+    run_sweep(configs, os.path.join(work, "serial.csv"), serial=True)
+    serial = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ray_engine.start(workers=2)
+    started = time.perf_counter() - t0
+    list(ray_engine.map_unordered(_noop, list(range(4))))  # the pool up before timing
+    t0 = time.perf_counter()
+    run_sweep(configs, os.path.join(work, "ray.csv"))
+    parallel = time.perf_counter() - t0
+    run_walls = sum(float(r["wall_time"]) for r in read(os.path.join(work, "ray.csv")))
+    return dict(runs=len(configs), serial_s=serial, ray_2_workers_s=parallel,
+                speedup=serial / parallel, ray_start_s=started,
+                same_table=_same(os.path.join(work, "serial.csv"),
+                                 os.path.join(work, "ray.csv")),
+                engine_overhead_per_task_s=(2 * parallel - run_walls) / len(configs))
+
+
+def overhead(configs) -> dict:
+    """A no-op task's round trip (submit, run, get) on the warm pool vs a 10 s run."""
+    import ray
+
+    noop = ray.remote(num_cpus=1)(_noop)
+    ray.get(noop.remote(0))
+    t0 = time.perf_counter()
+    count = 50
+    for i in range(count):
+        ray.get(noop.remote(i))
+    per_task = (time.perf_counter() - t0) / count
+    ten = sweep_spec.RunConfig(**{**configs[0].as_dict(), "duration": 10.0, "gains": ()})
+    row = execute(ten)
+    peaks = ray.get([ray.remote(num_cpus=1)(_peak_rss).remote(c) for c in configs[:4]])
+    return dict(noop_round_trip_s=per_task, ten_second_run_s=row["wall_time"],
+                overhead_fraction=per_task / row["wall_time"],
+                worker_peak_rss_mib=max(p for _, p in peaks) / 1024)
+
+
+def shell_loop(configs, count: int) -> dict:
+    """`torque-control sim` once per run, one process each, as a shell loop would."""
+    t0 = time.perf_counter()
+    for c in configs[:count]:
+        kp = dict(c.gains)["computed_torque.kp"]
+        subprocess.run([sys.executable, "-m", "torque_control_runs.cli", "sim", "--controller",
+                        c.law, "--scenario", c.scenario, "--duration", str(c.duration),
+                        "--set", f"computed_torque.kp={kp}", "--json"],
+                       check=True, capture_output=True)
+    return dict(shell_runs=count, shell_s_per_run=(time.perf_counter() - t0) / count)
+
+
+def cluster(configs, work: str) -> dict:
+    """A head and a worker node on loopback, 1 CPU each; the sweep through --address."""
+    ray_bin = os.path.join(os.path.dirname(sys.executable), "ray")
+    port = "6391"
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    t0 = time.perf_counter()
+    try:
+        subprocess.run([ray_bin, "start", "--head", "--port", port, "--num-cpus", "1",
+                        "--include-dashboard", "false"], check=True, capture_output=True,
+                       env=env)
+        subprocess.run([ray_bin, "start", "--address", f"127.0.0.1:{port}", "--num-cpus", "1"],
+                       check=True, capture_output=True, env=env)
+        started = time.perf_counter() - t0
+        out = os.path.join(work, "cluster")
+        os.mkdir(out)
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "torque_control_runs.cli", "sweep",
+                        os.path.join(work, "spec.json"), "--out", out, "--address",
+                        f"127.0.0.1:{port}"], check=True, capture_output=True, env=env)
+        took = time.perf_counter() - t0
+    finally:
+        subprocess.run([ray_bin, "stop", "--force"], capture_output=True, env=env)
+    return dict(cluster_start_s=started, cluster_sweep_s=took,
+                cluster_same_table=_same(os.path.join(work, "serial.csv"),
+                                         os.path.join(out, "sweep.csv")))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--runs", type=int, default=64)
+    parser.add_argument("--shell", type=int, default=8)
+    parser.add_argument("--cluster", action="store_true")
+    parser.add_argument("--json", metavar="OUT.json")
+    args = parser.parse_args(argv)
+    the_spec = spec(args.runs)
+    configs = sweep_spec.runs(the_spec)
+    work = tempfile.mkdtemp(prefix="sweep_bench_")
+    with open(os.path.join(work, "spec.json"), "w") as f:
+        json.dump(the_spec, f)  # JSON is YAML
+    figures = dict(load_average=os.getloadavg()[0], cores=os.cpu_count())
+    try:
+        figures.update(throughput(configs, work))
+        figures.update(overhead(configs))
+        ray_engine.stop()
+        if args.shell:
+            figures.update(shell_loop(configs, args.shell))
+            figures["shell_loop_64_runs_s"] = figures["shell_s_per_run"] * len(configs)
+        if args.cluster:
+            figures.update(cluster(configs, work))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    text = json.dumps(figures, indent=2)
+    print(text)
+    if args.json:
+        with open(args.json, "w") as f:
+            f.write(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
