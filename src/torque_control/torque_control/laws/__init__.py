@@ -1,8 +1,4 @@
-"""Registry of control laws: the single list that parameter validation, CLI and docs read.
-
-Each law lives in its own module of this package (found on import) and registers itself
-with `@register`; names keep the order of the modules.
-"""
+"""Registry of control laws (one module per law, each registered with `@register`)."""
 
 from __future__ import annotations
 
@@ -44,12 +40,9 @@ def gains_class(name: str):
 
 
 def make_law(name: str, model, gains=None) -> ControlLaw:
-    """The law `name` of the registry on `model`, with `gains` (default: the law's own).
-
-    Raises:
-        TorqueControlError: `name` is not registered (the message lists the valid names).
-        GainError: `gains` fail their `validate(n)` ("<field>: <why>").
-    """
+    """The law `name` on `model` with `gains` (default: the law's own).
+    Raises TorqueControlError for an unknown `name` (listing the valid ones), GainError for
+    `gains` failing `validate(n)`."""
     return law_class(name)(model, gains)
 
 

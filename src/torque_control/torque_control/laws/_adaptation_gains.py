@@ -1,6 +1,4 @@
-"""The adaptive laws' gains and their design from the model: the projection box of the
-stated uncertainty, Gamma per body and kind of parameter, the prediction-error term
-(docs/math.md sections 3 and 6; the rules in `torque_control.design`)."""
+"""The adaptive laws' gains and their design (docs/math.md sections 3 and 6)."""
 
 from __future__ import annotations
 
@@ -25,8 +23,8 @@ def per_parameter(mass, first_moment, inertia) -> np.ndarray:
 
 @dataclass(frozen=True)
 class AdaptationGains(Gains):
-    """Gamma = diag per body and kind of parameter (their units differ); rate = Gamma^-1,
-    designed as Gamma^-1 = gamma S^2 per body (S the box's half widths, `design_fields`)."""
+    """Gamma diagonal per body and kind of parameter; Gamma^-1 = gamma S^2, S the box's half
+    widths."""
 
     gamma_mass: float | tuple = gain_field(1.0, "Gamma entry of each body's mass; rate 1/Gamma")
     gamma_first_moment: float | tuple = gain_field(1.0, "Gamma entry of each body's m c")
@@ -49,8 +47,7 @@ class AdaptationGains(Gains):
 
     @classmethod
     def design_fields(cls, model, context) -> dict:
-        """Box, per-body Gamma and the prediction-error term (see `torque_control.design`):
-        Gamma^-1 = gamma S^2, S the box's half width of each kind of parameter per body."""
+        """Box, per-body Gamma^-1 = gamma S^2 and the prediction-error term."""
         fields = super().design_fields(model, context)
         unc = context.uncertainty
         box = dict(parameter_range=max(MIN_PARAMETER_RANGE, unc.relative_range),
@@ -77,12 +74,8 @@ class AdaptationGains(Gains):
 
     @classmethod
     def adaptation_rate(cls, model, scale: dict, samples, pd_fields: dict, w_a: float) -> float:
-        """gamma of Gamma^-1 = gamma S^2 (Slotine-Li update pi^_dot = Gamma^-1 Y^T r).
-
-        In normalized units theta = S^-1 pi the loop M r_dot + (C + Kv) r = -Y S theta~,
-        theta~_dot = gamma (Y S)^T r is a spring of stiffness gamma (Y S)(Y S)^T on the
-        integral of r: gamma puts the fastest mode of M^-1/2 K M^-1/2 at the adaptation
-        frequency w_a [rad/s], K the mean of (Y S)(Y S)^T along the motion."""
+        """gamma of Gamma^-1 = gamma S^2: the fastest mode at w_a [rad/s] (docs/math.md section
+        6)."""
         K = mean_excitation(model, scale_vector(scale), samples)
         m = bounds.reference_inertia(model)
         lam = np.linalg.eigvalsh(K / np.sqrt(np.outer(m, m)))[-1]
@@ -91,8 +84,7 @@ class AdaptationGains(Gains):
 
 def mean_excitation(model, S, samples, through_mass: bool = False,
                     count: int = 50) -> np.ndarray:
-    """Mean of (Y S)(Y S)^T over `count` points of the motion, Y = Y(q_d, v_d, a_d); with
-    `through_mass` of (M^-1 Y S)(M^-1 Y S)^T."""
+    """Mean of (Y S)(Y S)^T over `count` points of the motion (with `through_mass`: M^-1 Y S)."""
     q, v, a = samples
     idx = np.linspace(0, len(q) - 1, count).astype(int)
     K = np.zeros((model.n, model.n))

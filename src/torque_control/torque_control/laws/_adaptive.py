@@ -1,6 +1,5 @@
-"""What the two adaptive laws share at run time: the projection box, the consistency
-certificate, the Euler update of pi^ and the prediction-error term (their gains and their
-design: `_adaptation_gains`)."""
+"""Run-time state shared by the two adaptive laws: box, consistency certificate, Euler
+update of pi^, prediction error (docs/math.md sections 3, 6, 9; gains: `_adaptation_gains`)."""
 
 from __future__ import annotations
 
@@ -27,51 +26,12 @@ _RETRACT = 1.0 - 1e-6
 
 
 class ParameterEstimate:
-    """pi^ integrated by explicit Euler between calls, kept in the box and every body
-    physically consistent with a margin (docs/math.md section 9).
-
-    Consistent: each body's pseudo-inertia J(pi_b) = [[Sigma, h], [h^T, m]], Sigma = 1/2 tr(I)
-    1 - I, positive definite: m > 0 and Sigma_c = Sigma - h h^T / m > 0 (its Schur
-    complement), i.e. the principal moments about the centre of mass satisfy the triangle
-    inequalities (stronger than I_c >= 0). The margin: Sigma_c >= f_b 1, f_b = FLOOR tr of the
-    nominal body's Sigma_c. One step of dt:
-
-    - pi^ + dt pi^_dot clipped to the box (bounds.parameter_box, every model of the stated
-      uncertainty; Gamma diagonal, so clipping is the Gamma-metric projection and never
-      increases pi~^T Gamma pi~);
-    - the certificate: one batched Cholesky factorization of [[m, h^T], [h, Sigma - f_b 1]]
-      per body (it succeeds exactly when m > 0 and Sigma_c > f_b 1), no eigenvalue problem;
-    - only for a body it refuses: Sigma_c's eigenvalues raised to 1.001 f_b (`make_consistent`; m
-      and h kept, I raised by a positive semidefinite matrix: the first moment a payload
-      needs is not held back), then the box again; where the box undid the repair (an
-      inertia at the box's edge), the body's first moment h goes back towards the nominal
-      h_c, m and I kept, as far as they hold it (`_retract`: the root of a quadratic in
-      scalar arithmetic, keeping 1e-6 of the room of (m, h_c, I)); the whole body towards
-      its nominal value where even (m, h_c, I) is not consistent.
-    The repair is the identity on the certified set and continuous at its edge (an
-    eigenvalue clamp at the certificate's threshold; the retraction moves h by 1e-6 of its
-    distance to h_c where it starts), so the estimate is a continuous function of the loop's
-    inputs to that 1e-6, and every step's estimate is certified with room, so that no later
-    step hinges on a rounding error. (Before, the body moved from its previous value
-    towards the repaired one, keeping 1 % of that value's room: at the box it came within
-    1e-16 of the margin in 7-8 steps, and then the sign of a 1e-17 decided whether it
-    restarted from its nominal value or stayed where it was.) Neither the repair nor the
-    retraction is the Gamma-metric projection onto the consistent set, so either may raise
-    pi~^T Gamma pi~ when it acts.
-    Why not the log-Cholesky coordinates theta of `inertia_param` (every theta consistent):
-    the chain rule with the metric that keeps pi^_dot the designed one reproduces the
-    designed flow, which heads out of the set on the payload runs; in theta it stalls at the
-    boundary instead of raising I, and the 3 kg payload run ended at 0.145 rad final RMS
-    against 0.046 with this repair (docs/math.md section 9).
-
-    With physically_consistent=False (passivity_adaptive) only the box: that law needs no
-    M^^-1, and on the 3 kg payload run the repair raised its final RMS error from 0.0025 to
-    0.45 rad (the box-only estimate explains the payload with an inconsistent last body).
-
-    A seeded estimate (`seed`, `restart`: another law's, a replay's, the last good one) goes
-    through the same box, certificate, repair and retraction; a body that is not finite
-    takes its nominal value.
-    """
+    """pi^ by explicit Euler between calls, clipped to the box (bounds.parameter_box) and, with
+    physically_consistent, every body certified J(pi_b) > 0 with the margin Sigma_c >= f_b 1,
+    f_b = FLOOR tr Sigma_c of the nominal body; refused bodies repaired, then retracted where the
+    box undoes the repair (docs/math.md section 9). physically_consistent=False (passivity
+    adaptive): box only. A seeded estimate goes through the same steps; a non-finite body takes
+    its nominal value."""
 
     def __init__(self, pi_0: np.ndarray, physically_consistent: bool = True):
         self.physically_consistent = physically_consistent
@@ -121,8 +81,7 @@ class ParameterEstimate:
                                          "frozen"))
 
     def set_rate(self, tracking: np.ndarray, prediction: np.ndarray | None) -> None:
-        """pi^_dot for the next `advance`: the tracking gradient plus the prediction-error
-        term (None: off or frozen). Keeps `tracking` (the caller's new array)."""
+        """pi^_dot for the next `advance`: tracking gradient + prediction-error term (None: off)."""
         self.tracking = tracking
         self.rate = tracking if prediction is None else tracking + prediction
 
@@ -136,8 +95,7 @@ class ParameterEstimate:
         put_attributes(self, state)
 
     def advance(self, t: float) -> float:
-        """pi^ += dt * (rate of the previous call), then box and certificate; returns dt
-        (0 on the first call)."""
+        """pi^ += dt * rate, then box and certificate; returns dt (0 on the first call)."""
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
         step = dt * self.rate
@@ -159,8 +117,7 @@ class ParameterEstimate:
                                     - self._margin)
 
     def _project(self) -> None:
-        """Box, certificate, repair of refused bodies (`make_consistent`), box, and the
-        retraction of those the box made inconsistent again."""
+        """Box, certificate, repair, box, retraction (docs/math.md section 9)."""
         pi = self.pi_hat
         self._clip(pi)
         if not self.physically_consistent:
@@ -170,12 +127,8 @@ class ParameterEstimate:
             self._repair_batched()
 
     def _repair_bodies(self, refused: list[int]) -> bool:
-        """`_repair_batched` for the usual case, a refused body with one low eigenvalue of
-        Sigma_c: its repair and box in scalar arithmetic (`_consistency.repair`; J from
-        the same batched product and the eigenvalues from the same LAPACK kernel, so the
-        same numbers to the last bit), then its certificate and retraction in one
-        (`_consistency.held`). False, with pi^ untouched, where a body needs the general
-        path."""
+        """The usual case (one low eigenvalue of Sigma_c) in scalar arithmetic, bit-identical to
+        `_repair_batched`; False, pi^ untouched, where a body needs the general path."""
         bodies = self.pi_hat.reshape(-1, 10)
         J = inertia_param.pseudo_inertia(bodies)
         moved = {}
@@ -190,8 +143,7 @@ class ParameterEstimate:
         return True
 
     def _repair_batched(self) -> None:
-        """The general path of the repair (any number of refused bodies, non-positive
-        masses, two low eigenvalues): batched numpy."""
+        """The general repair (any refused bodies, m <= 0, two low eigenvalues), batched numpy."""
         pi = self.pi_hat
         bodies = pi.reshape(-1, 10)
         self.repairs += make_consistent(bodies, self.floor, self._lift)
@@ -206,19 +158,9 @@ class ParameterEstimate:
         np.minimum(pi, self.upper, out=pi)
 
     def _retract(self, bodies: np.ndarray, moved: dict) -> None:
-        """`moved` (body index -> its values, in the box) certified and written into
-        `bodies` (all of pi^'s), retracted where the certificate refuses them (the box undid
-        a repair; an inertia at the box's edge):
-        - their first moment h moved back towards the nominal's h_c, mass and inertia kept,
-          as far as those hold it (`_consistency.held`: h_c + s (h - h_c),
-          s = _RETRACT s* from a quadratic's root, scalar arithmetic). The result is in the
-          box, keeps 1e-6 of the room of (m, h_c, I) and is a continuous function of the
-          body; at the box's inertia edge h slides along the consistent set as the update
-          moves it;
-        - where (m, h_c, I) is itself not consistent (an inertia the box let fall far),
-          the whole body moves back towards its nominal value c instead: c + s (pi_b - c),
-          s = _RETRACT min(1, s*), s* = 1 / lambda_max(-L^-1 B L^-T) with A_c = L L^T
-          (c's certificate matrix, factored in `configure`) and B that of pi_b - c."""
+        """Write `moved` (body index -> values in the box) into `bodies`, retracted where refused:
+        h towards the nominal h_c (`_consistency.held`), else the whole body towards its nominal c,
+        s = _RETRACT min(1, s*), s* = 1 / lambda_max(-L^-1 B L^-T) (docs/math.md section 9)."""
         center = self._center
         radial = []
         for b, body in moved.items():
@@ -242,8 +184,7 @@ class ParameterEstimate:
         bodies[idx] = c + np.array(s)[:, None] * (moved - c)
 
     def seed(self, pi_hat: np.ndarray) -> None:
-        """Set the estimate (e.g. from another law at a switch), through the box, the
-        certificate and the repair as in `advance` (the nominal body where that fails)."""
+        """Set the estimate (e.g. another law's at a switch) through box, certificate and repair."""
         self.pi_hat[:] = pi_hat
         if getattr(self, "lower", None) is None:
             return
@@ -253,9 +194,8 @@ class ParameterEstimate:
         self._project()
 
     def restart(self, pi_hat: np.ndarray, t: float | None = None) -> None:
-        """Continue from an estimate known at time t (a replay after a gap in the recording):
-        the next `advance(t)` keeps it, as the estimate's own update would have left it.
-        Without t, the next `advance` keeps it too and still sees the step's real dt."""
+        """Continue from an estimate known at time t (a replay after a gap): the next `advance`
+        keeps it; without t it still sees the step's real dt."""
         self.seed(pi_hat)
         self.stop_rate()
         if t is not None:
@@ -275,8 +215,7 @@ def _central_trace(bodies: np.ndarray) -> np.ndarray:
 
 
 class _Center:
-    """The retraction's centres: the nominal bodies in the box, their certificate matrices
-    and the inverses of those matrices' Cholesky factors (made once per box)."""
+    """Retraction centres: the nominal bodies in the box, their certificates' factor inverses."""
 
     def __init__(self, center: np.ndarray, margin: np.ndarray):
         self.bodies = center.reshape(-1, 10)
@@ -287,12 +226,9 @@ class _Center:
 
 
 def make_consistent(bodies: np.ndarray, floor, lift=None) -> int:
-    """Raise the inertia of the bodies (bodies, 10; in place) whose Sigma_c = Sigma - h h^T / m
-    has an eigenvalue <= floor (per body): those eigenvalues set to `lift` (default floor),
-    m and h kept, I = tr(Sigma) 1 - Sigma (raised by a positive semidefinite matrix). One
-    batched eigvalsh; the direction of a single low eigenvalue by scalar arithmetic
-    (`direction`), eigh where two are low. Bodies with m <= 0 or non-finite values are left
-    to the caller. Returns the number of bodies changed."""
+    """Raise Sigma_c's eigenvalues <= floor to `lift` (default floor) per body, m and h kept
+    (bodies, 10; in place; docs/math.md section 9). Bodies with m <= 0 or non-finite are left to
+    the caller. Returns the number of bodies changed."""
     n = len(bodies)
     floor = np.full(n, floor, dtype=float) if np.ndim(floor) == 0 else floor
     lift = floor if lift is None else np.full(n, lift, dtype=float) if np.ndim(lift) == 0 \
@@ -331,21 +267,14 @@ def make_consistent(bodies: np.ndarray, floor, lift=None) -> int:
 
 
 class WithParameterEstimate:
-    """`pi_hat` of an adaptive law (its `estimate`): read, or seeded from another law's; and
-    the applied torque's use (`observe_applied`)."""
+    """`pi_hat` of an adaptive law (read, or seeded) and `observe_applied`."""
 
     estimate: ParameterEstimate
     prediction: PredictionError
 
     def observe_applied(self, tau: np.ndarray) -> None:
-        """tau_p of the prediction error; and where the model did not hold (the command
-        clipped or changed, or a joint at a stop) the step's tracking gradient is frozen:
-        it assumes the law's own torque made the tracking error (otherwise the closed loop
-        gains a term no pi~ explains, e.g. M r_dot + (C + Kv) r = -Y pi~ + tau_applied - tau,
-        and pi^ winds up on it: conditional integration, as an integrator's anti-windup).
-        On the compute bench's states (another law's run, saturated and on the stops) the
-        tracking gradient took pi^ to the box's edge, half its width from the truth, and
-        the certificate refused 2370 bodies in 10000 steps."""
+        """tau_p of the prediction error; freezes the step's tracking gradient where the command
+        was not applied or a joint is at a stop (docs/math.md section 6)."""
         if not self.prediction.applied(tau):
             self.estimate.drop_tracking()
 

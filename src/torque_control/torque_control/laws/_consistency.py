@@ -1,16 +1,5 @@
-"""The consistency certificate's per-body work with fewer numpy calls, for
-`ParameterEstimate`.
-
-A body pi_b = (m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) is certified when its
-pseudo-inertia in the mass-first order minus the margin, [[m, h^T], [h, Sigma - f 1]]
-(Sigma = 1/2 tr(I) 1 - I), is positive definite. `refused` says which bodies fail, from one
-batched LAPACK call (every step); `repair` is `make_consistent` on one body in scalar
-arithmetic, with the same products and the same LAPACK eigenvalues, so its numbers are
-make_consistent's to the last bit (one estimate, whichever path a step takes); `held`
-certifies a repaired body and retracts it where the box made it inconsistent again. numpy's
-per-call overhead on a 3 x 3 or 4 x 4 (3-8 us a call, most of it the np.linalg wrapper around
-the kernel) was most of a repair step's time.
-"""
+"""Per-body consistency certificate, repair and retraction for `ParameterEstimate`, with
+few numpy calls (docs/math.md section 9; timings: docs/benchmarks_analysis.md section 1)."""
 
 from __future__ import annotations
 
@@ -27,8 +16,7 @@ except ImportError:  # (private module: np.linalg's functions instead)
 
 
 def refused(matrices: np.ndarray) -> list[int]:
-    """Indices of the symmetric (k, 4, 4) matrices that are not positive definite: one
-    batched Cholesky factorization (np.linalg.cholesky raises without saying which)."""
+    """Indices of the symmetric (k, 4, 4) matrices not positive definite (one batched Cholesky)."""
     if _cholesky_kernel is None:
         try:
             np.linalg.cholesky(matrices)
@@ -43,8 +31,7 @@ def refused(matrices: np.ndarray) -> list[int]:
 
 
 def factors(matrices: np.ndarray) -> np.ndarray:
-    """The lower Cholesky factors of the symmetric (k, 4, 4) matrices, NaN for those not
-    positive definite (LAPACK's, as np.linalg.cholesky's)."""
+    """Lower Cholesky factors of symmetric (k, 4, 4) matrices, NaN where not positive definite."""
     if _cholesky_kernel is None:
         out = np.full_like(matrices, np.nan)
         for k in range(len(matrices)):
@@ -63,11 +50,9 @@ def positive_definite(matrix: np.ndarray) -> bool:
 
 
 def repair(body: list, J: list, floor: float, lift: float) -> list | None:
-    """`make_consistent` on one body: Sigma_c = Sigma - h h^T / m's one eigenvalue <= floor
-    raised to `lift` (I + d (1 - u u^T), u its unit eigenvector, d = lift - lambda_min; m
-    and h kept). J: the upper-left 3 x 3 (Sigma) of the body's `pseudo_inertia` from the
-    batched product. None where make_consistent takes another way: m <= 0 or not finite,
-    no eigenvalue <= floor, two, or u not well defined."""
+    """`make_consistent` on one body, bit for bit: Sigma_c's one eigenvalue <= floor lifted to
+    `lift` (I + d (1 - u u^T)). J: Sigma from the batched `pseudo_inertia`. None where
+    make_consistent takes another way (m <= 0, not finite, no or two low eigenvalues, u unsure)."""
     m, hx, hy, hz = body[:4]
     if not m > 0.0:
         return None
@@ -93,8 +78,7 @@ def _eigenvalues(S: list) -> list:
 
 
 def kernels() -> tuple:
-    """numpy's Cholesky, inverse and eigvalsh kernels (the np.linalg wrappers' without
-    their checks; a failed factor or inverse comes back as NaN/inf, no exception)."""
+    """numpy's Cholesky, inverse and eigvalsh kernels (failures come back as NaN/inf)."""
     if _eigvalsh_kernel is None:
         return factors, np.linalg.inv, np.linalg.eigvalsh
     return _cholesky_nan, _inv_kernel, _eigvalsh_kernel
@@ -106,10 +90,8 @@ def _cholesky_nan(a: np.ndarray) -> np.ndarray:  # 0.5 us less a call than a wit
 
 
 def direction(S, lam: float) -> tuple | None:
-    """The unit eigenvector of the symmetric 3 x 3 S (nested rows) for its simple
-    eigenvalue lam: the longest cross product of two rows of S - lam 1 (scalar arithmetic:
-    a fifth of a batched numpy eigh on one body). None where all three are too short to
-    trust (lam close to another eigenvalue)."""
+    """Unit eigenvector of the symmetric 3 x 3 S for its simple eigenvalue lam (the longest cross
+    product of two rows of S - lam 1); None where lam is close to another eigenvalue."""
     (a, b, c), (_, d, e), (_, _, f) = S
     a, d, f = a - lam, d - lam, f - lam
     best, norm2 = None, 0.0
@@ -126,15 +108,9 @@ def direction(S, lam: float) -> tuple | None:
 
 
 def held(body: list, h0: tuple, floor: float, keep: float) -> list | None:
-    """The certificate and, where it refuses, the retraction of one body (scalar arithmetic):
-    the body itself where certified; else its first moment h moved back towards h0 as far as
-    its mass and inertia hold it, h0 + s (h - h0), s = keep s*, s* the largest step along the
-    segment at which the certificate's matrix is still positive definite. With
-    W = Sigma - f 1 (m and I as they are) that matrix is positive definite exactly when W is
-    and q(s) = m - h(s)^T W^-1 h(s) > 0, a concave quadratic in s: the body is certified
-    where q(1) > 0, s* is the root in (0, 1) otherwise, and q(keep s*) >= (1 - keep) q(0),
-    the room kept. None where neither holds: W not positive definite, or (m, h0, I) not
-    certified either (q(0) <= 0)."""
+    """The body if certified, else h0 + s (h - h0), s = keep s*, s* the root of the concave
+    q(s) = m - h(s)^T W^-1 h(s), W = Sigma - f 1 (docs/math.md section 9). None where W is not
+    positive definite or q(0) <= 0."""
     m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = body
     t = 0.5 * (ixx + iyy + izz) - floor
     d0 = t - ixx  # W's Cholesky factor, row by row

@@ -1,6 +1,4 @@
-"""The adaptive laws' prediction-error term: the normalized gradient of
-eps_p = Y_p pi^ - tau_p, from the previous state, its measured acceleration and the torque
-the actuators applied (docs/math.md section 6)."""
+"""The adaptive laws' prediction-error term (docs/math.md sections 3 and 6)."""
 
 from __future__ import annotations
 
@@ -17,24 +15,12 @@ STOP_MARGIN = 1e-3
 
 
 class PredictionError:
-    """The normalized prediction-error gradient both adaptive laws add (composite update):
+    """pi^_dot += -beta Gamma^-1 Y_p^T eps_p / (nu + tr(Y_p Gamma^-1 Y_p^T)),
 
-        pi^_dot += -beta Gamma^-1 Y_p^T eps_p / (nu + tr(Y_p Gamma^-1 Y_p^T)),
         eps_p = Y_p pi^ - tau_p,  Y_p = Y(q_-, v_-, (v - v_-)/dt),
 
-    (q_-, v_-) the previous state and tau_p the torque applied there (`applied`: after the
-    QP and the limits; the law's own command until then). PyBullet's semi-implicit Euler
-    makes (v - v_-)/dt exactly the acceleration tau_p caused, so eps_p = Y_p pi~ (on
-    hardware both sides would be filtered alike). With the command instead, every clipped
-    step drives pi^ to explain a torque that was never applied (the saturation scenario).
-    The step is stable for beta dt < 2 whatever the size of Y_p (the normalization), and V gains
-    -beta eps_p^T eps_p / (nu + ...) <= 0: the torque error drives pi^ directly, not only the
-    tracking error the feedback keeps small.
-
-    Off where the model does not hold: a step from or to a state with a joint within
-    STOP_MARGIN of a position limit (a stop's constraint torque is in (v - v_-)/dt but in
-    no Y pi). On the compute bench's states every eps_p above 1e-6 N m was such a step
-    (537 on the iiwa, up to 25188 N m; 7833 of 10000 on the 6-joint arm)."""
+    (q_-, v_-) the previous state, tau_p the torque applied there (`applied`). Off on a step from
+    or to a state with a joint within STOP_MARGIN of a position limit (docs/math.md section 6)."""
 
     def __init__(self, model):
         self.model = model
@@ -62,8 +48,7 @@ class PredictionError:
         return False
 
     def rate(self, q, v, dt, estimate, gains) -> np.ndarray | None:
-        """The term's contribution to pi^_dot (None on the first step, when off, or at a
-        stop)."""
+        """The term's pi^_dot (None on the first step, when off, or at a stop)."""
         self._at_stop = self.at_stop(q)
         if self._prev is None or not dt > 0.0 or gains.prediction_rate == 0.0:
             return None
@@ -82,9 +67,8 @@ class PredictionError:
         self._prev = (q.copy(), v.copy(), np.array(tau, dtype=float), self._at_stop)
 
     def applied(self, tau) -> bool:
-        """The torque applied for the last remembered state (it replaces the command).
-        Returns whether the model held there: the command applied unchanged (not clipped,
-        rate limited, changed by the QP or blended) and no joint at a stop."""
+        """Replace the command by the applied torque; returns whether the model held (the command
+        applied unchanged, no joint at a stop)."""
         if self._prev is None:
             return True
         command = self._prev[2]

@@ -8,10 +8,8 @@ from .base import copied_attributes, put_attributes
 
 
 class SlotineLi:
-    """Lambda = Kv^-1 Kp; v_r = v_d + Lambda e, a_r = a_d + Lambda ed, r = ed + Lambda e.
-
-    V = 1/2 r^T M r + e^T Kp e (M of the given model at q).
-    """
+    """Lambda = Kv^-1 Kp; v_r = v_d + Lambda e, a_r = a_d + Lambda ed, r = ed + Lambda e;
+    V = 1/2 r^T M r + e^T Kp e (docs/math.md section 4)."""
 
     def __init__(self, kp: np.ndarray, kv: np.ndarray):
         self.kp, self.kv, self.lam = kp, kv, kp / kv

@@ -1,5 +1,4 @@
-"""Adaptive inverse dynamics: computed torque on an estimated model, composite update (the
-tracking gradient plus a normalized prediction-error gradient)."""
+"""Adaptive inverse dynamics with the composite update (docs/math.md section 3)."""
 
 from __future__ import annotations
 
@@ -31,11 +30,8 @@ class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
 
     @classmethod
     def adaptation_rate(cls, model, scale: dict, samples, pd_fields: dict, w_a: float) -> float:
-        """gamma of Gamma^-1 = gamma S^2 for the tracking term Phi^T B^T P zeta: with
-        Phi = M^-1 Y the error zeta_dot = A zeta - B Phi S theta~ sees the spring
-        gamma P22 (Phi S)(Phi S)^T; gamma puts its fastest mode at the adaptation frequency
-        w_a [rad/s]. The prediction-error term (normalized, rate beta) does the
-        identification."""
+        """gamma of Gamma^-1 = gamma S^2: the tracking term's fastest mode at w_a [rad/s]
+        (docs/math.md section 3)."""
         K = mean_excitation(model, scale_vector(scale), samples, through_mass=True)
         kp = np.asarray(pd_fields["kp"], float)
         kv = np.asarray(pd_fields["kv"], float)
@@ -46,54 +42,18 @@ class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
 
 @register
 class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
-    """tau = M^(q) y + C^(q, v) v + g^(q), y = a_d + Kv ed + Kp e, hats from pi^
-    (docs/math.md section 3).
-
-    Composite update (tracking gradient + normalized prediction-error gradient):
+    """tau = M^(q) y + C^(q, v) v + g^(q), y = a_d + Kv ed + Kp e, hats from pi^;
+    composite update (docs/math.md sections 3, 6, 9):
 
         pi^_dot = Gamma^-1 Phi^T B^T P zeta
                   - beta Gamma^-1 Y_p^T eps_p / (nu + tr(Y_p Gamma^-1 Y_p^T)),
 
-    Phi = M^^-1 Y(q, v, a), a the first-order low-pass (cutoff accel_cutoff) of the
-    differentiated v; eps_p = Y_p pi^ - tau_p the prediction error of the previous step
-    (`PredictionError`: Y_p at the previous state and its measured acceleration, tau_p the
-    torque applied there).
-    Why composite: the tracking gradient alone (docs/math.md section 3) is driven by zeta,
-    which the outer loop keeps small, and weighted by M^-1 (condition 1e3 - 1e4): its rates
-    are either too slow to converge in a run or unstable on the light joints (measured before:
-    final-20 % RMS 0.86 E0 on the Panda, 0.91 E0 on the 3-joint arm, against E0/10). The
-    prediction error Y_p pi~ is the
-    torque error itself, independent of the outer-loop gains, and the normalization by
-    nu + tr(Y_p Gamma^-1 Y_p^T) keeps the explicit step stable for beta dt < 2 whatever the
-    excitation's size; Gamma^-1 = gamma S^2 (S the box's half widths) weighs the bodies.
-    V_dot gains -2 beta eps_p^T eps_p / (nu + ...) <= 0 (eps_p = Y_p pi~, up to the one-step
-    delay of Y_p). Where M^ is not positive definite or worse conditioned than max_condition
-    (estimated from pinocchio's U D U^T factor of M^) the nominal M replaces it, in tau and
-    in Phi. Per step: crba, its factor and solve, one RNEA on the estimate's model (tau
-    = M^ y + C^ v + g^), two regressors on the nominal one; no numpy solve.
-    pi^ stays in the box of `ParameterEstimate` and every body physically consistent: each
-    step's estimate is certified by one batched Cholesky factorization of the bodies'
-    pseudo-inertias (J > 0 with a margin), and only a refused body has its inertia raised
-    (docs/math.md section 9). The box alone is not
-    enough: under unmodelled dynamics (the friction scenario) pi^ drifts, and a drift of the
-    last body's m c by 0.02-0.04 kg m, far inside its +-payload_mass_max payload_radius box,
-    made M^ singular (lambda_min(M^) from 9e-4 to 2e-6 kg m^2); M^^-1 in Phi then scaled the
-    update up by 500x and the explicit step threw pi^ across the box (max |tau| 2e6 N m).
-    With every body consistent (pseudo-inertia J > 0) its spatial inertia is positive
-    definite, and so is M^; the guard remains the safety net against ill conditioning.
-    The prediction error's tau_p is the torque applied (`observe_applied`; the command
-    until it is told): with the command, where the actuators clip it (the saturation
-    scenario), eps_p is not Y_p pi~ and drives pi^ to explain torques that were not
-    applied: in 10,000 steps of the compute bench's states (another controller's) the
-    certificate refused 5504 bodies with tau_p = this law's command, 2676 with the
-    applied torque; in the law's own 10 s saturation run (61 % of the steps clipped) 4862
-    and 2369, and pi^ ended 0.478 vs 0.228 from the truth (tracking there: RMS 1.67 vs
-    2.36 rad, final 20 % 0.80 vs 0.78 rad; the limits are below what the motion needs).
-    No adaptation where the model does not hold (`WithParameterEstimate.observe_applied`):
-    the tracking gradient is frozen on a step whose command was not applied unchanged
-    (clipped, changed by the QP or a blend), the prediction error is off on a joint stop.
+    Phi = M^^-1 Y(q, v, a), a the low-passed (accel_cutoff) differentiated v; eps_p = Y_p pi^ -
+    tau_p (`PredictionError`). pi^ stays in the box, every body physically consistent; the nominal
+    M replaces M^ where M^ is worse conditioned than max_condition. The tracking gradient is
+    frozen where the command was not applied, the prediction error off at a joint stop.
     V = zeta^T P zeta + pi~^T Gamma pi~, pi~ = pi^ - reference_pi (default the nominal pi).
-    """
+    Raises ModelError for a massless body."""
 
     name = "adaptive_inverse_dynamics"
     Gains = AdaptiveInverseDynamicsGains
@@ -143,8 +103,7 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
         return self._a
 
     def _solve_guarded(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """M^-1 w with M = M^ (pinocchio's crba and its U D U^T factor on the estimate's
-        model, no numpy solve), or the nominal M where M^ fails the guard."""
+        """M^-1 w with M^ (pinocchio's U D U^T), or the nominal M where M^ fails the guard."""
         est = self.estimate_model
         pin.crba(est.model, est.data, q)
         pin.cholesky.decompose(est.model, est.data)
@@ -183,8 +142,7 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
             self.reference_pi)
 
     def lyapunov_torque_gradient(self) -> np.ndarray:
-        """g = -2 M^^-1 B^T P zeta with the estimate's M^ (or the nominal M where it fails
-        the guard), as the update uses it; no solve of its own."""
+        """g = -2 M^^-1 B^T P zeta with the update's M^ (or nominal M); no solve of its own."""
         return -2.0 * self._Minv_w
 
     def state(self) -> dict:

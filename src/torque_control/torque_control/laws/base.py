@@ -13,17 +13,11 @@ from ..model import RobotModel
 
 
 class ControlLaw:
-    """tau = law(t, q, v, q_d, v_d, a_d). Holds gains and explicit state only.
+    """tau = law(t, q, v, q_d, v_d, a_d); holds gains and explicit state only.
 
-    Subclasses set `name` (registry key), `Gains` (their frozen gain dataclass) and implement
-    `compute` and `lyapunov`. `state()` exposes the internal signals worth logging.
-    `lyapunov_torque_gradient()` is g = dV_dot/dtau at the last `compute` state (V_dot is affine
-    in the applied torque), which the torque QP's `lyapunov` metric keeps; `default_qp_weighting`
-    is the law's metric for `torque_qp.weighting: default` (docs/math.md section 7).
-    `get_state()` / `set_state()` take and put back everything `reset()` initializes and
-    `compute()` changes (and the gains): subclasses list those attributes in `STATE` and
-    their stateful parts (objects with their own get_state/set_state) in `STATE_PARTS`.
-    """
+    Subclasses set `name`, `Gains`, `default_qp_weighting` (docs/math.md section 7) and implement
+    `compute`, `lyapunov`; `STATE` / `STATE_PARTS` list what `reset` initializes and `compute`
+    changes (for `get_state` / `set_state`)."""
 
     name: ClassVar[str]
     Gains: ClassVar[type[Gains]]
@@ -62,8 +56,7 @@ class ControlLaw:
                         {part: getattr(self, part).get_state() for part in self.STATE_PARTS})
 
     def set_state(self, state: "LawState") -> None:
-        """Put the law back as it was at `get_state` (gains first: they rebuild the parts);
-        the state stays usable for another `set_state`."""
+        """Put the law back as at `get_state` (gains first); the state stays reusable."""
         if state.gains is not self.gains:
             self.set_gains(state.gains)
         put_attributes(self, state.values)
@@ -75,17 +68,16 @@ class ControlLaw:
         raise NotImplementedError
 
     def observe_applied(self, tau: np.ndarray) -> None:
-        """The torque the actuators applied for the last `compute` [N m] (after the QP and
-        the limits). A law that learns from its torque (the prediction error) uses it; the
-        others ignore it."""
+        """The torque applied for the last `compute` [N m] (after QP and limits); default
+        ignored."""
 
     def lyapunov(self) -> float:
         """The law's Lyapunov function V at the state of the last `compute` call."""
         raise NotImplementedError
 
     def lyapunov_torque_gradient(self) -> np.ndarray:
-        """g = dV_dot/dtau [1/s] at the state of the last `compute`: V_dot(tau) =
-        V_dot(tau_0) + g^T (tau - tau_0) for an applied torque tau, with the law's model."""
+        """g = dV_dot/dtau [1/s] at the last `compute`: V_dot(tau) = V_dot(tau_0) + g^T (tau -
+        tau_0)."""
         raise NotImplementedError
 
     def state(self) -> dict:
@@ -119,8 +111,7 @@ def copied_attributes(obj, names) -> dict:
 
 
 def put_attributes(obj, values: dict) -> None:
-    """Set the attributes to copies of `values` (arrays in place where the shape allows: a
-    reference to them elsewhere stays valid)."""
+    """Set the attributes to copies of `values` (arrays in place where shapes allow)."""
     for name, value in values.items():
         current = getattr(obj, name, None)
         if (isinstance(value, np.ndarray) and isinstance(current, np.ndarray)

@@ -19,11 +19,8 @@ class ComputedTorqueGains(AccelerationPDGains):
 
 @register
 class ComputedTorque(ControlLaw):
-    """tau = M^(q) y + C^(q, v) v + g^(q),  y = a_d + Kv ed + Kp e  (docs/math.md section 1).
-
-    With an exact model the error obeys edd + Kv ed + Kp e = 0; V = zeta^T P zeta with
-    zeta = [e; ed] and A^T P + P A = -I decreases as -zeta^T zeta.
-    """
+    """tau = M^(q) y + C^(q, v) v + g^(q), y = a_d + Kv ed + Kp e (docs/math.md section 1);
+    V = zeta^T P zeta, A^T P + P A = -I."""
 
     name = "computed_torque"
     Gains = ComputedTorqueGains
@@ -49,6 +46,5 @@ class ComputedTorque(ControlLaw):
         return float(self._zeta @ self.P @ self._zeta)
 
     def lyapunov_torque_gradient(self) -> np.ndarray:
-        """g = -2 M^-1 B^T P zeta: the applied tau adds M^-1 (tau - tau_0) to a, so
-        -M^-1 (tau - tau_0) to ed_dot (docs/math.md section 7)."""
+        """g = -2 M^-1 B^T P zeta (docs/math.md section 7)."""
         return -2.0 * np.linalg.solve(self.model.mass_matrix(self._q), self.P[self.n:] @ self._zeta)

@@ -19,12 +19,8 @@ class PassivityGains(TorquePDGains):
 
 @register
 class Passivity(ControlLaw):
-    """tau = M(q) a_r + C(q, v) v_r + g(q) + Kv r = Kp e + Kv ed + M a_r + C v_r + g
-    (docs/math.md section 4).
-
-    v_r = v_d + Lambda e, a_r = a_d + Lambda ed, r = ed + Lambda e, Lambda = Kv^-1 Kp.
-    Closed loop M r_dot + C r + Kv r = 0; V = 1/2 r^T M r + e^T Kp e decreases.
-    """
+    """tau = M(q) a_r + C(q, v) v_r + g(q) + Kv r (docs/math.md section 4); V = 1/2 r^T M r +
+    e^T Kp e."""
 
     name = "passivity"
     default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)

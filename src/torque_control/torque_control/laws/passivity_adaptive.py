@@ -24,22 +24,10 @@ class PassivityAdaptiveGains(AdaptationGains, TorquePDGains):
 
 @register
 class PassivityAdaptive(WithParameterEstimate, ControlLaw):
-    """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed,  pi^_dot = Gamma^-1 Y^T r
-    (docs/math.md section 6),
-
-    plus, when prediction_rate beta > 0 (the designed default), the normalized
-    prediction-error gradient of `PredictionError` (composite adaptation, Slotine and Li
-    1989): -beta Gamma^-1 Y_p^T eps_p / (nu + tr(Y_p Gamma^-1 Y_p^T)). The tracking term alone
-    is driven by r, which the feedback keeps small: on the 6-joint arm a 3 kg payload on its
-    0.4 kg last body made the wrist fall faster than it adapted (final-20 % RMS 0.26 rad vs
-    E0/10 = 0.22); the torque error Y_p pi~ does not wait for r.
-    pi^ is projected onto the box of `ParameterEstimate`. Closed loop
-    M r_dot + C r + Kv r = -Y pi~;  V = 1/2 r^T M r + e^T Kp e + 1/2 pi~^T Gamma pi~
-    with pi~ = pi^ - reference_pi (default the nominal pi) and M nominal.
-    No adaptation where the model does not hold (`WithParameterEstimate.observe_applied`):
-    the tracking gradient is frozen on a step whose command was not applied unchanged
-    (clipped, changed by the QP or a blend), the prediction error is off on a joint stop.
-    """
+    """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed, pi^_dot = Gamma^-1 Y^T r
+    (docs/math.md section 6), plus the prediction-error term of `PredictionError` when
+    prediction_rate > 0; pi^ in the box; tracking gradient frozen where the command was not
+    applied. V = 1/2 r^T M r + e^T Kp e + 1/2 pi~^T Gamma pi~, pi~ = pi^ - reference_pi."""
 
     name = "passivity_adaptive"
     default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)

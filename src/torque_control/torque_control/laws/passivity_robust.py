@@ -1,5 +1,4 @@
-"""Passivity-based robust control: nominal parameters plus a robust correction (boundary layer
-or implicit)."""
+"""Passivity-based robust control (docs/math.md section 5)."""
 
 from __future__ import annotations
 
@@ -57,9 +56,8 @@ class PassivityRobustGains(TorquePDGains):
 
     @classmethod
     def design(cls, model, context) -> "PassivityRobustGains":
-        """rho from the stated uncertainty's box (`from_uncertainty`); the boundary layer
-        (when chosen) eps = LAYER_MARGIN rho dt max lambda_max(M^-1 Y Y^T) over the joint
-        space (`max_regressor_gain`): a fifth of the per-step stability limit."""
+        """rho from the stated uncertainty's box; eps (boundary layer) a fifth of the per-step
+        stability limit (docs/math.md section 5)."""
         unc = context.uncertainty
         g = cls.from_uncertainty(model, unc.relative_range, max(unc.payload_mass),
                                  float(np.linalg.norm(unc.payload_com)), period=context.dt,
@@ -69,11 +67,8 @@ class PassivityRobustGains(TorquePDGains):
 
 
 def max_regressor_gain(model, context, samples: int = 300) -> float:
-    """max of lambda_max(M^-1 Y Y^T), Y = Y(q, v, v, a) [1/(kg m^2) (N m / unit of pi)^2],
-    over q in the joint limits, |v| up to 1.5 max_t |v_d| and |a| up to max_t |a_d| per joint
-    (not only along the motion: a run that strays meets the rest). Inside passivity
-    robust's boundary layer (rho/eps) Y Y^T is a gain on r, stable per step while
-    dt (rho/eps) lambda_max(M^-1 Y Y^T) < 2."""
+    """max lambda_max(M^-1 Y Y^T), Y = Y(q, v, v, a), over the joint space and the motion's
+    velocity/acceleration range [1/(kg m^2) (N m / unit of pi)^2] (docs/math.md section 5)."""
     a_d = context.samples[2]
     qs, vs = bounds.sample_joint_space(model, samples, 1, context.velocity_range)
     accs = np.random.default_rng(2).uniform(-1.0, 1.0, qs.shape) * np.max(np.abs(a_d), axis=0)
@@ -86,19 +81,11 @@ def max_regressor_gain(model, context, samples: int = 300) -> float:
 
 @register
 class PassivityRobust(ControlLaw):
-    """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed, pi^ = pi_0 + dpi  (docs/math.md section 5).
+    """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed, pi^ = pi_0 + dpi (docs/math.md section 5).
 
-    rho >= ||pi - pi_0||, w = Y^T r, and dpi a discretization of rho w/||w||:
-    - boundary_layer (the text): dpi = rho w/||w|| if ||w|| > eps else (rho/eps) w;
-    - implicit (backward Euler, Acary-Brogliato 2010; Adly-Brogliato-Le 2016 for Lagrangian
-      systems): dpi in rho Sgn(w+), w+ = Y^T r+ the next step's, r+ = r_pred - dt M^-1 Y dpi,
-      r_pred = r - dt M^-1 Kv r (M nominal): dpi = argmin_{||x|| <= rho} 1/2 x^T G x - w^T x,
-      G = dt Y^T M^-1 Y, w = Y^T r_pred (`lyapunov.implicit_sign`; G's eigenpairs from the
-      n x n generalized eigenproblem of Y Y^T and M). On the sliding surface r+ = 0
-      (Y dpi = M r_pred / dt); off it dpi = rho w+/||w+||. The gain inside is M / dt, not
-      (rho/eps) Y Y^T: no cap.
-    Uniformly ultimately bounded error; V = 1/2 r^T M r + e^T Kp e (M nominal).
-    """
+    rho >= ||pi - pi_0||, w = Y^T r; dpi discretizes rho w/||w||: `boundary_layer`
+    (dpi = sat(w)) or `implicit` (backward Euler: dpi = argmin_{||x|| <= rho} 1/2 x^T G x - w^T x,
+    G = dt Y^T M^-1 Y). V = 1/2 r^T M r + e^T Kp e (M nominal); the error is UUB."""
 
     name = "passivity_robust"
     default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)
@@ -130,14 +117,7 @@ class PassivityRobust(ControlLaw):
         return Y @ (self.model.pi + self._dpi) + self.slotine_li.feedback()
 
     def _implicit_term(self, q, A, r):
-        """(z, on the surface) with dpi = Y^T z, A = Y Y^T: the problem lives in the
-        n-dimensional range of Y^T. G = F^T F, F = sqrt(dt) L^-1 Y (M = L L^T); its nonzero
-        eigenpairs come from the n x n F F^T = dt L^-1 A L^-T = U diag(s2) U^T, V = F^T U /
-        sqrt(s2), and in the coordinates x = V^T dpi the problem is `implicit_sign` with
-        V = I: c = V^T w = s2^-1/2 U^T sqrt(dt) L^-1 A r_pred, dpi = V x = Y^T z,
-        z = sqrt(dt) L^-T U (x / sqrt(s2)). U and s2 from one generalized eigenproblem,
-        A X = M X diag(s2 / dt) (LAPACK dsygv): X = L^-T U, X^T M X = I, so M^-1 = X X^T
-        (one call instead of a Cholesky factor, its inverse and an eigh: 24 -> 7 us)."""
+        """(z, on the surface), dpi = Y^T z, solved in the range of Y^T (docs/math.md section 5)."""
         dt = self.gains.period
         lam, X, info = _dsygv()(A, self.model.mass_matrix(q), itype=1, jobz="V", uplo="L")
         if info:

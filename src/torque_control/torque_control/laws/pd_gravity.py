@@ -18,11 +18,7 @@ class PDGravityGains(TorquePDGains):
 
 @register
 class PDGravity(ControlLaw):
-    """tau = Kp e + Kv ed + g^(q), with e = q_d - q, ed = v_d - v.
-
-    Converges to set points (v_d = 0) with an exact gravity model: V = 1/2 v^T M v +
-    1/2 e^T Kp e has V_dot = -v^T Kv v. Tracks with a lag otherwise.
-    """
+    """tau = Kp e + Kv ed + g^(q) (docs/math.md section 8); V = 1/2 v^T M v + 1/2 e^T Kp e."""
 
     name = "pd_gravity"
     default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)

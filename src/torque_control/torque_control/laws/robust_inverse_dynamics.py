@@ -1,4 +1,4 @@
-"""Robust inverse dynamics: Lyapunov redesign of the outer loop (boundary layer or implicit)."""
+"""Robust inverse dynamics: Lyapunov redesign of the outer loop (docs/math.md section 2)."""
 
 from __future__ import annotations
 
@@ -17,9 +17,7 @@ ROBUST_TERMS = ("implicit", "boundary_layer")
 
 
 def robust_lyapunov_matrix(kp: np.ndarray, kv: np.ndarray) -> np.ndarray:
-    """P of A^T P + P A = -Q with Q = diag(Kp, I): the sliding surface w = B^T P zeta = 0 is
-    then ed + (Kv/2) e = 0 per joint. (With Q = I it is ed + 0.0998 e = 0 at Kp = 400,
-    Kv = 40: on the surface an error would take 10 s to decay.)"""
+    """P of A^T P + P A = -diag(Kp, I): the surface B^T P zeta = 0 is ed + (Kv/2) e = 0."""
     return lyapunov_matrix(kp, kv, np.diag(np.concatenate([kp, np.ones(len(kp))])))
 
 
@@ -55,10 +53,9 @@ class RobustInverseDynamicsGains(AccelerationPDGains):
     def from_uncertainty(cls, model, qdd_max: float, payload_mass=(0.0, 0.0),
                          payload_com=(0.0, 0.0, 0.0), inertia_scale=(1.0, 1.0),
                          velocity_limit=None, samples: int = 500, seed: int = 0, **others):
-        """rho, alpha and M^ from sampled bounds of `model` against the stated uncertainty
-        (`bounds.inverse_dynamics_bounds`: the nominal M^ if it gives alpha < 1, else
-        2/(M_M + M_m) I). qdd_max = Q_M >= sup ||a_d||; velocity_limit: the |v| range
-        sampled (default the model's limits). Raises GainError when no M^ gives alpha < 1."""
+        """rho, alpha, M^ from `bounds.inverse_dynamics_bounds` (docs/math.md section 2); qdd_max =
+        Q_M [rad/s^2], velocity_limit the |v| sampled [rad/s]. Raises GainError if no M^ gives
+        alpha < 1."""
         truths = bounds.uncertainty_models(model, payload_mass, payload_com, inertia_scale)
         b = bounds.inverse_dynamics_bounds(model, truths, samples, seed, velocity_limit)
         return cls(rho=b.rho(qdd_max), alpha=b.alpha, mass_model=b.mass_model,
@@ -66,9 +63,7 @@ class RobustInverseDynamicsGains(AccelerationPDGains):
 
     @classmethod
     def design(cls, model, context) -> "RobustInverseDynamicsGains":
-        """From the bounds of the stated uncertainty (`from_uncertainty`), Q_M = max_t ||a_d||,
-        |v| sampled up to the context's velocity range; the boundary layer (when chosen)
-        eps >= (1 + alpha) rho ||P22|| dt."""
+        """`from_uncertainty` with Q_M = max_t ||a_d||; eps >= (1 + alpha) rho ||P22|| dt."""
         unc, (_, _, a_d), n = context.uncertainty, context.samples, model.n
         g = cls.from_uncertainty(model, float(np.max(np.linalg.norm(a_d, axis=1))),
                                  unc.payload_mass, unc.payload_com, unc.inertia_scale,
@@ -81,22 +76,12 @@ class RobustInverseDynamicsGains(AccelerationPDGains):
 
 @register
 class RobustInverseDynamics(ControlLaw):
-    """tau = M^ y + C^ v + g^,  y = a_d + Kv ed + Kp e + dy  (docs/math.md section 2).
+    """tau = M^ y + C^ v + g^, y = a_d + Kv ed + Kp e + dy (docs/math.md section 2).
 
-    M^ = M^(q) (mass_model nominal) or c I (scaled_identity: the choice from the bounds of
-    M^-1 when the nominal one gives alpha >= 1; C^, g^ stay nominal).
-    rho = rho_0 + alpha/(1 - alpha) ||Kv ed + Kp e||  (rho_0 = (alpha Q_M + M_M Phi)/(1 - alpha)),
-    w = B^T P zeta with A^T P + P A = -diag(Kp, I) (`robust_lyapunov_matrix`: the surface
-    w = 0 is ed + (Kv/2) e = 0), and dy a discretization of rho w/||w||:
-    - boundary_layer (the text): dy = rho w/||w|| if ||w|| > eps else (rho/eps) w;
-    - implicit (backward Euler, Acary-Brogliato 2010): dy in rho Sgn(w+), w+ = w_pred - G dy
-      the next step's w predicted with the nominal M (w_pred = B^T P (I + dt A) zeta for
-      M^ = M; see `_scaled_implicit` for c I), G = dt sym(P22 M^-1 M^):
-      dy = argmin_{||x|| <= rho} 1/2 x^T G x - w_pred^T x (`lyapunov.implicit_sign`). On the
-      sliding surface w+ = 0 (dy = G^-1 w_pred, within the ball); off it dy = rho w+/||w+||.
-      Not capped by the loop rate: the gain inside is G^-1, not rho/eps.
-    Outside the layer / off the surface V = zeta^T P zeta decreases; the error stays bounded.
-    """
+    M^ = M^(q) (mass_model nominal) or c I (scaled_identity); rho = rho_0 + alpha/(1 - alpha)
+    ||Kv ed + Kp e||; w = B^T P zeta (`robust_lyapunov_matrix`); dy discretizes rho w/||w||:
+    `boundary_layer` (dy = sat(w)) or `implicit` (backward Euler, `lyapunov.implicit_sign`).
+    V = zeta^T P zeta."""
 
     name = "robust_inverse_dynamics"
     Gains = RobustInverseDynamicsGains
@@ -146,9 +131,7 @@ class RobustInverseDynamics(ControlLaw):
         return self.model.inverse_dynamics(q, v, y)
 
     def _scaled_implicit(self, q, ed, y_0, w):
-        """The implicit step with M^ = c I, predicted with the nominal M: the acceleration
-        M^-1 c y replaces y, so w_pred = w + dt (P21 ed + P22 (a_d - c M^-1 y_0)), y_0 =
-        a_d + Kv ed + Kp e, and G = dt c sym(P22 M^-1)."""
+        """The implicit step for M^ = c I, predicted with the nominal M (docs/math.md 2)."""
         dt, c, n = self.gains.period, self.gains.mass_scale, self.n
         M_inv = np.linalg.inv(self.model.mass_matrix(q))
         a_d = y_0 - self.kv * ed - self.kp * (self._zeta[:n])
@@ -162,7 +145,7 @@ class RobustInverseDynamics(ControlLaw):
         return float(self._zeta @ self.P @ self._zeta)
 
     def lyapunov_torque_gradient(self) -> np.ndarray:
-        """g = -2 M^-1 B^T P zeta (M nominal, the plant's best guess also for M^ = c I)."""
+        """g = -2 M^-1 B^T P zeta, M nominal (docs/math.md section 7)."""
         return -2.0 * np.linalg.solve(self.model.mass_matrix(self._q), self._BtP @ self._zeta)
 
     def describe(self) -> dict:
