@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# The identification loop measured with the simulator's truth known (issue 23, item 4;
+# docs/identify.md): a 30 s excitation recorded on `payload` and on `friction`, identified,
+# held out against a second excitation (another seed). Output in reports/identify/.
+# Usage: scripts/identify_figures.sh [ROBOT] (default iiwa); ~4 min on the iiwa.
+set -eo pipefail
+cd "$(dirname "$0")/.."
+source scripts/env.sh >/dev/null
+robot="${1:-iiwa}"
+out="reports/identify/$robot"
+mkdir -p "$out"
+torque-control excitation --robot "$robot" --duration 30 --period 10 --seed 0 --out "$out/excitation.yaml"
+torque-control excitation --robot "$robot" --duration 30 --period 10 --seed 1 --out "$out/holdout.yaml"
+for scenario in payload friction; do
+  for motion in excitation holdout; do
+    torque-control sim --robot "$robot" --controller passivity --scenario "$scenario" \
+      --excitation "$out/$motion.yaml" --duration 30 --record "$out/$scenario-$motion.mcap" > /dev/null
+  done
+done
+torque-control identify "$out/payload-excitation.mcap" --holdout "$out/payload-holdout.mcap" \
+  --identify payload,friction --out "$out/payload.yaml" | tee "$out/payload.txt"
+torque-control identify "$out/friction-excitation.mcap" --holdout "$out/friction-holdout.mcap" \
+  --identify friction --out "$out/friction.yaml" | tee "$out/friction.txt"
+python - "$robot" "$out" <<'PY'
+import sys
+import numpy as np
+import yaml
+from torque_control import bounds
+from torque_control.model import RobotModel
+from torque_control_sim import scenarios
+
+robot, out = sys.argv[1:]
+model = RobotModel.from_urdf(robot)
+m_ref = bounds.reference_inertia(model)
+truth_b = scenarios.FRICTION_VISCOUS_RATE * m_ref
+truth_fc = scenarios.FRICTION_COULOMB_ACCELERATION * m_ref
+pay = yaml.safe_load(open(f"{out}/payload.yaml"))["torque_control_identified"]
+fr = yaml.safe_load(open(f"{out}/friction.yaml"))["torque_control_identified"]
+mass = scenarios.payload_mass(model)
+com = np.array(scenarios.PAYLOAD_COM)
+rows = [("payload mass error", f"{abs(pay['payload']['mass'] / mass - 1) * 100:.3g} %", "2 %"),
+        ("payload com error", f"{np.linalg.norm(np.array(pay['payload']['com']) - com) * 1e3:.3g} mm",
+         "5 mm"),
+        ("viscous b, worst joint", f"{np.max(np.abs(np.array(fr['friction']['viscous']) / truth_b - 1)) * 100:.3g} %", "5 %"),
+        ("Coulomb f_c, worst joint", f"{np.max(np.abs(np.array(fr['friction']['coulomb']) / truth_fc - 1)) * 100:.3g} %", "5 %")]
+for name, doc in (("payload", pay), ("friction", fr)):
+    rms = doc["torque_rms"]
+    ratio = np.linalg.norm(rms["holdout_identified"]) / np.linalg.norm(rms["holdout_nominal"])
+    rows.append((f"held-out torque RMS / nominal ({name})", f"{ratio * 100:.3g} %", "10 %"))
+lines = [f"# Identification measured on {robot} (scripts/identify_figures.sh)", "",
+         "| figure | measured | target |", "|---|---|---|"]
+lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+open(f"{out}/summary.md", "w").write("\n".join(lines) + "\n")
+print("\n".join(lines))
+PY
