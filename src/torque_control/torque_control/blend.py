@@ -1,17 +1,9 @@
-"""Bumpless switching between laws at run time.
+"""Bumpless switching between laws at run time (docs/math.md section 14):
 
-After `switch_to(new, t_s)` the output is tau = (1 - s) tau_old + s tau_new with s going
-from 0 to 1 over `blend_time` T: "linear" s = x, "smooth" s = 3x^2 - 2x^3, x = (t - t_s)/T.
-Both laws run during the blend. Per step of length dt the torque changes by at most
+    tau = (1 - s) tau_old + s tau_new,   s = x ("linear") or 3x^2 - 2x^3 ("smooth"),
 
-    |d tau| <= s'_max dt / T * max ||tau_new - tau_old|| + max(||d tau_old||, ||d tau_new||)
-
-with s'_max = 1 (linear) or 1.5 (smooth): the first term is the switch's own jump, the
-second what either law would do alone. Between the two adaptive laws the new one starts from
-the old one's estimate (both expose a settable `pi_hat`), if it is finite: a non-finite one
-is never carried (the new law keeps its nominal). Switching during a blend blends out of the
-current blend.
-"""
+x = (t - t_s)/T over `blend_time` T [s]; both laws run during the blend; an adaptive law
+starts from the old one's estimate if finite."""
 
 from __future__ import annotations
 
@@ -29,8 +21,8 @@ class _Blend:
         self._t, self._elapsed = t_start, 0.0
 
     def weight(self, t: float) -> float:
-        """s of the time elapsed since the start; time counts only where it advances (a
-        step back in t neither undoes the blend nor stalls it until t catches up)."""
+        """s at time t; time counts only where it advances (a step back neither undoes nor
+        stalls)."""
         if t > self._t:
             self._elapsed += t - self._t
             self._t = t
@@ -53,7 +45,7 @@ class _Blend:
 
 
 class BumplessSwitch:
-    """Runs `law`; `switch_to` blends into another; see the module docstring for the bound."""
+    """Runs `law`; `switch_to` blends into another (docs/math.md section 14)."""
 
     def __init__(self, law, blend_time: float = 0.05, shape: str = "linear"):
         if not blend_time > 0.0:
@@ -80,8 +72,8 @@ class BumplessSwitch:
         self.law = new_law
 
     def get_state(self) -> tuple:
-        """The active law, the blend (each clock of its chain) and every running law's state,
-        copied; `set_state` puts them back, also after a `switch_to` since."""
+        """The active law, the blend's clocks and every running law's state, copied (for
+        `set_state`, also after a `switch_to` since)."""
         chain = [] if self._blend is None else self._blend.chain()
         return (self.law, self._blend, self._t, self.blend_time,
                 tuple((b, b._t, b._elapsed) for b in chain),

@@ -1,11 +1,6 @@
-"""Uncertainty bounds the robust and adaptive laws need, computed instead of guessed.
-
-The joint space is sampled (positions within the limits, velocities within the velocity
-limits or a given operating range, fixed seed) and the nominal model is compared with the
-"truth" models of the stated uncertainty: a payload point mass in [0, m_max] at the flange
-and each link's inertia scaled within a range (`RobotModel.with_payload/with_inertia_scale`).
-The bounds hold for the sampled set and the corner models; they are estimates, not proofs.
-"""
+"""Uncertainty bounds of the robust and adaptive laws, sampled over the joint space (fixed
+seed) against the stated uncertainty's corner models: estimates, not proofs (docs/math.md
+sections 2 and 5)."""
 
 from __future__ import annotations
 
@@ -34,8 +29,7 @@ def sample_joint_space(model: RobotModel, samples: int, seed: int = 0,
 
 def uncertainty_models(nominal: RobotModel, payload_mass=(0.0, 0.0), payload_com=(0, 0, 0),
                        inertia_scale=(1.0, 1.0)) -> list[RobotModel]:
-    """The corner truth models of the box payload_mass x inertia_scale (pi is affine in both,
-    so the corners carry the extremes of every parameter)."""
+    """The corner truth models of the box payload_mass x inertia_scale."""
     models = []
     for scale in sorted(set(inertia_scale)):
         scaled = nominal if scale == 1.0 else nominal.with_inertia_scale(scale)
@@ -49,9 +43,8 @@ MASS_MODELS = ("nominal", "scaled_identity")
 
 @dataclass(frozen=True)
 class InverseDynamicsBounds:
-    """The constants of the robust inverse dynamics bound (docs/math.md section 2) for the M^ the
-    design picked: `mass_model` "nominal" (M^ = M^(q) of the nominal model) or
-    "scaled_identity" (M^ = mass_scale I, mass_scale = 2/(M_M + M_m))."""
+    """alpha, M_M, M_m, Phi of docs/math.md section 2 for the chosen M^: `mass_model` "nominal"
+    (M^(q)) or "scaled_identity" (mass_scale I, mass_scale = 2/(M_M + M_m))."""
 
     alpha: float  # sup ||M^-1 M^ - I|| (spectral norm) for the chosen M^
     M_M: float  # sup of the largest eigenvalue of M^-1 (i.e. sup ||M^-1||)
@@ -74,17 +67,8 @@ class InverseDynamicsBounds:
 
 def inverse_dynamics_bounds(nominal: RobotModel, truths: list[RobotModel], samples: int = 500,
                             seed: int = 0, velocity_limit=None) -> InverseDynamicsBounds:
-    """Sample alpha, M_M, M_m, Phi over the joint space and the truth models, and pick M^.
-
-    The nominal M^(q) is kept when it gives alpha < 1. Otherwise M^ is chosen from the
-    bounds of M^-1 over the uncertainty (the reference text's remedy): M^ = 2/(M_M + M_m) I,
-    for which c M^-1 - I is symmetric with eigenvalues in [c M_m - 1, c M_M - 1], so
-    alpha = (M_M - M_m)/(M_M + M_m) < 1 for every positive definite M. (Per configuration or
-    per joint choices from the bounds, e.g. the harmonic mean of the corner models' M, were
-    measured and stay >= 1 on the iiwa, the 2- and 3-joint and the 6-joint arms with the
-    3 kg payload; only the scaled identity always works.) Raises GainError only when no M^
-    can give alpha < 1: M^-1 not bounded away from 0 over the samples.
-    """
+    """Sample alpha, M_M, M_m, Phi and pick M^: the nominal if alpha < 1, else 2/(M_M + M_m) I
+    (docs/math.md section 2). Raises GainError when no M^ gives alpha < 1."""
     qs, vs = sample_joint_space(nominal, samples, seed, velocity_limit)
     eye = np.eye(nominal.n)
     alpha = M_M = Phi = 0.0
@@ -113,14 +97,9 @@ def inverse_dynamics_bounds(nominal: RobotModel, truths: list[RobotModel], sampl
 
 def parameter_box(pi_0: np.ndarray, relative_range: float, payload_mass_max: float,
                   payload_radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) per parameter containing every model of the stated uncertainty.
-
-    Each body's parameters scale by a factor in [1 - f, 1 + f] (f = relative_range); the last
-    body also carries a point mass in [0, payload_mass_max] at most payload_radius from its
-    joint frame: it adds m_p to the mass, m_p c (|c| <= r) to the first moment, [0, m_p r^2]
-    to a diagonal and [-m_p r^2 / 2, m_p r^2 / 2] to an off-diagonal inertia entry.
-    Masses stay >= (1 - f) m_0 > 0 for f < 1.
-    """
+    """(lower, upper) per parameter containing every model of the stated uncertainty: each body
+    scaled in [1 - f, 1 + f], f = relative_range, plus a payload point mass in
+    [0, payload_mass_max] within payload_radius of the last body (docs/math.md section 5)."""
     lower = np.minimum((1.0 - relative_range) * pi_0, (1.0 + relative_range) * pi_0)
     upper = np.maximum((1.0 - relative_range) * pi_0, (1.0 + relative_range) * pi_0)
     last = len(pi_0) - PARAMETERS_PER_BODY
@@ -140,11 +119,8 @@ def parameter_error_bound(pi_0: np.ndarray, lower: np.ndarray, upper: np.ndarray
 
 
 def reference_inertia(model: RobotModel, samples: int = 500, seed: int = 0) -> np.ndarray:
-    """Per joint, the geometric mean of the smallest and largest M_ii over the joint space.
-
-    Scales torque-level gains (Kp = m_ref w^2) so that the loop rate Kv / M_ii stays within
-    a factor sqrt(max/min) of 2 zeta w at every configuration.
-    """
+    """Per joint, the geometric mean of the smallest and largest M_ii over the joint space
+    (docs/math.md section 11)."""
     qs, _ = sample_joint_space(model, samples, seed)
     diag = np.array([np.diag(model.mass_matrix(q)) for q in qs])
     return np.sqrt(diag.min(axis=0) * diag.max(axis=0))

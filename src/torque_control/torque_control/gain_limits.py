@@ -1,25 +1,6 @@
-"""Upper bounds on kp, kv: the gains for which the sampled loop at period T is stable.
-
-Per joint, each law's error dynamics is the double integrator e'' = -kp' e - kv' e' with
-acceleration-level gains (kp', kv') and M taken constant at the joint's smallest effective
-inertia m = 1 / max_q (M(q)^-1)_ii (joint range sampled; the others free, as they are):
-
-- acceleration-level PD (computed torque, robust and adaptive inverse dynamics): M cancels,
-  kp' = kp, kv' = kv;
-- torque-level PD + g (pd_gravity): kp' = kp / m, kv' = kv / m;
-- Slotine-Li (the passivity laws): M (a_r - a) + Kv r = 0 with r = ed + Lambda e,
-  Lambda = Kp / Kv, gives kp' = kp / m, kv' = Lambda + kv / m.
-
-The state is sampled and the acceleration held for T, with the plant integrated exactly
-(a physical arm) or by semi-implicit Euler (PyBullet). Jury's test on the characteristic
-polynomial gives the stability regions
-
-    exact hold:  kv' T < 2 and kp' T < 2 kv';        Euler:  kp' T^2 + 2 kv' T < 4,
-
-and a gain set is refused unless every joint is in both (kp', kv' > 0 is checked by Gains).
-kp' and kv' grow as m shrinks, so the smallest inertia is the worst case. The bound is for
-the linear error dynamics; a stiffer gain is refused with the numbers that break it.
-"""
+"""Upper bounds on kp, kv for which the loop sampled at period T is stable (docs/math.md
+section 12): Jury's conditions kv' T < 2, kp' T < 2 kv' (exact hold) and
+kp' T^2 + 2 kv' T < 4 (semi-implicit Euler) at each joint's smallest effective inertia."""
 
 from __future__ import annotations
 
@@ -48,7 +29,7 @@ class GainLimits:
         return cls(float(period), 1.0 / inv_diag)
 
     def effective(self, law_class, gains, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """(kp', kv') per joint of the law's error dynamics (see the module docstring)."""
+        """(kp', kv') per joint of the law's error dynamics (docs/math.md section 12)."""
         kp, kv = gains.vector("kp", n), gains.vector("kv", n)
         if isinstance(gains, AccelerationPDGains):
             return kp, kv

@@ -1,13 +1,6 @@
-"""Gains: frozen dataclasses whose field metadata is the single source of ranges and help.
-
-Every field is declared with `gain_field`; `Gains.validate(n)` checks the values against that
-metadata (and a subclass adds its own structural checks), and the ROS layer builds its
-parameter descriptors from `Gains.field_specs()`, so the two cannot drift apart.
-A field is a scalar or, where `per_joint`, a scalar or one value per joint; a `choices` field
-is one of a few names (e.g. `robust_term: boundary_layer | implicit`).
-The class defaults are neutral placeholders (unit inertia, no uncertainty): the defaults a law
-runs with are designed from the model at hand by `torque_control.design.default_gains`.
-"""
+"""Gains: frozen dataclasses whose `gain_field` metadata is the single source of ranges and
+help (`validate(n)` and the ROS descriptors read it). The class defaults are neutral
+placeholders; the designed ones come from `design.default_gains` (docs/math.md section 11)."""
 
 from __future__ import annotations
 
@@ -38,8 +31,8 @@ class FieldSpec:
 def gain_field(default, description: str, *, lower: float = 0.0, upper: float = math.inf,
                lower_inclusive: bool = False, per_joint: bool = True, read_only: bool = False,
                choices: tuple = ()):
-    """A gain: `default` (float, or tuple for per-joint), valid range (lower, upper];
-    with `choices`, `default` is one of those names and the range does not apply."""
+    """A gain: `default` (float, or tuple per joint), valid range (lower, upper]; with
+    `choices`, one of those names."""
     if choices:
         if default not in choices:
             raise ValueError(f"default {default!r} not in {choices}")
@@ -94,8 +87,7 @@ class Gains:
 
     @classmethod
     def design_fields(cls, model, context) -> dict:
-        """The fields this family designs from the model (`design_basis.DesignContext`);
-        each family adds its own to its bases' (cooperatively, through super())."""
+        """The fields this family designs from the model (cooperatively, through super())."""
         return {}
 
     @classmethod
@@ -127,11 +119,8 @@ class Gains:
 
 
 def pd_from_frequency(w, zeta=1.0, inertia=1.0) -> tuple:
-    """Kp = m w^2, Kv = 2 zeta w m (scalars or per joint), natural frequency w [rad/s].
-
-    `inertia` m = 1 gives acceleration-level gains; a per-joint reference inertia [kg m^2]
-    (`bounds.reference_inertia`) gives torque-level gains with about the same dynamics.
-    """
+    """Kp = m w^2, Kv = 2 zeta w m, w [rad/s]; m = 1 gives acceleration-level gains, the
+    reference inertia [kg m^2] torque-level ones (docs/math.md section 11)."""
     w = np.asarray(w, dtype=float)
     zeta = np.asarray(zeta, dtype=float)
     inertia = np.asarray(inertia, dtype=float)
@@ -143,8 +132,8 @@ def pd_from_frequency(w, zeta=1.0, inertia=1.0) -> tuple:
 
 @dataclass(frozen=True)
 class AccelerationPDGains(Gains):
-    """Outer loop of the inverse dynamics laws: y = a_d + Kv ed + Kp e (w = 20 rad/s, zeta = 1;
-    `design.default_gains` sets them per joint from its bandwidth and damping ratio)."""
+    """y = a_d + Kv ed + Kp e of the inverse dynamics laws (class default w = 20 rad/s, zeta =
+    1)."""
 
     kp: float | tuple = gain_field(400.0, "Kp = w^2, position gain [1/s^2]")
     kv: float | tuple = gain_field(40.0, "Kv = 2 zeta w, velocity gain [1/s]")
@@ -157,10 +146,8 @@ class AccelerationPDGains(Gains):
 
 @dataclass(frozen=True)
 class TorquePDGains(Gains):
-    """Torque-level Kp = m_ref w^2, Kv = 2 zeta w m_ref per joint, m_ref the joint's reference
-    inertia from M(q) over the joint range (`bounds.reference_inertia`; designed by
-    `design.default_gains`). The class default is a unit inertia [kg m^2 or kg]: one scalar on
-    every joint of a real arm is wrong (the iiwa's wrist has M_77 = 1e-3 kg m^2)."""
+    """Torque-level Kp = m_ref w^2, Kv = 2 zeta w m_ref per joint (docs/math.md section 11);
+    the class default is a unit inertia."""
 
     kp: float | tuple = gain_field(400.0, "Kp, position gain [N m/rad or N/m]")
     kv: float | tuple = gain_field(40.0, "Kv, velocity gain [N m s/rad or N s/m]")

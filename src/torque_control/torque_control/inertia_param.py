@@ -1,23 +1,8 @@
-"""Log-Cholesky coordinates of rigid-body inertial parameters (docs/math.md section 9).
+"""Log-Cholesky coordinates theta of rigid-body inertial parameters (docs/math.md section 9).
 
-Each body's 10 parameters pi_b = (m, h = m c, I about the joint frame; pinocchio's order
-m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) are linear in its pseudo-inertia
-
-    J(pi_b) = [[Sigma, h], [h^T, m]],  Sigma = 1/2 tr(I) 1 - I   (I = tr(Sigma) 1 - Sigma),
-
-and the body is physically consistent (m > 0, the principal moments about the centre of mass
-satisfy the triangle inequalities) exactly when J > 0 (Wensing, Kim, Slotine, RA-L 2017).
-theta_b in R^10 are the log-Cholesky coordinates of J = L L^T (L lower triangular): the logs
-of L's diagonal and its 6 entries below it. theta -> pi(theta) is a diffeomorphism of R^10
-onto the consistent set (Rucker and Wensing, RA-L 7(2), 2022, use the upper factor; any
-triangular factor with a log diagonal gives such a map): every theta is a consistent body.
-
-A rate pi_dot is carried to theta_dot = (d pi / d theta)^-1 pi_dot without forming the 10 x 10
-Jacobian, by the derivative of the Cholesky factor: J_dot = L_dot L^T + L L_dot^T is solved by
-L_dot = L Phi(L^-1 J_dot L^-T), Phi the lower triangle with its diagonal halved, and
-d log L_ii = L_dot_ii / L_ii.
-All functions take (bodies, 10) arrays (theta: (bodies, 4, 4) factors L are kept instead).
-"""
+pi_b = (m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) (pinocchio's order), pseudo-inertia
+J = [[Sigma, h], [h^T, m]] = L L^T; theta: logs of L's diagonal and its 6 entries below.
+Functions take (bodies, 10) arrays; theta is kept as (bodies, 4, 4) factors L."""
 
 from __future__ import annotations
 
@@ -30,8 +15,7 @@ _MAX_LOG_GROWTH = 30.0  # per step, of a diagonal entry of L (e^30: far beyond a
 
 
 def _linear_maps() -> tuple[np.ndarray, np.ndarray]:
-    """(10, 16) pi_b -> J flattened and (16, 10) back: both maps are linear (one matmul each
-    instead of a dozen small numpy calls per step)."""
+    """(10, 16) pi_b -> J flattened and (16, 10) back (one matmul each, not a dozen calls)."""
     to_j = np.zeros((10, 16))
     index = {(0, 0): 4, (0, 1): 5, (1, 1): 6, (0, 2): 7, (1, 2): 8, (2, 2): 9}
     inertia = np.zeros((10, 3, 3))  # I as a linear function of pi_b
@@ -60,20 +44,18 @@ def pseudo_inertia(bodies: np.ndarray) -> np.ndarray:
 
 
 def mass_first(bodies: np.ndarray) -> np.ndarray:
-    """J with its rows and columns reordered (m, h, Sigma): [[m, h^T], [h, Sigma]] (bodies,
-    4, 4). Its Cholesky factorization pivots on m, then on Sigma_c = Sigma - h h^T / m."""
+    """[[m, h^T], [h, Sigma]] (bodies, 4, 4): J reordered; its Cholesky pivots on m, then
+    Sigma_c."""
     return (bodies @ _TO_J_MASS_FIRST).reshape(-1, 4, 4)
 
 
 def parameters(J: np.ndarray) -> np.ndarray:
-    """(bodies, 10) of symmetric pseudo-inertias J (bodies, 4, 4): the inverse of
-    `pseudo_inertia`."""
+    """(bodies, 10) of symmetric J (bodies, 4, 4): the inverse of `pseudo_inertia`."""
     return J.reshape(-1, 16) @ _FROM_J
 
 
 def factor(bodies: np.ndarray) -> np.ndarray:
-    """L (bodies, 4, 4) with J = L L^T. Raises np.linalg.LinAlgError if a body is not
-    consistent (J not positive definite)."""
+    """L (bodies, 4, 4), J = L L^T; raises np.linalg.LinAlgError for an inconsistent body."""
     return np.linalg.cholesky(pseudo_inertia(bodies))
 
 
@@ -101,11 +83,9 @@ def parameters_of_theta(theta: np.ndarray) -> np.ndarray:
 
 def step(L: np.ndarray, L_inv: np.ndarray, d_pi: np.ndarray,
          floor: np.ndarray | None = None) -> np.ndarray:
-    """The factor after the explicit step theta += (d pi / d theta)^-1 d_pi (d_pi
-    (bodies, 10) = dt pi_dot): L + L Phi(X) off the diagonal, L_ii exp(Phi(X)_ii) on it,
-    X = L^-1 J(d_pi) L^-T. J of the result is positive definite for any d_pi; its pi is
-    pi + d_pi + O(|d_pi|^2). `floor` (bodies, 4): lower bounds of the diagonal (a margin
-    from the boundary of the consistent set; theta's log-diagonal clamped, continuous)."""
+    """The factor after theta += (d pi / d theta)^-1 d_pi (d_pi = dt pi_dot, (bodies, 10)):
+    L + L Phi(X), X = L^-1 J(d_pi) L^-T, log-diagonal clamped at `floor` (bodies, 4). J stays
+    positive definite; pi + d_pi + O(|d_pi|^2) (docs/math.md section 9)."""
     phi = L_inv @ pseudo_inertia(d_pi) @ np.swapaxes(L_inv, 1, 2)
     phi *= _HALF_LOWER
     new = L @ phi

@@ -1,12 +1,7 @@
-"""Link transforms for /tf and /tf_static, as robot_state_publisher publishes them.
-
-For every URDF joint, the transform parent link -> child link (translation [m], rotation as
-a unit quaternion x, y, z, w): fixed joints, and joints the model locks (the Panda's fingers,
-at the position the model locked them), are static and computed once; each controlled joint
-moves with q: T(q) = origin * motion(q_j). Computed with pinocchio on the model built once,
-T = (world_T_parent)^-1 world_T_child from one forward kinematics pass per call on a Data of
-its own (the laws keep using the model's), into arrays refilled in place.
-"""
+"""Link transforms for /tf and /tf_static, as robot_state_publisher publishes them: per URDF
+joint parent -> child (translation [m], quaternion x, y, z, w); fixed and locked joints static,
+controlled ones T(q) = origin * motion(q_j), from one forward kinematics pass on a Data of its
+own (the laws keep using the model's)."""
 
 from __future__ import annotations
 
@@ -38,9 +33,8 @@ def urdf_joints(urdf_xml: str) -> list[tuple[str, str, str, str]]:
 
 
 class LinkTransforms:
-    """`static` (tuple of Transform) and `moving(q) -> (translations (k, 3), rotations
-    (k, 4))` for the controlled joints `joints` (the model's joint order), parents and
-    children in `parents`, `children`. The returned arrays are reused by the next call."""
+    """`static` (Transform tuple) and `moving(q) -> (translations (k, 3), rotations (k, 4))`
+    for the controlled `joints`; the returned arrays are reused by the next call."""
 
     def __init__(self, model):
         self._model = model.model

@@ -1,8 +1,5 @@
-"""Lyapunov pieces shared by the laws (docs/math.md, Conventions): A, B, P, the boundary-layer
-term and its implicit (backward-Euler) alternative.
-
-zeta = [e; ed], A = [[0, I], [-Kp, -Kv]], B = [[0], [I]], A^T P + P A = -Q (Q = I).
-"""
+"""Lyapunov pieces shared by the laws (docs/math.md, Conventions): zeta = [e; ed],
+A = [[0, I], [-Kp, -Kv]], B = [[0], [I]], A^T P + P A = -Q; boundary layer and implicit sign."""
 
 from __future__ import annotations
 
@@ -44,19 +41,9 @@ def boundary_layer(w: np.ndarray, rho: float, eps: float) -> tuple[np.ndarray, b
 
 def implicit_sign(w_pred: np.ndarray, s2: np.ndarray, V: np.ndarray | None, rho: float,
                   iterations: int = 30) -> tuple[np.ndarray, bool]:
-    """Implicit (backward-Euler) discretization of the set-valued term x in rho Sgn(w):
-    x = rho w+/||w+|| if w+ != 0, else any ||x|| <= rho, with w+ = w_pred - G x the next step's
-    w (Acary and Brogliato, Systems & Control Letters 59, 2010). Returns (x, on_surface).
-
-    G = V diag(s2) V^T (s2 > 0, V orthonormal columns; None: the identity, w_pred and x
-    already in G's eigen-coordinates) is the one-step sensitivity of w to x.
-    The inclusion is the optimality condition of the small projection
-        x = argmin_{||x|| <= rho} 1/2 x^T G x - w_pred^T x
-    (KKT: w_pred - G x = mu x / rho, mu >= 0). Closed form on the surface: x = G^+ w_pred when
-    that lies in the ball (w+ = 0: the equivalent control, no chattering); else mu > 0 solves
-    the secular equation ||x(mu)|| = rho, x(mu) = V (c / (s2 + mu)), c = V^T w_pred, by
-    Newton on 1/||x(mu)|| - 1/rho (concave, increasing: monotone from mu = 0).
-    """
+    """x = argmin_{||x|| <= rho} 1/2 x^T G x - w_pred^T x, the backward-Euler x in rho Sgn(w+),
+    w+ = w_pred - G x (docs/math.md, Conventions). G = V diag(s2) V^T (None: the identity, w_pred
+    and x in G's eigen-coordinates). Returns (x, on_surface)."""
     c = w_pred if V is None else V.T @ w_pred
     x = c / s2
     norm = math.sqrt(float(x @ x))  # (np.linalg.norm: several times the time here)

@@ -1,34 +1,14 @@
 """Plausibility of the controller's inputs and of its adaptive estimates (no ROS).
 
-`StateGuard.check(stamp_ns, q, v)` raises `StateRejected` (one line, naming the check) for a
-state the controller must not act on:
-
-- a non-finite or absurd q or v (1e308 is finite, and Y(q, v) of it is not),
-- q outside [lower - margin, upper + margin] (margin per joint, default 10 % of the range),
-- |v| > velocity_factor * velocity limit (default 2),
-- a stamp < 0, not after the last accepted one (a repeat, backwards, a zero after the start),
-  or more than max_stamp_jump after it (default 1 s: longer than any gap the state watchdog
-  lets pass, short enough that no integrator of a law takes a step of more than 1 s).
-
-A rejected state changes nothing, so the next plausible one (after the last accepted stamp)
-is accepted: the controller leaves the fault with valid states again. `restart_clock()`
-forgets the last stamp (a plant restarted on a new clock).
-
-A new time base without a restart: a real gap longer than max_stamp_jump, a plant restarted
-(sim time from 0 again) or a replayed bag leaves every later state on another clock. A state
-refused only for its stamp is a candidate; `recovery_states` (default 5) consecutive
-candidates whose stamps never go back and never jump more than max_stamp_jump among
-themselves are taken as the new clock: the last of them is accepted and `check` returns
-True (the controller then restarts its clock, see `Controller`). Repeated stamps count (the
-lockstep plant re-sends its unanswered state every 0.05 s and does not step until
-answered), a repeat of the last accepted stamp does not (it is never answered twice), and
-any state accepted on the old clock, an implausible one or a negative stamp breaks the
-chain: while the old clock is alive (a hostile stamp between its states) it stays.
-
-`EstimateWatch` keeps, per adaptive law, the last estimate pi^ that was finite and inside its
-box [estimate.lower, estimate.upper]; `check(law)` after every update puts that one back when
-the current one is not, and says whether it had to.
-"""
+`StateGuard.check(stamp_ns, q, v)` raises `StateRejected` (one line naming the check) for a
+non-finite q or v, q outside [lower - margin, upper + margin] (default 10 % of the range),
+|v| > velocity_factor x the velocity limit (default 2), or a stamp < 0, not after the last
+accepted one, or more than max_stamp_jump [s] (default 1) after it; a rejected state changes
+nothing. `recovery_states` (default 5) consecutive states refused only for their stamps, never
+going back nor jumping more than max_stamp_jump among themselves, are taken as a new clock
+(`check` returns True); an implausible state, a negative stamp or a state accepted on the old
+clock breaks that chain. `EstimateWatch.check(law)` puts back an adaptive law's last pi^ that
+was finite and inside its box."""
 
 from __future__ import annotations
 
@@ -40,7 +20,9 @@ from .errors import TorqueControlError
 
 DEFAULT_MARGIN_FRACTION = 0.1   # of each joint's position range
 DEFAULT_VELOCITY_FACTOR = 2.0   # times the velocity limit
-DEFAULT_MAX_STAMP_JUMP = 1.0    # [s]
+# [s]: longer than any gap the state watchdog lets pass, short enough that no law's
+# integrator takes a step of more than 1 s
+DEFAULT_MAX_STAMP_JUMP = 1.0
 RECOVERY_STATES = 5             # candidates on a new clock before it is accepted
 BOX_TOLERANCE = 1e-9            # relative, for rounding in the projection
 _FLOAT = np.dtype(float)
@@ -56,7 +38,7 @@ def default_margin(model) -> np.ndarray:
 
 
 class StateGuard:
-    """See the module docstring; `margin` (n,), `velocity_factor`, `max_stamp_jump` [s]."""
+    """`margin` (n,) [rad or m], `velocity_factor`, `max_stamp_jump` [s]; see the module."""
 
     def __init__(self, model, margin: np.ndarray, velocity_factor: float,
                  max_stamp_jump: float, recovery_states: int = RECOVERY_STATES):
@@ -73,13 +55,12 @@ class StateGuard:
         self.last_ns: int | None = None   # stamp of the last accepted state
         self.chain: tuple[int, int] | None = None  # (newest stamp, count) of the candidates
 
-    def restart_clock(self) -> None:
+    def restart_clock(self) -> None:  # forget the last stamp (a plant restarted)
         self.last_ns, self.chain = None, None
 
     def accept_new_clock(self, stamp_ns: int) -> bool:
-        """Let the next check of `stamp_ns` take it as the start of a new clock at once, as
-        the recovery would after `recovery_states` candidates (a replay: the recording shows
-        that the live controller answered it). False if its stamp is no clock problem."""
+        """Take `stamp_ns` as a new clock at its next check (a replay: the live controller answered
+        it). False if its stamp is no clock problem."""
         if stamp_ns < 0 or stamp_ns == self.last_ns or self._clock_problem(stamp_ns) is None:
             return False
         self.chain = (stamp_ns, self.recovery_states - 1)
@@ -102,12 +83,12 @@ class StateGuard:
         return None
 
     def check(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> bool:
-        """Raise StateRejected, or accept the state (its stamp becomes the last one).
-        Returns True when the state is accepted as the start of a new time base."""
+        """Raise StateRejected, or accept the state; True when it starts a new time base."""
         if stamp_ns < 0:
             self.chain = None
             raise StateRejected(f"state stamp {stamp_ns * 1e-9:.9f} s is negative")
-        # One pass for the plausible case (NaN fails every comparison), the reason after.
+        # One pass for the plausible case (NaN fails every comparison), the reason after;
+        # the limits also refuse an absurd finite value (Y(q, v) of 1e308 is not finite).
         if not self._plausible(q, v):
             self.chain = None
             self._raise_implausible(q, v)
@@ -120,7 +101,10 @@ class StateGuard:
             self.last_ns, self.chain = stamp_ns, None
             return False
         if stamp_ns == self.last_ns:
-            raise StateRejected(problem)  # the last accepted one again: never a new clock
+            # the last accepted one again: never answered twice, so never a new clock
+            raise StateRejected(problem)
+        # repeated stamps count (the lockstep plant re-sends its unanswered state every
+        # 0.05 s); while the old clock is alive (a hostile stamp between its states) it stays
         newest, count = self.chain or (None, 0)
         count = count + 1 if newest is not None and 0 <= stamp_ns - newest <= (
             self.max_jump_ns) else 1
@@ -162,17 +146,16 @@ def widened_box(estimate) -> tuple[np.ndarray, np.ndarray]:
 
 
 def estimate_ok(estimate, box=None) -> bool:
-    """pi^ finite and inside [lower, upper] up to rounding (NaN fails the comparisons;
-    counting the true ones costs less than two `all` reductions)."""
+    """pi^ finite and inside [lower, upper] up to rounding (NaN fails the comparisons)."""
     lo, hi = widened_box(estimate) if box is None else box
     pi = estimate.pi_hat
     above, below = lo <= pi, pi <= hi
+    # counting the true ones costs less than two `all` reductions
     return np.count_nonzero(above) + np.count_nonzero(below) == above.size + below.size
 
 
 class EstimateWatch:
-    """The last good pi^ of each running adaptive law (found by identity, so a deep copy of
-    the controller carries its own)."""
+    """The last good pi^ of each running adaptive law (by identity: a deep copy has its own)."""
 
     def __init__(self):
         self._entries: list[list] = []  # [law, last good pi^, (lower, upper), widened box]
@@ -201,8 +184,8 @@ class EstimateWatch:
                          for law, good, box, widened in entries]
 
     def check(self, law) -> bool:
-        """After an update of `law`: keep its pi^ if good, else put the last good one back
-        (the law's nominal pi if none). Returns whether it had to; no-op if not adaptive."""
+        """Keep `law`'s pi^ if good, else put back the last good one (else its nominal pi). Returns
+        whether it had to; no-op if not adaptive."""
         estimate = getattr(law, "estimate", None)
         if estimate is None:
             return False
