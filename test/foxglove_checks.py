@@ -6,7 +6,6 @@ every message decoded by mcap_ros2 and by rosbags' Jazzy type store."""
 
 from __future__ import annotations
 
-import re
 
 import numpy as np
 import yaml
@@ -43,9 +42,9 @@ def check_recording(path: str, min_steps: int, exact: bool = True) -> dict:
     source = run.metadata["torque_control.robot_description"]
     model = RobotModel.from_urdf(source["source"]) if not source["source"].startswith(
         "robot_description") else RobotModel(source["urdf"], "robot_description")
-    # mesh paths are absolute on the machine that recorded (a committed fixture: another
-    # checkout's): the same up to their folder
-    assert _meshes_relative(urdf) == _meshes_relative(robot_frames.description_urdf(model))
+    # meshes by package:// URI: the same text on any machine and in any checkout
+    assert urdf == robot_frames.description_urdf(model)
+    assert "file://" not in urdf
     assert "<robot" in urdf
     for topic in ("/robot_description", "/tf_static"):
         assert yaml.safe_load(run.qos[topic])[0]["durability"] == "transient_local", topic
@@ -128,7 +127,3 @@ def check_recording(path: str, min_steps: int, exact: bool = True) -> dict:
     for m in run.messages:
         store.deserialize_cdr(m.data, run.types[m.topic])
     return counts
-
-
-def _meshes_relative(urdf: str) -> str:
-    return re.sub(r'file://[^"]*/pybullet_data/', 'file://PYBULLET_DATA/', urdf)

@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 from torque_control.laws import law_names
 from torque_control_runs import offline_replay, run_info
 from torque_control_runs.mcap_reader import McapRun
@@ -206,16 +207,23 @@ def test_unknown_gain_is_a_one_line_error():
 
 
 def test_regenerated_fixture_equals_the_committed_one(tmp_path):
-    """`make fixtures` is deterministic, and the committed fixture is up to date with the
-    code (else: run `make fixtures`, review, commit)."""
+    """`make fixtures` is deterministic and names no path of the machine that ran it (the
+    URDF's meshes by package:// URI), so it is byte-identical in any checkout; and the
+    committed fixture is up to date with the code (else: run `make fixtures`, review,
+    commit)."""
     sys.path.insert(0, FIXTURES)
     import regenerate
 
-    fresh = offline_replay.load(regenerate.regenerate("pd_gravity", str(tmp_path)))
-    committed = offline_replay.load(fixture("pd_gravity"))
-    assert len(fresh.steps) == len(committed.steps)
-    np.testing.assert_array_equal([s.tau for s in fresh.steps],
-                                  [s.tau for s in committed.steps])
+    fresh = regenerate.regenerate("pd_gravity", str(tmp_path))
+    checkout = os.path.dirname(os.path.dirname(os.path.abspath(FIXTURES)))
+    here = [os.path.abspath(p).encode() for p in (checkout, sys.prefix, str(tmp_path))]
+    with open(fresh, "rb") as f:
+        reader = make_reader(f)
+        texts = [v.encode() for m in reader.iter_metadata() for v in m.metadata.values()]
+        texts += [message.data for _, _, message in reader.iter_messages()]
+    assert not [p for p in here for text in texts if p in text]
+    with open(fresh, "rb") as a, open(fixture("pd_gravity"), "rb") as b:
+        assert a.read() == b.read(), "test/fixtures is stale: run `make fixtures`"
 
 
 def test_a_hole_after_skipped_states_is_located_not_refused(tmp_path):

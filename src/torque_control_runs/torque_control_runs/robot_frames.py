@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import struct
+import sys
 
 import numpy as np
 from torque_control import urdf_edit
@@ -26,9 +27,9 @@ _U32, _TIME = struct.Struct("<I"), struct.Struct("<iI")
 
 
 def description_urdf(model) -> str:
-    """The URDF text of `model` with every mesh as an absolute file:// URI (relative and
-    package:// paths resolved against the URDF file's directory), so Foxglove on this machine
-    finds the meshes; a model built from XML text keeps its paths."""
+    """The URDF text of `model` with every mesh named as ROS tools resolve it, the same on
+    any machine and in any checkout (`package_uri`); a model built from XML text keeps its
+    paths."""
     if not os.path.isfile(model.urdf_path):
         return model.urdf_xml
     root = urdf_edit.parse(model.urdf_xml)
@@ -36,8 +37,26 @@ def description_urdf(model) -> str:
     for mesh in root.iter("mesh"):
         name = mesh.get("filename", "")
         if os.path.isabs(name):
-            mesh.set("filename", "file://" + name)
+            mesh.set("filename", package_uri(name))
     return urdf_edit.to_string(root)
+
+
+def package_uri(path: str) -> str:
+    """`package://PKG/REL` for a file inside a ROS package (the nearest directory above it
+    with a package.xml: PKG is its name) or inside an installed Python package (PKG the
+    top-level one, e.g. pybullet_data: add its site-packages to ROS_PACKAGE_PATH for
+    Foxglove); else `file://PATH`."""
+    path = os.path.abspath(path)
+    python_roots = {os.path.abspath(p) for p in sys.path if p}
+    directory = os.path.dirname(path)
+    while directory != os.path.dirname(directory):
+        parent = os.path.dirname(directory)
+        if (os.path.isfile(os.path.join(directory, "package.xml"))
+                or parent in python_roots and os.path.isdir(directory)):
+            rel = os.path.relpath(path, directory).replace(os.sep, "/")
+            return f"package://{os.path.basename(directory)}/{rel}"
+        directory = parent
+    return "file://" + path
 
 
 def string_message(text: str) -> dict:
