@@ -103,26 +103,18 @@ def shell_loop(configs, count: int) -> dict:
 
 def cluster(configs, work: str) -> dict:
     """A head and a worker node on loopback, 1 CPU each; the sweep through --address."""
-    ray_bin = os.path.join(os.path.dirname(sys.executable), "ray")
-    port = "6391"
-    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    from torque_control_runs.ray_local_cluster import local_cluster
+
+    out = os.path.join(work, "cluster")
+    os.mkdir(out)
     t0 = time.perf_counter()
-    try:
-        subprocess.run([ray_bin, "start", "--head", "--port", port, "--num-cpus", "1",
-                        "--include-dashboard", "false"], check=True, capture_output=True,
-                       env=env)
-        subprocess.run([ray_bin, "start", "--address", f"127.0.0.1:{port}", "--num-cpus", "1"],
-                       check=True, capture_output=True, env=env)
+    with local_cluster(2) as address:
         started = time.perf_counter() - t0
-        out = os.path.join(work, "cluster")
-        os.mkdir(out)
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "torque_control_runs.cli", "sweep",
-                        os.path.join(work, "spec.json"), "--out", out, "--address",
-                        f"127.0.0.1:{port}"], check=True, capture_output=True, env=env)
+                        os.path.join(work, "spec.json"), "--out", out, "--address", address],
+                       check=True, capture_output=True)
         took = time.perf_counter() - t0
-    finally:
-        subprocess.run([ray_bin, "stop", "--force"], capture_output=True, env=env)
     return dict(cluster_start_s=started, cluster_sweep_s=took,
                 cluster_same_table=_same(os.path.join(work, "serial.csv"),
                                          os.path.join(out, "sweep.csv")))
