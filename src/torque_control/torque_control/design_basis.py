@@ -1,6 +1,4 @@
-"""What every gains family designs its defaults from (`Gains.design(model, context)`): the
-stated uncertainty, the design motion, the loop period, the bandwidth and damping. See
-`torque_control.design` for the rules, docs/math.md for the equations."""
+"""The inputs every gains family designs its defaults from (docs/math.md section 11)."""
 
 from __future__ import annotations
 
@@ -20,9 +18,8 @@ MAX_PAYLOAD_DISTANCE = 10.0  # [m] a stated payload centre further out is a typo
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """What the controller may assume about the truth: payload mass in [lo, hi] kg at
-    `payload_com` [m] in the last joint's frame, every link's mass and inertia scaled by a
-    factor in [lo, hi]."""
+    """What the controller may assume about the truth: a payload in [lo, hi] kg at `payload_com`
+    [m] in the last joint's frame, each link's mass and inertia scaled within [lo, hi]."""
 
     payload_mass: tuple = (0.0, 0.0)
     payload_com: tuple = (0.0, 0.0, 0.05)
@@ -55,9 +52,8 @@ class Uncertainty:
 
 @dataclass
 class DesignContext:
-    """The inputs of a design: `trajectory` the motion the bounds and adaptation rates are
-    designed for (None: the model's standard sinusoid), `dt` the loop period [s], `bandwidth`
-    w [rad/s] and `damping` zeta of the PD part."""
+    """A design's inputs: `trajectory` (None: the standard sinusoid), loop period `dt` [s],
+    `bandwidth` w [rad/s] and `damping` zeta of the PD part."""
 
     model: object
     uncertainty: Uncertainty = field(default_factory=Uncertainty)
@@ -81,8 +77,7 @@ class DesignContext:
 
 
 def _samples(model, trajectory):
-    """(q_d, v_d, a_d) arrays of the design motion: a sampled one's points, else 2001
-    samples over its duration."""
+    """(q_d, v_d, a_d) of the design motion: a sampled one's points, else 2001 samples."""
     if trajectory is None:
         trajectory = standard_sinusoid(model)
     if hasattr(trajectory, "positions"):

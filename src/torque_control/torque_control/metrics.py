@@ -1,9 +1,6 @@
-"""Tracking metrics of a run, from the time series e_k = q_d(t_k) - q(t_k) and the torques.
-
-Norms are over joints: rms_error = sqrt(mean_k ||e_k||^2), max_error = max_k ||e_k|| [rad];
-per joint: rms / max of |e_i|. final_rms_error is rms_error over the last 20 % of the samples
-(what is left once transients are gone).
-"""
+"""Tracking metrics of a run, e_k = q_d(t_k) - q(t_k): rms_error = sqrt(mean_k ||e_k||^2),
+max_error = max_k ||e_k|| [rad], per joint rms / max of |e_i|; final_rms_error over the last
+20 % of the samples."""
 
 from __future__ import annotations
 
@@ -33,8 +30,8 @@ class Metrics:
 
 
 def tracking_metrics(dt: float, q, q_d, tau_cmd, tau_applied, tau_min, tau_max) -> Metrics:
-    """Metrics of K samples taken every dt [s]: q, q_d, tau_cmd, tau_applied are (K, n);
-    tau_min, tau_max (n,) the actuator limits [N m]."""
+    """Metrics of K samples every dt [s]: q, q_d, tau_cmd, tau_applied (K, n); tau_min, tau_max
+    (n,) [N m]."""
     e = np.asarray(q_d) - np.asarray(q)
     tau_cmd = np.asarray(tau_cmd)
     tau_applied = np.asarray(tau_applied)

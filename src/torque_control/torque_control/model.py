@@ -1,10 +1,6 @@
-"""Rigid-body model of the arm on pinocchio: tau = M(q) a + C(q, v) v + g(q) = Y(q, v, a) pi.
-
-Built once from a URDF; every per-step call reuses one `pinocchio.Data`. Joints that are not
-controlled (e.g. the Panda's fingers) are locked at their reference position and their
-inertia merged into the parent body. A continuous joint is read as a revolute joint with
-limits -/+ `urdf_edit.CONTINUOUS_RANGE` (the same dynamics; one angle per joint everywhere).
-"""
+"""Rigid-body model on pinocchio: tau = M(q) a + C(q, v) v + g(q) = Y(q, v, a) pi (docs/math.md,
+Conventions). One `pinocchio.Data` reused; uncontrolled joints locked and merged into the
+parent; a continuous joint is revolute within -/+ `urdf_edit.CONTINUOUS_RANGE`."""
 
 from __future__ import annotations
 
@@ -60,18 +56,13 @@ class RobotModel:
     @classmethod
     def from_urdf(cls, path: str, joints=None, limits: dict | None = None,
                   xacro_args: dict | None = None) -> "RobotModel":
-        """Load a URDF file (a `.xacro` one expanded with `xacro_args`, name -> value), or a
-        robot name of `torque_control.robots.ROBOTS`.
-
-        `joints`: the controlled joint names (default: every revolute/prismatic joint, or the
-        robot's own list). `limits`: overrides {"lower"|"upper"|"velocity"|"effort": value}.
+        """Load a URDF (a `.xacro` expanded with `xacro_args`) or a robot name of `ROBOTS`;
+        `joints` the controlled ones (default: every revolute/prismatic), `limits` overrides
+        {"lower"|"upper"|"velocity"|"effort": value}.
 
         Raises:
-            ModelError: the file is missing or not a loadable URDF, a xacro that does not
-                expand, a joint is unknown, a limit kind is unknown, a joint lacks a limit
-                (and no override gives it), a lower position limit is not below the upper
-                one, or there is no joint to control.
-        """
+            ModelError: a missing or unloadable file or xacro, an unknown joint or limit kind, a
+                missing limit, lower not below upper, or no joint to control."""
         path, default_joints = resolve_robot(path)
         if not os.path.isfile(path):
             raise ModelError(f"URDF file not found: {path} (or a robot name: "
@@ -155,13 +146,8 @@ class RobotModel:
         return pin.computeJointTorqueRegressor(self.model, self.data, q, v, a).copy()
 
     def slotine_li_regressor(self, q, v, v_r, a_r) -> np.ndarray:
-        """Y(q, v, v_r, a_r) with Y pi = M(q) a_r + C(q, v) v_r + g(q).
-
-        The Christoffel term c(x, y) = C(q, x) y is symmetric bilinear, so c(v, v_r) =
-        2 c(x_+) - c(x_-) with x_+ = (v + v_r)/sqrt(8), x_- = (v - v_r)/2 (c(v) and c(v_r)
-        cancel), and the same weights 2 - 1 = 1 keep M a_r and g once:
-        Y = 2 Y(q, x_+, a_r) - Y(q, x_-, a_r): two regressor calls.
-        """
+        """Y(q, v, v_r, a_r) with Y pi = M(q) a_r + C(q, v) v_r + g(q): two regressor calls by
+        polarisation (docs/math.md section 6)."""
         y = 2.0 * pin.computeJointTorqueRegressor(self.model, self.data, q,
                                                   (v + v_r) * _INV_SQRT8, a_r)
         y -= pin.computeJointTorqueRegressor(self.model, self.data, q, 0.5 * (v - v_r), a_r)

@@ -1,28 +1,11 @@
 """Torque optimisation after any law (docs/math.md section 7):
 
-    min 1/2 (tau - tau_0)^T Pi (tau - tau_0)   s.t.   tau_min <= tau <= tau_max  (N tau <= c).
+    min 1/2 (tau - tau_0)^T Pi (tau - tau_0)   s.t.   tau_min <= tau <= tau_max,
 
-Pi is the identity, a constant diagonal, M(q)^-1 (Gauss: least change of acceleration in
-the kinetic-energy metric), or `lyapunov`: Pi = M^-1 + k g g^T / (g^T M g), g = dV_dot/dtau
-the law's (its `lyapunov_torque_gradient()`, read through `gradient`): the least change of
-the law's V_dot, regularised by M^-1 (a CLF-QP with the slack eliminated); W = Pi^-1 =
-M - k/(1 + k) (M g)(M g)^T / (g^T M g) by Sherman-Morrison, no inversion.
-Solvers: "primal" (OSQP, set up once, updated and warm started each step) and "dual":
-min_{lambda >= 0} 1/2 lambda^T N W N^T lambda + lambda^T (c - N tau_0), W = Pi^-1,
-tau = tau_0 - W N^T lambda, by a primal-dual active-set iteration on lambda: guess the active
-joints A, solve the equality problem on them exactly (W_AA mu = tau_0,A - bound_A,
-mu = lambda_up - lambda_low), keep the joints whose multiplier has the right sign, add the
-violated bounds, until the KKT conditions hold; guessed from the last step's active set, then
-from the violated bounds. Exact face solves do not mind the conditioning of W (M(q): ~4000 on
-the iiwa), where Hildreth coordinate descent alone needs far more sweeps. Should PDAS cycle (W
-is no M-matrix), a few Hildreth sweeps from lambda = 0 warm start a monotone active-set method
-on lambda >= 0 (ratio test, one multiplier in or out per step), which cannot cycle.
-A tau_0 inside the limits is returned unchanged (lambda = 0 is optimal). With a diagonal Pi
-(identity, diagonal) the problem separates per joint and its minimiser is the clipped tau_0,
-lambda = Pi (tau_0 - tau): both solvers return that closed form, as the dual's PDAS would after
-one face solve. Where a solver does not converge the result is the clipped tau_0, counted in
-`fallbacks`.
-"""
+Pi = I, a diagonal, M(q)^-1, or (`lyapunov`) M^-1 + k g g^T / (g^T M g); solvers "primal"
+(OSQP, warm started) and "dual" (active set on lambda >= 0). A tau_0 within the limits is
+returned unchanged, a diagonal Pi gives the clipped tau_0, a failed solve the clipped tau_0
+(counted in `fallbacks`)."""
 
 from __future__ import annotations
 
@@ -42,19 +25,14 @@ _STATE_METRICS = ("mass_inverse", "lyapunov")  # Pi depends on q (and g): solved
 
 
 class TorqueQP:
-    """`solve(q, tau_0) -> tau`; `active_limits` (last solve), `steps_with_active_limits`,
-    `fallbacks`, `steps` are counters. `tol`: solver tolerance (OSQP eps, dual multiplier
-    sign); `max_iter`: iteration budget of the dual (active-set steps beyond the first solve
-    of each guess, and Hildreth sweeps). `weights`: the diagonal of Pi for
-    weighting="diagonal". `gradient`: for weighting="lyapunov", a callable giving the law's
-    g = dV_dot/dtau [1/s] at the state of its last compute (`lyapunov_torque_gradient`);
-    g = 0 gives mass_inverse. Limits default to the model's effort limits.
+    """`solve(q, tau_0) -> tau`; counters `active_limits`, `steps_with_active_limits`,
+    `fallbacks`, `steps`. `tol`: solver tolerance; `max_iter`: the dual's budget; `weights`: Pi's
+    diagonal ("diagonal"); `gradient`: the law's g = dV_dot/dtau [1/s] ("lyapunov"). Limits
+    default to the model's effort limits [N m].
 
     Raises:
-        TorqueControlError: (constructor) unknown `weighting` (one of METRICS: "default" is
-            resolved per law first, `resolve_weighting`) or `solver`, lyapunov without
-            `gradient`, `tau_min` not below `tau_max` for every joint, or a diagonal weight <= 0.
-    """
+        TorqueControlError: unknown `weighting` (one of METRICS) or `solver`, lyapunov without
+            `gradient`, `tau_min` not below `tau_max`, or a diagonal weight <= 0."""
 
     def __init__(self, model, weighting: str = "mass_inverse", solver: str = "dual",
                  tau_min=None, tau_max=None, weights=None, tol: float = 1e-10,
@@ -78,6 +56,8 @@ class TorqueQP:
         self.weights = np.ones(n) if weights is None else _vector(weights, n)
         if np.any(self.weights <= 0.0):
             raise TorqueControlError("weights: the diagonal of Pi must be > 0")
+        # tol: OSQP's eps and the dual's multiplier sign; max_iter: the dual's active-set steps
+        # beyond each guess's first solve, and its Hildreth sweeps
         self.tol, self.max_iter = tol, max_iter
         self._lam = np.zeros(2 * n)  # [upper_1, lower_1, ..., upper_n, lower_n], warm start
         triu = np.triu_indices(n)
@@ -106,9 +86,9 @@ class TorqueQP:
         self._lam[:] = 0.0
 
     def get_state(self) -> dict:
-        """Counters and the dual's warm start, copied. The primal's warm start lives inside
-        OSQP (iterates, adapted rho) and is not part of it: after `set_state` the primal
-        solves to its tolerance from OSQP's last iterate, not bit for bit."""
+        """Counters and the dual's warm start, copied (OSQP's own warm start is not in it)."""
+        # OSQP keeps its iterates and adapted rho: after set_state the primal solves to its
+        # tolerance from its last iterate, not bit for bit
         return {"active_limits": self.active_limits, "steps": self.steps,
                 "steps_with_active_limits": self.steps_with_active_limits,
                 "fallbacks": self.fallbacks, "_lam": self._lam.copy()}
@@ -121,8 +101,7 @@ class TorqueQP:
 
     # --- weighting ---------------------------------------------------------------------
     def inverse_weight(self, q: np.ndarray, g: np.ndarray | None = None) -> np.ndarray:
-        """W = Pi^-1 (for mass_inverse simply M(q)); `g`: lyapunov's gradient (None: the
-        law's now)."""
+        """W = Pi^-1 (mass_inverse: M(q)); `g`: lyapunov's gradient (None: the law's now)."""
         if self.weighting in _STATE_METRICS:  # lyapunov: regularised by M^-1
             W = self._symmetric(pin.crba(self.model.model, self.model.data, q))
         elif self.weighting == "diagonal":
@@ -268,11 +247,8 @@ class TorqueQP:
         return None
 
     def _monotone_active_set(self, W, tau_0, budget) -> bool:
-        """Primal active-set method on the dual (a bound-constrained QP in lambda >= 0) from
-        the feasible self._lam: step to the minimiser on the free multipliers (the face
-        solve); where that would make one negative, stop on the first one to reach 0 and
-        release it; at a minimiser, free the most violated bound. The dual objective falls
-        at every step: no cycling. True (lambda, tau set) once the KKT conditions hold."""
+        """Primal active-set method on the dual from the feasible self._lam (docs/math.md section 7;
+        cannot cycle). True (lambda, tau set) once the KKT conditions hold."""
         lam = self._lam
         mu = lam[0::2] - lam[1::2]  # lambda_up - lambda_low per joint
         upper, lower = mu > 0.0, mu < 0.0
@@ -312,11 +288,8 @@ class TorqueQP:
         return False
 
     def _active_set(self, W, tau_0, upper, lower, budget):
-        """PDAS from the guess (upper, lower): solve the equality problem on the guessed
-        active joints (W_AA mu = tau_0,A - bound_A, tau = tau_0 - W_:A mu), keep the joints
-        whose multiplier has the right sign, add the violated bounds, repeat. Returns
-        (KKT holds: lambda and tau are set, face solves beyond the first). Stops on a
-        repeated set (a cycle) or when the budget is spent."""
+        """PDAS from the guess (upper, lower) (docs/math.md section 7). Returns (KKT holds, face
+        solves beyond the first); stops on a repeated set or when the budget is spent."""
         seen = None  # the sets tried, made on the first miss (the usual step needs one solve)
         for used in range(budget + 1):
             J = np.flatnonzero(upper | lower)
@@ -354,6 +327,5 @@ def _vector(value, n: int) -> np.ndarray:
 
 
 def resolve_weighting(weighting: str, law) -> str:
-    """The metric a setting names: "default" is the law's (class or instance)
-    `default_qp_weighting`, any other name itself."""
+    """"default" -> the law's `default_qp_weighting`; any other name itself."""
     return law.default_qp_weighting if weighting == "default" else weighting

@@ -1,13 +1,7 @@
-"""Desired joint motions: every one gives q_d(t), v_d(t), a_d(t) analytically.
-
-- `Sinusoid`: q_d = q0 + A sin(2 pi f t + phase), per joint.
-- `SampledTrajectory`: points (t_k, q_k, v_k, a_k), quintic Hermite between points (exact at
-  the points). This is what a `trajectory_msgs/JointTrajectory` carries; the ROS controller
-  samples received trajectories with this class. `point_to_point` builds one through
-  waypoints (zero v, a at each waypoint unless given); `hold` keeps a posture;
-  `from_points` reads (and validates) a message's points.
-Every trajectory has `sample(t)`, `duration`, `check_limits(limits)` and `to_points(dt)`.
-"""
+"""Desired joint motions q_d(t), v_d(t), a_d(t), analytic: `Sinusoid`, `SampledTrajectory`
+(quintic Hermite between points, what a `trajectory_msgs/JointTrajectory` carries; built by
+`point_to_point`, `hold`, `from_points`). Each has `sample(t)`, `duration`, `check_limits`,
+`to_points(dt)`."""
 
 from __future__ import annotations
 
@@ -31,9 +25,8 @@ class Trajectory:
         raise NotImplementedError
 
     def check_limits(self, limits, max_acceleration=None, joint_names=None) -> None:
-        """Raise TorqueControlError naming the first joint whose q_d, v_d or a_d leaves the
-        limits (`JointLimits`: lower/upper [rad], velocity [rad/s]; `max_acceleration`
-        [rad/s^2], scalar or per joint). Checked on a fine grid over [0, duration]."""
+        """Raise TorqueControlError naming the first joint whose q_d [rad], v_d [rad/s] or a_d
+        (`max_acceleration` [rad/s^2], scalar or per joint) leaves the limits, on a fine grid."""
         times = np.linspace(0.0, self.duration, _LIMIT_CHECK_SAMPLES)
         q, v, a = (np.array(x) for x in zip(*(self.sample(t) for t in times)))
         names = joint_names or [f"joint {i + 1}" for i in range(self.n)]
@@ -52,8 +45,7 @@ class Trajectory:
                     f"{values[k, j]:.4g} vs {bound[j]:.4g} at t = {times[k]:.3f} s")
 
     def to_points(self, dt: float) -> "SampledTrajectory":
-        """Points every dt [s] from 0 to duration (the end included), with the analytic
-        q, v, a; quintic Hermite in between."""
+        """Points every dt [s] from 0 to duration (end included), analytic q, v, a."""
         if not dt > 0.0:
             raise TorqueControlError(f"sampling period must be > 0 s, got {dt}")
         k = int(np.floor(self.duration / dt + 1e-9))
@@ -65,10 +57,8 @@ class Trajectory:
 
 
 class Sinusoid(Trajectory):
-    """q_d = q0 + A sin(w t + phase), v_d = A w cos(.), a_d = -A w^2 sin(.), w = 2 pi f.
-
-    Defined for all t; `duration` [s] is the span that `to_points` and `check_limits` cover.
-    """
+    """q_d = q0 + A sin(w t + phase), v_d = A w cos(.), a_d = -A w^2 sin(.), w = 2 pi f;
+    `duration` [s] is the span `to_points` and `check_limits` cover."""
 
     def __init__(self, q0, amplitude, frequency, phase=0.0, duration: float = 10.0):
         self.q0 = _vector("q0", q0)
@@ -86,12 +76,8 @@ class Sinusoid(Trajectory):
 
 
 class SampledTrajectory(Trajectory):
-    """Points (times [s], positions, velocities, accelerations: (N, n) arrays), N >= 1.
-
-    Between t_k and t_k+1 (h = t_k+1 - t_k, s = (t - t_k)/h) each joint follows the quintic
-    that matches q, v, a at both ends; at the points it returns them exactly. Outside
-    [t_0, t_N-1] it holds the nearest end position with v_d = a_d = 0.
-    """
+    """Points (times [s], q, v, a: (N, n) arrays), N >= 1; per joint the quintic matching q, v,
+    a at both ends of each segment; outside [t_0, t_N-1] the nearest end at rest."""
 
     def __init__(self, times, positions, velocities=None, accelerations=None):
         self.times = _array("times", times, 1)
@@ -120,7 +106,7 @@ class SampledTrajectory(Trajectory):
         self._zero = np.zeros(self.n)
 
     def sample(self, t: float):
-        """Quintic Hermite: q = sum_i c_i tau^i with tau = t - t_k, v and a its derivatives."""
+        """Quintic Hermite: q = sum_i c_i tau^i, tau = t - t_k; v and a its derivatives."""
         times = self._times
         if t >= times[-1] or t < times[0]:
             end = -1 if t >= times[-1] else 0
@@ -145,8 +131,7 @@ DEFAULT_MAX_POINTS = 1_000_000  # a received trajectory's size limit (`max_traje
 
 
 def check_point_count(count: int, max_points: int = DEFAULT_MAX_POINTS) -> None:
-    """Raise TorqueControlError when a trajectory has more than `max_points` points (checked
-    before its points are read)."""
+    """Raise TorqueControlError for more than `max_points` points (before reading them)."""
     if count > max_points:
         raise TorqueControlError(f"trajectory has {count} points, more than "
                                  f"max_trajectory_points {max_points}")
@@ -154,19 +139,13 @@ def check_point_count(count: int, max_points: int = DEFAULT_MAX_POINTS) -> None:
 
 def from_points(point_joints, times, positions, velocities, accelerations, joint_names,
                 limits, max_points: int = DEFAULT_MAX_POINTS) -> SampledTrajectory:
-    """The points of a `trajectory_msgs/JointTrajectory` (the message's `joint_names`; per
-    point its time [s] and its positions, velocities, accelerations, each one value per joint
-    name or, velocities and accelerations, empty at every point: at rest) as a
-    `SampledTrajectory` in `joint_names` order.
-
-    `positions`, `velocities`, `accelerations` may be (N, width) arrays (read without a
-    per-point loop: a large trajectory is parsed in ~1 s per million points).
+    """A `JointTrajectory`'s points (times [s]; q, v, a per joint name, v and a possibly empty:
+    at rest; or (N, width) arrays) as a `SampledTrajectory` in `joint_names` order.
 
     Raises:
         TorqueControlError: no points, more than `max_points`, a negative time_from_start,
             unknown, missing or repeated joints, ragged points, non-increasing times,
-            non-finite values, positions or velocities outside `limits` (`JointLimits`).
-    """
+            non-finite values, positions or velocities outside `limits` (`JointLimits`)."""
     if not len(times):
         raise TorqueControlError("trajectory has no points")
     check_point_count(len(times), max_points)
@@ -215,9 +194,8 @@ def _check_points_within(trajectory: SampledTrajectory, joint_names, limits) -> 
 
 
 def joint_index(wanted, names: list[str], what: str) -> np.ndarray:
-    """Index of each of `wanted` in `names`; a `trajectory` must name exactly the wanted
-    joints, a `JointState` may name more. Raises TorqueControlError on a repeated, missing
-    (or, trajectory, unknown) name."""
+    """Index of each of `wanted` in `names` (a trajectory names exactly those, a JointState may
+    name more). Raises TorqueControlError on a repeated, missing or (trajectory) unknown name."""
     if len(set(names)) != len(names):
         raise TorqueControlError(f"{what} repeats a joint name: {names}")
     unknown = sorted(set(names) - set(wanted)) if what == "trajectory" else []
@@ -229,8 +207,7 @@ def joint_index(wanted, names: list[str], what: str) -> np.ndarray:
 
 
 def point_to_point(times, waypoints, velocities=None, accelerations=None) -> SampledTrajectory:
-    """Quintic through waypoints (N, n) at times (N,) [s], at rest at each waypoint unless
-    velocities / accelerations are given."""
+    """Quintic through waypoints (N, n) at times (N,) [s], at rest unless v / a are given."""
     return SampledTrajectory(times, waypoints, velocities, accelerations)
 
 
@@ -248,14 +225,9 @@ _SIZING_STEPS = 12  # bisection steps on the motion's scale s (1/4096)
 
 
 def standard_sinusoid(model, duration: float = 10.0) -> Sinusoid:
-    """The project's reference motion for a model: every joint swings about the middle c of
-    its range at its own frequency f_i = 0.2 + 0.05 i Hz (i = 0..n-1), with amplitude A =
-    30 % of the half range, capped so that |v_d| <= 40 % of the velocity limit.
-    Sized to the arm: where the exact model's torque tau_d = M a_d + C v_d + g along it
-    would exceed MOTION_TORQUE_FRACTION of the torque limits, the motion is pulled towards
-    the rest pose q_r = clip(0, lower, upper): centre q_r + s (c - q_r), amplitude s A, the
-    largest s in (0, 1] that keeps it within (`motion_scale`). s = 1 on the iiwa, the Panda
-    and the generated arms, whose motions are well within their limits."""
+    """The reference motion: f_i = 0.2 + 0.05 i Hz about mid-range, 30 % of the half range,
+    |v_d| <= 40 % of the limit, scaled towards rest within MOTION_TORQUE_FRACTION of the torque
+    limits (docs/math.md section 11)."""
     centre, amplitude, frequency = _standard_shape(model)
     scale = motion_scale(model)
     if scale < 1.0:  # (at 1 the very centre, not rest + (centre - rest) rounded)
@@ -274,9 +246,7 @@ def _standard_shape(model):
 
 
 def motion_scale(model) -> float:
-    """s of `standard_sinusoid`: 1 where max_t |tau_d(t)| <= MOTION_TORQUE_FRACTION tau_max
-    (t on a 0.05 s grid over 10 s), else the largest such s by bisection (resolution
-    1/4096; the smallest, 1/4096, where even the rest pose needs more)."""
+    """s of `standard_sinusoid` in (0, 1] by bisection (docs/math.md section 11)."""
     centre, amplitude, frequency = _standard_shape(model)
     rest = np.clip(0.0, model.limits.lower, model.limits.upper)
     allowed = MOTION_TORQUE_FRACTION * model.limits.effort
@@ -304,9 +274,7 @@ _COEFFICIENT_BLOCK = 8192  # segments per block: bounded temporaries, no long nu
 
 
 def _quintic_coefficients(t, q, v, a) -> np.ndarray:
-    """(N-1, 6, n): q(tau) = sum_i c_i tau^i on each segment, matching q, v, a at both ends.
-    Computed in blocks of segments (a million-point trajectory read in a worker thread then
-    never holds the interpreter for long: one whole-array pass took 0.7-1.6 s)."""
+    """(N-1, 6, n) segment coefficients, in blocks (docs/benchmarks_analysis.md section 6)."""
     segments = t.size - 1
     out = np.empty((segments, 6, q.shape[1]))
     for lo in range(0, segments, _COEFFICIENT_BLOCK):

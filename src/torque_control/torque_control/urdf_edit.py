@@ -1,8 +1,5 @@
-"""Edits of a URDF's inertial data, so that the plant's truth and the model differ in a known way.
-
-Perturbations are made on the URDF text itself, so pinocchio (the controller's model) and
-PyBullet (the plant) load exactly the same perturbed robot.
-"""
+"""Edits of a URDF's inertial data on its text, so that pinocchio (the model) and PyBullet
+(the plant) load exactly the same perturbed robot."""
 
 from __future__ import annotations
 
@@ -114,9 +111,8 @@ CONTINUOUS_RANGE = 1e6
 
 
 def continuous_as_revolute(root: ET.Element) -> list[str]:
-    """Make every continuous joint a revolute one with limits -/+ CONTINUOUS_RANGE (its
-    effort and velocity limits kept), in place; returns their names. Its angle is not
-    wrapped, and no position limit is ever near."""
+    """Continuous joints made revolute within -/+ CONTINUOUS_RANGE (angle not wrapped, no limit
+    ever near), in place; returns their names."""
     names = []
     for joint in root.iter("joint"):
         if joint.get("type") != "continuous":
@@ -132,8 +128,7 @@ def continuous_as_revolute(root: ET.Element) -> list[str]:
 
 
 def expand_xacro(path: str, args: dict) -> str:
-    """The URDF text of a xacro file (the `xacro` package, as vendors ship their
-    descriptions), with its <xacro:arg> values from `args`; raises ModelError in one line
+    """The URDF text of a xacro file with its <xacro:arg> values from `args`; raises ModelError
     where it does not expand ($(find PKG) needs PKG in the ament index)."""
     import xacro  # only for .xacro files
 

@@ -1,5 +1,5 @@
-"""docs/controllers.md, written from the registry: each law's equation and its gains with the
-ranges and meanings the ROS parameter descriptors also use (so the docs cannot drift)."""
+"""docs/controllers.md from the registry: each law's equation and gains (ranges as the ROS
+descriptors use them)."""
 
 from __future__ import annotations
 
