@@ -3,7 +3,8 @@
 Counts the controller's `~/reference` messages; when AFTER of them have come it sets NAME to
 VALUE (YAML) through the controller's parameter service, for each (AFTER NAME VALUE) triple in
 order, then exits once TOTAL references have come and prints `references <count>`.
-Usage: python change_parameters.py AFTER NAME VALUE [AFTER NAME VALUE ...] TOTAL
+Usage: python change_parameters.py [--node=NAME] AFTER NAME VALUE [AFTER NAME VALUE ...] TOTAL
+(--node: the node whose parameters change, default the controller)
 """
 
 import sys
@@ -17,7 +18,9 @@ from sensor_msgs.msg import JointState
 
 
 def main() -> None:
-    *triples, total = sys.argv[1:]
+    args = sys.argv[1:]
+    target = args.pop(0).split("=", 1)[1] if args[0].startswith("--node=") else "controller"
+    *triples, total = args
     changes = [(int(triples[i]), triples[i + 1], yaml.safe_load(triples[i + 2]))
                for i in range(0, len(triples), 3)]
     rclpy.init()
@@ -27,7 +30,7 @@ def main() -> None:
     seen = [0]
     node.create_subscription(JointState, "/controller/reference",
                              lambda _: seen.__setitem__(0, seen[0] + 1), 1000)
-    client = AsyncParameterClient(node, "controller")
+    client = AsyncParameterClient(node, target)
     try:
         for after, name, value in changes:
             while seen[0] < after:

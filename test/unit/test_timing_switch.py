@@ -8,7 +8,7 @@ import pytest
 from numpy.testing import assert_allclose
 from torque_control.errors import TorqueControlError
 from torque_control.time_scaling import retime
-from torque_control.timing_switch import Unscaled, switch, timed
+from torque_control.timing_switch import Unscaled, locate, switch, timed
 from torque_control.trajectories import standard_sinusoid
 from torque_control_sim.scenarios import build_scenario
 
@@ -78,3 +78,18 @@ def test_a_lead_not_above_zero_is_refused(setup):
     old = timed(motion.to_points(DT), Unscaled(motion.duration))
     with pytest.raises(TorqueControlError, match="lead and dt must be > 0"):
         switch(motion, old, 1.0, retimed, 0.0, DT)
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.0007, 1.234567891, 3.3, 5.0])
+def test_locate_finds_the_time_of_a_reference(setup, tau):
+    motion, retimed = setup
+    for trajectory in (motion.to_points(DT), retimed.trajectory):
+        q, v, _ = trajectory.sample(tau)
+        assert locate(trajectory, q, v) == pytest.approx(tau, abs=1e-9)
+
+
+def test_locate_refuses_a_point_off_the_trajectory(setup):
+    motion, _ = setup
+    trajectory = motion.to_points(DT)
+    q, v, _ = trajectory.sample(1.0)
+    assert locate(trajectory, q + 1e-6, v) is None

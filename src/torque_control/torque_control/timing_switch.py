@@ -98,6 +98,32 @@ def switch(path: Trajectory, old: Timed, elapsed: float, new_timing, lead: float
     return Switched(Timed(spliced, path_time), offset, cut, s)
 
 
+def locate(trajectory: SampledTrajectory, q: np.ndarray, v: np.ndarray,
+           atol: float = 1e-9) -> float | None:
+    """The time tau [s] at which `trajectory` is at q [rad] with velocity v [rad/s] (within
+    atol in q, 1e3 atol in v), or None: how a follower's reference tells where it is. The
+    nearest points in (q, v), refined by Newton steps on q along v."""
+    times, positions, velocities = (trajectory.times, trajectory.positions,
+                                    trajectory.velocities)
+    h = float(np.median(np.diff(times))) if times.size > 1 else 1.0
+    distance = (np.sum((positions - q) ** 2, axis=1)
+                + h * h * np.sum((velocities - v) ** 2, axis=1))
+    for k in np.argsort(distance, kind="stable")[:3]:
+        low, high = times[max(k - 1, 0)], times[min(k + 1, times.size - 1)]
+        tau = float(times[k])
+        for _ in range(8):
+            at, speed, _ = trajectory.sample(tau)
+            norm = float(speed @ speed)
+            if norm < 1e-24:
+                break
+            tau = float(np.clip(tau + (q - at) @ speed / norm, low, high))
+        at, speed, _ = trajectory.sample(tau)
+        if np.allclose(at, q, rtol=0.0, atol=atol) and np.allclose(speed, v, rtol=0.0,
+                                                                   atol=1e3 * atol):
+            return tau
+    return None
+
+
 def _index_at(times: np.ndarray, t: float) -> int:
     """The last point at or before t (the first one before the start)."""
     return int(np.clip(np.searchsorted(times, t + 1e-12, side="right") - 1, 0, times.size - 1))

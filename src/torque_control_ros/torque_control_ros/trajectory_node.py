@@ -29,12 +29,13 @@ from __future__ import annotations
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from torque_control import trajectory_settings as table
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
 from torque_control.time_scaling import retime
-from torque_control.timing_switch import Unscaled, switch, timed
+from torque_control.timing_switch import Unscaled, locate, switch, timed
 from torque_control.trajectories import Sinusoid, hold, point_to_point, standard_sinusoid
 from torque_control.value_rules import joint_vector
 from torque_control_runs import contract
@@ -47,6 +48,9 @@ from .params import declare, parameters
 
 SCALING = ("time_scaling", "time_scaling.torque_margin")  # a change retimes
 NS = 1_000_000_000
+# The reader keeps the newest reference only: after a retiming (seconds, in the executor)
+# the first one taken is current, not one queued meanwhile.
+NEWEST_ONLY = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def build_motion(model: RobotModel, p: dict):
@@ -106,11 +110,12 @@ class TrajectoryNode(Node):
         self.sent_start = None   # its start on the state clock [ns]; None: not known yet
         self.newest_ns = None    # the controller's newest reference stamp [ns]
         self._pending = None
+        self._switch_waits = False  # a switch waits for the next reference taken
         self.publisher = self.create_publisher(JointTrajectory, p["topic"],
                                                node_runtime.LATCHED_QOS)
         self._decode = JointStateArrays()
         self.create_subscription(JointState, p["reference_topic"], self.on_reference,
-                                 node_runtime.SUBSCRIBE_QOS, raw=True)
+                                 NEWEST_ONLY, raw=True)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
         if p["wait_for_recorder"]:
@@ -156,17 +161,24 @@ class TrajectoryNode(Node):
                                f"{trajectory.duration:g} s) sent on {self.p['topic']}")
 
     def on_reference(self, raw: bytes) -> None:
-        """The state clock, and the start of a trajectory sent stamped 0: the stamp of the
-        first reference at its first point."""
-        stamp, names, position = self._decode(raw)[:3]
+        """The state clock, and the start of a trajectory sent stamped 0: located from the
+        reference's q_d, v_d on it (`timing_switch.locate`; the first references may come
+        before this reader is matched). A switch waits for the next reference taken (the
+        newest: the reader keeps one)."""
+        stamp, names, position, velocity = self._decode(raw)[:4]
         if self.sent is None or tuple(names) != self.model.joint_names:
             return
         if self.sent_start is None:
-            if not np.allclose(position, self.sent.trajectory.positions[0], rtol=0.0,
-                               atol=1e-9):
+            tau = locate(self.sent.trajectory, position, velocity)
+            if tau is None:  # not on it (yet): an older trajectory's
                 return
-            self.sent_start = stamp
+            self.sent_start = stamp - round(tau * NS)
+            self.get_logger().info(f"the controller follows it from state time "
+                                   f"{self.sent_start * 1e-9:.3f} s")
         self.newest_ns = stamp if self.newest_ns is None else max(self.newest_ns, stamp)
+        if self._switch_waits:
+            self._switch_waits = False
+            self.send_switched()
 
     def on_set_parameters(self, params) -> SetParametersResult:
         """A live setting checked (`Setting.check`); a new time scaling or margin retimed
@@ -196,7 +208,7 @@ class TrajectoryNode(Node):
         if self.sent_start is None or self.newest_ns is None:
             self.send_whole()
         else:
-            self.send_switched()
+            self._switch_waits = True
 
     def send_once_recorded(self) -> None:
         if node_runtime.matched_with(self, self.publisher, contract.RECORDER):
