@@ -1,9 +1,5 @@
-"""Bumpless switching between laws at run time (docs/math.md section 14):
-
-    tau = (1 - s) tau_old + s tau_new,   s = x ("linear") or 3x^2 - 2x^3 ("smooth"),
-
-x = (t - t_s)/T over `blend_time` T [s]; both laws run during the blend; an adaptive law
-starts from the old one's estimate if finite."""
+"""Bumpless switching between laws (docs/math.md section 14):
+tau = (1 - s) tau_old + s tau_new, s from 0 to 1 over `blend_time` [s]."""
 
 from __future__ import annotations
 

@@ -1,6 +1,5 @@
-"""Uncertainty bounds of the robust and adaptive laws, sampled over the joint space (fixed
-seed) against the stated uncertainty's corner models: estimates, not proofs (docs/math.md
-sections 2 and 5)."""
+"""Uncertainty bounds of the robust and adaptive laws, sampled (fixed seed) against the corner
+models of the stated uncertainty: estimates, not proofs (docs/math.md sections 2 and 5)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,4 @@
-"""Default gains designed from the model at hand (docs/math.md section 11); each gains family
-designs its own part (`Gains.design`), so a new law needs no edit here."""
+"""Default gains designed from the model (docs/math.md section 11); each family designs its own."""
 
 from __future__ import annotations
 
@@ -18,9 +17,8 @@ __all__ = ["BANDWIDTH", "DAMPING", "MAX_PAYLOAD_DISTANCE", "PERIOD", "VELOCITY_M
 def default_gains(model, law: str, uncertainty: Uncertainty | None = None, trajectory=None,
                   dt: float = PERIOD, bandwidth: float = BANDWIDTH,
                   damping: float = DAMPING) -> Gains:
-    """The gains of `law` designed for `model` and the stated `uncertainty` (docs/math.md
-    section 11); `trajectory` the motion designed for (default the model's standard sinusoid),
-    `dt` the loop period [s]."""
+    """The gains of `law` for `model`, `uncertainty`, the design `trajectory` (default the
+    standard sinusoid) and loop period `dt` [s] (docs/math.md section 11)."""
     context = DesignContext(model, uncertainty or Uncertainty(), trajectory, dt, bandwidth,
                             damping)
     return gains_class(law).design(model, context)

@@ -1,6 +1,5 @@
-"""Upper bounds on kp, kv for which the loop sampled at period T is stable (docs/math.md
-section 12): Jury's conditions kv' T < 2, kp' T < 2 kv' (exact hold) and
-kp' T^2 + 2 kv' T < 4 (semi-implicit Euler) at each joint's smallest effective inertia."""
+"""Upper bounds on kp, kv for a stable loop sampled at period T (Jury's conditions at each
+joint's smallest effective inertia, docs/math.md section 12)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,5 @@
-"""Gains: frozen dataclasses whose `gain_field` metadata is the single source of ranges and
-help (`validate(n)` and the ROS descriptors read it). The class defaults are neutral
-placeholders; the designed ones come from `design.default_gains` (docs/math.md section 11)."""
+"""Gains: frozen dataclasses; `gain_field` metadata is the one source of ranges and help
+(docs/math.md section 11)."""
 
 from __future__ import annotations
 

@@ -1,9 +1,5 @@
-"""The driver's hold (docs/math.md section 13):
-
-    tau = g(q) + M(q) (kp (q_h - q) - kd v),
-
-within `torque_limits` the torque closest to it in the M^-1 metric (`TorqueQP` mass_inverse,
-dual)."""
+"""The driver's hold, tau = g(q) + M(q) (kp (q_h - q) - kd v); within `torque_limits` the
+torque closest to it in the M^-1 metric (docs/math.md section 13)."""
 
 from __future__ import annotations
 

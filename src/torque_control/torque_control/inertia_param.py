@@ -1,8 +1,5 @@
-"""Log-Cholesky coordinates theta of rigid-body inertial parameters (docs/math.md section 9).
-
-pi_b = (m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) (pinocchio's order), pseudo-inertia
-J = [[Sigma, h], [h^T, m]] = L L^T; theta: logs of L's diagonal and its 6 entries below.
-Functions take (bodies, 10) arrays; theta is kept as (bodies, 4, 4) factors L."""
+"""Log-Cholesky coordinates theta of bodies' inertial parameters, J(pi_b) = L L^T (docs/math.md
+section 9); arrays (bodies, 10), theta kept as factors L (bodies, 4, 4)."""
 
 from __future__ import annotations
 

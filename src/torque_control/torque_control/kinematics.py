@@ -1,7 +1,6 @@
-"""Link transforms for /tf and /tf_static, as robot_state_publisher publishes them: per URDF
-joint parent -> child (translation [m], quaternion x, y, z, w); fixed and locked joints static,
-controlled ones T(q) = origin * motion(q_j), from one forward kinematics pass on a Data of its
-own (the laws keep using the model's)."""
+"""Link transforms for /tf and /tf_static as robot_state_publisher publishes them (translation
+[m], quaternion x, y, z, w): fixed and locked joints static, controlled ones from one forward
+kinematics pass on a Data of their own."""
 
 from __future__ import annotations
 

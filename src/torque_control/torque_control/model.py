@@ -1,6 +1,6 @@
-"""Rigid-body model on pinocchio: tau = M(q) a + C(q, v) v + g(q) = Y(q, v, a) pi (docs/math.md,
-Conventions). One `pinocchio.Data` reused; uncontrolled joints locked and merged into the
-parent; a continuous joint is revolute within -/+ `urdf_edit.CONTINUOUS_RANGE`."""
+"""Rigid-body model on pinocchio, tau = M(q) a + C(q, v) v + g(q) = Y(q, v, a) pi; one Data
+reused, uncontrolled joints locked (inertia merged into the parent), continuous ones revolute
+(docs/math.md, Conventions)."""
 
 from __future__ import annotations
 

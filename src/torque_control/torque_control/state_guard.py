@@ -1,14 +1,11 @@
 """Plausibility of the controller's inputs and of its adaptive estimates (no ROS).
 
 `StateGuard.check(stamp_ns, q, v)` raises `StateRejected` (one line naming the check) for a
-non-finite q or v, q outside [lower - margin, upper + margin] (default 10 % of the range),
-|v| > velocity_factor x the velocity limit (default 2), or a stamp < 0, not after the last
-accepted one, or more than max_stamp_jump [s] (default 1) after it; a rejected state changes
-nothing. `recovery_states` (default 5) consecutive states refused only for their stamps, never
-going back nor jumping more than max_stamp_jump among themselves, are taken as a new clock
-(`check` returns True); an implausible state, a negative stamp or a state accepted on the old
-clock breaks that chain. `EstimateWatch.check(law)` puts back an adaptive law's last pi^ that
-was finite and inside its box."""
+non-finite q or v, q beyond the limits + margin, |v| > velocity_factor x the limit, a stamp
+< 0, not after the last accepted one or more than max_stamp_jump [s] after it; a rejected
+state changes nothing. `recovery_states` consecutive states refused only for their stamps,
+consistent among themselves, are taken as a new clock (`check` returns True).
+`EstimateWatch.check(law)` puts back an adaptive law's last finite, in-box pi^."""
 
 from __future__ import annotations
 
@@ -59,8 +56,8 @@ class StateGuard:
         self.last_ns, self.chain = None, None
 
     def accept_new_clock(self, stamp_ns: int) -> bool:
-        """Take `stamp_ns` as a new clock at its next check (a replay: the live controller answered
-        it). False if its stamp is no clock problem."""
+        """Take `stamp_ns` as a new clock at its next check (a replay); False if no clock
+        problem."""
         if stamp_ns < 0 or stamp_ns == self.last_ns or self._clock_problem(stamp_ns) is None:
             return False
         self.chain = (stamp_ns, self.recovery_states - 1)

@@ -2,10 +2,7 @@
 
     min 1/2 (tau - tau_0)^T Pi (tau - tau_0)   s.t.   tau_min <= tau <= tau_max,
 
-Pi = I, a diagonal, M(q)^-1, or (`lyapunov`) M^-1 + k g g^T / (g^T M g); solvers "primal"
-(OSQP, warm started) and "dual" (active set on lambda >= 0). A tau_0 within the limits is
-returned unchanged, a diagonal Pi gives the clipped tau_0, a failed solve the clipped tau_0
-(counted in `fallbacks`)."""
+Pi = I, a diagonal, M(q)^-1 or `lyapunov`; solvers "primal" (OSQP) and "dual" (active set)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,5 @@
-"""Desired joint motions q_d(t), v_d(t), a_d(t), analytic: `Sinusoid`, `SampledTrajectory`
-(quintic Hermite between points, what a `trajectory_msgs/JointTrajectory` carries; built by
-`point_to_point`, `hold`, `from_points`). Each has `sample(t)`, `duration`, `check_limits`,
-`to_points(dt)`."""
+"""Desired motions q_d(t), v_d(t), a_d(t): `Sinusoid`, `SampledTrajectory` (quintic Hermite,
+what a JointTrajectory carries; `point_to_point`, `hold`, `from_points`)."""
 
 from __future__ import annotations
 

@@ -40,9 +40,8 @@ def gains_class(name: str):
 
 
 def make_law(name: str, model, gains=None) -> ControlLaw:
-    """The law `name` on `model` with `gains` (default: the law's own).
-    Raises TorqueControlError for an unknown `name` (listing the valid ones), GainError for
-    `gains` failing `validate(n)`."""
+    """The law `name` on `model` with `gains` (default its own); raises TorqueControlError for an
+    unknown name (listing the valid ones), GainError for gains failing `validate(n)`."""
     return law_class(name)(model, gains)
 
 

@@ -1,5 +1,4 @@
-"""Run-time state shared by the two adaptive laws: box, consistency certificate, Euler
-update of pi^, prediction error (docs/math.md sections 3, 6, 9; gains: `_adaptation_gains`)."""
+"""The adaptive laws' run-time estimate pi^ (docs/math.md sections 3, 6, 9)."""
 
 from __future__ import annotations
 
@@ -26,12 +25,10 @@ _RETRACT = 1.0 - 1e-6
 
 
 class ParameterEstimate:
-    """pi^ by explicit Euler between calls, clipped to the box (bounds.parameter_box) and, with
-    physically_consistent, every body certified J(pi_b) > 0 with the margin Sigma_c >= f_b 1,
-    f_b = FLOOR tr Sigma_c of the nominal body; refused bodies repaired, then retracted where the
-    box undoes the repair (docs/math.md section 9). physically_consistent=False (passivity
-    adaptive): box only. A seeded estimate goes through the same steps; a non-finite body takes
-    its nominal value."""
+    """pi^ by explicit Euler between calls, clipped to the box (bounds.parameter_box) and, if
+    physically_consistent, every body certified (Sigma_c >= f_b 1, f_b = FLOOR tr Sigma_c of the
+    nominal), repaired or retracted (docs/math.md section 9); seeded values likewise, a non-finite
+    body taking its nominal value."""
 
     def __init__(self, pi_0: np.ndarray, physically_consistent: bool = True):
         self.physically_consistent = physically_consistent
@@ -127,8 +124,8 @@ class ParameterEstimate:
             self._repair_batched()
 
     def _repair_bodies(self, refused: list[int]) -> bool:
-        """The usual case (one low eigenvalue of Sigma_c) in scalar arithmetic, bit-identical to
-        `_repair_batched`; False, pi^ untouched, where a body needs the general path."""
+        """The usual refused bodies in scalar arithmetic (bit-identical to `_repair_batched`);
+        False, pi^ untouched, where one needs the general path."""
         bodies = self.pi_hat.reshape(-1, 10)
         J = inertia_param.pseudo_inertia(bodies)
         moved = {}
@@ -158,9 +155,8 @@ class ParameterEstimate:
         np.minimum(pi, self.upper, out=pi)
 
     def _retract(self, bodies: np.ndarray, moved: dict) -> None:
-        """Write `moved` (body index -> values in the box) into `bodies`, retracted where refused:
-        h towards the nominal h_c (`_consistency.held`), else the whole body towards its nominal c,
-        s = _RETRACT min(1, s*), s* = 1 / lambda_max(-L^-1 B L^-T) (docs/math.md section 9)."""
+        """Write `moved` (index -> body in the box) into `bodies`, retracted where refused: h
+        towards h_c, else the whole body towards its nominal (docs/math.md section 9)."""
         center = self._center
         radial = []
         for b, body in moved.items():
@@ -226,9 +222,8 @@ class _Center:
 
 
 def make_consistent(bodies: np.ndarray, floor, lift=None) -> int:
-    """Raise Sigma_c's eigenvalues <= floor to `lift` (default floor) per body, m and h kept
-    (bodies, 10; in place; docs/math.md section 9). Bodies with m <= 0 or non-finite are left to
-    the caller. Returns the number of bodies changed."""
+    """Lift Sigma_c's eigenvalues <= floor to `lift` (default floor), m and h kept, in place
+    (docs/math.md section 9); m <= 0 or non-finite bodies left. Returns the bodies changed."""
     n = len(bodies)
     floor = np.full(n, floor, dtype=float) if np.ndim(floor) == 0 else floor
     lift = floor if lift is None else np.full(n, lift, dtype=float) if np.ndim(lift) == 0 \
@@ -273,8 +268,8 @@ class WithParameterEstimate:
     prediction: PredictionError
 
     def observe_applied(self, tau: np.ndarray) -> None:
-        """tau_p of the prediction error; freezes the step's tracking gradient where the command
-        was not applied or a joint is at a stop (docs/math.md section 6)."""
+        """tau_p of the prediction error; freezes the step's tracking gradient where the model did
+        not hold (docs/math.md section 6)."""
         if not self.prediction.applied(tau):
             self.estimate.drop_tracking()
 

@@ -48,12 +48,10 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
         pi^_dot = Gamma^-1 Phi^T B^T P zeta
                   - beta Gamma^-1 Y_p^T eps_p / (nu + tr(Y_p Gamma^-1 Y_p^T)),
 
-    Phi = M^^-1 Y(q, v, a), a the low-passed (accel_cutoff) differentiated v; eps_p = Y_p pi^ -
-    tau_p (`PredictionError`). pi^ stays in the box, every body physically consistent; the nominal
-    M replaces M^ where M^ is worse conditioned than max_condition. The tracking gradient is
-    frozen where the command was not applied, the prediction error off at a joint stop.
-    V = zeta^T P zeta + pi~^T Gamma pi~, pi~ = pi^ - reference_pi (default the nominal pi).
-    Raises ModelError for a massless body."""
+    Phi = M^^-1 Y(q, v, a), a the low-passed (accel_cutoff) differentiated v, eps_p = Y_p pi^ -
+    tau_p (`PredictionError`); pi^ in the box, every body consistent; the nominal M where M^ is
+    worse conditioned than max_condition. V = zeta^T P zeta + pi~^T Gamma pi~, pi~ = pi^ -
+    reference_pi (default the nominal pi). Raises ModelError for a massless body."""
 
     name = "adaptive_inverse_dynamics"
     Gains = AdaptiveInverseDynamicsGains

@@ -13,11 +13,8 @@ from ..model import RobotModel
 
 
 class ControlLaw:
-    """tau = law(t, q, v, q_d, v_d, a_d); holds gains and explicit state only.
-
-    Subclasses set `name`, `Gains`, `default_qp_weighting` (docs/math.md section 7) and implement
-    `compute`, `lyapunov`; `STATE` / `STATE_PARTS` list what `reset` initializes and `compute`
-    changes (for `get_state` / `set_state`)."""
+    """tau = law(t, q, v, q_d, v_d, a_d); subclasses set `name`, `Gains`, `default_qp_weighting`,
+    implement `compute`, `lyapunov`, and list in `STATE` / `STATE_PARTS` what `compute` changes."""
 
     name: ClassVar[str]
     Gains: ClassVar[type[Gains]]
@@ -68,16 +65,14 @@ class ControlLaw:
         raise NotImplementedError
 
     def observe_applied(self, tau: np.ndarray) -> None:
-        """The torque applied for the last `compute` [N m] (after QP and limits); default
-        ignored."""
+        """The torque applied for the last `compute` [N m]; ignored unless a law learns from it."""
 
     def lyapunov(self) -> float:
         """The law's Lyapunov function V at the state of the last `compute` call."""
         raise NotImplementedError
 
     def lyapunov_torque_gradient(self) -> np.ndarray:
-        """g = dV_dot/dtau [1/s] at the last `compute`: V_dot(tau) = V_dot(tau_0) + g^T (tau -
-        tau_0)."""
+        """g = dV_dot/dtau [1/s] at the last `compute` (docs/math.md section 7)."""
         raise NotImplementedError
 
     def state(self) -> dict:

@@ -24,10 +24,9 @@ class PassivityAdaptiveGains(AdaptationGains, TorquePDGains):
 
 @register
 class PassivityAdaptive(WithParameterEstimate, ControlLaw):
-    """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed, pi^_dot = Gamma^-1 Y^T r
-    (docs/math.md section 6), plus the prediction-error term of `PredictionError` when
-    prediction_rate > 0; pi^ in the box; tracking gradient frozen where the command was not
-    applied. V = 1/2 r^T M r + e^T Kp e + 1/2 pi~^T Gamma pi~, pi~ = pi^ - reference_pi."""
+    """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed, pi^_dot = Gamma^-1 Y^T r (docs/math.md
+    section 6), plus the prediction-error term when prediction_rate > 0; pi^ in the box.
+    V = 1/2 r^T M r + e^T Kp e + 1/2 pi~^T Gamma pi~, pi~ = pi^ - reference_pi."""
 
     name = "passivity_adaptive"
     default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)

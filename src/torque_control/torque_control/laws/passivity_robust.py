@@ -81,11 +81,10 @@ def max_regressor_gain(model, context, samples: int = 300) -> float:
 
 @register
 class PassivityRobust(ControlLaw):
-    """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed, pi^ = pi_0 + dpi (docs/math.md section 5).
-
-    rho >= ||pi - pi_0||, w = Y^T r; dpi discretizes rho w/||w||: `boundary_layer`
-    (dpi = sat(w)) or `implicit` (backward Euler: dpi = argmin_{||x|| <= rho} 1/2 x^T G x - w^T x,
-    G = dt Y^T M^-1 Y). V = 1/2 r^T M r + e^T Kp e (M nominal); the error is UUB."""
+    """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed, pi^ = pi_0 + dpi (docs/math.md section 5):
+    rho >= ||pi - pi_0||, w = Y^T r; dpi discretizes rho w/||w|| (`boundary_layer`: sat(w), or
+    `implicit`: argmin_{||x|| <= rho} 1/2 x^T G x - w^T x, G = dt Y^T M^-1 Y).
+    V = 1/2 r^T M r + e^T Kp e (M nominal); the error is UUB."""
 
     name = "passivity_robust"
     default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)

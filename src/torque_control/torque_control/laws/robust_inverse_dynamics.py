@@ -53,9 +53,8 @@ class RobustInverseDynamicsGains(AccelerationPDGains):
     def from_uncertainty(cls, model, qdd_max: float, payload_mass=(0.0, 0.0),
                          payload_com=(0.0, 0.0, 0.0), inertia_scale=(1.0, 1.0),
                          velocity_limit=None, samples: int = 500, seed: int = 0, **others):
-        """rho, alpha, M^ from `bounds.inverse_dynamics_bounds` (docs/math.md section 2); qdd_max =
-        Q_M [rad/s^2], velocity_limit the |v| sampled [rad/s]. Raises GainError if no M^ gives
-        alpha < 1."""
+        """rho, alpha, M^ from `bounds.inverse_dynamics_bounds`; qdd_max = Q_M [rad/s^2],
+        velocity_limit the |v| sampled [rad/s]. Raises GainError if no M^ gives alpha < 1."""
         truths = bounds.uncertainty_models(model, payload_mass, payload_com, inertia_scale)
         b = bounds.inverse_dynamics_bounds(model, truths, samples, seed, velocity_limit)
         return cls(rho=b.rho(qdd_max), alpha=b.alpha, mass_model=b.mass_model,
@@ -76,12 +75,10 @@ class RobustInverseDynamicsGains(AccelerationPDGains):
 
 @register
 class RobustInverseDynamics(ControlLaw):
-    """tau = M^ y + C^ v + g^, y = a_d + Kv ed + Kp e + dy (docs/math.md section 2).
-
-    M^ = M^(q) (mass_model nominal) or c I (scaled_identity); rho = rho_0 + alpha/(1 - alpha)
-    ||Kv ed + Kp e||; w = B^T P zeta (`robust_lyapunov_matrix`); dy discretizes rho w/||w||:
-    `boundary_layer` (dy = sat(w)) or `implicit` (backward Euler, `lyapunov.implicit_sign`).
-    V = zeta^T P zeta."""
+    """tau = M^ y + C^ v + g^, y = a_d + Kv ed + Kp e + dy (docs/math.md section 2): M^ = M^(q)
+    (nominal) or c I (scaled_identity); rho = rho_0 + alpha/(1 - alpha) ||Kv ed + Kp e||;
+    w = B^T P zeta; dy discretizes rho w/||w|| (`boundary_layer`: sat(w), or `implicit`:
+    backward Euler). V = zeta^T P zeta."""
 
     name = "robust_inverse_dynamics"
     Gains = RobustInverseDynamicsGains
