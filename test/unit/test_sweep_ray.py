@@ -93,9 +93,16 @@ def test_cli_sweep_writes_the_table_resumes_and_exits_1_on_failed_runs(ray_sessi
     assert cli.main(["sweep", str(spec), "--out", str(out)]) == 1
     rows = read(out / "sweep.csv")
     assert sorted(r["status"] for r in rows) == ["failed", "ok"]
-    assert cli.main(["sweep", str(spec), "--out", str(out)]) == 1
+    assert cli.main(["sweep", str(spec), "--out", str(out), "--parquet"]) == 1
     assert "2 already in" in capsys.readouterr().out
     assert len(read(out / "sweep.csv")) == 2
+    import pandas
+
+    table = pandas.read_parquet(out / "sweep.parquet")
+    assert sorted(table["status"]) == ["failed", "ok"]
+    ok = table[table["status"] == "ok"].iloc[0]
+    assert float(ok["rms_error"]) == float(next(r for r in rows if r["status"] == "ok")
+                                            ["rms_error"])
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -33,7 +33,8 @@ def start(address: str | None = None, workers: int | None = None) -> str:
         cpus = int(ray.cluster_resources().get("CPU", 0))
         return f"ray: cluster at {address}, {cpus} CPUs"
     cpus = workers or os.cpu_count() or 1
-    ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
+    # "local": a new instance of our own, even where `ray start` runs a cluster on this host
+    ray.init(address="local", num_cpus=cpus, include_dashboard=False, log_to_driver=False)
     return f"ray: started in-process with {cpus} workers"
 
 

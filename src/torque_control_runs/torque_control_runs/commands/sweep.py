@@ -13,6 +13,7 @@ from torque_control_runs.cli_args import input_file, integer, output_dir
 from torque_control_runs.sweep import TABLE_NAME, run_sweep
 
 EXIT_FAILED_RUNS = 1
+PARQUET_NAME = "sweep.parquet"
 
 
 def add_engine_arguments(parser) -> None:
@@ -33,7 +34,19 @@ def add_arguments(parser) -> None:
     parser.add_argument("--retries", type=integer(0, 100), default=ray_engine.DEFAULT_RETRIES,
                         metavar="N", help="re-runs of a task whose worker process died "
                                           "(default: %(default)s)")
+    parser.add_argument("--parquet", action="store_true",
+                        help=f"also write the table as {PARQUET_NAME} (pandas and pyarrow, "
+                             "which ray[tune] installs)")
     add_engine_arguments(parser)
+
+
+def write_parquet(csv_path: str, path: str) -> None:
+    """The CSV table as Parquet, written to a temporary name and renamed."""
+    import pandas
+
+    partial = path + ".partial"
+    pandas.read_csv(csv_path).to_parquet(partial, index=False)
+    os.replace(partial, path)
 
 
 def start_engine(args) -> None:
@@ -53,6 +66,8 @@ def run(args) -> int:
     path = os.path.join(args.out, TABLE_NAME)
     start_engine(args)
     outcome = run_sweep(configs, path, args.serial, args.retries, progress=True)
+    if args.parquet:
+        write_parquet(path, os.path.join(args.out, PARQUET_NAME))
     rows = outcome.table.rows
     bad = sum(r["status"] != "ok" for r in rows)
     print(f"sweep: {outcome.total} runs: {outcome.skipped} already in {path}, {outcome.ran} "
