@@ -30,9 +30,8 @@ class Friction:
 
 
 class TorquePulses:
-    """External torque pulses from a seeded schedule: rectangular pulses of `width` [s],
-    gaps width + Exp(mean_gap) [s], each a torque uniform in [-magnitude, magnitude] [N m]
-    per joint; the schedule covers [0, horizon] s."""
+    """Seeded rectangular pulses of `width` [s], gaps width + Exp(mean_gap) [s], torques uniform
+    in [-magnitude, magnitude] [N m] per joint, over [0, horizon] s."""
 
     def __init__(self, n: int, magnitude, seed: int = 0, mean_gap: float = 1.0,
                  width: float = 0.05, horizon: float = 600.0):

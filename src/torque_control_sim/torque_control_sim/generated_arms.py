@@ -1,11 +1,5 @@
-"""Arms generated from parameters (URDF text), for checking that nothing in the core is
-robot specific: a 2-joint planar arm, a 3-joint arm, a 6-joint arm with a prismatic joint.
-
-Each link is a solid cylinder of its length along the link axis (mass, centre of mass in its
-middle, the cylinder's inertia); a joint sits at the end of its parent link. `write_arm`
-writes the URDF to a file that `RobotModel.from_urdf`, PyBullet and `torque-control sim
---robot` read.
-"""
+"""Arms generated from parameters (URDF text: solid-cylinder links), to check that nothing in
+the core is robot specific (docs/math.md section 15); `write_arm` writes one to a file."""
 
 from __future__ import annotations
 
@@ -19,9 +13,9 @@ AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
 
 @dataclass(frozen=True)
 class Joint:
-    """One joint and the link it moves: `kind` revolute or prismatic, `axis` x/y/z of the
-    parent's end frame, the link `length` [m] along `direction` (x/y/z), `mass` [kg],
-    `radius` [m], position limits [rad or m], velocity [rad/s or m/s], effort [N m or N]."""
+    """A joint and its link: `kind` revolute/prismatic, `axis` x/y/z of the parent's end frame,
+    `length` [m] along `direction`, `mass` [kg], `radius` [m], limits [rad or m, rad/s, N m or
+    N]."""
 
     kind: str
     axis: str

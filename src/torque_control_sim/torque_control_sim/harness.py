@@ -1,18 +1,6 @@
-"""The closed loop without ROS. Its step order is a contract that the ROS nodes in lockstep
-reproduce to 1e-9, so it must stay exactly:
-
-    plant.reset(q_d(0), v_d(0))
-    repeat K = round(duration / dt) times:
-        t, q, v = plant.state()
-        q_d, v_d, a_d = trajectory.sample(t)
-        tau = law.compute(t, q, v, q_d, v_d, a_d)
-        tau = torque_qp.solve(q, tau)          # only if a torque QP is given
-        plant.step(tau)
-        law.observe_applied(plant.applied_torque)  # what the actuators applied (clipped)
-
-Sample k of the result is what the loop saw and sent at t_k = k dt (before step k); the law
-is used as given (call `law.reset()` first to start it afresh).
-"""
+"""The closed loop without ROS: reset, then per step state, sample, `law.compute`, optional
+`torque_qp.solve`, `plant.step`, `law.observe_applied`; an order the lockstep ROS nodes
+reproduce to 1e-9 (docs/math.md section 15). The law is used as given (reset it first)."""
 
 from __future__ import annotations
 
@@ -44,10 +32,8 @@ class SimResult:
 def simulate(law, plant, trajectory, duration: float | None = None, torque_qp=None,
              record_state: bool = True,
              progress: Callable[[float], None] | None = None) -> SimResult:
-    """Run the loop of the module docstring for `duration` [s] (default: the trajectory's).
-
-    `progress(fraction)` is called every 10 % of the steps; nothing is printed.
-    """
+    """Run the loop for `duration` [s] (default: the trajectory's); `progress(fraction)` every
+    10 % of the steps."""
     duration = trajectory.duration if duration is None else duration
     steps = int(round(duration / plant.dt))
     if steps < 1:

@@ -1,13 +1,5 @@
-"""The simulated arm: PyBullet, torque controlled, whose truth is the rigid-body model.
-
-Per step: tau_applied = clip(tau, -tau_max, tau_max); PyBullet integrates
-M(q) a + C(q, v) v + g(q) = tau_applied + tau_f(v) + tau_ext(t) over dt (semi-implicit
-Euler: v+ = v + dt a, q+ = q + dt v+), with friction tau_f and disturbance tau_ext the
-unmodelled effects. Joints the model does not control (the Panda's fingers) are made fixed
-joints at the model's lock position in the URDF PyBullet loads, so the controlled joints
-have exactly the dynamics of the pinocchio reduced model. PyBullet also keeps the joints within
-their URDF position limits (hard stops), which the rigid-body model does not describe.
-"""
+"""The simulated arm: PyBullet, torque controlled, tau_applied = clip(tau, -tau_max, tau_max),
+M a + C v + g = tau_applied + tau_f + tau_ext by semi-implicit Euler (docs/math.md section 15)."""
 
 from __future__ import annotations
 
@@ -38,10 +30,8 @@ class PyBulletPlant:
 
     def __init__(self, truth_model, dt: float = 1e-3, torque_limits=None, friction=None,
                  disturbance=None, gui: bool = False, mesh_search_paths=()):
-        """Raises TorqueControlError: dt or a torque limit not > 0, no physics client,
-        PyBullet refuses the URDF (its own messages in the reason), or PyBullet's inverse
-        dynamics differs from the model's (`check_agreement`). `notes`: the one-line
-        remarks of the load (meshes a GUI shows without)."""
+        """Raises TorqueControlError: dt or a torque limit not > 0, no physics client, a URDF
+        PyBullet refuses, or its inverse dynamics not the model's. `notes`: the load's remarks."""
         if not dt > 0.0:
             raise TorqueControlError(f"plant time step must be > 0 s, got {dt}")
         self.model = truth_model
@@ -172,10 +162,8 @@ class PyBulletPlant:
         return np.array(tau)
 
     def check_agreement(self, states: int = 5, seed: int = 0) -> float:
-        """max |tau_pybullet - tau_model| [N m] of inverse dynamics at `states` random states
-        (q within the position limits, |v| and |a| up to the velocity limits and 10 rad/s^2);
-        raises TorqueControlError naming the joint where it is above AGREEMENT times
-        max(1, |tau|): the plant would simulate another arm than the model's."""
+        """max |tau_pybullet - tau_model| [N m] at `states` random states; raises
+        TorqueControlError naming the joint above AGREEMENT max(1, |tau|) (docs/math.md 15)."""
         rng = np.random.default_rng(seed)
         limits = self.model.limits
         worst = 0.0
@@ -211,8 +199,7 @@ class PyBulletPlant:
 
 
 def _fix_uncontrolled_joints(root: ET.Element, controlled) -> None:
-    """Turn every movable joint that is not controlled into a fixed joint at its lock
-    position clip(0, lower, upper), the reference of the pinocchio reduced model."""
+    """Every uncontrolled movable joint fixed at clip(0, lower, upper), the reduced model's."""
     for joint in root.iter("joint"):
         kind = joint.get("type")
         if joint.get("name") in controlled or kind not in ("revolute", "continuous",

@@ -1,15 +1,6 @@
-"""The URDF PyBullet loads for the plant: the model's, with nothing PyBullet reads otherwise
-than pinocchio does, and no geometry it cannot find.
-
-- Geometry: the dynamics need none. Without a GUI every <visual> and <collision> is left out
-  (PyBullet's self-collision is off and the plant holds no other body: nothing collides);
-  with one, each mesh is looked up (`find_mesh`) and an element whose mesh is not found is
-  left out, said in one line.
-- A link without <inertial> is massless for pinocchio, 1 kg with a unit inertia for
-  PyBullet: it is given an explicit zero one.
-- PyBullet's C-level messages (b3Warning, b3Error) go to file descriptors 1 and 2, into a
-  command's --json output: `captured_output` takes them.
-"""
+"""The URDF PyBullet loads for the plant: the model's, geometry left out (or, with a GUI,
+meshes found or left out), massless links made explicit, C-level messages captured
+(docs/math.md section 15)."""
 
 from __future__ import annotations
 
@@ -23,9 +14,8 @@ GEOMETRY = ("visual", "collision")
 
 
 def search_roots(search_paths=()) -> list[tuple[str, bool]]:
-    """Where `package://PKG/...` is looked for, in order: (directory, holds packages as
-    subdirectories): the given paths, the ament index (`AMENT_PREFIX_PATH`'s share/), and
-    `ROS_PACKAGE_PATH`."""
+    """Where `package://PKG/...` is looked for, in order: the given paths, the ament index
+    (`AMENT_PREFIX_PATH`'s share/), `ROS_PACKAGE_PATH`."""
     roots = [(os.path.expanduser(d), True) for d in search_paths]
     for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
         roots.append((os.path.join(prefix, "share"), True))
@@ -35,9 +25,8 @@ def search_roots(search_paths=()) -> list[tuple[str, bool]]:
 
 
 def find_mesh(filename: str, urdf_dir: str, roots) -> str | None:
-    """The readable file a URDF mesh `filename` names, or None: `package://PKG/REST` under
-    each root as PKG/REST (or REST in a root that is PKG itself), then beside the URDF (the
-    layout of pybullet_data); `file://PATH`; a relative path from the URDF's directory."""
+    """The readable file a URDF mesh `filename` names (`package://`, `file://`, relative to the
+    URDF), or None."""
     if filename.startswith("package://"):
         package, _, rest = filename[len("package://"):].partition("/")
         candidates = []
@@ -54,8 +43,7 @@ def find_mesh(filename: str, urdf_dir: str, roots) -> str | None:
 
 
 def prepare(root: ET.Element, urdf_dir: str, gui: bool, search_paths=()) -> list[str]:
-    """Edit `root` (a parsed URDF) for PyBullet, in place; returns the one-line notes to say
-    (meshes left out)."""
+    """Edit `root` (a parsed URDF) for PyBullet in place; returns the one-line notes."""
     for link in root.iter("link"):
         if link.find("inertial") is None:  # massless, as pinocchio reads it
             inertial = ET.SubElement(link, "inertial")
@@ -86,8 +74,8 @@ def prepare(root: ET.Element, urdf_dir: str, gui: bool, search_paths=()) -> list
 
 @contextlib.contextmanager
 def captured_output(lines: list):
-    """File descriptors 1 and 2 into a temporary file for the block (PyBullet's C code writes
-    there, not through Python); its non-empty lines appended to `lines` after it."""
+    """File descriptors 1 and 2 into a temporary file for the block; its non-empty lines are
+    appended to `lines`."""
     for stream in (sys.stdout, sys.stderr):
         stream.flush()
     saved = [os.dup(1), os.dup(2)]

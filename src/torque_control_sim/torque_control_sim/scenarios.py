@@ -1,17 +1,6 @@
-"""Scenarios: how the plant's truth differs from the controller's nominal model.
-
-- nominal: exact.
-- payload: unknown point mass 5 cm beyond the flange: 3 kg, or half of what the arm holds
-  statically within its limits, whichever is less (`payload_mass`).
-- inertia_error: each link's mass and inertia scaled by a seeded factor in [0.8, 1.2].
-- friction: unmodelled viscous + Coulomb joint friction, b = m_ref 2/s, f_c = m_ref 5 rad/s^2.
-- disturbance: unmodelled external torque pulses, 50 ms, up to M_ii 30 rad/s^2 per joint.
-- saturation: torque limits below the standard motion's peak torque on its two most loaded
-  joints: the peak gravity torque + 30 % of the rest.
-
-`build_scenario(name, robot)` gives the nominal model, the truth, the plant options and the
-uncertainty range that the robust laws' bounds are computed from.
-"""
+"""Scenarios, how the plant's truth differs from the nominal model (docs/math.md section 15):
+nominal, payload, inertia_error, friction, disturbance, saturation; `build_scenario(name,
+robot)` gives the nominal model, truth, plant options and stated uncertainty."""
 
 from __future__ import annotations
 
@@ -79,10 +68,8 @@ def _payload(model, seed, mass=None):
 
 
 def payload_mass(model: RobotModel) -> float:
-    """[kg] The payload scenario's mass: PAYLOAD_MASS, or PAYLOAD_FRACTION of the most the
-    arm holds statically at PAYLOAD_COM within its torque limits along the standard motion
-    (min over its poses and joints of (tau_max - |g(q)|) / |g_1(q)|, g_1 a 1 kg payload's
-    gravity torque), whichever is less. Raises TorqueControlError where it holds none."""
+    """[kg] min(PAYLOAD_MASS, PAYLOAD_FRACTION of the most the arm holds statically at PAYLOAD_COM
+    along the standard motion); raises TorqueControlError where it holds none."""
     unit = model.with_payload(1.0, PAYLOAD_COM)
     trajectory = standard_sinusoid(model)
     holdable, joint = np.inf, 0
@@ -144,8 +131,7 @@ def scenario_names() -> list[str]:
 
 
 def required_torque_peaks(model: RobotModel, duration: float = 10.0, dt: float = 1e-2):
-    """(max_t |tau(t)|, max_t |g(q_d(t))|) [N m] per joint along the standard sinusoid, with
-    tau = M a_d + C v_d + g(q_d) the torque an exact feedforward needs."""
+    """(max_t |tau(t)|, max_t |g(q_d(t))|) [N m] per joint, tau = M a_d + C v_d + g(q_d)."""
     trajectory = standard_sinusoid(model, duration)
     samples = [trajectory.sample(t) for t in np.arange(0.0, duration, dt)]
     return (np.max([np.abs(model.inverse_dynamics(*x)) for x in samples], axis=0),
@@ -154,10 +140,9 @@ def required_torque_peaks(model: RobotModel, duration: float = 10.0, dt: float =
 
 def build_scenario(name: str, robot: str | RobotModel = "iiwa", seed: int = 0,
                    payload: float | None = None) -> Scenario:
-    """The scenario `name` on a robot (name of `torque_control.robots.ROBOTS`, URDF path, or
-    a model); `seed` draws the random parts (inertia factors, disturbance schedule);
-    `payload` [kg] replaces `payload_mass(robot)` (the `payload` scenario only). Raises
-    TorqueControlError: an unknown name, a payload for another scenario or not > 0 kg."""
+    """The scenario `name` on a robot (name, URDF path or model); `seed` draws the random parts,
+    `payload` [kg] replaces `payload_mass(robot)`. Raises TorqueControlError for an unknown
+    name, a payload for another scenario or not > 0 kg."""
     spec = SCENARIOS.get(name)
     if spec is None:
         raise TorqueControlError(f"unknown scenario {name!r}; valid names: "
