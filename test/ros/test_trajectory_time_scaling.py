@@ -1,7 +1,9 @@
 """The trajectory node's `time_scaling` (issue 24): with `limits` it publishes the motion
 retimed within `time_scaling.torque_margin` x `torque_limits` and logs the stretch; a runtime
-switch sends the motion again, retimed or not; a bad value is refused with the reason (live:
-nothing changes; at start: exit 2 and one line)."""
+switch with no controller following sends the motion again whole, retimed or not (with one:
+test/replay/test_ros_replay_time_scaling.py); a bad value is refused with the reason (live:
+nothing changes; at start: exit 2 and one line); the node declares exactly its settings
+table (`trajectory_settings`)."""
 
 from __future__ import annotations
 
@@ -13,6 +15,8 @@ from numpy.testing import assert_allclose
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from ros_testing import LATCHED, STARTUP_TIMEOUT
+from rcl_interfaces.srv import ListParameters
+from torque_control import trajectory_settings
 from torque_control.time_scaling import retime
 from torque_control.trajectories import standard_sinusoid
 from torque_control_ros.conversions import read_trajectory
@@ -100,6 +104,7 @@ def test_a_runtime_switch_sends_the_motion_again(node, probe):
     ("time_scaling.torque_margin", 1.5, "time_scaling.torque_margin"),
     ("time_scaling.torque_margin", 0.8, "no timing keeps lbr_iiwa_joint_2 within 0.8 x its "
                                         "torque limit: gravity alone needs"),
+    ("time_scaling.switch_lead", 0.0, "time_scaling.switch_lead: must be >= 0.001 and <= 60.0"),
 ])
 def test_a_bad_value_is_refused_and_changes_nothing(node, probe, name, value, reason):
     _, client, sent = node
@@ -109,7 +114,8 @@ def test_a_bad_value_is_refused_and_changes_nothing(node, probe, name, value, re
     future = client.get_parameters([name])
     probe.wait_for(future.done, 30.0, f"the value of {name}")
     kept = parameter_value_to_python(future.result().values[0])
-    assert kept == {"time_scaling": "limits", "time_scaling.torque_margin": MARGIN}[name]
+    assert kept == {"time_scaling": "limits", "time_scaling.torque_margin": MARGIN,
+                    "time_scaling.switch_lead": trajectory_settings.DEFAULT_SWITCH_LEAD}[name]
     # nothing was sent for it: the next message is the next accepted change's
     assert _set(probe, client, "time_scaling.torque_margin", 0.96).successful
     assert _next(probe, sent, count).duration < _received(sent[0]).duration
@@ -123,9 +129,22 @@ def test_a_bad_value_is_refused_and_changes_nothing(node, probe, name, value, re
      "no timing keeps lbr_iiwa_joint_2 within 0.8 x its torque limit"),
     ({"time_scaling": "limits", "time_scaling.torque_margin": 1.5},
      "time_scaling.torque_margin"),
+    ({"motion": "jump"}, "motion: unknown motion 'jump'; valid names: sinusoid, waypoints, hold"),
+    ({"time_scaling.switch_lead": 100.0}, "time_scaling.switch_lead: must be >= 0.001 and <= "
+                                          "60.0, got 100.0"),
+    ({"sinusoid.phase": [0.0, 1.0]}, "sinusoid.phase: expected 1 or 7 finite values"),
+    ({"waypoints.times": [-1.0, 2.0]}, "waypoints.times: must be >= 0.0"),
 ])
 def test_a_bad_value_at_start_exits_with_2_and_one_line(node_processes, params, reason):
     proc = node_processes.start("trajectory", params={**PARAMS, **params})
     assert proc.wait(timeout=60) == 2
     log = node_processes.log(proc)
     assert reason in log and "Traceback" not in log, log
+
+
+def test_the_node_declares_the_settings_table(node, probe):
+    """Every parameter the node has is a setting of trajectory_settings, or the executor or
+    rclpy's own: the table is the one place the docs learn the names from."""
+    names = set(probe.call(ListParameters, "/trajectory/list_parameters",
+                           ListParameters.Request()).result.names)
+    assert names == {*trajectory_settings.BY_NAME, *trajectory_settings.OTHER_NODE_PARAMETERS}
