@@ -70,7 +70,7 @@ class LinkTransforms:
         pin.framesForwardKinematics(self._model, self._data, q)
         oMf = self._data.oMf
         for i, (p, c) in enumerate(self._pairs):
-            rel = oMf[p].actInv(oMf[c])
+            rel = oMf[p].actInv(oMf[c])  # (world_T_parent)^-1 world_T_child
             self.translations[i] = rel.translation
             self.rotations[i] = pin.Quaternion(rel.rotation).coeffs()
         return self.translations, self.rotations

@@ -8,6 +8,8 @@ import pkgutil
 from ..errors import TorqueControlError
 from .base import ControlLaw
 
+# The single list parameter validation, CLI and docs read; in the order of the modules
+# (every public one of this package, imported by `_load`).
 LAWS: dict[str, type[ControlLaw]] = {}
 
 

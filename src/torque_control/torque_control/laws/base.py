@@ -75,7 +75,7 @@ class ControlLaw:
         """g = dV_dot/dtau [1/s] at the last `compute` (docs/math.md section 7)."""
         raise NotImplementedError
 
-    def state(self) -> dict:
+    def state(self) -> dict:  # the internal signals worth logging
         return {"V": self.lyapunov()}
 
     def describe(self) -> dict:
