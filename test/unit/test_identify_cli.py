@@ -1,0 +1,164 @@
+"""`torque-control identify` and `excitation` end to end: real PyBullet runs recorded to real
+MCAP files (`sim --record`'s writer), identified against the simulator's known truth; every
+bad-input class is one line and exit 2 (issue 23)."""
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose
+
+from torque_control import bounds
+from torque_control.excitation import FourierExcitation, _coefficients
+from torque_control.model import RobotModel
+from torque_control.trajectories import hold
+from torque_control_runs.cli import main
+from torque_control_runs.contract import COMMAND_TOPIC
+from torque_control_runs.mcap_reader import McapRun
+from torque_control_runs.mcap_writer import McapRunWriter
+from torque_control_runs.sim_record import record_simulation
+from torque_control_sim import scenarios
+from torque_control_sim.experiment import prepare_run
+
+SECONDS = 4.0  # one period of a 3-harmonic series: short, still every parameter excited
+
+
+def short_excitation(model, seed):
+    x = np.random.default_rng(seed).standard_normal(2 * model.n * 2) * 0.15  # [rad/s]
+    return FourierExcitation(scenarios.standard_sinusoid(model).q0,
+                             *_coefficients(x, model.n, 3), SECONDS)
+
+
+def record(path, scenario_name, motion, law="robust_inverse_dynamics"):
+    """A `sim --record` file of `law` (robust ID tracks the payload it is told of: the wrist
+    of passivity, designed for the bare arm, swings 0.7 rad off under 3 kg)."""
+    scenario = scenarios.build_scenario(scenario_name, "iiwa")
+    run = prepare_run(law, scenario, motion.duration, motion=motion)
+    try:
+        result = run.simulate()
+    finally:
+        run.close()
+    record_simulation(str(path), result, run.law, run.trajectory, robot="iiwa",
+                      scenario=scenario_name, seed=0, torque_limits=scenario.torque_limits)
+    return str(path)
+
+
+def without_commands(src, dst):
+    run = McapRun(src)
+    with McapRunWriter(str(dst)) as w:
+        for name, record_ in run.metadata.items():
+            w.add_metadata(name, record_)
+        for m in run.messages:
+            if m.topic != COMMAND_TOPIC:
+                w.add_topic(m.topic, m.type)
+                w.write_cdr(m.topic, m.data, m.log_time_ns)
+    return str(dst)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("identify")
+    model = RobotModel.from_urdf("iiwa")
+    files = {"payload": record(d / "payload.mcap", "payload", short_excitation(model, 0)),
+             "holdout": record(d / "holdout.mcap", "payload", short_excitation(model, 1)),
+             "friction": record(d / "friction.mcap", "friction", short_excitation(model, 2)),
+             "rest": record(d / "rest.mcap", "nominal",
+                            hold(scenarios.standard_sinusoid(model).q0, 1.0))}
+    files["no_commands"] = without_commands(files["payload"], d / "no_commands.mcap")
+    data = open(files["payload"], "rb").read()
+    (d / "truncated.mcap").write_bytes(data[:int(0.8 * len(data))])
+    files["truncated"] = str(d / "truncated.mcap")
+    files["dir"] = str(d)
+    return files
+
+
+def one_line_exit_2(capsys, argv, expected):
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's own refusals
+        code = exc.code
+    assert code == 2
+    errors = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(errors) == 1 and expected in errors[0], errors
+
+
+def test_identify_finds_the_payload_of_the_simulated_truth(runs, capsys):
+    out = f"{runs['dir']}/payload.yaml"
+    assert main(["identify", runs["payload"], "--holdout", runs["holdout"],
+                 "--identify", "payload", "--out", out]) == 0
+    printed = capsys.readouterr().out
+    assert "held-out torque RMS, identified / nominal" in printed
+    document = yaml.safe_load(open(out))
+    found = document["torque_control_identified"]
+    model = RobotModel.from_urdf("iiwa")
+    mass = scenarios.payload_mass(model)
+    assert_allclose(found["payload"]["mass"], mass, rtol=0.02)  # the issue's 2 %
+    assert_allclose(found["payload"]["com"], scenarios.PAYLOAD_COM, atol=0.005)  # 5 mm
+    rms = found["torque_rms"]
+    assert np.linalg.norm(rms["holdout_identified"]) <= 0.1 * np.linalg.norm(
+        rms["holdout_nominal"])
+    section = document["controller"]["ros__parameters"]
+    assert_allclose(section["uncertainty.payload_com"], found["payload"]["com"])
+    # the edited URDF is the truth's dynamics (the payload a fixed link of its own)
+    edited = RobotModel.from_urdf(found["urdf"])
+    truth = model.with_payload(mass, scenarios.PAYLOAD_COM)
+    q = scenarios.standard_sinusoid(model).q0
+    assert_allclose(edited.gravity(q), truth.gravity(q), rtol=0.02, atol=0.02)
+
+
+def test_identify_finds_the_friction_of_the_simulated_truth(runs, capsys):
+    out = f"{runs['dir']}/friction.yaml"
+    assert main(["identify", runs["friction"], "--identify", "friction", "--out", out]) == 0
+    found = yaml.safe_load(open(out))["torque_control_identified"]
+    m_ref = bounds.reference_inertia(RobotModel.from_urdf("iiwa"))
+    assert_allclose(found["friction"]["viscous"], scenarios.FRICTION_VISCOUS_RATE * m_ref,
+                    rtol=0.05)
+    assert_allclose(found["friction"]["coulomb"],
+                    scenarios.FRICTION_COULOMB_ACCELERATION * m_ref, rtol=0.05)
+    assert found["friction"]["smoothing"] == scenarios.FRICTION_SMOOTHING
+    assert "zero-phase" in found["filter"]
+
+
+def test_a_truncated_recording_is_used_as_far_as_readable(runs, capsys):
+    assert main(["identify", runs["truncated"], "--identify", "payload",
+                 "--out", f"{runs['dir']}/truncated.yaml"]) == 0
+    assert "is truncated: used its" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["identify", "{rest}", "--out", "{dir}/x.yaml"], "do not excite the identified parameters"),
+    (["identify", "{no_commands}", "--out", "{dir}/x.yaml"], "no command recorded"),
+    (["identify", "{payload}", "--robot", "panda", "--out", "{dir}/x.yaml"],
+     "does not match --robot"),
+    (["identify", "{payload}", "--identify", "payload,links", "--out", "{dir}/x.yaml"],
+     "not separable"),
+    (["identify", "{payload}", "--identify", "mass", "--out", "{dir}/x.yaml"],
+     "argument --identify: unknown 'mass'"),
+    (["identify", "{payload}", "--cutoff", "600", "--out", "{dir}/x.yaml"],
+     "filter cutoff must be in (0, 500) Hz"),
+    (["identify", "{dir}/missing.mcap", "--out", "{dir}/x.yaml"], "no such file"),
+    (["identify", "{payload}", "--out", "{dir}/no/such/x.yaml"], "does not exist"),
+], ids=["no motion", "no commands", "robot mismatch", "payload and links", "unknown mode",
+        "cutoff", "missing file", "output directory"])
+def test_identify_bad_input_is_one_line_and_exit_2(runs, capsys, argv, expected):
+    one_line_exit_2(capsys, [a.format(**runs) for a in argv], expected)
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["excitation", "--duration", "25", "--period", "10", "--out", "{dir}/e.yaml"],
+     "must be a whole number of --period"),
+    (["excitation", "--out", "{dir}/e.txt"], "expected a .yaml file"),
+    (["excitation", "--harmonics", "1", "--out", "{dir}/e.yaml"],
+     "argument --harmonics: expected an integer in [2, 20]"),
+    (["excitation", "--margin", "0", "--out", "{dir}/e.yaml"], "argument --margin"),
+])
+def test_excitation_bad_input_is_one_line_and_exit_2(runs, capsys, argv, expected):
+    one_line_exit_2(capsys, [a.format(**runs) for a in argv], expected)
+
+
+def test_sim_refuses_an_excitation_for_another_robot(runs, capsys, tmp_path):
+    path = tmp_path / "other.yaml"
+    model = RobotModel.from_urdf("iiwa")
+    path.write_text(yaml.safe_dump(dict(short_excitation(model, 0).as_dict(),
+                                        joints=["a", "b"])))
+    one_line_exit_2(capsys, ["sim", "--controller", "pd_gravity", "--excitation", str(path),
+                             "--duration", "0.01"], "excitation for joints ['a', 'b']")
