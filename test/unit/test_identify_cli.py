@@ -11,6 +11,7 @@ from torque_control import bounds
 from torque_control.excitation import FourierExcitation, _coefficients
 from torque_control.model import RobotModel
 from torque_control.trajectories import hold
+from torque_control_runs import params_file
 from torque_control_runs.cli import main
 from torque_control_runs.contract import COMMAND_TOPIC
 from torque_control_runs.mcap_reader import McapRun
@@ -88,7 +89,7 @@ def test_identify_finds_the_payload_of_the_simulated_truth(runs, capsys):
     printed = capsys.readouterr().out
     assert "held-out torque RMS, identified / nominal" in printed
     document = yaml.safe_load(open(out))
-    found = document["torque_control_identified"]
+    found = document["torque_control_identified"]["ros__parameters"]
     model = RobotModel.from_urdf("iiwa")
     mass = scenarios.payload_mass(model)
     assert_allclose(found["payload"]["mass"], mass, rtol=0.02)  # the 2 %
@@ -98,6 +99,10 @@ def test_identify_finds_the_payload_of_the_simulated_truth(runs, capsys):
         rms["holdout_nominal"])
     section = document["controller"]["ros__parameters"]
     assert_allclose(section["uncertainty.payload_com"], found["payload"]["com"])
+    # a params file as rcl and `sim --params-file` read it
+    assert set(params_file.read(out)) == {"controller", "torque_control_identified"}
+    assert main(["sim", "--controller", "robust_inverse_dynamics", "--scenario", "payload",
+                 "--duration", "0.01", "--params-file", out]) == 0
     # the edited URDF is the truth's dynamics (the payload a fixed link of its own)
     edited = RobotModel.from_urdf(found["urdf"])
     truth = model.with_payload(mass, scenarios.PAYLOAD_COM)
@@ -108,13 +113,13 @@ def test_identify_finds_the_payload_of_the_simulated_truth(runs, capsys):
 def test_identify_finds_the_friction_of_the_simulated_truth(runs, capsys):
     out = f"{runs['dir']}/friction.yaml"
     assert main(["identify", runs["friction"], "--identify", "friction", "--out", out]) == 0
-    found = yaml.safe_load(open(out))["torque_control_identified"]
+    found = params_file.read(out)["torque_control_identified"]
     m_ref = bounds.reference_inertia(RobotModel.from_urdf("iiwa"))
-    assert_allclose(found["friction"]["viscous"], scenarios.FRICTION_VISCOUS_RATE * m_ref,
+    assert_allclose(found["friction.viscous"], scenarios.FRICTION_VISCOUS_RATE * m_ref,
                     rtol=0.05)
-    assert_allclose(found["friction"]["coulomb"],
+    assert_allclose(found["friction.coulomb"],
                     scenarios.FRICTION_COULOMB_ACCELERATION * m_ref, rtol=0.05)
-    assert found["friction"]["smoothing"] == scenarios.FRICTION_SMOOTHING
+    assert found["friction.smoothing"] == scenarios.FRICTION_SMOOTHING
     assert "zero-phase" in found["filter"]
 
 

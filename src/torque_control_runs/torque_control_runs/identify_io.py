@@ -25,6 +25,7 @@ from .cli_args import load_checked
 
 MIN_SEGMENT = 200  # steps: shorter contiguous pieces are left out (the filter's edges)
 PAYLOAD_LINK = "identified_payload"
+IDENTIFIED = "torque_control_identified"  # the section of what was identified
 
 
 @dataclass
@@ -146,35 +147,43 @@ def params_document(model, fit: Fit, *, recordings, holdout, urdf_path, filter_t
         "what": "identified by torque-control identify from recorded motion (docs/identify.md)",
         "robot_joints": list(model.joint_names),
         "identified": list(fit.modes),
-        "recordings": list(recordings), "holdout": list(holdout),
+        "recordings": list(recordings),
         "filter": filter_text,
-        "urdf": urdf_path,
-        "base_parameters": fit.base_rank,
-        "condition_number": fit.condition,
+        "urdf": urdf_path or "",
+        "base_parameters": int(fit.base_rank),
+        "condition_number": float(fit.condition),
         "torque_rms": {k: [float(x) for x in v] for k, v in rms.items()},
         "torque_rms_note": "[N m] per joint, prediction vs recorded (filtered) torque: "
                            "nominal = the URDF without friction, identified = this fit",
     }
+    if holdout:  # (rcl's params parser refuses an empty list)
+        identified["holdout"] = list(holdout)
     if payload is not None:
+        i = payload["inertia"]
         identified["payload"] = {
             "note": "a rigid body fixed to the last joint's child link "
                     f"({model.joint_names[-1]}'s frame): mass [kg], centre of mass [m] and "
-                    "inertia about it [kg m^2] in that frame",
+                    "inertia about it [kg m^2] (ixx, ixy, ixz, iyy, iyz, izz) in that frame",
             "mass": payload["mass"], "com": [float(x) for x in payload["com"]],
-            "inertia": np.asarray(payload["inertia"]).tolist()}
+            "inertia": [float(x) for x in (i[0, 0], i[0, 1], i[0, 2], i[1, 1], i[1, 2],
+                                           i[2, 2])]}
     if "friction" in fit.modes:
         identified["friction"] = {
-            "note": "tau_f = b v + f_c tanh(v / v_s) per joint, the torque spent on friction",
+            "note": "tau_f = b v + f_c tanh(v / v_s) per joint, the torque spent on friction: "
+                    "viscous b [N m s/rad], coulomb f_c [N m], smoothing v_s [rad/s]",
             "viscous": fit.viscous.tolist(), "coulomb": fit.coulomb.tolist(),
             "smoothing": fit.smoothing}
+    # both sections are node sections, so the file is a params file rcl and `sim
+    # --params-file` read (no node is named torque_control_identified)
     return {"controller": {"ros__parameters": controller},
-            "torque_control_identified": identified}
+            IDENTIFIED: {"ros__parameters": identified}}
 
 
 def write_yaml(path: str, document: dict) -> None:
     with open(path, "w", encoding="utf-8") as f:
         f.write("# torque-control identify: the controller's section holds what it declares "
-                "today;\n# torque_control_identified says what was identified and how.\n")
+                "today;\n# torque_control_identified (no node has that name) says what was "
+                "identified and how.\n")
         yaml.safe_dump(document, f, sort_keys=False, default_flow_style=None, width=100)
 
 
