@@ -17,12 +17,16 @@ import sys
 import time
 
 ADDRESS_ENV = "RAY_ADDRESS"
+NICENESS_ENV = "RAY_worker_niceness"  # read by the raylet that `ray.init`/`ray start` starts
 DEFAULT_RETRIES = 3
 
 
 def start(address: str | None = None, workers: int | None = None) -> str:
     """Ray started or joined; returns a line saying which."""
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage report from a CLI run
+    # Ray runs its workers at nice 15 by default: on a machine with other work they then
+    # get a sliver of a core (measured: runs 3-4x slower than serial); the runs are the job
+    os.environ.setdefault(NICENESS_ENV, "0")
     import ray
 
     if ray.is_initialized():

@@ -24,7 +24,7 @@ def free_port() -> int:
 
 
 def _node(*args) -> subprocess.Popen:
-    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", RAY_worker_niceness="0")
     return subprocess.Popen([RAY, "start", "--block", "--num-cpus", "1", *args], env=env,
                             start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
