@@ -13,6 +13,7 @@ requirements:
   scipy: python3-scipy                # rosdistro (system package)
   osqp: python3-osqp-pip              # local: rosdistro has no osqp key
   toppra: python3-toppra-pip          # local: rosdistro has no toppra key (time scaling)
+  threadpoolctl: python3-threadpoolctl-pip  # local: one BLAS thread in identification
   pybullet: python3-pybullet-pip      # rosdistro (pip key)
   mcap: python3-mcap-pip              # local: rosdistro has no key for the mcap reader/writer
   mcap-ros2-support: mcap-ros2-support  # rosdistro (pip key, spelled without python3-)
@@ -53,6 +54,7 @@ imports:
   pinocchio: pinocchio
   osqp: python3-osqp-pip
   toppra: python3-toppra-pip
+  threadpoolctl: python3-threadpoolctl-pip
   pybullet: python3-pybullet-pip
   pybullet_data: python3-pybullet-pip
   mcap: python3-mcap-pip

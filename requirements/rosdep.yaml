@@ -41,6 +41,19 @@ python3-toppra-pip:
   ubuntu:
     pip:
       packages: [toppra]
+python3-threadpoolctl-pip:
+  debian:
+    pip:
+      packages: [threadpoolctl]
+  fedora:
+    pip:
+      packages: [threadpoolctl]
+  osx:
+    pip:
+      packages: [threadpoolctl]
+  ubuntu:
+    pip:
+      packages: [threadpoolctl]
 python3-ray-pip:
   debian:
     pip:

@@ -13,6 +13,7 @@
   <exec_depend>xacro</exec_depend>
   <exec_depend>python3-osqp-pip</exec_depend>
   <exec_depend>python3-toppra-pip</exec_depend>
+  <exec_depend>python3-threadpoolctl-pip</exec_depend>
   <!-- pybullet_data: the iiwa and Panda URDFs that robots.py resolves -->
   <exec_depend>python3-pybullet-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>

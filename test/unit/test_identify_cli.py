@@ -123,6 +123,20 @@ def test_identify_finds_the_friction_of_the_simulated_truth(runs, capsys):
     assert "zero-phase" in found["filter"]
 
 
+def test_identify_links_writes_a_urdf_with_the_truths_dynamics(runs, capsys):
+    out = f"{runs['dir']}/links.yaml"
+    assert main(["identify", runs["payload"], "--identify", "links", "--out", out]) == 0
+    found = params_file.read(out)["torque_control_identified"]
+    edited = RobotModel.from_urdf(found["urdf"])
+    model = RobotModel.from_urdf("iiwa")
+    truth = model.with_payload(scenarios.payload_mass(model), scenarios.PAYLOAD_COM)
+    motion = short_excitation(model, 0)  # the recorded motion: what the data determine
+    for t in np.linspace(0.5, SECONDS - 0.5, 5):
+        q, v, a = motion.sample(t)
+        assert_allclose(edited.inverse_dynamics(q, v, a), truth.inverse_dynamics(q, v, a),
+                        rtol=0.03, atol=0.05)
+
+
 def test_a_truncated_recording_is_used_as_far_as_readable(runs, capsys):
     assert main(["identify", runs["truncated"], "--identify", "payload",
                  "--out", f"{runs['dir']}/truncated.yaml"]) == 0

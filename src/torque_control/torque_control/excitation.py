@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.optimize
+from threadpoolctl import threadpool_limits
 
 from .base_parameters import BaseParameters
 from .errors import TorqueControlError
@@ -181,6 +182,13 @@ def optimise_excitation(model, period: float = DEFAULT_PERIOD, periods: int = 1,
     then SLSQP; the result is checked on CHECK_SAMPLES points per period and scaled down
     toward q_start until it fits. Raises TorqueControlError: harmonics < 2, margin not in
     (0, 1], q_start outside the margin, or no motion fits."""
+    with threadpool_limits(limits=1, user_api="blas"):  # small matrices (identification)
+        return _optimise(model, period, periods, harmonics, margin, torque_limits, q_start,
+                         seed, max_iterations, smoothing)
+
+
+def _optimise(model, period, periods, harmonics, margin, torque_limits, q_start, seed,
+              max_iterations, smoothing):
     if not (int(harmonics) == harmonics and 2 <= harmonics <= 20):
         raise TorqueControlError(f"excitation harmonics must be an integer in [2, 20], got "
                                  f"{harmonics}")

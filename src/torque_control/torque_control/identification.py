@@ -26,6 +26,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 import scipy.signal
+from threadpoolctl import threadpool_limits
 
 from . import inertia_param
 from .base_parameters import BaseParameters
@@ -144,7 +145,13 @@ def identify(model, recordings: list[Samples], modes=("payload", "friction"),
     """Steps 2-4 of the module docstring on `recordings` (their rows stacked). Raises
     TorqueControlError: an unknown or inseparable mode, recordings that do not excite the
     identified parameters (no motion: rank deficient)."""
-    modes = _check_modes(modes)
+    # one BLAS thread: the fit's matrices are small, and on a loaded 2-core machine
+    # OpenBLAS's threads made a 127 x 70 SVD 20x slower (links: 66 s)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _identify(model, recordings, _check_modes(modes), smoothing, regularisation)
+
+
+def _identify(model, recordings, modes, smoothing, regularisation) -> Fit:
     n, bodies = model.n, model.n
     rows_y, rows_f, rows_tau = [], [], []
     for s in recordings:
@@ -249,7 +256,7 @@ def _consistent(base, Ww1, yw, Ww, x_b, prior, fitted_bodies, with_friction, n, 
     z0 = np.concatenate([theta0.reshape(-1), f0])
     lower = np.concatenate([np.full(theta0.size, -np.inf), np.zeros(f0.size)])
     result = scipy.optimize.least_squares(residual, z0, jac=jacobian, bounds=(lower, np.inf),
-                                          xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
+                                          xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=200)
     return unpack(result.x)
 
 
