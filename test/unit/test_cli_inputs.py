@@ -159,6 +159,8 @@ CASES = {
     "scenarios --duration 0": (["scenarios", "--duration", "0"], "argument --duration"),
     "scenarios --duration 1e-9": (["scenarios", "--duration", "1e-9"], "argument --duration"),
     "scenarios --seed -1": (["scenarios", "--seed", "-1"], "argument --seed"),
+    "scenarios --time-scaling-margin 0": (["scenarios", "--time-scaling-margin", "0"],
+                                          "argument --time-scaling-margin"),
     "scenarios --out onto a file": (["scenarios", "--out", "{existing}"],
                                     "exists and is not a directory"),
     "an unknown command": (["simulate"], "invalid choice: 'simulate'"),

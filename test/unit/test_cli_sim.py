@@ -63,9 +63,12 @@ def test_scenarios_writes_table_and_plot(tmp_path):
     assert out.stdout == table
     for name in law_names():
         assert f"| {name} |" in table
-    assert "| law | " + " | ".join(scenario_names()) + " | saturation + QP |" in table
+    extra = ("saturation + QP", "saturation + default QP", "saturation + TS",
+             "saturation + TS + default QP")
+    assert "| law | " + " | ".join([*scenario_names(), *extra]) + " |" in table
+    assert "saturation + TS: stretch " in table
     progress = [line for line in out.stderr.splitlines() if line.startswith("[")]
-    assert len(progress) == len(law_names()) * (len(scenario_names()) + 1)
+    assert len(progress) == len(law_names()) * (len(scenario_names()) + len(extra))
     assert (tmp_path / "scenarios.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

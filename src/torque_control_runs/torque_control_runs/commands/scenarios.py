@@ -1,6 +1,7 @@
 """`torque-control scenarios`: every law of the registry on every scenario (and saturation
-once more with the mass-inverse torque QP); writes DIR/scenarios.md and DIR/scenarios.png
-and prints the markdown table. A progress line per run goes to stderr."""
+once more with the mass-inverse torque QP, with the law's default QP, time scaling alone and
+time scaling with the default QP); writes DIR/scenarios.md and DIR/scenarios.png and prints
+the markdown table. A progress line per run goes to stderr."""
 
 from __future__ import annotations
 
@@ -20,6 +21,9 @@ from torque_control_runs.cli_args import (MAX_SEED, MAX_SIM_DURATION, MIN_SIM_DU
                                           number, output_dir)
 
 QP_CASE = ("saturation", "mass_inverse")  # the QP's point: under saturation
+# `saturation` puts gravity alone at 0.92 of a limit on the iiwa: sim's default margin (0.8)
+# admits no timing there
+SATURATION_MARGIN = 0.95
 
 
 def add_arguments(parser) -> None:
@@ -32,28 +36,40 @@ def add_arguments(parser) -> None:
                         help="iiwa, panda or a URDF path (default: %(default)s)")
     parser.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
                         help="seed of the scenarios' random parts (default: %(default)s)")
+    parser.add_argument("--time-scaling-margin", metavar="M", default=SATURATION_MARGIN,
+                        type=number(0.0, 1.0, lower_inclusive=False),
+                        help="the time-scaling columns: the fraction of the torque limits the "
+                             "retimed motion may need, in (0, 1] (default: %(default)s)")
 
 
-def cases() -> list[tuple[str, str, str | None]]:
-    """(column label, scenario, torque QP weighting or None)."""
-    out = [(name, name, None) for name in SCENARIOS]
-    out.append((f"{QP_CASE[0]} + QP", *QP_CASE))
-    return out
+def cases() -> list[tuple[str, str, str | None, bool]]:
+    """(column label, scenario, torque QP weighting or None, time scaling)."""
+    out = [(name, name, None, False) for name in SCENARIOS]
+    saturation = QP_CASE[0]
+    return out + [(f"{saturation} + QP", *QP_CASE, False),
+                  (f"{saturation} + default QP", saturation, "default", False),
+                  (f"{saturation} + TS", saturation, None, True),
+                  (f"{saturation} + TS + default QP", saturation, "default", True)]
 
 
 def run(args) -> int:
     output_dir(args.out, "--out")
     laws, columns = law_names(), cases()
     scenarios = {name: build_scenario(name, args.robot, args.seed)
-                 for name in dict.fromkeys(s for _, s, _ in columns)}
-    results, notes = {}, {}
+                 for name in dict.fromkeys(s for _, s, _, _ in columns)}
+    results, notes, stretches = {}, {}, {}
     total, done = len(laws) * len(columns), 0
-    for label, scenario_name, qp in columns:
+    for label, scenario_name, qp, scaled in columns:
+        scaling = dict(time_scaling="limits", torque_margin=args.time_scaling_margin) \
+            if scaled else {}
         for law in laws:
             done += 1
             started = time.perf_counter()
             try:
-                sim_run = prepare_run(law, scenarios[scenario_name], args.duration, qp)
+                sim_run = prepare_run(law, scenarios[scenario_name], args.duration, qp,
+                                      **scaling)
+                if sim_run.retimed is not None:
+                    stretches[label] = sim_run.retimed.stretch
                 try:
                     results[law, label] = sim_run.simulate().metrics
                 finally:
@@ -66,7 +82,7 @@ def run(args) -> int:
             print(f"[{done}/{total}] {law} on {label}: {status} "
                   f"({time.perf_counter() - started:.1f} s)", file=sys.stderr, flush=True)
     os.makedirs(args.out, exist_ok=True)
-    table = markdown(laws, [c[0] for c in columns], results, notes, args)
+    table = markdown(laws, [c[0] for c in columns], results, notes, args, stretches)
     with open(os.path.join(args.out, "scenarios.md"), "w", encoding="utf-8") as f:
         f.write(table)
     plot(os.path.join(args.out, "scenarios.png"), laws, [c[0] for c in columns], results, args)
@@ -74,7 +90,7 @@ def run(args) -> int:
     return 0
 
 
-def markdown(laws, labels, results, notes, args) -> str:
+def markdown(laws, labels, results, notes, args, stretches=None) -> str:
     def section(title, key, fmt):
         rows = [f"### {title}", "", "| law | " + " | ".join(labels) + " |",
                 "|---|" + "---:|" * len(labels)]
@@ -94,7 +110,12 @@ def markdown(laws, labels, results, notes, args) -> str:
                      lambda x: f"{x:d}")
     lines += ["Scenarios: " + "; ".join(f"`{n}`: {s.description}" for n, s in
                                         SCENARIOS.items())
-              + f"; `{QP_CASE[0]} + QP`: {QP_CASE[0]} with the {QP_CASE[1]} torque QP.", ""]
+              + f"; `{QP_CASE[0]} + QP`: {QP_CASE[0]} with the {QP_CASE[1]} torque QP; "
+              "`default QP`: the law's own metric (`--torque-qp default`); `TS`: the motion "
+              f"retimed within {args.time_scaling_margin:g} x the torque limits "
+              "(`--time-scaling limits`, docs/math.md section 10)"
+              + "".join(f"; {label}: stretch {x:.3g}" for label, x in (stretches or {}).items())
+              + ".", ""]
     for (law, label), why in notes.items():
         lines.append(f"- n/a {law} on {label}: {why}")
     return "\n".join(lines).rstrip("\n") + "\n"
