@@ -29,6 +29,7 @@ fixtures: setup
 docs: setup
 	@$(ENV) python -m torque_control.laws._catalog > docs/controllers.md
 	@$(ENV) python -m torque_control_runs.parameters_doc > docs/parameters.md
+	@$(ENV) python test/unit/saturation_claims.py > docs/saturation.md.tmp && mv docs/saturation.md.tmp docs/saturation.md
 	@$(ENV) python test/unit/claims.py > docs/claims.md.tmp && mv docs/claims.md.tmp docs/claims.md
 
 clean:

@@ -27,6 +27,7 @@ sys.path.insert(0, HERE)
 
 import arms  # noqa: E402
 import vendor_arms  # noqa: E402
+import saturation_claims  # noqa: E402
 import vendor_claims  # noqa: E402
 
 DURATION = 10.0
@@ -446,6 +447,7 @@ def markdown(results: dict, checks: dict) -> str:
               "Y^T) < 2 (the design takes a fifth of it), the weakness the implicit term "
               "removes."]
     lines += vendor_claims.markdown(lambda a, s, law: results[Case(a, s, law)], _f, law_names())
+    lines += saturation_claims.summary()
     lines += ["", f"<!-- inputs: {fingerprint()} -->", ""]
     return "\n".join(lines)
 
