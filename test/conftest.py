@@ -5,13 +5,11 @@ rclpy node spun by one executor in a background thread."""
 from __future__ import annotations
 
 import os
-import subprocess
 import threading
 
 import pytest
-import yaml
 from hypothesis import settings
-from process_helpers import INSTALL_LIB, claim_ros_domain, kill_all, stop, wait_for
+from process_helpers import NodeProcesses, claim_ros_domain, wait_for
 
 # Fixed seeds: property tests draw the same examples on every run (CI is reproducible);
 # HYPOTHESIS_PROFILE=explore draws new ones, for hunting bugs locally.
@@ -42,41 +40,6 @@ def ros_domain() -> str:
     os.environ["ROS_DOMAIN_ID"] = domain
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return domain
-
-
-class NodeProcesses:
-    """Executables of lib/torque_control_ros started with a params file; logs in `log_dir`."""
-
-    def __init__(self, log_dir: str):
-        self.log_dir = log_dir
-        self.started: list[subprocess.Popen] = []
-
-    def start(self, executable: str, node_name: str | None = None, params: dict | None = None,
-              *args: str) -> subprocess.Popen:
-        """`executable` with `params` for node `node_name` (default: the executable's name)."""
-        name = node_name or executable
-        tag = f"{name}-{len(self.started)}"
-        cmd = [os.path.join(INSTALL_LIB, executable), *args]
-        if params is not None:
-            path = os.path.join(self.log_dir, f"{tag}.yaml")
-            with open(path, "w") as f:
-                yaml.safe_dump({name: {"ros__parameters": params}}, f)
-            cmd += ["--ros-args", "--params-file", path]
-        log = open(os.path.join(self.log_dir, f"{tag}.log"), "w")
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy())
-        proc.log_path = log.name
-        self.started.append(proc)
-        return proc
-
-    stop = staticmethod(stop)
-
-    @staticmethod
-    def log(proc: subprocess.Popen) -> str:
-        with open(proc.log_path) as f:
-            return f.read()
-
-    def close(self) -> None:
-        kill_all(self.started)
 
 
 @pytest.fixture(scope="module")

@@ -10,6 +10,8 @@ import subprocess
 import tempfile
 import time
 
+import yaml
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the repository
 INSTALL_LIB = os.path.join(ROOT, "install", "torque_control_ros", "lib", "torque_control_ros")
 POLL = 0.02  # [s] between two looks at a predicate
@@ -60,3 +62,38 @@ def kill_all(procs) -> None:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+class NodeProcesses:
+    """Executables of lib/torque_control_ros started with a params file; logs in `log_dir`."""
+
+    def __init__(self, log_dir: str):
+        self.log_dir = log_dir
+        self.started: list[subprocess.Popen] = []
+
+    def start(self, executable: str, node_name: str | None = None, params: dict | None = None,
+              *args: str) -> subprocess.Popen:
+        """`executable` with `params` for node `node_name` (default: the executable's name)."""
+        name = node_name or executable
+        tag = f"{name}-{len(self.started)}"
+        cmd = [os.path.join(INSTALL_LIB, executable), *args]
+        if params is not None:
+            path = os.path.join(self.log_dir, f"{tag}.yaml")
+            with open(path, "w") as f:
+                yaml.safe_dump({name: {"ros__parameters": params}}, f)
+            cmd += ["--ros-args", "--params-file", path]
+        log = open(os.path.join(self.log_dir, f"{tag}.log"), "w")
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy())
+        proc.log_path = log.name
+        self.started.append(proc)
+        return proc
+
+    stop = staticmethod(stop)
+
+    @staticmethod
+    def log(proc: subprocess.Popen) -> str:
+        with open(proc.log_path) as f:
+            return f.read()
+
+    def close(self) -> None:
+        kill_all(self.started)

@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import NodeProcesses
+from process_helpers import NodeProcesses
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PROBE_OUT = "TORQUE_CONTROL_DISCOVERY_PROBE"  # set: the probe test below runs
