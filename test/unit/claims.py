@@ -26,24 +26,24 @@ ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, HERE)
 
 import arms  # noqa: E402
-import vendor_arms  # noqa: E402
 import saturation_claims  # noqa: E402
 import vendor_claims  # noqa: E402
+from claims_checks import (DURATION, HIGH_FREQUENCY, LYAPUNOV_OFFSET,  # noqa: E402
+                           LYAPUNOV_TIME, SET_POINT_ERROR, SET_POINT_OFFSET, SET_POINT_TIME,
+                           chattering, id_check, robot_path, run_lyapunov, run_set_point)
 
-DURATION = 10.0
 SCENARIOS = ("nominal", "payload")
 ARMS = ("iiwa", "panda", *arms.GENERATED_ARMS)
 ROBUST = ("robust_inverse_dynamics", "passivity_robust")
 ADAPTIVE = ("adaptive_inverse_dynamics", "passivity_adaptive")
 EXACT_RMS = 1e-3      # [rad] computed torque and passivity on the exact model
-HIGH_FREQUENCY = 100.0  # [Hz] chattering: the torque spectrum above this
 # The sources whose change can change a figure (the fingerprint's inputs).
-INPUTS = ["test/unit/claims.py", "test/unit/arms.py", "test/unit/vendor_arms.py",
-          "test/unit/vendor_claims.py"] + [
+INPUTS = ["test/unit/claims.py", "test/unit/claims_checks.py", "test/unit/arms.py",
+          "test/unit/vendor_arms.py", "test/unit/vendor_claims.py"] + [
     f"src/torque_control/torque_control/{f}" for f in (
-        "bounds.py", "design.py", "gains.py", "inertia_param.py", "lyapunov.py", "metrics.py",
-        "model.py",
-        "robots.py", "torque_qp.py", "trajectories.py", "urdf_edit.py")] + [
+        "bounds.py", "design.py", "design_basis.py", "value_rules.py", "gains.py",
+        "inertia_param.py", "lyapunov.py", "metrics.py", "model.py", "robots.py",
+        "torque_qp.py", "trajectories.py", "urdf_edit.py")] + [
     f"src/torque_control_sim/torque_control_sim/{f}" for f in (
         "effects.py", "harness.py", "plant.py", "experiment.py", "scenarios.py",
         "generated_arms.py", "pybullet_urdf.py")]
@@ -76,12 +76,6 @@ def fingerprint() -> str:
     h.update(f"numpy {np.__version__} pinocchio {pinocchio.__version__} "
              f"pybullet {pybullet.getAPIVersion()}".encode())
     return h.hexdigest()
-
-
-def robot_path(arm: str, directory: str) -> str:
-    if arm in vendor_arms.ARMS:
-        return vendor_arms.urdf(arm)
-    return arm if arm in ("iiwa", "panda") else arms.write_arm(directory, arm)
 
 
 @dataclass(frozen=True)
@@ -119,114 +113,6 @@ def run_case(case: Case) -> dict:
         out["M_hat"] = "M(q)" if g.mass_model == "nominal" else f"{g.mass_scale:.3g} I"
         out["alpha"] = g.alpha
     return out
-
-
-SET_POINT_TIME = 5.0     # [s]
-SET_POINT_OFFSET = 0.1   # [rad or m] start this far (per joint, seeded signs) from q_d
-SET_POINT_ERROR = 1e-4   # final ||e|| of PD + gravity with an exact gravity model
-
-
-def run_set_point(arm: str, scenario_name: str) -> dict:
-    """PD + gravity (default gains) holding the motion's centre from an offset start."""
-    from torque_control.design import default_gains
-    from torque_control.laws import make_law
-    from torque_control.trajectories import standard_sinusoid
-    from torque_control_sim.scenarios import build_scenario
-
-    with tempfile.TemporaryDirectory() as tmp:
-        scenario = build_scenario(scenario_name, robot_path(arm, tmp))
-    model = scenario.nominal
-    law = make_law("pd_gravity", model, default_gains(model, "pd_gravity", scenario.uncertainty))
-    target = standard_sinusoid(model).q0
-    signs = np.random.default_rng(0).choice([-1.0, 1.0], model.n)
-    plant = scenario.make_plant()
-    plant.reset(np.clip(target + SET_POINT_OFFSET * signs, model.limits.lower,
-                        model.limits.upper), np.zeros(model.n))
-    zero = np.zeros(model.n)
-    try:
-        for _ in range(int(round(SET_POINT_TIME / plant.dt))):
-            t, q, v = plant.state()
-            plant.step(law.compute(t, q, v, target, zero, zero))
-        _, q, _ = plant.state()
-    finally:
-        plant.close()
-    g_error = scenario.truth.gravity(target) - model.gravity(target)
-    return {"final": float(np.linalg.norm(target - q)),
-            "g_error": float(np.linalg.norm(g_error))}
-
-
-LYAPUNOV_TIME = 2.0       # [s]
-LYAPUNOV_OFFSET = 0.05    # [rad or m] uniform start offset per joint (seed 1)
-
-
-def run_lyapunov(arm: str, law_name: str) -> dict:
-    """V along an exact-model run of the standard motion from an offset start (the laws'
-    default gains): its largest one-step rise and its end, relative to V_0."""
-    from torque_control.laws import make_law
-    from torque_control.trajectories import standard_sinusoid
-    from torque_control_sim.scenarios import build_scenario
-
-    with tempfile.TemporaryDirectory() as tmp:
-        scenario = build_scenario("nominal", robot_path(arm, tmp))
-    model = scenario.nominal
-    law = make_law(law_name, model)
-    trajectory = standard_sinusoid(model, DURATION)
-    q0, v0, _ = trajectory.sample(0.0)
-    offset = np.random.default_rng(1).uniform(-LYAPUNOV_OFFSET, LYAPUNOV_OFFSET, model.n)
-    plant = scenario.make_plant()
-    plant.reset(np.clip(q0 + offset, model.limits.lower, model.limits.upper), v0)
-    V = []
-    try:
-        for _ in range(int(round(LYAPUNOV_TIME / plant.dt))):
-            t, q, v = plant.state()
-            plant.step(law.compute(t, q, v, *trajectory.sample(t)))
-            V.append(law.lyapunov())
-    finally:
-        plant.close()
-    V = np.array(V)
-    return {"rise": float(np.max(np.diff(V)) / V[0]), "end": float(V[-1] / V[0])}
-
-
-def chattering(tau: np.ndarray, dt: float) -> dict:
-    """Total variation per second sum_k ||tau_k+1 - tau_k||_1 / T [N m/s] and the RMS of the
-    torque's spectrum above HIGH_FREQUENCY (per joint FFT, summed over joints) [N m].
-
-    The FFT is taken of the torque minus the line through its end points, times a Hann
-    window (RMS-normalized): a run is not periodic, and the jump between its ends would
-    otherwise leak into every frequency (0.05 N m above 100 Hz on the smooth exact-model
-    Panda run)."""
-    tv = float(np.sum(np.abs(np.diff(tau, axis=0))) / (len(tau) * dt))
-    s = np.linspace(0.0, 1.0, len(tau))[:, None]
-    window = np.hanning(len(tau))[:, None]
-    flat = (tau - tau[0] - s * (tau[-1] - tau[0])) * window / np.sqrt(np.mean(window ** 2))
-    spectrum = np.fft.rfft(flat, axis=0)
-    freq = np.fft.rfftfreq(len(tau), dt)
-    high = spectrum.copy()
-    high[freq <= HIGH_FREQUENCY] = 0.0
-    hp = np.fft.irfft(high, n=len(tau), axis=0)
-    return {"tv": tv, "hf_rms": float(np.sqrt(np.mean(np.sum(hp ** 2, axis=1))))}
-
-
-def id_check(arm: str) -> float:
-    """max |tau_pinocchio - tau_pybullet| [N m] of inverse dynamics at 20 random states."""
-    import pybullet as p
-    from torque_control.model import RobotModel
-    from torque_control_sim.plant import PyBulletPlant
-
-    with tempfile.TemporaryDirectory() as tmp:
-        model = RobotModel.from_urdf(robot_path(arm, tmp))
-        plant = PyBulletPlant(model)
-        rng = np.random.default_rng(0)
-        worst = 0.0
-        for _ in range(20):
-            q = rng.uniform(model.limits.lower, model.limits.upper)
-            v, a = rng.uniform(-1, 1, model.n), rng.uniform(-3, 3, model.n)
-            tau = p.calculateInverseDynamics(plant.body, q.tolist(), v.tolist(), a.tolist(),
-                                             physicsClientId=plant.client)
-            worst = max(worst, float(np.max(np.abs(np.array(tau)
-                                                    - model.inverse_dynamics(q, v, a)))))
-        plant.close()
-    return worst
 
 
 def cases() -> list[Case]:
@@ -317,39 +203,32 @@ def markdown(results: dict, checks: dict) -> str:
                        f"{_f(e0(arm, scenario))} | {bound_text} | {verdict(ok)} |")
         return out + [""]
 
-    rows = []
-    for law in ("computed_torque", "passivity"):
-        for a in ARMS:
-            r = get(a, "nominal", law)
-            rows.append((law, a, "nominal", r.get("rms"), f"RMS < {EXACT_RMS:g}",
-                         r.get("rms", math.inf) < EXACT_RMS))
+    def claim_rows(laws, scenario, key, bound_text, bound):
+        """(law, arm, scenario, figure, bound text, ok) of each law on each arm, the figure
+        `key` of the run against `bound(arm)`."""
+        return [(law, a, scenario, get(a, scenario, law).get(key), bound_text,
+                 get(a, scenario, law).get(key, math.inf) < bound(a))
+                for law in laws for a in ARMS]
+
     lines += claim_table("Exact model: computed torque and passivity track",
                          "docs/math.md sections 1 and 4: with an exact model the error obeys "
                          "edd + Kv ed + Kp e = 0 (computed torque), M r_dot + C r + Kv r = 0 "
                          "(passivity); the 1 kHz loop leaves a floor of about "
-                         "(2 zeta / w) dt/2 a_d.", rows)
-    rows = []
-    for law in ROBUST:
-        for a in ARMS:
-            r = get(a, "payload", law)
-            rows.append((law, a, "payload", r.get("rms"), "RMS < E0/3",
-                         r.get("rms", math.inf) < e0(a, "payload") / 3.0))
+                         "(2 zeta / w) dt/2 a_d.",
+                         claim_rows(("computed_torque", "passivity"), "nominal", "rms",
+                                    f"RMS < {EXACT_RMS:g}", lambda a: EXACT_RMS))
     lines += claim_table("Robust laws under the payload: RMS < E0/3",
                          "docs/math.md sections 2 and 5: the robust term bounds the error the "
-                         "uncertainty "
-                         "leaves (uniform ultimate boundedness); measured with the default "
-                         "implicit robust term.", rows)
-    rows = []
-    for law in ADAPTIVE:
-        for a in ARMS:
-            r = get(a, "payload", law)
-            rows.append((law, a, "payload", r.get("final"), "final-20 % RMS < E0/10",
-                         r.get("final", math.inf) < e0(a, "payload") / 10.0))
+                         "uncertainty leaves (uniform ultimate boundedness); measured with the "
+                         "default implicit robust term.",
+                         claim_rows(ROBUST, "payload", "rms", "RMS < E0/3",
+                                    lambda a: e0(a, "payload") / 3.0))
     lines += claim_table("Adaptive laws under the payload: final-20 % RMS < E0/10",
                          "docs/math.md sections 3 and 6: the estimate adapts and the error "
-                         "converges "
-                         "(composite update: tracking gradient + normalized prediction error).",
-                         rows)
+                         "converges (composite update: tracking gradient + normalized "
+                         "prediction error).",
+                         claim_rows(ADAPTIVE, "payload", "final", "final-20 % RMS < E0/10",
+                                    lambda a: e0(a, "payload") / 10.0))
 
     lines += ["## PD + gravity converges to a set point", "",
               "docs/math.md section 8: with an exact gravity model V = 1/2 v^T M v + 1/2 e^T Kp e "
