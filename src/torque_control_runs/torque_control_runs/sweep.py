@@ -1,8 +1,9 @@
 """A sweep: the spec's runs (`sweep_spec`) on the engine (`ray_engine`) into one table
 (`sweep_table`), skipping the runs the table already holds.
 
-`PID_DIR_ENV`: where each run's worker leaves `<run_id>.<pid>` at its start (how a test finds
-a worker to kill); unset in normal use.
+`PID_DIR_ENV` (tests only; unset in normal use): where each run's worker leaves
+`<run_id>.<pid>` at its start, then waits for a file `go` there (how a test kills the worker
+of a run that has started).
 """
 
 from __future__ import annotations

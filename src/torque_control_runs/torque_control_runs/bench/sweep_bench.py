@@ -1,8 +1,10 @@
-"""The engine's figures (docs/sweeps.md, "Measured"): 64 sweep runs serial in this process
-vs on Ray with 2 workers, in the same bench run; a shell loop of `torque-control sim` (one
-process per run) on a subset; the engine's overhead per task against a 10 s run; the peak
-memory of a worker; optionally a 2-node Ray cluster on loopback (`ray start --head` and a
-second `ray start --address`, 1 CPU each) whose table must equal the serial one.
+"""The engine's figures (docs/sweeps.md, "Measured"): 64 sweep runs serial in this
+process vs on Ray with 2 workers, in the same bench run; a shell loop of `torque-control sim`
+(one process per run) on a subset; the engine's overhead per task against a 10 s run; the
+peak memory of a worker; the speedup of two plain processes over one on a CPU-bound loop,
+before and after (the machine's own parallelism then, which bounds any engine's); optionally
+a 2-node Ray cluster on loopback (`ray start --head` and a second `ray start --address`,
+1 CPU each) whose table must equal the serial one.
 
     python -m torque_control_runs.bench.sweep_bench [--runs 64] [--shell 8] [--cluster]
 """
@@ -49,6 +51,31 @@ def _same(a: str, b: str) -> bool:
     rows_a = {r["run_id"]: [r[c] for c in keep] for r in read(a)}
     rows_b = {r["run_id"]: [r[c] for c in keep] for r in read(b)}
     return rows_a == rows_b
+
+
+def _spin(_) -> float:
+    """A CPU-bound loop's wall time [s]."""
+    t0, x = time.perf_counter(), 0
+    for i in range(4_000_000):
+        x += i * i
+    return time.perf_counter() - t0
+
+
+def machine_parallelism() -> dict:
+    """The control: what two plain processes gain over one on this machine right now (the
+    other work on it bounds what any engine can gain)."""
+    import multiprocessing
+
+    t0 = time.perf_counter()
+    for i in range(4):
+        _spin(i)
+    serial = time.perf_counter() - t0
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        pool.map(_spin, range(2))  # started before timing
+        t0 = time.perf_counter()
+        pool.map(_spin, range(4))
+        parallel = time.perf_counter() - t0
+    return dict(plain_2_process_speedup=serial / parallel)
 
 
 def throughput(configs, work: str) -> dict:
@@ -134,7 +161,10 @@ def main(argv=None) -> int:
         json.dump(the_spec, f)  # JSON is YAML
     figures = dict(load_average=os.getloadavg()[0], cores=os.cpu_count())
     try:
+        figures.update(machine_parallelism())
         figures.update(throughput(configs, work))
+        after = machine_parallelism()["plain_2_process_speedup"]
+        figures["plain_2_process_speedup_after"] = after
         figures.update(overhead(configs))
         ray_engine.stop()
         if args.shell:
