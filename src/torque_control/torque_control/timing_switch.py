@@ -81,14 +81,17 @@ def switch(path: Trajectory, old: Timed, elapsed: float, new_timing, lead: float
         tail = np.append(tail, new_timing.duration)
     if tail.size > 1:
         tail[-1] = new_timing.duration  # (one within 1e-3 dt of the end: it moves there)
-    q, v, a = _sample(path, new_timing, tail)
     head = slice(first, last)
     offset = float(times[first])
+    cut = switch_at - offset
+    # The tail's times on whole nanoseconds, as a JointTrajectory carries them: the follower
+    # then samples these very points.
+    tail_times = np.round((cut + tail - start) * 1e9) / 1e9
+    q, v, a = _sample(path, new_timing, start + tail_times - cut)
     spliced = SampledTrajectory(
-        np.concatenate([times[head] - offset, switch_at - offset + (tail - start)]),
+        np.concatenate([times[head] - offset, tail_times]),
         np.vstack([points.positions[head], q]), np.vstack([points.velocities[head], v]),
         np.vstack([points.accelerations[head], a]))
-    cut = switch_at - offset
 
     def path_time(tau: float) -> float:
         if tau < cut:

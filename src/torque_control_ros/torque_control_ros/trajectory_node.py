@@ -108,7 +108,7 @@ class TrajectoryNode(Node):
         self.lead = p["time_scaling.switch_lead"]
         self.sent = None         # the Timed last sent
         self.sent_start = None   # its start on the state clock [ns]; None: not known yet
-        self.newest_ns = None    # the controller's newest reference stamp [ns]
+        self.newest = None       # the controller's newest reference: (stamp [ns], q_d, v_d)
         self._pending = None
         self._switch_waits = False  # a switch waits for the next reference taken
         self.publisher = self.create_publisher(JointTrajectory, p["topic"],
@@ -143,7 +143,12 @@ class TrajectoryNode(Node):
 
     def send_switched(self) -> None:
         """The new timing from the path point the controller's newest reference reached."""
-        elapsed = (self.newest_ns - self.sent_start) * 1e-9
+        stamp, q_d, v_d = self.newest
+        # located again: the controller shifts a trajectory's start when its clock restarts
+        tau = locate(self.sent.trajectory, q_d, v_d)
+        if tau is not None:
+            self.sent_start = stamp - round(tau * NS)
+        elapsed = (stamp - self.sent_start) * 1e-9
         switched = switch(self.motion, self.sent, elapsed, self.timing, self.lead,
                           self.p["sample_dt"])
         start = max(self.sent_start + round(switched.offset * NS), 1)  # 0: next state
@@ -175,7 +180,8 @@ class TrajectoryNode(Node):
             self.sent_start = stamp - round(tau * NS)
             self.get_logger().info(f"the controller follows it from state time "
                                    f"{self.sent_start * 1e-9:.3f} s")
-        self.newest_ns = stamp if self.newest_ns is None else max(self.newest_ns, stamp)
+        if self.newest is None or stamp >= self.newest[0]:
+            self.newest = (stamp, position, velocity)
         if self._switch_waits:
             self._switch_waits = False
             self.send_switched()
@@ -205,7 +211,7 @@ class TrajectoryNode(Node):
         (self.scaling, self.timing, self.stretch_line), self._pending = self._pending, None
         if self.sent is None:
             return
-        if self.sent_start is None or self.newest_ns is None:
+        if self.sent_start is None or self.newest is None:
             self.send_whole()
         else:
             self._switch_waits = True
