@@ -30,6 +30,8 @@ requirements:
   jrl-cmakemodules: null              # example-robot-data's build dependency (pinned with it)
   ray: python3-ray-pip                # local: rosdistro has no ray key (sweeps, tune, replay of many)
   optuna: python3-optuna-pip          # local: rosdistro has no optuna key (tune's TPE searcher)
+  pandas: python3-pandas              # rosdistro (system package); sweep --parquet
+  pyarrow: null                       # pandas' Parquet engine, imported by pandas only (ray[tune] brings it too)
 
 # PyPI wheels of ros.txt -> the ROS packages they provide (a system ROS has them as packages)
 ros_wheels:
@@ -64,6 +66,7 @@ imports:
   xacro: xacro
   ray: python3-ray-pip
   optuna: python3-optuna-pip
+  pandas: python3-pandas
   setuptools: python3-setuptools
   rclpy: rclpy
   rcl_interfaces: rcl_interfaces
