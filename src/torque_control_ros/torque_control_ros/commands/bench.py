@@ -7,7 +7,7 @@ import os
 
 from torque_control_runs.cli_args import integer, number
 
-SECTIONS = ("compute", "closed_loop", "realtime", "recorder", "replay")
+SECTIONS = ("compute", "closed_loop", "realtime", "recorder", "replay", "sweeps")
 
 
 def add_arguments(parser) -> None:
@@ -37,11 +37,16 @@ def run(args) -> int:
 
         print("bench: control-step compute time", flush=True)
         results["compute"] = compute.run(args.steps)
-    ros_sections = [s for s in args.only if s != "compute"]
+    ros_sections = [s for s in args.only if s not in ("compute", "sweeps")]
     if ros_sections:
         from torque_control_ros.bench import ros_loops
 
         results.update(ros_loops.run(ros_sections, args))
+    if "sweeps" in args.only:  # ROS-free: sweeps on Ray (docs/sweeps.md)
+        from torque_control_runs.bench import sweep_bench
+
+        print("bench: sweeps on Ray", flush=True)
+        results["sweeps"] = sweep_bench.section(sweep_bench.measure())
     os.makedirs(os.path.dirname(os.path.abspath(args.markdown)), exist_ok=True)
     with open(args.markdown, "w", encoding="utf-8") as f:
         f.write(markdown.render(results))

@@ -80,7 +80,7 @@ def render(results: dict) -> str:
                   f"{r['raw_p99_us']:.1f}", f"{r['repairs']} / {r['frozen_steps']}",
                   f"{r['p99_over_rnea_p99']:.0f}x", "yes" if r["met"] else "**no**"]
                  for r in own["laws"]])
-    for key in ("closed_loop", "realtime", "recorder", "replay", "memory"):
+    for key in ("closed_loop", "realtime", "recorder", "replay", "memory", "sweeps"):
         if key in results:
             section = results[key]
             lines += [f"## {section['title']}", ""]

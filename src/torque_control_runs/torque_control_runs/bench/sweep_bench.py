@@ -147,14 +147,9 @@ def cluster(configs, work: str) -> dict:
                                          os.path.join(out, "sweep.csv")))
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--runs", type=int, default=64)
-    parser.add_argument("--shell", type=int, default=8)
-    parser.add_argument("--cluster", action="store_true")
-    parser.add_argument("--json", metavar="OUT.json")
-    args = parser.parse_args(argv)
-    the_spec = spec(args.runs)
+def measure(runs: int = 64, shell: int = 8, with_cluster: bool = True) -> dict:
+    """Every figure of the module docstring, in one pass."""
+    the_spec = spec(runs)
     configs = sweep_spec.runs(the_spec)
     work = tempfile.mkdtemp(prefix="sweep_bench_")
     with open(os.path.join(work, "spec.json"), "w") as f:
@@ -163,17 +158,55 @@ def main(argv=None) -> int:
     try:
         figures.update(machine_parallelism())
         figures.update(throughput(configs, work))
-        after = machine_parallelism()["plain_2_process_speedup"]
-        figures["plain_2_process_speedup_after"] = after
+        figures["plain_2_process_speedup_after"] = \
+            machine_parallelism()["plain_2_process_speedup"]
         figures.update(overhead(configs))
         ray_engine.stop()
-        if args.shell:
-            figures.update(shell_loop(configs, args.shell))
-            figures["shell_loop_64_runs_s"] = figures["shell_s_per_run"] * len(configs)
-        if args.cluster:
+        if shell:
+            figures.update(shell_loop(configs, shell))
+            figures["shell_loop_runs_s"] = figures["shell_s_per_run"] * len(configs)
+        if with_cluster:
             figures.update(cluster(configs, work))
     finally:
         shutil.rmtree(work, ignore_errors=True)
+    return figures
+
+
+def section(f: dict) -> dict:
+    """The figures as a `bench.markdown` section."""
+    rows = [["load average at the start", f"{f['load_average']:.1f}", ""],
+            [f"{f['runs']} runs serial, one process", f"{f['serial_s']:.1f} s", ""],
+            [f"{f['runs']} runs on Ray, 2 workers", f"{f['ray_2_workers_s']:.1f} s", ""],
+            ["speedup, 2 workers over serial", f"{f['speedup']:.2f}x", ">= 1.8x"],
+            ["two plain processes over one (CPU loop), before / after",
+             f"{f['plain_2_process_speedup']:.2f}x / "
+             f"{f['plain_2_process_speedup_after']:.2f}x", "the machine's bound"],
+            ["engine round trip / a 10 s run", f"{100 * f['overhead_fraction']:.2f} %",
+             "<= 5 %"],
+            ["engine overhead per task in the sweep",
+             f"{1e3 * f['engine_overhead_per_task_s']:.0f} ms", ""],
+            ["peak memory of a worker", f"{f['worker_peak_rss_mib']:.0f} MiB", ""],
+            ["Ray table = serial table", "yes" if f["same_table"] else "**no**", "yes"]]
+    if "shell_s_per_run" in f:
+        rows.append(["`torque-control sim` shell loop, per run",
+                     f"{f['shell_s_per_run']:.2f} s", ""])
+    if "cluster_same_table" in f:
+        rows.append(["2-node loopback cluster table = serial table",
+                     "yes" if f["cluster_same_table"] else "**no**", "yes"])
+    return dict(title="6. Sweeps on Ray (docs/sweeps.md)",
+                text=[f"{f['runs']} computed-torque runs of {RUN_SECONDS:g} s "
+                      "(`torque_control_runs.bench.sweep_bench`).", ""],
+                header=["figure", "measured", "target"], rows=rows)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--runs", type=int, default=64)
+    parser.add_argument("--shell", type=int, default=8)
+    parser.add_argument("--cluster", action="store_true")
+    parser.add_argument("--json", metavar="OUT.json")
+    args = parser.parse_args(argv)
+    figures = measure(args.runs, args.shell, args.cluster)
     text = json.dumps(figures, indent=2)
     print(text)
     if args.json:
