@@ -177,3 +177,24 @@ def test_a_run_gives_sims_numbers_and_a_failing_run_is_a_row():
     assert failed["status"] == "failed" and failed["rms_error"] == ""
     assert "computed_torque.kp" in failed["error"] and "\n" not in failed["error"]
     assert json.loads(failed["gains"]) == {"computed_torque.kp": 1e9}
+
+
+def test_every_example_spec_parses():
+    import glob
+    import os
+
+    from torque_control_runs import tune_search
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    paths = sorted(glob.glob(os.path.join(root, "config", "sweeps", "*.yaml")))
+    assert len(paths) >= 3
+    counts = {}
+    for path in paths:
+        spec = sweep_spec.load(path)
+        if "tune" in spec:
+            counts[os.path.basename(path)] = len(tune_search.parse(spec).cases)
+        else:
+            counts[os.path.basename(path)] = len(sweep_spec.runs(spec))
+    # the counts their comments state
+    assert counts["quick.yaml"] == 20 and counts["random_gains.yaml"] == 48
+    assert counts["tune_computed_torque.yaml"] == 2
