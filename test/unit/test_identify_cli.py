@@ -137,6 +137,20 @@ def test_identify_links_writes_a_urdf_with_the_truths_dynamics(runs, capsys):
                         rtol=0.03, atol=0.05)
 
 
+def test_the_effort_field_gives_the_commands_fit(runs, capsys):
+    """The plant's effort of a state is the clipped command of the step before it: the same
+    torques, so the same payload (up to the one step the last state lacks)."""
+    found = {}
+    for source in ("command", "effort"):
+        out = f"{runs['dir']}/{source}.yaml"
+        assert main(["identify", runs["payload"], "--identify", "payload", "--torque", source,
+                     "--out", out]) == 0
+        found[source] = params_file.read(out)["torque_control_identified"]
+    assert_allclose(found["effort"]["payload.mass"], found["command"]["payload.mass"],
+                    rtol=1e-4)
+    assert_allclose(found["effort"]["payload.com"], found["command"]["payload.com"], atol=1e-5)
+
+
 def test_a_truncated_recording_is_used_as_far_as_readable(runs, capsys):
     assert main(["identify", runs["truncated"], "--identify", "payload",
                  "--out", f"{runs['dir']}/truncated.yaml"]) == 0
@@ -155,9 +169,11 @@ def test_a_truncated_recording_is_used_as_far_as_readable(runs, capsys):
     (["identify", "{payload}", "--cutoff", "600", "--out", "{dir}/x.yaml"],
      "filter cutoff must be in (0, 500) Hz"),
     (["identify", "{dir}/missing.mcap", "--out", "{dir}/x.yaml"], "no such file"),
+    (["identify", "{payload}", "--torque", "current", "--out", "{dir}/x.yaml"],
+     "argument --torque: unknown torque source 'current'"),
     (["identify", "{payload}", "--out", "{dir}/no/such/x.yaml"], "does not exist"),
 ], ids=["no motion", "no commands", "robot mismatch", "payload and links", "unknown mode",
-        "cutoff", "missing file", "output directory"])
+        "cutoff", "missing file", "torque source", "output directory"])
 def test_identify_bad_input_is_one_line_and_exit_2(runs, capsys, argv, expected):
     one_line_exit_2(capsys, [a.format(**runs) for a in argv], expected)
 

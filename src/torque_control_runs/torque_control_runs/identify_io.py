@@ -22,6 +22,8 @@ from torque_control.identification import Fit, Samples, filtered_samples, inerti
 
 from . import offline_replay
 from .cli_args import load_checked
+from .contract import STATE_TOPIC, stamp_ns
+from .mcap_reader import McapRun
 
 MIN_SEGMENT = 200  # steps: shorter contiguous pieces are left out (the filter's edges)
 PAYLOAD_LINK = "identified_payload"
@@ -37,29 +39,40 @@ class RecordedRun:
     truncated: bool
 
 
-def read_run(path: str, cutoff: float, every: int) -> RecordedRun:
-    """The samples of one recording. Raises TorqueControlError (one line, naming the file):
-    not a readable MCAP run, no commands recorded, no contiguous piece long enough."""
+TORQUE_SOURCES = ("command", "effort")
+
+
+def read_run(path: str, cutoff: float, every: int, torque: str = "command") -> RecordedRun:
+    """The samples of one recording; `torque`: "command" (the commands, clipped to the
+    recorded torque limits) or "effort" (the JointState effort field as the plant node
+    fills it: the torque applied over the step before that state; a real arm's driver may
+    report its measured torque there). Raises TorqueControlError (one line, naming the
+    file): not a readable MCAP run, no commands (or efforts) recorded, no contiguous piece
+    long enough."""
     recording = load_checked(path, offline_replay.load)
     limits = offline_replay.torque_limits(recording.parameters, recording.model)
     period = recording.period_ns
+    efforts = load_checked(path, _efforts, recording.model.joint_names) \
+        if torque == "effort" else {}
     pieces, current, last_ns = [], [], None
     commands = 0
 
     for s in load_checked(path, lambda _: list(recording.iter_steps())):
-        if s.tau is not None:
+        tau = s.tau if torque == "command" else efforts.get(s.stamp_ns + period)
+        if tau is not None:
             commands += 1
-        if s.q is None or s.v is None or s.tau is None:
+        if s.q is None or s.v is None or tau is None:
             last_ns = None
             continue
         if last_ns is not None and s.stamp_ns - last_ns > 1.5 * period:
             pieces.append(current)
             current = []
-        current.append((s.stamp_ns * 1e-9, s.q, s.v, np.clip(s.tau, -limits, limits)))
+        current.append((s.stamp_ns * 1e-9, s.q, s.v, np.clip(tau, -limits, limits)))
         last_ns = s.stamp_ns
     pieces.append(current)
     if not commands:
-        raise TorqueControlError(f"{path}: no command recorded (nothing to fit torques to)")
+        what = "command" if torque == "command" else "JointState effort"
+        raise TorqueControlError(f"{path}: no {what} recorded (nothing to fit torques to)")
     segments = []
     for piece in pieces:
         if len(piece) >= MIN_SEGMENT:
@@ -70,6 +83,29 @@ def read_run(path: str, cutoff: float, every: int) -> RecordedRun:
                                  f"command")
     return RecordedRun(path, recording.model, segments, sum(len(p) for p in pieces),
                        recording.truncated)
+
+
+def _efforts(path: str, joints) -> dict:
+    """{state stamp [ns]: effort in `joints`' order} of the recorded /joint_states that
+    carry an effort for every joint."""
+    out = {}
+
+    def route(topic, msg_type, installed, decoder):
+        if topic != STATE_TOPIC:
+            return None
+
+        def handler(sequence, log_time, publish_time, data):
+            msg = decoder(data)
+            names = list(msg.name)
+            if len(msg.effort) == len(names) and all(j in names for j in joints):
+                out[stamp_ns(msg.header.stamp)] = np.array(
+                    [msg.effort[names.index(j)] for j in joints], dtype=float)
+            return ()
+        return handler
+
+    for _ in McapRun(path, stream=True).iter_routed(route):
+        pass
+    return out
 
 
 def check_robot(run: RecordedRun, model) -> None:

@@ -13,7 +13,7 @@ from torque_control.friction import SMOOTHING_VELOCITY
 from torque_control.model import RobotModel
 
 from torque_control_runs import identify_io
-from torque_control_runs.cli_args import integer, number, output_file
+from torque_control_runs.cli_args import choice, integer, number, output_file
 
 
 def modes(text: str) -> tuple:
@@ -41,6 +41,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--holdout", action="append", default=[], metavar="RUN.mcap",
                         help="a run not fitted, on which the prediction is also measured "
                              "(repeatable)")
+    parser.add_argument("--torque", default="command", metavar="SOURCE",
+                        type=choice("torque source", identify_io.TORQUE_SOURCES),
+                        help="command: the recorded commands, clipped to the torque limits; "
+                             "effort: the JointState effort field, the torque applied over "
+                             "the step before each state (default: %(default)s)")
     parser.add_argument("--robot", metavar="ROBOT",
                         help="the nominal model (iiwa, panda or a URDF; default: the "
                              "recording's /robot_description); its joints must be the "
@@ -64,8 +69,9 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     output_file(args.out, "--out")
     urdf_path = os.path.splitext(args.out)[0] + ".urdf"
-    runs = [identify_io.read_run(p, args.cutoff, args.every) for p in args.runs]
-    holdout = [identify_io.read_run(p, args.cutoff, args.every) for p in args.holdout]
+    runs = [identify_io.read_run(p, args.cutoff, args.every, args.torque) for p in args.runs]
+    holdout = [identify_io.read_run(p, args.cutoff, args.every, args.torque)
+               for p in args.holdout]
     model = runs[0].model if args.robot is None else RobotModel.from_urdf(args.robot)
     for r in runs + holdout:
         identify_io.check_robot(r, model)
