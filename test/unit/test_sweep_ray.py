@@ -33,17 +33,17 @@ def _by_id(path) -> dict:
 
 
 def test_ray_table_equals_the_serial_one_and_a_rerun_skips_it(ray_session, tmp_path):
-    configs = sweep_spec.runs(SPEC)
+    configs = sweep_spec.runs(dict(SPEC, seeds=[0, 1]))  # 12: more than the 8 in flight
     serial = run_sweep(configs, str(tmp_path / "serial.csv"), serial=True)
     parallel = run_sweep(configs, str(tmp_path / "ray.csv"))
-    assert serial.ran == parallel.ran == len(configs) == 6
+    assert serial.ran == parallel.ran == len(configs) == 12
     a, b = _by_id(tmp_path / "serial.csv"), _by_id(tmp_path / "ray.csv")
     assert a.keys() == b.keys()
     for run_id in a:  # metric for metric, as written (repr of the same floats)
         assert [a[run_id][c] for c in (*DETERMINISTIC, "status", "error")] == \
                [b[run_id][c] for c in (*DETERMINISTIC, "status", "error")]
     again = run_sweep(configs, str(tmp_path / "ray.csv"))
-    assert (again.skipped, again.ran) == (6, 0)
+    assert (again.skipped, again.ran) == (12, 0)
     assert _by_id(tmp_path / "ray.csv") == b
 
 

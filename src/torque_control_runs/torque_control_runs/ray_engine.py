@@ -4,10 +4,11 @@
 with `workers` CPUs (default: all cores), no dashboard; with one it joins that running
 cluster. A Ray session already started in this process (a test's) is used as it is.
 `map_unordered(fn, items, retries)` runs `fn(item)` as Ray tasks, one CPU each, and yields
-`(item, value, None)` as each ends, or `(item, None, reason)` when its worker died more
-than `retries` times (Ray re-runs a task whose worker process died; an exception raised by
-`fn` is not retried, it is the caller's to turn into a result). `serial=True` runs the same
-loop in this process, without Ray (the reference the parallel runs are compared with).
+`(item, value, None)` as each ends (at most 4 tasks per CPU in flight), or `(item, None,
+reason)` when its worker died more than `retries` times (Ray re-runs a task whose worker
+process died; an exception raised by `fn` is not retried, it is the caller's to turn into a
+result). `serial=True` runs the same loop in this process, without Ray (the reference the
+parallel runs are compared with).
 """
 
 from __future__ import annotations
@@ -58,8 +59,17 @@ def map_unordered(fn, items: list, retries: int = DEFAULT_RETRIES, serial: bool 
     from ray.exceptions import RayError
 
     task = ray.remote(num_cpus=1, max_retries=retries)(fn)
-    pending = {task.remote(item): item for item in items}
-    while pending:
+    # a bounded window of tasks in flight: a sweep of a million runs holds a few refs
+    window = max(8, 4 * int(ray.cluster_resources().get("CPU", 1)))
+    todo, pending, end = iter(items), {}, object()
+    while True:
+        while len(pending) < window:
+            item = next(todo, end)
+            if item is end:
+                break
+            pending[task.remote(item)] = item
+        if not pending:
+            return
         ready, _ = ray.wait(list(pending), num_returns=1)
         for ref in ready:
             item = pending.pop(ref)

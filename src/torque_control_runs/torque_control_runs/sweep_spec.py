@@ -93,7 +93,7 @@ def runs(spec: dict) -> list[RunConfig]:
     laws = [_choice("laws", x, law_names()) for x in _list(spec, "laws")]
     scenarios = [_choice("scenarios", x, scenario_names())
                  for x in _list(spec, "scenarios", ["nominal"])]
-    seeds = [_seed(x) for x in _list(spec, "seeds", [0])]
+    seeds = [check_seed(x) for x in _list(spec, "seeds", [0])]
     durations = [_duration(x) for x in _list(spec, "durations", [2.0])]
     qps = [_choice("torque_qp", NO_QP if x is None else x, (NO_QP, *WEIGHTINGS))
            for x in _list(spec, "torque_qp", [NO_QP])]
@@ -140,7 +140,7 @@ def gain_points(gains, laws: list[str]) -> list[dict]:
     if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_RUNS:
         raise TorqueControlError(f"spec: gains: count: expected an integer in [1, {MAX_RUNS}] "
                                  f"with sampling: random, got {count!r}")
-    rng = np.random.default_rng(_seed(gains.get("seed", 0), "gains: seed"))
+    rng = np.random.default_rng(check_seed(gains.get("seed", 0), "gains: seed"))
     draws = {k: _sampler(k, v) for k, v in values.items()}
     return [{k: draw(rng) for k, draw in draws.items()} for _ in range(count)]
 
@@ -247,7 +247,8 @@ def _arm(value) -> str:
     return value if value in ROBOTS else os.path.abspath(value)
 
 
-def _seed(value, key: str = "seeds") -> int:
+def check_seed(value, key: str = "seeds") -> int:
+    """An integer seed in [0, MAX_SEED], else refused naming `key`."""
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_SEED:
         raise TorqueControlError(f"spec: {key}: expected an integer in [0, {MAX_SEED}], "
                                  f"got {value!r}")

@@ -76,7 +76,7 @@ def parse(spec: dict) -> TuneSpec:
         raise TorqueControlError(f"spec: tune: objective: unknown {objective!r}; valid: "
                                  f"{', '.join(OBJECTIVES)}")
     weights = _weights(section, objective, {c.scenario for c in cases})
-    seed = sweep_spec._seed(section.get("seed", 0), "tune: seed")
+    seed = sweep_spec.check_seed(section.get("seed", 0), "tune: seed")
     return TuneSpec(laws[0], tuple(cases), ranges, metric, objective, weights, seed)
 
 
