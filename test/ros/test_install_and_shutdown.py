@@ -55,7 +55,7 @@ def test_a_running_loop_stops_cleanly_on(node_processes, probe, sig):
 
 
 BAD_CONFIG = {
-    "plant": ({"dt": 1}, "Parameter dt out of range"),  # an int is its double
+    "plant": ({"dt": 1}, "dt: must be >= 1e-05 and <= 0.1, got 1.0"),  # an int is its double
     "plant (not a number)": ({"dt": "fast"}, "expecting type 'DOUBLE'"),
     "trajectory": ({"sinusoid.amplitude": [3.0]}, "violates the lower position limit"),
     "controller": ({"computed_torque.kp": [1.0, 2.0]},
