@@ -47,6 +47,27 @@ for name, doc in (("payload", pay), ("friction", fr)):
     rms = doc["torque_rms"]
     ratio = np.linalg.norm(rms["holdout_identified"]) / np.linalg.norm(rms["holdout_nominal"])
     rows.append((f"held-out torque RMS / nominal ({name})", f"{ratio * 100:.3g} %", "10 %"))
+# the gain: computed torque on `payload` with the identified URDF as its model
+import dataclasses  # noqa: E402
+from torque_control_sim.experiment import prepare_run  # noqa: E402
+
+
+def tracking(scenario):
+    run = prepare_run("computed_torque", scenario, 10.0)
+    try:
+        return run.simulate().metrics.rms_error
+    finally:
+        run.close()
+
+
+on_payload = scenarios.build_scenario("payload", robot)
+identified = dataclasses.replace(on_payload, nominal=RobotModel.from_urdf(
+    f"{out}/payload.urdf", list(model.joint_names)))
+nominal_rms = tracking(scenarios.build_scenario("nominal", robot))
+rows += [("computed torque RMS, nominal scenario", f"{nominal_rms:.3g} rad", ""),
+         ("computed torque RMS, payload, URDF model", f"{tracking(on_payload):.3g} rad", ""),
+         ("computed torque RMS, payload, identified URDF", f"{tracking(identified):.3g} rad",
+          f"2 x {nominal_rms:.3g} rad")]
 lines = [f"# Identification measured on {robot} (scripts/identify_figures.sh)", "",
          "| figure | measured | target |", "|---|---|---|"]
 lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
