@@ -80,13 +80,15 @@ def test_a_live_time_scaling_switch_is_bumpless_and_replays(processes, tmp_path)
     plain = np.array([motion.sample(t * 1e-9)[0] for t in stamps])
     assert np.max(np.abs(q_d - plain)) > 0.02
 
-    # q_d continuous: no step across a switch (from the new trajectory's start to two steps
-    # past its switch point) above the largest step elsewhere.
+    # q_d continuous: no step across a switch (where q_d could jump: the steps around where
+    # the trajectory came, and around its switch point) above the largest step elsewhere.
     steps_q = np.max(np.abs(np.diff(q_d, axis=0)), axis=1)
     across = np.zeros(steps_q.size, bool)
-    for (_, start, _), (_, _, at) in zip(sent[1:], switches):
-        across |= (stamps[1:] >= start) & (stamps[1:] <= at + 2_000_000)
-    assert across.sum() > 0.3 * LEAD * 1000
+    for (came, _, _), (_, _, at) in zip(sent[1:], switches):
+        switch_step = int(np.searchsorted(stamps, at))
+        for k in (came, switch_step):
+            across[max(k - 3, 0):k + 3] = True
+    assert across.sum() == 4 * 6
     assert steps_q[across].max() <= steps_q[~across].max(), (
         f"q_d steps {steps_q[across].max():.3e} rad across a switch, at most "
         f"{steps_q[~across].max():.3e} elsewhere")

@@ -15,12 +15,12 @@ path (`torque_control.time_scaling.retime`, TOPP-RA) so that the model's torque 
 `time_scaling.torque_margin` x `torque_limits`, and the stretch is logged.
 
 Live: a new `time_scaling` or margin is retimed at once (a value the motion cannot be retimed
-with is refused with the reason). Once the controller follows the motion (its `~/reference`,
-read on `reference_topic`, gives the state clock and the trajectory's start), the new
-trajectory continues from the path point reached (`timing_switch.switch`): the old points
-from `time_scaling.switch_lead` before the newest reference to as long after it, then the
+with is refused with the reason). With a controller publishing `reference_topic`, the node
+reads its next `~/reference` (stamp, q_d, v_d), locates it on the trajectory sent, and the
+new trajectory continues from the path point reached (`timing_switch.switch`): the old
+points from `time_scaling.switch_lead` before that reference to as long after it, then the
 new timing; stamped where its first point is on the state clock, so q_d does not jump
-(docs/math.md section 10). Before that it is sent whole, stamped 0. With
+(docs/math.md section 10). Without one it is sent whole, stamped 0. With
 `wait_for_recorder` the first is sent once the recorder is matched on the topic.
 """
 
@@ -48,8 +48,7 @@ from .params import declare, parameters
 
 SCALING = ("time_scaling", "time_scaling.torque_margin")  # a change retimes
 NS = 1_000_000_000
-# The reader keeps the newest reference only: after a retiming (seconds, in the executor)
-# the first one taken is current, not one queued meanwhile.
+# A switch's reader keeps the newest reference only: the one taken is current.
 NEWEST_ONLY = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -106,16 +105,12 @@ class TrajectoryNode(Node):
         self.scaling = tuple(p[name] for name in SCALING)
         self.timing, self.stretch_line = self.prepare(*self.scaling)
         self.lead = p["time_scaling.switch_lead"]
-        self.sent = None         # the Timed last sent
-        self.sent_start = None   # its start on the state clock [ns]; None: not known yet
-        self.newest = None       # the controller's newest reference: (stamp [ns], q_d, v_d)
+        self.sent = None       # the Timed last sent
         self._pending = None
-        self._switch_waits = False  # a switch waits for the next reference taken
+        self._reference = None  # the reference reader while a switch waits for one
         self.publisher = self.create_publisher(JointTrajectory, p["topic"],
                                                node_runtime.LATCHED_QOS)
         self._decode = JointStateArrays()
-        self.create_subscription(JointState, p["reference_topic"], self.on_reference,
-                                 NEWEST_ONLY, raw=True)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
         if p["wait_for_recorder"]:
@@ -138,21 +133,16 @@ class TrajectoryNode(Node):
 
     def send_whole(self) -> None:
         """The motion from its start, stamped 0 (the controller's next state)."""
-        self.sent, self.sent_start = timed(self._sampled(), self.timing), None
+        self.sent = timed(self._sampled(), self.timing)
         self._publish(0, f"{self.p['motion']} over {self.sent.trajectory.duration:g} s")
 
-    def send_switched(self) -> None:
-        """The new timing from the path point the controller's newest reference reached."""
-        stamp, q_d, v_d = self.newest
-        # located again: the controller shifts a trajectory's start when its clock restarts
-        tau = locate(self.sent.trajectory, q_d, v_d)
-        if tau is not None:
-            self.sent_start = stamp - round(tau * NS)
-        elapsed = (stamp - self.sent_start) * 1e-9
-        switched = switch(self.motion, self.sent, elapsed, self.timing, self.lead,
+    def send_switched(self, stamp: int, tau: float) -> None:
+        """The new timing from the path point reached: the controller's reference stamped
+        `stamp` [ns] is at `tau` [s] of the trajectory sent."""
+        switched = switch(self.motion, self.sent, tau, self.timing, self.lead,
                           self.p["sample_dt"])
-        start = max(self.sent_start + round(switched.offset * NS), 1)  # 0: next state
-        self.sent, self.sent_start = switched.timed, start
+        start = max(stamp - round(tau * NS) + round(switched.offset * NS), 1)  # 0: next state
+        self.sent = switched.timed
         self._publish(start, f"{self.scaling[0]} timing from path time "
                              f"{switched.path_time:.3f} s at state time "
                              f"{(start * 1e-9 + switched.switch):.3f} s")
@@ -166,25 +156,21 @@ class TrajectoryNode(Node):
                                f"{trajectory.duration:g} s) sent on {self.p['topic']}")
 
     def on_reference(self, raw: bytes) -> None:
-        """The state clock, and the start of a trajectory sent stamped 0: located from the
-        reference's q_d, v_d on it (`timing_switch.locate`; the first references may come
-        before this reader is matched). A switch waits for the next reference taken (the
-        newest: the reader keeps one)."""
+        """A switch's reference: located on the trajectory sent (`timing_switch.locate`:
+        where the controller is on it, its state clock; a start it shifted after a clock
+        restart included), then the reader goes (nothing is read between switches)."""
         stamp, names, position, velocity = self._decode(raw)[:4]
-        if self.sent is None or tuple(names) != self.model.joint_names:
+        if self._reference is None or tuple(names) != self.model.joint_names:
             return
-        if self.sent_start is None:
-            tau = locate(self.sent.trajectory, position, velocity)
-            if tau is None:  # not on it (yet): an older trajectory's
-                return
-            self.sent_start = stamp - round(tau * NS)
-            self.get_logger().info(f"the controller follows it from state time "
-                                   f"{self.sent_start * 1e-9:.3f} s")
-        if self.newest is None or stamp >= self.newest[0]:
-            self.newest = (stamp, position, velocity)
-        if self._switch_waits:
-            self._switch_waits = False
-            self.send_switched()
+        self.destroy_subscription(self._reference)
+        self._reference = None
+        tau = locate(self.sent.trajectory, position, velocity)
+        if tau is None:
+            self.get_logger().warn("the controller's reference is not on the trajectory "
+                                   "sent: the new one goes from its start")
+            self.send_whole()
+        else:
+            self.send_switched(stamp, tau)
 
     def on_set_parameters(self, params) -> SetParametersResult:
         """A live setting checked (`Setting.check`); a new time scaling or margin retimed
@@ -211,10 +197,11 @@ class TrajectoryNode(Node):
         (self.scaling, self.timing, self.stretch_line), self._pending = self._pending, None
         if self.sent is None:
             return
-        if self.sent_start is None or self.newest is None:
-            self.send_whole()
-        else:
-            self._switch_waits = True
+        if self.count_publishers(self.p["reference_topic"]) == 0:
+            self.send_whole()  # no controller follows it (yet): from its start
+        elif self._reference is None:  # a new reader: it takes only references sent from now
+            self._reference = self.create_subscription(
+                JointState, self.p["reference_topic"], self.on_reference, NEWEST_ONLY, raw=True)
 
     def send_once_recorded(self) -> None:
         if node_runtime.matched_with(self, self.publisher, contract.RECORDER):
