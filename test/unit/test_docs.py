@@ -3,7 +3,7 @@ say (regenerate both with `make docs`)."""
 
 import os
 
-from torque_control import settings
+from torque_control import settings, trajectory_settings
 from torque_control.laws import _catalog, law_names
 from torque_control_runs import parameters_doc
 from torque_control_runs.plant_settings import PLANT
@@ -33,6 +33,7 @@ def test_parameters_doc_is_generated_from_the_settings():
 
 def test_every_setting_is_documented_once_per_node():
     sections = parameters_doc.markdown().split("\n## ")
-    for title, table in (("controller", settings.CONTROLLER), ("plant", PLANT)):
+    for title, table in (("controller", settings.CONTROLLER), ("plant", PLANT),
+                         ("trajectory", trajectory_settings.TRAJECTORY)):
         (text,) = [s for s in sections if s.startswith(title)]
         assert all(text.count(f"| `{s.name}` |") == 1 for s in table), title

@@ -6,6 +6,7 @@ import re
 import pytest
 from torque_control import trajectory_settings as table
 from torque_control.errors import TorqueControlError
+from torque_control_runs import parameters_doc
 
 
 @pytest.mark.parametrize("name, value, reason", [
@@ -35,7 +36,8 @@ def test_good_values_pass_as_the_core_uses_them():
 
 
 def test_markdown_has_one_row_per_setting():
-    rows = [line for line in table.markdown().splitlines() if line.startswith("| `")]
+    rows = [line for line in parameters_doc.table("trajectory", table.TRAJECTORY)
+            if line.startswith("| `")]
     assert [row.split("`")[1] for row in rows] == [s.name for s in table.TRAJECTORY]
     assert set(table.LIVE) == {"time_scaling", "time_scaling.torque_margin",
                                "time_scaling.switch_lead"}

@@ -1,7 +1,7 @@
 """Every setting of the trajectory node, declared once (as the controller's in `settings`):
 the node's ROS descriptors (`torque_control_ros.params.parameters(..., table=BY_NAME)`), its
 checks (`Setting.check`: the same reason at start and on a live set) and its table in
-docs/parameters.md (`markdown`) come from `TRAJECTORY`.
+docs/parameters.md (`torque_control_runs.parameters_doc`) come from `TRAJECTORY`.
 
 A default of None is the model's or the ROS contract's (`model_default` says which); the node
 passes those. `when`: "live" (changes at runtime), "start" (read once, read only).
@@ -84,32 +84,3 @@ def check(values: dict, n: int) -> dict:
     ones); raises TorqueControlError "<name>: <why>" on the first bad one."""
     return {name: BY_NAME[name].check(value, n if name in PER_JOINT else None)
             for name, value in values.items() if name in BY_NAME}
-
-
-def markdown() -> str:
-    """The trajectory node's section of docs/parameters.md."""
-    when = {"live": "live", "start": "at start (read only)"}
-    lines = ["## Parameters of the trajectory node", "",
-             "Generated from `torque_control/trajectory_settings.py`: the node's descriptors "
-             "and checks come from the same table.", "",
-             "| name | type | default | rule | read | description |",
-             "|---|---|---|---|---|---|"]
-    for s in TRAJECTORY:
-        default = s.model_default if s.model_default else s.default
-        if isinstance(default, tuple):
-            default = list(default)
-        if isinstance(default, bool):
-            default = str(default).lower()
-        kind = {"texts": "string list", "choice": "string", "text": "string"}.get(s.kind, s.kind)
-        if s.kind == "floats":
-            kind = "float, per joint" if s.name in PER_JOINT else "float list"
-        rule = "" if s.bounds == Bounds(-math.inf) else s.rule
-        cells = [f"`{s.name}`", kind, str(default), rule, when[s.when], s.description]
-        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
-    lines += ["", "Also declared: `executor` (the process's) and rclpy's `use_sim_time`, "
-              "`start_type_description_service`."]
-    return "\n".join(lines) + "\n"
-
-
-if __name__ == "__main__":
-    print(markdown(), end="")

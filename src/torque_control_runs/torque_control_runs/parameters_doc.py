@@ -1,9 +1,13 @@
 """docs/parameters.md from the nodes' settings tables (`make docs`): the controller's
-(`torque_control.settings`), the plant's (`plant_settings`)."""
+(`torque_control.settings`), the plant's (`plant_settings`), the trajectory node's
+(`torque_control.trajectory_settings`)."""
 
 from __future__ import annotations
 
-from torque_control import settings
+import math
+
+from torque_control import settings, trajectory_settings
+from torque_control.value_rules import Bounds
 
 from .plant_settings import PLANT
 
@@ -12,9 +16,10 @@ _KIND = {"floats": "float, per joint", "texts": "string list", "choice": "string
          "text": "string"}
 
 
-def table(title: str, rows) -> list[str]:
+def table(title: str, rows, per_joint=None) -> list[str]:
     """A markdown section: one row per setting (name, type, default, rule, when read,
-    description)."""
+    description); `per_joint`: the names of the "floats" settings that are one value per
+    joint (default: all of them; the others are lists)."""
     lines = [f"## {title}", "", "| name | type | default | rule | read | description |",
              "|---|---|---|---|---|---|"]
     for s in rows:
@@ -23,8 +28,11 @@ def table(title: str, rows) -> list[str]:
             default = list(default)
         if isinstance(default, bool):
             default = str(default).lower()
-        cells = [f"`{s.name}`", _KIND.get(s.kind, s.kind), str(default), s.rule, _WHEN[s.when],
-                 s.description]
+        kind = _KIND.get(s.kind, s.kind)
+        if s.kind == "floats" and per_joint is not None and s.name not in per_joint:
+            kind = "float list"
+        rule = "" if s.bounds == Bounds(-math.inf) else s.rule
+        cells = [f"`{s.name}`", kind, str(default), rule, _WHEN[s.when], s.description]
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return lines + [""]
 
@@ -42,6 +50,8 @@ def markdown() -> str:
     lines += table("plant", PLANT)
     lines += ["Also declared by the plant: `scheduling.fifo_priority`, `scheduling.cpus`, "
               "`executor`.", ""]
+    lines += table("trajectory", trajectory_settings.TRAJECTORY, trajectory_settings.PER_JOINT)
+    lines += ["Also declared by the trajectory node: `executor` (the process's).", ""]
     return "\n".join(lines)
 
 
