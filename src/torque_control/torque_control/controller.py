@@ -1,35 +1,12 @@
 """The controller, one step per state, without ROS: what the `controller` node and the offline
-replay both run, so that they cannot drift apart.
-
-Settings are parameter-style values {name: value} (`torque_control.settings`), validated as
-a whole (`validated_settings.controller_settings`); a missing one takes its default (every
-gain its design from the model, `design.default_values`), except `torque_limits`.
+replay both run (docs/math.md section 16). Settings {name: value} are validated as a whole
+(`validated_settings.controller_settings`); a missing one takes its default (the gains
+designed from the model), except `torque_limits`.
 
     c = Controller(model, values)
     c.set_trajectory(sampled, start_ns)  # 0 or None: it starts at the next state
     tau = c.compute(stamp_ns, q, v)      # sample at (stamp - start) 1e-9 s, law at stamp 1e-9 s
-    c.apply({"controller_type": "passivity"})  # all or nothing; blends in from the next step
-
-Per step: q_d, v_d, a_d = trajectory.sample(...), tau = the law behind a `BumplessSwitch`
-(a new law or new gains of the active one blend in over `blend_time`), then the torque QP
-when enabled, then the last stage that always runs: an optional torque-rate limit
-|tau - tau_prev| <= torque_rate_limit (stamp - stamp_prev) and the clip |tau| <= torque_limits.
-Before the step the state passes `StateGuard` (a rejected one raises `StateRejected` and
-changes nothing; after a gap, a restarted plant or a replayed bag the guard takes
-`RECOVERY_STATES` consistent states as a new clock: "clock restarts" is counted, the laws'
-time and the trajectory's go on by one `control_period` from the last accepted state, so no
-integrator, adaptive estimate, blend or rate limit ever takes a step across the gap); after
-it every running adaptive law's pi^ is checked (`EstimateWatch`): a non-finite or out-of-box
-one is put back to the last good one and the step computed again; a law that still gives no
-finite torque (or raises LinAlgError) is replaced for that step by g(q). `events` counts
-each of these. `reference`, `error`, `saturated` (before the QP),
-`law_state()`, `pi_hat` describe the last step.
-
-`snapshot()` is the controller's whole state as a copied value (`ControllerState`: settings,
-laws and their states, blend, guard, estimate watch, rate-limit memory, law time, events,
-trajectory and its start); `restore(state)` puts it back, also across an `apply` since (a law
-switch or new gains are undone), so a what-if can be tried and taken back.
-"""
+    c.apply({"controller_type": "passivity"})  # all or nothing; blends in from the next step"""
 
 from __future__ import annotations
 
@@ -53,8 +30,7 @@ EVENTS = ("rejected states", "estimate resets", "law failures", "clipped", "rate
 
 
 def _finite(x: np.ndarray) -> bool:
-    """Every element finite: a finite sum of Python floats says so in one pass (NaN and
-    inf propagate); only a non-finite sum (or an overflowing one) is tested elementwise."""
+    """Every element finite (one pass over a Python float sum; elementwise only if it is not)."""
     total = sum(x.tolist())
     return total - total == 0.0 or bool(np.all(np.isfinite(x)))
 
@@ -83,8 +59,7 @@ class Controller:
     """See the module docstring."""
 
     def __init__(self, model, values: dict, defaults: dict | None = None):
-        """`defaults`: the gain values a missing one takes (default: designed from the
-        model, exact, `design.default_values`)."""
+        """`defaults`: the gain values a missing one takes (default `design.default_values`)."""
         self.model, self.n = model, model.n
         gains = {k for k in values if k.split(".", 1)[0] in law_names()}
         complete = len(gains) == sum(len(gains_class(law).field_specs()) for law in law_names())
@@ -112,17 +87,15 @@ class Controller:
 
     # --- settings -----------------------------------------------------------------------
     def validate(self, changes: dict) -> ControllerSettings:
-        """The settings `changes` would give; raises (with the reason) if they are invalid,
-        also where the law they make active cannot be built (e.g. gains so small that no
-        Lyapunov matrix exists for them), so that `apply` cannot fail."""
+        """The settings `changes` would give; raises with the reason if they are invalid or the law
+        they make active cannot be built, so that `apply` cannot fail."""
         settings = controller_settings({**self.values, **changes}, self.n, self.gain_limits)
         self._make_law(settings)
         return settings
 
     def apply(self, changes: dict) -> bool:
-        """Validate, then apply all of `changes` from the next step on (nothing if invalid).
-        A new law or new gains of the active one blend in (a new instance of the law;
-        adaptive estimates carry over). Returns whether a blend started."""
+        """Validate, then apply all of `changes` from the next step (nothing if invalid); a new law
+        or new gains blend in. Returns whether a blend started."""
         values = {**self.values, **changes}
         settings = controller_settings(values, self.n, self.gain_limits)
         old, self.values, self.settings = self.settings, values, settings
@@ -184,27 +157,21 @@ class Controller:
 
     # --- stepping -----------------------------------------------------------------------
     def set_trajectory(self, trajectory, start_ns: int | None = None) -> None:
-        """Follow `trajectory` (a SampledTrajectory) from `start_ns` on the state clock
-        (0 or None: from the next state)."""
+        """Follow `trajectory` (SampledTrajectory) from `start_ns` on the state clock (0/None:
+        next)."""
         self.trajectory, self.start_ns = trajectory, (start_ns or None)
         self.restart_clock()  # a new trajectory may come with a new state clock
 
     def restart_clock(self) -> None:
-        """The next state may start a new state clock (after a new trajectory, or a pause
-        in stepping: the node deactivated and activated again): the guard forgets the last
-        stamp, and the laws' time goes on by one control period if the stamp jumps (their
-        integrators take dt from it). Trajectory, laws, estimates and the rate limit's last
-        command stay."""
+        """The next state may start a new state clock (a new trajectory, a pause in stepping);
+        trajectory, laws, estimates and the rate limit's memory stay (docs/math.md section 16)."""
         self.guard.restart_clock()
         self._new_clock = True
 
     def compute(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The torque for the state (q, v) stamped `stamp_ns`, finite and within the limits.
-
-        Raises:
-            StateRejected: an implausible state (nothing changed).
-            TorqueControlError: no trajectory has been set (`set_trajectory`).
-        """
+        """The torque [N m] for the state (q, v) stamped `stamp_ns`, finite and within the limits.
+        Raises StateRejected for an implausible state (nothing changed), TorqueControlError when no
+        trajectory is set."""
         if self.trajectory is None:
             raise TorqueControlError("no trajectory to follow")
         guard = self.guard
@@ -235,9 +202,7 @@ class Controller:
         return tau
 
     def _new_time_base(self, last_ns: int | None, stamp_ns: int) -> None:
-        """The guard took `stamp_ns` as the start of a new clock: the trajectory's time goes
-        on by one control period from the last accepted state (`_law_time` does the same
-        for the laws), so the reference does not jump either."""
+        """A new clock at `stamp_ns`: the trajectory's time goes on by one control period."""
         period_ns = round(self.settings.control_period * 1e9)
         if self.start_ns is not None and last_ns is not None:
             self.start_ns += stamp_ns - last_ns - period_ns
@@ -248,9 +213,7 @@ class Controller:
                     "period")
 
     def _law_time(self, stamp_ns: int, new_time_base: bool = False) -> float:
-        """stamp 1e-9 s, shifted after a new clock so that the laws' time goes on by one
-        control period instead of jumping (their integrators take dt from it); on a new
-        time base always."""
+        """stamp 1e-9 s, shifted after a new clock to go on by one control period."""
         t = stamp_ns * 1e-9 + self._t_offset
         if (self._new_clock or new_time_base) and self._t_law is not None and (
                 new_time_base or not 0.0 < t - self._t_law <= self.settings.max_stamp_jump):
