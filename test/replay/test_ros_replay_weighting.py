@@ -1,5 +1,5 @@
 """The torque QP's metric switched live through the controller node's parameter service
-(`default` -> `lyapunov` -> `default`, computed torque, whose default is mass_inverse) on a
+(`default` -> `identity` -> `default`, computed torque, whose default is mass_inverse) on a
 lockstep run whose torque limits the law exceeds, recorded, then replayed offline from the
 file alone to the replay tolerance (1e-9 N m), each change placed where the controller
 stamped it."""
@@ -14,7 +14,10 @@ from torque_control_runs.mcap_reader import McapRun
 # gravity there up to 2.9): the QP is active in each stretch, the arm still held (RMS 0.03
 # rad; tighter limits on joints 2 and 4 lost the arm within 2 s with either metric).
 LIMITS = "[300.0, 300.0, 300.0, 3.5, 300.0, 300.0, 300.0]"
-CHANGES = ((500, "torque_qp.weighting", "lyapunov"),
+# (lyapunov is not switched to here: where the switch lands varies from run to run, and on
+# some placements it pushed joint 7 past twice its velocity limit, the states were refused
+# and the lockstep run stopped; docs/math.md section 7 has that hazard)
+CHANGES = ((500, "torque_qp.weighting", "identity"),
            (1000, "torque_qp.weighting", "default"))
 TOTAL = 1500
 
@@ -43,7 +46,7 @@ def test_a_live_metric_switch_replays_offline(processes, tmp_path):
     applied = [(p.name, p.value.string_value) for m in run.topic("/controller/applied_parameters")
                for p in m.decode().changed_parameters if p.name == "torque_qp.weighting"]
     assert applied == [("torque_qp.weighting", "default"),  # the start values
-                       ("torque_qp.weighting", "lyapunov"),
+                       ("torque_qp.weighting", "identity"),
                        ("torque_qp.weighting", "default")]
     recording = offline_replay.load(path)
     steps = recording.steps[:TOTAL]
