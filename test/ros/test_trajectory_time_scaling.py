@@ -1,7 +1,7 @@
 """The trajectory node's `time_scaling` (issue 24): with `limits` it publishes the motion
 retimed within `time_scaling.torque_margin` x `torque_limits` and logs the stretch; a runtime
 switch with no controller following sends the motion again whole, retimed or not (with one:
-test/replay/test_ros_replay_time_scaling.py); a bad value is refused with the reason (live:
+`timing_switch`, test/unit/test_timing_switch.py); a bad value is refused with the reason (live:
 nothing changes; at start: exit 2 and one line); the node declares exactly its settings
 table (`trajectory_settings`)."""
 
