@@ -9,7 +9,7 @@ import threading
 
 import pytest
 from hypothesis import settings
-from process_helpers import NodeProcesses, claim_ros_domain, wait_for
+from process_helpers import NodeProcesses, claim_ros_domain, end_leftovers, wait_for
 
 # Fixed seeds: property tests draw the same examples on every run (CI is reproducible);
 # HYPOTHESIS_PROFILE=explore draws new ones, for hunting bugs locally.
@@ -40,6 +40,16 @@ def ros_domain() -> str:
     os.environ["ROS_DOMAIN_ID"] = domain
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return domain
+
+
+@pytest.fixture(scope="module", autouse=True)
+def no_process_outlives_its_module():
+    """A module's processes end with it, even after a failed test (a bringup left running
+    answered the next module's states: 9 errors there from 1 failure here)."""
+    yield
+    left = end_leftovers()
+    if left:
+        print(f"\nended {len(left)} process(es) the module left running: {left}")
 
 
 @pytest.fixture(scope="module")

@@ -64,6 +64,43 @@ def kill_all(procs) -> None:
             proc.wait()
 
 
+def children(pid: int) -> list[int]:
+    """The live processes whose parent is `pid` (from /proc)."""
+    found = []
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except (FileNotFoundError, ProcessLookupError, IndexError):
+            continue
+        if fields[1] == str(pid) and fields[0] != "Z":  # fields: state, ppid, ...
+            found.append(int(entry))
+    return found
+
+
+def end_leftovers(timeout: float = 30.0) -> list[int]:
+    """SIGINT every child of this process still running (a bringup a failed test left: its
+    nodes would answer the next module's), then SIGKILL after `timeout`; returns their pids."""
+    left = children(os.getpid())
+    for pid in left:
+        os.kill(pid, signal.SIGINT)
+    deadline = time.monotonic() + timeout
+    for pid in left:
+        while time.monotonic() < deadline and _running(pid):
+            time.sleep(POLL)
+        if _running(pid):
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+    return left
+
+
+def _running(pid: int) -> bool:
+    try:  # reaps it if it has ended (it is this process's child)
+        return os.waitpid(pid, os.WNOHANG) == (0, 0)
+    except ChildProcessError:
+        return False
+
+
 class NodeProcesses:
     """Executables of lib/torque_control_ros started with a params file; logs in `log_dir`."""
 

@@ -31,10 +31,10 @@ def test_live_run_with_a_gain_change_replays_offline(processes, tmp_path):
     trajectory = processes.start("trajectory", "--ros-args", "-p", "robot:=iiwa",
                                  "-p", "duration:=2.0", "-p", "sample_dt:=0.001", *handshake)
     recorder = processes.start("recorder", "--ros-args", "-p", f"output:={path}")
-    changer = processes.start("change_gain.py", "computed_torque.kp", "[300.0]",
-                              str(CHANGE_AT), str(TOTAL))
+    changer = processes.start("change_parameters.py", str(CHANGE_AT), "computed_torque.kp",
+                              "[300.0]", str(TOTAL))
     out, _ = changer.communicate(timeout=180)
-    assert changer.returncode == 0, processes.log("change_gain.py")
+    assert changer.returncode == 0, processes.log("change_parameters.py")
     for proc in (plant, trajectory, controller, recorder):
         assert processes.stop(proc) == 0
 

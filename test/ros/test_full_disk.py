@@ -6,7 +6,9 @@ The disk is filled up by the test once the recorder says it has every node's par
 recording without them cannot be replayed): before, a 512 KiB disk filled about a second
 into the run, and a CI run once filled it before the controller's parameters had come."""
 
+import errno
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -43,13 +45,17 @@ def test_a_full_disk_ends_the_recording_not_the_run(ros_domain, small_disk):
     lines = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
     reader.start()
-    # filled once the recorder has every node's parameters and the run's first chunks
-    wait_for(lambda: proc.poll() is not None or (
-        os.path.exists(path) and os.path.getsize(path) > RECORDED_FIRST and all(
-            any(f"parameters of /{node}:" in line for line in list(lines)) for node in NODES)),
-        120, "every node's parameters and the first chunks on disk")
-    filled = proc.poll() is None and fill(small_disk)
-    proc.wait(timeout=300)
+    try:  # filled once the recorder has every node's parameters and the run's first chunks
+        wait_for(lambda: proc.poll() is not None or (
+            os.path.exists(path) and os.path.getsize(path) > RECORDED_FIRST and all(
+                any(f"parameters of /{node}:" in line for line in list(lines))
+                for node in NODES)), 120, "every node's parameters and the first chunks on disk")
+        filled = proc.poll() is None and fill(small_disk)
+        proc.wait(timeout=300)
+    finally:  # a failed test leaves no nodes behind: they would answer the next module's
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=120)
     reader.join(timeout=30)
     text = "".join(lines)
     assert filled is True, f"the run ended before the disk was filled:\n{text}"
@@ -73,11 +79,11 @@ def test_a_full_disk_ends_the_recording_not_the_run(ros_domain, small_disk):
 
 
 def fill(disk) -> bool:
-    """Take every free byte of the disk: the recorder's next write fails."""
-    with open(disk / "filler", "wb") as f:
-        try:
+    """Take every free byte of the disk: the recorder's next write fails. Unbuffered: a
+    buffered file's close would write its rest again and raise (ENOSPC)."""
+    try:
+        with open(disk / "filler", "wb", buffering=0) as f:
             while True:
                 f.write(b"\0" * 65536)
-                f.flush()
-        except OSError:
-            return True
+    except OSError as exc:
+        return exc.errno == errno.ENOSPC

@@ -6,13 +6,14 @@ from __future__ import annotations
 import os
 import signal
 import threading
-import time
 
 import pytest
 from torque_control_runs import cli, ray_engine, sweep_spec
 from torque_control_runs.sweep import PID_DIR_ENV, run_sweep
 from torque_control_runs.sweep_run import METRIC_COLUMNS
 from torque_control_runs.sweep_table import read
+
+from process_helpers import wait_for
 
 SPEC = dict(laws=["computed_torque", "pd_gravity"], scenarios=["nominal", "payload"],
             durations=[0.3], gains=dict(values={"computed_torque.kp": [100.0, 400.0]}))
@@ -47,15 +48,6 @@ def test_ray_table_equals_the_serial_one_and_a_rerun_skips_it(ray_session, tmp_p
     assert _by_id(tmp_path / "ray.csv") == b
 
 
-def _wait_for(predicate, what: str, deadline: float = 300.0):
-    """Poll for an event (a file appearing), failing only after a generous deadline."""
-    end = time.monotonic() + deadline
-    while not predicate():
-        if time.monotonic() > end:
-            raise AssertionError(f"never happened: {what}")
-        time.sleep(0.02)
-
-
 def test_a_killed_worker_is_retried_and_the_table_is_complete(ray_session, tmp_path,
                                                                monkeypatch):
     pids = tmp_path / "pids"
@@ -65,7 +57,7 @@ def test_a_killed_worker_is_retried_and_the_table_is_complete(ray_session, tmp_p
     killed = {}
 
     def kill_first_worker():
-        _wait_for(lambda: any(pids.iterdir()), "a run started")
+        wait_for(lambda: any(pids.iterdir()), 300.0, "a run started")
         victim = sorted(pids.iterdir())[0]
         run_id, pid = victim.name.split(".")
         os.kill(int(pid), signal.SIGKILL)

@@ -7,9 +7,10 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 from torque_control_runs.sweep_table import read
+
+from process_helpers import wait_for
 
 SPEC = ("laws: [computed_torque]\nscenarios: [nominal, payload]\ndurations: [0.3]\n"
         "gains: {values: {computed_torque.kp: [100.0, 200.0, 300.0, 400.0, 500.0, 600.0]}}\n")
@@ -30,10 +31,7 @@ def test_a_sweep_stopped_by_ctrl_c_resumes_without_duplicates(tmp_path):
     argv = [sys.executable, "-m", "torque_control_runs.cli", "sweep", str(spec), "--out",
             str(tmp_path), "--serial"]
     first = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    end = time.monotonic() + 300
-    while _rows(table) < 2 and first.poll() is None:  # the event: two rows written
-        assert time.monotonic() < end, "no row written"
-        time.sleep(0.02)
+    wait_for(lambda: _rows(table) >= 2 or first.poll() is not None, 300.0, "two rows written")
     first.send_signal(signal.SIGINT)
     first.communicate()
     stopped_with = len(read(table))

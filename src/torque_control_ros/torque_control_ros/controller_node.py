@@ -31,7 +31,8 @@ newest state is answered (`newest_state`: states queued behind it are skipped an
 and each command's layout names the state it answers (`contract.command_label`). Without a
 fresh state for `state_timeout` (wall clock) it reports the loss and commands nothing.
 With `wait_for_recorder` no state is answered before the recorder is matched on the
-per-step topics (the start handshake, see the plant).
+per-step topics and says it has read this node's parameters (the start handshake, see the
+plant).
 Parameters change through the standard services, validated as a whole by the core. The
 per-step logic (trajectory, law behind the bumpless switch, torque QP) is
 `torque_control.controller.Controller`, which the offline replay runs as well.
@@ -68,7 +69,7 @@ from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from torque_control import settings
 from torque_control.controller import Controller
 from torque_control.errors import TorqueControlError
@@ -98,6 +99,10 @@ class ControllerNode(ControllerParameters, ControllerDiagnostics, LifecycleNode)
         start = declare(self, parameters(("autostart", "wait_for_recorder",
                                           "state_publish_period")))
         autostart, self._await_recorder = start["autostart"], start["wait_for_recorder"]
+        self._described_by_recorder = False  # the recording holds this node's parameters
+        self._described_sub = self.create_subscription(
+            String, contract.DESCRIBED_TOPIC, self._on_described,
+            node_runtime.LATCHED_QOS) if self._await_recorder else None
         self.state_publish_period = settings.BY_NAME["state_publish_period"].check(
             start["state_publish_period"])
         declare_robot_source(self)
@@ -324,13 +329,22 @@ class ControllerNode(ControllerParameters, ControllerDiagnostics, LifecycleNode)
             self.state_lost = False
             self.get_logger().info("joint states are back: commanding again")
 
+    def _on_described(self, msg: String) -> None:
+        if self.get_fully_qualified_name() in msg.data.split("\n"):
+            self._described_by_recorder = True
+
     def _recorder_matched(self) -> bool:
-        """The start handshake (once): the recorder is matched on every per-step topic."""
+        """The start handshake (once): the recorder is matched on every per-step topic and
+        has this node's parameters (a recording stopped before it read them would not
+        replay)."""
         publishers = (self.command_pub, self.reference_pub, self.error_pub, self.estimate_pub)
-        if all(node_runtime.matched_with(self, p, contract.RECORDER) for p in publishers):
+        if self._described_by_recorder and all(
+                node_runtime.matched_with(self, p, contract.RECORDER) for p in publishers):
             self._await_recorder = False
+            self.destroy_subscription(self._described_sub)
         else:  # a recorder that never comes (or records other topics) would stop the run here
-            self.get_logger().info("waiting for the recorder on the per-step topics",
+            self.get_logger().info("waiting for the recorder on the per-step topics and for "
+                                   "it to read this node's parameters",
                                    throttle_duration_sec=5.0)
         return not self._await_recorder
 

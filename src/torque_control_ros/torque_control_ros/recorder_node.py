@@ -3,16 +3,16 @@
 Topics of known type are subscribed at start (so nothing is lost while the graph is being
 discovered); others once a publisher shows their type. The channel is declared at the first
 message, with the QoS the publishers offer. The parameters of the described nodes are read
-through their parameter services as soon as they are up; later changes are on
-`/parameter_events`. SIGINT/SIGTERM first drain what is still in flight (until the streams
-are quiet for `DRAIN_QUIET`), then finalize the file; after SIGKILL the written chunks stay
-readable (see `torque_control_runs.mcap_writer`). Subscriptions are reliable with a history
-of `DEPTH` samples, so a recorder that falls behind is caught up by DDS, not dropped.
-Each message keeps its publisher's sequence number and source time (MCAP `sequence`,
-`publish_time`): the offline replay pairs the controller's streams by them and locates any
-message that is missing. A full disk ends the recording with one line (exit code
-`EXIT_DISK_FULL`); what was written stays readable. Every known type's message definition
-is resolved at start: a missing one is one line naming the type and where it was looked for.
+through their parameter services as soon as they are up (each one read is then named on the
+latched `contract.DESCRIBED_TOPIC`); later changes are on `/parameter_events`. SIGINT/SIGTERM
+first drain what is still in flight (until the streams are quiet for `DRAIN_QUIET`), then
+finalize the file; after SIGKILL the written chunks stay readable (see
+`torque_control_runs.mcap_writer`). Subscriptions are reliable with a history of `DEPTH`
+samples, so a recorder that falls behind is caught up by DDS, not dropped. Each message keeps
+its publisher's sequence number and source time (MCAP `sequence`, `publish_time`): the offline
+replay pairs the controller's streams by them and locates any message that is missing. A full
+disk ends the recording with one line (exit code `EXIT_DISK_FULL`); what was written stays
+readable. A missing message definition is one line at start, with where it was looked for.
 
 Parameters: `output` (default runs/<UTC timestamp>.mcap), `topics` (`name` or
 `name:pkg/msg/Type`; default DEFAULT_TOPICS), `describe_nodes` (whose parameters describe
@@ -37,6 +37,7 @@ from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
 
 from torque_control.errors import TorqueControlError
 from torque_control_runs import contract, run_info
@@ -129,6 +130,9 @@ class Recorder(Node):
         self._clock = self.get_clock()
         self._own_name = self.get_fully_qualified_name()
         self._param_clients = {}  # node -> (list, get) clients while being described
+        self._recorded_nodes = []  # whose parameters the file holds, said on DESCRIBED_TOPIC
+        self._described_pub = self.create_publisher(String, contract.DESCRIBED_TOPIC,
+                                                    node_runtime.LATCHED_QOS)
         self._asked = set()
         self._hooks = {}  # topic -> f(data) run on each message taken, before it is written
         self._stamps = StampClock() if log_time == "stamps" else None
@@ -317,6 +321,9 @@ class Recorder(Node):
         for client in self._param_clients.pop(remote):
             self.destroy_client(client)
         self.get_logger().info(f"parameters of {remote}: {len(values)} recorded")
+        if not self.disk_full:
+            self._recorded_nodes.append(remote)
+            self._described_pub.publish(String(data="\n".join(self._recorded_nodes)))
 
     def _write_robot(self, source: str) -> None:
         if run_info.ROBOT_DESCRIPTION in self.writer.metadata_names:

@@ -20,6 +20,9 @@ PARAMETER_ESTIMATES, JOINT_TRAJECTORY = "parameter_estimates", "joint_trajectory
 # the state whose command was the first computed with it (the replay places changes by it).
 APPLIED_PARAMETERS = "applied_parameters"
 RECORDER = "recorder"  # the recorder node's name (the start handshake waits for it)
+# Latched std_msgs/String by the recorder: the nodes whose parameters the recording holds, one
+# fully qualified name a line (a controller with `wait_for_recorder` waits to be among them).
+DESCRIBED_TOPIC = f"/{RECORDER}/described_nodes"
 
 
 def controller_topic(name: str, controller: str = CONTROLLER) -> str:
