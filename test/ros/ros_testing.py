@@ -113,7 +113,8 @@ def start_loop(node_processes, probe, controller: dict, plant: dict | None = Non
     scenario = controller.pop("scenario", "nominal")
     built = build_scenario(scenario, controller.get("robot", "iiwa"))
     controller.setdefault("torque_limits", built.torque_limits.tolist())
-    for field in ("payload_mass", "payload_com", "inertia_scale"):  # what it is told
+    for field in ("payload_mass", "payload_com", "inertia_scale", "viscous",
+                  "coulomb"):  # what it is told
         controller.setdefault(f"uncertainty.{field}",
                               [float(x) for x in getattr(built.uncertainty, field)])
     commands = probe.collect(Float64MultiArray, "/controller/commands", EVERY_MESSAGE)

@@ -2,6 +2,8 @@
 MCAP files (`sim --record`'s writer), identified against the simulator's known truth; every
 bad-input class is one line and exit 2 (issue 23)."""
 
+import json
+
 import numpy as np
 import pytest
 import yaml
@@ -61,7 +63,10 @@ def runs(tmp_path_factory):
     model = RobotModel.from_urdf("iiwa")
     files = {"payload": record(d / "payload.mcap", "payload", short_excitation(model, 0)),
              "holdout": record(d / "holdout.mcap", "payload", short_excitation(model, 1)),
-             "friction": record(d / "friction.mcap", "friction", short_excitation(model, 2)),
+             # computed torque: robust ID told the friction's size commands a fast robust
+             # term, and the fit's viscous b came out 16-24 % high on joints 1 and 3
+             "friction": record(d / "friction.mcap", "friction", short_excitation(model, 2),
+                                "computed_torque"),
              "rest": record(d / "rest.mcap", "nominal",
                             hold(scenarios.standard_sinusoid(model).q0, 1.0))}
     files["no_commands"] = without_commands(files["payload"], d / "no_commands.mcap")
@@ -121,6 +126,24 @@ def test_identify_finds_the_friction_of_the_simulated_truth(runs, capsys):
                     scenarios.FRICTION_COULOMB_ACCELERATION * m_ref, rtol=0.05)
     assert found["friction.smoothing"] == scenarios.FRICTION_SMOOTHING
     assert "zero-phase" in found["filter"]
+
+
+def test_the_identified_friction_closes_the_loop(runs, capsys):
+    """The YAML identify writes, read by `sim --params-file` on the friction plant: computed
+    torque tracks within 2x its nominal-scenario RMS (issue 23 item 4)."""
+    out = f"{runs['dir']}/friction_loop.yaml"
+    assert main(["identify", runs["friction"], "--identify", "friction", "--out", out]) == 0
+    capsys.readouterr()
+
+    def rms(*args):
+        assert main(["sim", "--controller", "computed_torque", "--duration", "2", "--json",
+                     *args]) == 0
+        return json.loads(capsys.readouterr().out)["rms_error"]
+
+    nominal = rms("--scenario", "nominal")
+    identified = rms("--scenario", "friction", "--params-file", out)
+    assert identified <= 2.0 * nominal, (identified, nominal)
+    assert rms("--scenario", "friction") > 10.0 * identified
 
 
 def test_identify_links_writes_a_urdf_with_the_truths_dynamics(runs, capsys):

@@ -97,3 +97,27 @@ def test_an_unknown_name_in_the_params_file_is_refused(tmp_path):
     assert result.returncode == 2
     assert "controller: computed_torque.kd: unknown parameter (did you mean " \
            "'computed_torque.kv'?)" in result.stderr
+
+
+def test_set_friction_is_the_law_with_that_friction_and_its_recording_replays(tmp_path):
+    """`--set friction.*` on the friction scenario: the law compensates that friction, and the
+    recording (its friction among the controller parameters) replays exactly."""
+    from torque_control.friction import JointFriction
+
+    scenario = build_scenario("friction", "iiwa", 0)
+    truth = scenario.friction
+    path = tmp_path / "friction.mcap"
+    out = metrics(sim("--scenario", "friction", "--record", str(path),
+                      "--set", f"friction.viscous={truth.viscous.tolist()}",
+                      "--set", f"friction.coulomb={truth.coulomb.tolist()}"))
+    friction = JointFriction(scenario.nominal.n, truth.viscous, truth.coulomb, 0.05)
+    run = prepare_run("computed_torque", scenario, 0.3, friction=friction)
+    try:
+        expected = run.simulate().metrics.as_dict()
+    finally:
+        run.close()
+    assert out["rms_error"] == pytest.approx(expected["rms_error"], rel=1e-12)
+    assert out["rms_error"] < metrics(sim("--scenario", "friction"))["rms_error"] / 10.0
+    replay = subprocess.run(["torque-control", "replay", str(path)], capture_output=True,
+                            text=True, timeout=300)
+    assert replay.returncode == 0 and "replay: OK" in replay.stdout, replay.stdout + replay.stderr

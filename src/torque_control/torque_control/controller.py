@@ -104,6 +104,9 @@ class Controller:
         self.switch.blend_time = settings.blend_time
         law = settings.controller_type
         blend = law != old.controller_type or settings.gains[law] != old.gains[law]
+        if settings.friction != old.friction:  # the model's friction: every law from now on
+            for running in self.switch.laws():
+                running.set_friction(settings.friction)
         if blend:
             self.switch.switch_to(self._make_law(settings))
         if (settings.qp_enabled, qp_metric(settings), settings.qp_solver) != (
@@ -114,7 +117,7 @@ class Controller:
 
     def _make_law(self, settings: ControllerSettings):
         return make_law(settings.controller_type, self.model,
-                        settings.gains[settings.controller_type])
+                        settings.gains[settings.controller_type], settings.friction)
 
     def _make_guard(self, settings: ControllerSettings) -> StateGuard:
         margin = (default_margin(self.model) if settings.position_margin is None

@@ -24,6 +24,8 @@ class Uncertainty:
     payload_mass: tuple = (0.0, 0.0)
     payload_com: tuple = (0.0, 0.0, 0.05)
     inertia_scale: tuple = (1.0, 1.0)
+    viscous: tuple = (0.0,)  # [N m s/rad] |b - b^| per joint (1 or n values)
+    coulomb: tuple = (0.0,)  # [N m] |f_c - f_c^| per joint (1 or n values)
 
     def validate(self) -> "Uncertainty":
         """Raise TorqueControlError naming the first implausible field; return self."""
@@ -32,6 +34,12 @@ class Uncertainty:
             value = np.asarray(getattr(self, name), dtype=float)
             if value.shape != (size,) or not np.all(np.isfinite(value)):
                 raise TorqueControlError(f"{name}: expected {size} finite values, got "
+                                         f"{np.ravel(value).tolist()}")
+        for name in ("viscous", "coulomb"):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.ndim != 1 or not value.size or not np.all(np.isfinite(value)) or \
+                    np.any(value < 0.0):
+                raise TorqueControlError(f"{name}: expected 1 or n finite values >= 0, got "
                                          f"{np.ravel(value).tolist()}")
         (m_lo, m_hi), (s_lo, s_hi) = self.payload_mass, self.inertia_scale
         if not 0.0 <= m_lo <= m_hi:
@@ -44,6 +52,11 @@ class Uncertainty:
             raise TorqueControlError(f"payload_com: more than {MAX_PAYLOAD_DISTANCE:g} m from "
                                      f"the last joint, got {list(self.payload_com)}")
         return self
+
+    def friction_bounds(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(|b - b^|, |f_c - f_c^|) per joint."""
+        return (np.broadcast_to(np.asarray(self.viscous, float), (n,)),
+                np.broadcast_to(np.asarray(self.coulomb, float), (n,)))
 
     @property
     def relative_range(self) -> float:

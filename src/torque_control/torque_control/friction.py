@@ -46,3 +46,36 @@ def regressor_with_friction(model, q, v, a, smoothing: float = SMOOTHING_VELOCIT
 def friction_column_names(joint_names) -> list[str]:
     """Names of the friction columns, in `friction_regressor`'s order."""
     return ([f"viscous[{j}]" for j in joint_names] + [f"coulomb[{j}]" for j in joint_names])
+
+
+class JointFriction:
+    """The controller's friction model tau_f^(v) = b v + f_c tanh(v / v_s) (settings
+    `friction.viscous`, `friction.coulomb`, `friction.smoothing`): b, f_c >= 0 per joint
+    [N m s/rad, N m], v_s > 0 [rad/s]. `theta` = (b, f_c), the friction columns' parameters.
+    Raises TorqueControlError: a negative or non-finite coefficient, v_s not > 0."""
+
+    def __init__(self, n: int, viscous=0.0, coulomb=0.0, smoothing: float = SMOOTHING_VELOCITY):
+        self.viscous = np.broadcast_to(np.asarray(viscous, dtype=float), (n,)).copy()
+        self.coulomb = np.broadcast_to(np.asarray(coulomb, dtype=float), (n,)).copy()
+        for name, x in (("viscous", self.viscous), ("coulomb", self.coulomb)):
+            if not np.all(np.isfinite(x)) or np.any(x < 0.0):
+                raise TorqueControlError(f"friction.{name}: must be finite and >= 0, got "
+                                         f"{x.tolist()}")
+        self.smoothing = _smoothing(smoothing)
+        self.active = bool(np.any(self.viscous > 0.0) or np.any(self.coulomb > 0.0))
+
+    @property
+    def theta(self) -> np.ndarray:
+        return np.concatenate([self.viscous, self.coulomb])
+
+    def torque(self, v) -> np.ndarray:
+        return friction_torque(v, self.viscous, self.coulomb, self.smoothing)
+
+    def regressor(self, v) -> np.ndarray:
+        return friction_regressor(v, self.smoothing)
+
+    def __eq__(self, other) -> bool:
+        return (isinstance(other, JointFriction) and self.smoothing == other.smoothing
+                and np.array_equal(self.theta, other.theta))
+
+    __hash__ = None

@@ -130,6 +130,15 @@ CONTROLLER: tuple[Setting, ...] = (
        Bounds(1e-6, 3600.0)),
     _S("torque_rate_limit", "floats", (0.0,),
        "max |d tau/dt| [N m/s] of the command, 1 or n values; 0: off", Bounds(0.0)),
+    _S("friction.viscous", "floats", (0.0,),
+       "the model's viscous friction b [N m s/rad] of tau_f^ = b v + f_c tanh(v / v_s), "
+       "compensated by every law (the adaptive ones start their estimate there), 1 or n "
+       "values", Bounds(0.0, 1e4)),
+    _S("friction.coulomb", "floats", (0.0,),
+       "the model's Coulomb friction f_c [N m], 1 or n values (at most the torque limit)",
+       Bounds(0.0, 1e5)),
+    _S("friction.smoothing", "float", 0.05, "v_s of the smoothed sign tanh(v / v_s) [rad/s]",
+       Bounds(1e-4, 10.0)),
     _S("control_period", "float", 1e-3,
        "period the gains must keep stable [s] (gains that would not are refused)",
        Bounds(1e-6, 1.0)),
@@ -145,7 +154,8 @@ CONTROLLER: tuple[Setting, ...] = (
        "configure and activate at start (false: wait for the lifecycle services)",
        when="start"),
     _S("wait_for_recorder", "bool", False,
-       "answer no state before the recorder is matched on the per-step topics", when="start"),
+       "answer no state before the recorder is matched on the per-step topics and has "
+       "this node's parameters", when="start"),
     _S("robot", "text", "iiwa", "robot name (torque_control.robots: iiwa, panda) or URDF path",
        when=_CONFIGURE),
     _S("robot_description", "text", "", "URDF XML; overrides `robot` when set", when=_CONFIGURE),
@@ -169,12 +179,13 @@ BY_NAME = {s.name: s for s in CONTROLLER}
 OTHER_NODE_PARAMETERS = ("use_sim_time", "start_type_description_service", "executor",
                          "scheduling.fifo_priority", "scheduling.cpus",
                          "uncertainty.payload_mass", "uncertainty.payload_com",
-                         "uncertainty.inertia_scale")
+                         "uncertainty.inertia_scale", "uncertainty.viscous",
+                         "uncertainty.coulomb")
 # The values `Controller` takes from the settings (the rest are the node's)
 CORE = ("controller_type", "torque_qp.enabled", "torque_qp.weighting", "torque_qp.solver",
         "torque_limits", "blend_time", "state_guard.position_margin",
         "state_guard.velocity_factor", "state_guard.max_stamp_jump", "torque_rate_limit",
-        "control_period")
+        "friction.viscous", "friction.coulomb", "friction.smoothing", "control_period")
 
 
 def defaults() -> dict:

@@ -12,6 +12,7 @@ import numpy as np
 
 from . import settings
 from .errors import GainError, TorqueControlError
+from .friction import JointFriction
 from .gain_limits import GainLimits
 from .gains import Gains
 from .laws import gains_class, law_class, law_names
@@ -58,6 +59,7 @@ class ControllerSettings:
     max_stamp_jump: float = DEFAULT_MAX_STAMP_JUMP   # [s]
     torque_rate_limit: np.ndarray | None = None      # [N m/s] (n,), inf: off
     control_period: float = 1e-3                     # [s]
+    friction: JointFriction | None = None            # the model's tau_f^; None: none
 
     def __post_init__(self):
         rate = self.torque_rate_limit
@@ -85,16 +87,21 @@ def controller_settings(values: dict, n: int,
             gain_limits = GainLimits(period, gain_limits.inertia_min)
         for name in law_names():
             gain_limits.check(name, law_class(name), gains[name], n)
+    limits = np.broadcast_to(np.asarray(checked["torque_limits"], float), (n,)).copy()
+    friction = JointFriction(n, checked["friction.viscous"], checked["friction.coulomb"],
+                             checked["friction.smoothing"])
+    if np.any(friction.coulomb > limits):  # a friction no command could overcome: a typo
+        raise TorqueControlError(f"friction.coulomb: must be <= torque_limits "
+                                 f"{limits.tolist()}, got {friction.coulomb.tolist()}")
     margin = checked.get("state_guard.position_margin")
     rate = np.broadcast_to(np.asarray(checked["torque_rate_limit"], float), (n,))
     return ControllerSettings(
         checked["controller_type"], gains, checked["torque_qp.enabled"],
-        checked["torque_qp.weighting"], checked["torque_qp.solver"],
-        np.broadcast_to(np.asarray(checked["torque_limits"], float), (n,)).copy(),
+        checked["torque_qp.weighting"], checked["torque_qp.solver"], limits,
         checked["blend_time"],
         None if margin is None else np.broadcast_to(np.asarray(margin, float), (n,)).copy(),
         checked["state_guard.velocity_factor"], checked["state_guard.max_stamp_jump"],
-        np.where(rate > 0.0, rate, np.inf), period)
+        np.where(rate > 0.0, rate, np.inf), period, friction if friction.active else None)
 
 
 def qp_metric(settings: ControllerSettings) -> str:

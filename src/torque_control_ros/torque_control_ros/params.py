@@ -127,6 +127,8 @@ def declare_uncertainty(node) -> Uncertainty:
         "payload_mass": "stated payload mass range [lo, hi] at the last body [kg]",
         "payload_com": "the payload's centre of mass in the last joint's frame [m] (x, y, z)",
         "inertia_scale": "every link's mass and inertia within [lo, hi] times the nominal",
+        "viscous": "|b - b^| per joint, the error of friction.viscous [N m s/rad], 1 or n values",
+        "coulomb": "|f_c - f_c^| per joint, the error of friction.coulomb [N m], 1 or n values",
     }
     default = Uncertainty()
     values = {}

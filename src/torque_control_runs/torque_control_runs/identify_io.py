@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import yaml
 
-from torque_control import settings, urdf_edit
+from torque_control import urdf_edit
 from torque_control.errors import TorqueControlError
 from torque_control.identification import Fit, Samples, filtered_samples, inertia_matrix
 
@@ -167,7 +167,7 @@ def links_urdf(model, fit: Fit) -> str:
 def params_document(model, fit: Fit, *, recordings, holdout, urdf_path, filter_text,
                     rms: dict) -> dict:
     """The YAML document: `controller: ros__parameters:` with what the controller declares
-    (the payload as `uncertainty.payload_*`, friction as `friction.*` where declared), and
+    (the payload as `uncertainty.payload_*`, friction as `friction.*`), and
     `torque_control_identified:` with every identified value and what it is."""
     controller = {}
     payload = fit.payload_summary()
@@ -177,8 +177,7 @@ def params_document(model, fit: Fit, *, recordings, holdout, urdf_path, filter_t
     if "friction" in fit.modes:
         for name, value in (("friction.viscous", fit.viscous), ("friction.coulomb", fit.coulomb),
                             ("friction.smoothing", fit.smoothing)):
-            if name in settings.BY_NAME:  # (the controller's friction settings, once declared)
-                controller[name] = np.asarray(value).tolist()
+            controller[name] = np.asarray(value).tolist()
     identified = {
         "what": "identified by torque-control identify from recorded motion (docs/identify.md)",
         "robot_joints": list(model.joint_names),

@@ -40,6 +40,10 @@ def controller_parameters(law, robot: str, torque_limits, torque_qp=None) -> dic
         gains = law.gains if name == law.name else make_law(name, law.model).gains
         values.update({f"{name}.{k}": list(v) if isinstance(v, tuple) else v
                        for k, v in gains.as_dict().items()})
+    if law.friction is not None:
+        values.update({"friction.viscous": law.friction.viscous.tolist(),
+                       "friction.coulomb": law.friction.coulomb.tolist(),
+                       "friction.smoothing": law.friction.smoothing})
     if torque_qp is not None:
         values["torque_qp.weighting"] = torque_qp.weighting
         values["torque_qp.solver"] = torque_qp.solver

@@ -24,7 +24,8 @@ from torque_control.gain_limits import GainLimits
 from . import params_file
 
 # What the harness runs: the law, its gains, and the torque QP after it
-USED = ("controller_type", "torque_qp.enabled", "torque_qp.weighting", "torque_qp.solver")
+USED = ("controller_type", "torque_qp.enabled", "torque_qp.weighting", "torque_qp.solver",
+        "friction.viscous", "friction.coulomb", "friction.smoothing")
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,7 @@ class SimSettings:
     torque_qp: str | None  # the weighting, or None (the actuators clip)
     qp_solver: str
     ignored: tuple = ()  # node settings of the file that sim does not use
+    friction: object = None  # the model's JointFriction, or None
 
 
 def add_arguments(parser) -> None:
@@ -80,7 +82,7 @@ def resolve(args, model, torque_limits, node: str = "/controller") -> SimSetting
     gains = {k[len(prefix):]: checked.gains[law].as_dict()[k[len(prefix):]]
              for k in given if k.startswith(prefix)}
     return SimSettings(law, gains, checked.qp_weighting if checked.qp_enabled else None,
-                       checked.qp_solver, tuple(ignored))
+                       checked.qp_solver, tuple(ignored), checked.friction)
 
 
 def _parse(item: str) -> tuple[str, object]:

@@ -110,7 +110,7 @@ def _simulate(config: RunConfig) -> dict:
                            set=[f"{name}={json.dumps(value)}" for name, value in config.gains])
     chosen = sim_settings.resolve(args, scenario.nominal, scenario.torque_limits)
     run = prepare_run(chosen.controller, scenario, config.duration, chosen.torque_qp,
-                      chosen.qp_solver, **chosen.gains)
+                      chosen.qp_solver, friction=chosen.friction, **chosen.gains)
     run.law = law = _Timed(run.law, "compute")
     if run.torque_qp is not None:
         run.torque_qp = qp = _Timed(run.torque_qp, "solve")

@@ -52,14 +52,16 @@ def design_gains(name: str, scenario: Scenario, trajectory, dt: float = 1e-3,
 
 def prepare_run(name: str, scenario: Scenario, duration: float, torque_qp: str | None = None,
                 qp_solver: str = "dual", dt: float = 1e-3, time_scaling: str = "none",
-                torque_margin: float = DEFAULT_TORQUE_MARGIN, motion=None, **changes) -> Run:
+                torque_margin: float = DEFAULT_TORQUE_MARGIN, motion=None, friction=None,
+                **changes) -> Run:
     """Law `name` with its designed gains (and `changes` to them) on the scenario's plant
     along the standard motion over `duration` [s] of its own time (`time_scaling`: "none", or
     "limits": retimed within `torque_margin` x the scenario's torque limits; the run still
     lasts `duration` [s]); `torque_qp`: None or the QP weighting after the law
     (`torque_qp.WEIGHTINGS`; "default": the law's own). Raises TorqueControlError: an
     unknown time scaling, a path `retime` refuses. `motion`: a trajectory instead of the
-    standard motion (e.g. `torque_control.excitation.FourierExcitation`)."""
+    standard motion (e.g. `torque_control.excitation.FourierExcitation`). `friction`: the
+    law's friction model (`torque_control.friction.JointFriction`; None: none)."""
     if time_scaling not in TIME_SCALINGS:
         raise TorqueControlError(f"time scaling: unknown {time_scaling!r}; use one of "
                                  f"{', '.join(TIME_SCALINGS)}")
@@ -72,7 +74,7 @@ def prepare_run(name: str, scenario: Scenario, duration: float, torque_qp: str |
         trajectory = path.to_points(dt)
     trajectory.check_limits(scenario.nominal.limits, joint_names=scenario.nominal.joint_names)
     law = law_class(name)(scenario.nominal, design_gains(name, scenario, trajectory, dt,
-                                                              **changes))
+                                                              **changes), friction)
     qp = None
     if torque_qp is not None:
         from torque_control.torque_qp import TorqueQP, resolve_weighting

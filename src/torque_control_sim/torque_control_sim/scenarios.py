@@ -96,9 +96,12 @@ def _inertia_error(model, seed):
 
 
 def _friction(model, seed):
+    """The controller is told the friction is up to the truth's (its model has none)."""
     m_ref = bounds.reference_inertia(model)
-    return dict(friction=Friction(FRICTION_VISCOUS_RATE * m_ref,
-                                  FRICTION_COULOMB_ACCELERATION * m_ref, FRICTION_SMOOTHING))
+    viscous, coulomb = FRICTION_VISCOUS_RATE * m_ref, FRICTION_COULOMB_ACCELERATION * m_ref
+    return dict(friction=Friction(viscous, coulomb, FRICTION_SMOOTHING),
+                uncertainty=Uncertainty(viscous=tuple(viscous.tolist()),
+                                        coulomb=tuple(coulomb.tolist())))
 
 
 def _disturbance(model, seed):

@@ -41,10 +41,11 @@ def gains_class(name: str):
     return law_class(name).Gains
 
 
-def make_law(name: str, model, gains=None) -> ControlLaw:
-    """The law `name` on `model` with `gains` (default its own); raises TorqueControlError for an
-    unknown name (listing the valid ones), GainError for gains failing `validate(n)`."""
-    return law_class(name)(model, gains)
+def make_law(name: str, model, gains=None, friction=None) -> ControlLaw:
+    """The law `name` on `model` with `gains` (default its own) and `friction` (the model's
+    tau_f^, a `friction.JointFriction`; None: none); raises TorqueControlError for an unknown
+    name (listing the valid ones), GainError for gains failing `validate(n)`."""
+    return law_class(name)(model, gains, friction)
 
 
 _load()

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import bounds
+from ..friction import SMOOTHING_VELOCITY
 from ..gains import Gains, gain_field
 
 MIN_PARAMETER_RANGE = 0.1  # adaptive box: each body's parameters within +-10 % at least
@@ -44,6 +45,12 @@ class AdaptationGains(Gains):
     prediction_normalization: float = gain_field(
         1.0, "nu of the prediction-error term, in units of tr(Y Gamma^-1 Y^T)",
         per_joint=False)
+    friction_rate_viscous: float | tuple = gain_field(
+        0.0, "Gamma_f^-1 entry of each joint's viscous friction b (0: b^ stays at "
+        "friction.viscous)", lower_inclusive=True)
+    friction_rate_coulomb: float | tuple = gain_field(
+        0.0, "Gamma_f^-1 entry of each joint's Coulomb friction f_c (0: f_c^ stays at "
+        "friction.coulomb)", lower_inclusive=True)
 
     @classmethod
     def design_fields(cls, model, context) -> dict:
@@ -60,17 +67,31 @@ class AdaptationGains(Gains):
                  "gamma_inertia": half[:, bounds.INERTIA_DIAG + bounds.INERTIA_OFF].max(axis=1)}
         floor = 1e-9 * max(float(s.max()) for s in scale.values())
         scale = {k: np.maximum(s, floor) for k, s in scale.items()}
-        gamma = cls.adaptation_rate(model, scale, context.samples, fields,
-                                    ADAPTATION_BANDWIDTH * context.bandwidth)
+        w_a = ADAPTATION_BANDWIDTH * context.bandwidth
+        gamma = cls.adaptation_rate(model, scale, context.samples, fields, w_a)
         fields.update(box)
         fields.update({k: tuple(float(x) for x in 1.0 / (gamma * s ** 2))
                        for k, s in scale.items()})
+        # Friction adapts only where an error is stated, each joint's mode at w_a
+        for kind, stated, column in zip(("viscous", "coulomb"), unc.friction_bounds(model.n),
+                                        friction_columns(context.samples[1])):
+            rates = cls.friction_rate(model, context.samples, fields, w_a, column)
+            fields[f"friction_rate_{kind}"] = tuple(float(x) for x in
+                                                    np.where(stated > 0.0, rates, 0.0))
         # Prediction-error term: nu = the mean of tr(Y Gamma^-1 Y^T) along the motion, so
         # the normalization halves the step at typical excitation and bounds it where large.
         K = mean_excitation(model, scale_vector(scale), context.samples)
         fields["prediction_normalization"] = float(gamma * np.trace(K))
         fields["prediction_rate"] = PREDICTION_RATE
         return fields
+
+    @classmethod
+    def friction_rate(cls, model, samples, pd_fields: dict, w_a: float,
+                      column: np.ndarray) -> np.ndarray:
+        """Gamma_f^-1 per joint: M_jj r_dot = -y_j theta~_j, theta~_dot = Gamma_f^-1 y_j r_j has
+        its mode at w_a for Gamma_f^-1 = w_a^2 m_ref / E[y^2] (`column`: y along the motion,
+        (K, n); docs/math.md section 17)."""
+        return per_mean_square(w_a ** 2 * bounds.reference_inertia(model), column)
 
     @classmethod
     def adaptation_rate(cls, model, scale: dict, samples, pd_fields: dict, w_a: float) -> float:
@@ -100,3 +121,15 @@ def scale_vector(scale: dict) -> np.ndarray:
     """S (10 per body,) from the per-body half widths {"gamma_mass": .., ...}."""
     return per_parameter(scale["gamma_mass"], scale["gamma_first_moment"],
                          scale["gamma_inertia"])
+
+
+def friction_columns(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The friction regressor's columns along the motion: v and tanh(v / v_s), (K, n) each."""
+    return v, np.tanh(v / SMOOTHING_VELOCITY)
+
+
+def per_mean_square(numerator: np.ndarray, column: np.ndarray) -> np.ndarray:
+    """numerator / E[y^2] per joint; 0 where the joint does not move."""
+    mean_square = np.mean(column ** 2, axis=0)
+    return np.where(mean_square > 0.0, numerator / np.where(mean_square > 0.0, mean_square, 1.0),
+                    0.0)

@@ -8,6 +8,7 @@ from .. import bounds, inertia_param
 from . import _consistency
 from ._adaptation_gains import AdaptationGains, per_parameter
 from ._consistency import direction
+from ._friction_estimate import FrictionEstimate
 from ._prediction_error import PredictionError
 from .base import copied_attributes, put_attributes
 
@@ -262,16 +263,34 @@ def make_consistent(bodies: np.ndarray, floor, lift=None) -> int:
 
 
 class WithParameterEstimate:
-    """`pi_hat` of an adaptive law (read, or seeded) and `observe_applied`."""
+    """`pi_hat` of an adaptive law (read, or seeded), its friction estimate and
+    `observe_applied`."""
 
     estimate: ParameterEstimate
     prediction: PredictionError
+    friction_estimate: FrictionEstimate
+
+    def set_friction(self, friction) -> None:
+        """The model's new tau_f^: the friction estimate starts again from it."""
+        self.friction = friction
+        self.friction_estimate.set_friction(friction)
+
+    def _with_friction(self, tau, q, v, s, dt) -> np.ndarray:
+        """tau + Y_f(v) theta_f^ (s: the error signal of the friction update), remembered for the
+        prediction error."""
+        friction = None
+        if self.friction_estimate.active:
+            friction = self.friction_estimate.torque(v, s, dt)
+            tau = tau + friction
+        self.prediction.remember(q, v, tau, friction)
+        return tau
 
     def observe_applied(self, tau: np.ndarray) -> None:
-        """tau_p of the prediction error; freezes the step's tracking gradient where the model did
-        not hold (docs/math.md section 6)."""
+        """tau_p of the prediction error; freezes the step's tracking gradients where the model
+        did not hold (docs/math.md section 6)."""
         if not self.prediction.applied(tau):
             self.estimate.drop_tracking()
+            self.friction_estimate.stop_rate()
 
     def describe(self) -> dict:
         """The estimate's counters, for diagnostics."""

@@ -19,8 +19,10 @@ class PredictionError:
 
         eps_p = Y_p pi^ - tau_p,  Y_p = Y(q_-, v_-, (v - v_-)/dt),
 
-    (q_-, v_-) the previous state, tau_p the torque applied there (`applied`). Off on a step from
-    or to a state with a joint within STOP_MARGIN of a position limit (docs/math.md section 6)."""
+    (q_-, v_-) the previous state, tau_p the torque applied there (`applied`) less the law's
+    friction torque Y_f theta_f^ there (the rigid-body regressor has no friction). Off on a step
+    from or to a state with a joint within STOP_MARGIN of a position limit (docs/math.md
+    section 6)."""
 
     def __init__(self, model):
         self.model = model
@@ -52,19 +54,23 @@ class PredictionError:
         self._at_stop = self.at_stop(q)
         if self._prev is None or not dt > 0.0 or gains.prediction_rate == 0.0:
             return None
-        q_p, v_p, tau_p, stop_p = self._prev
+        q_p, v_p, tau_p, stop_p, friction_p = self._prev
         if stop_p or self._at_stop:
             return None
         Y = self.model.regressor(q_p, v_p, (v - v_p) / dt)
         eps = Y @ estimate.pi_hat - tau_p
+        if friction_p is not None:
+            eps += friction_p
         self.norm = math.sqrt(float(eps @ eps))  # (np.linalg.norm: 5x the time here)
         Ys = Y * estimate.gamma_inv_sqrt  # tr(Y Gamma^-1 Y^T) = ||Y Gamma^-1/2||_F^2
         norm = gains.prediction_normalization + float(np.vdot(Ys, Ys))
         return (-gains.prediction_rate / norm) * (estimate.gamma_inv * (Y.T @ eps))
 
-    def remember(self, q, v, tau) -> None:
-        """The state of this step's `rate` call and its command."""
-        self._prev = (q.copy(), v.copy(), np.array(tau, dtype=float), self._at_stop)
+    def remember(self, q, v, tau, friction=None) -> None:
+        """The state of this step's `rate` call, its command and the command's friction torque
+        (None: none)."""
+        self._prev = (q.copy(), v.copy(), np.array(tau, dtype=float), self._at_stop,
+                      None if friction is None else np.array(friction, dtype=float))
 
     def applied(self, tau) -> bool:
         """Replace the command by the applied torque; returns whether the model held (the command

@@ -8,12 +8,15 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .. import bounds
 from ..errors import ModelError
 from ..gains import AccelerationPDGains, gain_field
 from ..lyapunov import lyapunov_matrix
 from . import register
-from ._adaptation_gains import AdaptationGains, mean_excitation, scale_vector
+from ._adaptation_gains import (AdaptationGains, per_mean_square, mean_excitation,
+                                scale_vector)
 from ._adaptive import ParameterEstimate, WithParameterEstimate
+from ._friction_estimate import FrictionEstimate
 from ._prediction_error import PredictionError
 from .base import ControlLaw
 
@@ -29,6 +32,17 @@ class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
                                       lower=1.0, per_joint=False)
 
     @classmethod
+    def friction_rate(cls, model, samples, pd_fields: dict, w_a: float,
+                      column: np.ndarray) -> np.ndarray:
+        """Gamma_f^-1 per joint: ed_dot = m_j^-1 y_j theta~_j, theta~_dot = Gamma_f^-1 y_j m_j^-1
+        P22_jj ed_j has its mode at w_a for Gamma_f^-1 = w_a^2 m_ref^2 / (P22_jj E[y^2])
+        (docs/math.md section 17)."""
+        kp = np.broadcast_to(np.asarray(pd_fields["kp"], float), (model.n,))
+        kv = np.broadcast_to(np.asarray(pd_fields["kv"], float), (model.n,))
+        p22 = np.diag(lyapunov_matrix(kp, kv)[model.n:, model.n:])
+        return per_mean_square(w_a ** 2 * bounds.reference_inertia(model) ** 2 / p22, column)
+
+    @classmethod
     def adaptation_rate(cls, model, scale: dict, samples, pd_fields: dict, w_a: float) -> float:
         """gamma of Gamma^-1 = gamma S^2: the tracking term's fastest mode at w_a [rad/s]
         (docs/math.md section 3)."""
@@ -42,11 +56,12 @@ class AdaptiveInverseDynamicsGains(AdaptationGains, AccelerationPDGains):
 
 @register
 class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
-    """tau = M^(q) y + C^(q, v) v + g^(q), y = a_d + Kv ed + Kp e, hats from pi^;
-    composite update (docs/math.md sections 3, 6, 9):
+    """tau = M^(q) y + C^(q, v) v + g^(q) + Y_f(v) theta_f^, y = a_d + Kv ed + Kp e, hats from
+    pi^; composite update (docs/math.md sections 3, 6, 9, 17):
 
         pi^_dot = Gamma^-1 Phi^T B^T P zeta
                   - beta Gamma^-1 Y_p^T eps_p / (nu + tr(Y_p Gamma^-1 Y_p^T)),
+        theta_f^_dot = Gamma_f^-1 Y_f(v)^T M^^-1 B^T P zeta   (theta_f^ >= 0),
 
     Phi = M^^-1 Y(q, v, a), a the low-passed (accel_cutoff) differentiated v, eps_p = Y_p pi^ -
     tau_p (`PredictionError`); pi^ in the box, every body consistent; the nominal M where M^ is
@@ -57,9 +72,9 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
     Gains = AdaptiveInverseDynamicsGains
     default_qp_weighting = "mass_inverse"  # measured best of the QPs (docs/math.md 7)
     STATE = ("reference_pi", "_zeta", "_a", "_v_prev", "_fallback", "_w_norm", "_Minv_w")
-    STATE_PARTS = ("estimate", "prediction")
+    STATE_PARTS = ("estimate", "prediction", "friction_estimate")
 
-    def __init__(self, model, gains=None):
+    def __init__(self, model, gains=None, friction=None):
         massless = [name for name, m in zip(model.joint_names, model.pi[0::10]) if not m > 0.0]
         if massless:  # no consistent estimate (m > 0) starts there, and M^(pi^) needs m > 0
             raise ModelError(
@@ -71,7 +86,8 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
         self.estimate = ParameterEstimate(model.pi)
         self.reference_pi = model.pi.copy()
         self.prediction = PredictionError(model)
-        super().__init__(model, gains)
+        self.friction_estimate = FrictionEstimate(model.n)
+        super().__init__(model, gains, friction)
 
     def _configure(self) -> None:
         self.kp = self.gains.vector("kp", self.n)
@@ -79,6 +95,8 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
         self.P = lyapunov_matrix(self.kp, self.kv)
         self._BtP = self.P[self.n:]
         self.estimate.configure(self.gains, self.n)
+        self.friction_estimate.configure(self.gains.friction_rate_viscous,
+                                         self.gains.friction_rate_coulomb)
 
     def set_state(self, state) -> None:
         super().set_state(state)
@@ -86,6 +104,7 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
 
     def reset(self) -> None:
         self.estimate.reset()
+        self.friction_estimate.reset()
         self._zeta = np.zeros(2 * self.n)
         self._a = np.zeros(self.n)
         self._v_prev = None
@@ -132,8 +151,7 @@ class AdaptiveInverseDynamics(WithParameterEstimate, ControlLaw):
             tau = self.model.mass_matrix(q) @ y + est.inverse_dynamics(q, v, np.zeros(self.n))
         else:  # M^ y + C^ v + g^: one RNEA on the estimate's model
             tau = est.inverse_dynamics(q, v, y)
-        self.prediction.remember(q, v, tau)
-        return tau
+        return self._with_friction(tau, q, v, self._Minv_w, dt)
 
     def lyapunov(self) -> float:
         return float(self._zeta @ self.P @ self._zeta) + self.estimate.lyapunov_term(

@@ -14,7 +14,9 @@ from ..model import RobotModel
 
 class ControlLaw:
     """tau = law(t, q, v, q_d, v_d, a_d); subclasses set `name`, `Gains`, `default_qp_weighting`,
-    implement `compute`, `lyapunov`, and list in `STATE` / `STATE_PARTS` what `compute` changes."""
+    implement `compute`, `lyapunov`, and list in `STATE` / `STATE_PARTS` what `compute` changes.
+    `friction` (a `friction.JointFriction`, None: none) is the model's tau_f^(v): every law
+    adds it to its torque (`_friction_torque`; the adaptive ones their estimate of it)."""
 
     name: ClassVar[str]
     Gains: ClassVar[type[Gains]]
@@ -22,9 +24,10 @@ class ControlLaw:
     STATE: ClassVar[tuple[str, ...]] = ()
     STATE_PARTS: ClassVar[tuple[str, ...]] = ()
 
-    def __init__(self, model: RobotModel, gains: Gains | None = None):
+    def __init__(self, model: RobotModel, gains: Gains | None = None, friction=None):
         self.model = model
         self.n = model.n
+        self.set_friction(friction)
         if gains is None:  # designed from this model (exact, no stated uncertainty)
             gains = self.Gains.design(model, DesignContext(model))
         self.gains = self._checked(gains)
@@ -46,6 +49,14 @@ class ControlLaw:
 
     def reset(self) -> None:
         """Forget the internal state (estimates, filters)."""
+
+    def set_friction(self, friction) -> None:
+        """Take the model's new tau_f^ (a JointFriction or None) from the next `compute`."""
+        self.friction = friction
+
+    def _friction_torque(self, tau: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """tau + tau_f^(v) [N m] (tau itself without a friction model)."""
+        return tau if self.friction is None else tau + self.friction.torque(v)
 
     def get_state(self) -> "LawState":
         """A copy of the law's state: a later `compute` does not change it."""

@@ -19,7 +19,8 @@ class ComputedTorqueGains(AccelerationPDGains):
 
 @register
 class ComputedTorque(ControlLaw):
-    """tau = M^(q) y + C^(q, v) v + g^(q), y = a_d + Kv ed + Kp e (docs/math.md section 1);
+    """tau = M^(q) y + C^(q, v) v + g^(q) + tau_f^(v), y = a_d + Kv ed + Kp e (docs/math.md
+    section 1);
     V = zeta^T P zeta, A^T P + P A = -I."""
 
     name = "computed_torque"
@@ -40,7 +41,8 @@ class ComputedTorque(ControlLaw):
         e, ed = q_d - q, v_d - v
         self._zeta[:self.n], self._zeta[self.n:] = e, ed
         self._q[:] = q
-        return self.model.inverse_dynamics(q, v, a_d + self.kv * ed + self.kp * e)
+        return self._friction_torque(
+            self.model.inverse_dynamics(q, v, a_d + self.kv * ed + self.kp * e), v)
 
     def lyapunov(self) -> float:
         return float(self._zeta @ self.P @ self._zeta)

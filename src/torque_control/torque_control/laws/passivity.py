@@ -19,8 +19,8 @@ class PassivityGains(TorquePDGains):
 
 @register
 class Passivity(ControlLaw):
-    """tau = M(q) a_r + C(q, v) v_r + g(q) + Kv r (docs/math.md section 4); V = 1/2 r^T M r +
-    e^T Kp e."""
+    """tau = M(q) a_r + C(q, v) v_r + g(q) + tau_f^(v) + Kv r (docs/math.md section 4);
+    V = 1/2 r^T M r + e^T Kp e."""
 
     name = "passivity"
     default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)
@@ -35,8 +35,9 @@ class Passivity(ControlLaw):
         v_r, a_r = self.slotine_li.update(q, v, q_d, v_d, a_d)
         m = self.model
         # RNEA with zero velocity is M a_r + g: no explicit M needed.
-        return (m.inverse_dynamics(q, np.zeros(self.n), a_r) + m.coriolis_matrix(q, v) @ v_r
-                + self.slotine_li.feedback())
+        return self._friction_torque(m.inverse_dynamics(q, np.zeros(self.n), a_r)
+                                     + m.coriolis_matrix(q, v) @ v_r
+                                     + self.slotine_li.feedback(), v)
 
     def lyapunov(self) -> float:
         return self.slotine_li.lyapunov(self.model)

@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from .. import bounds
+from ..friction import JointFriction
 from ..gains import TorquePDGains, gain_field
 from ..lyapunov import boundary_layer, implicit_sign
 from . import register
@@ -45,6 +46,9 @@ class PassivityRobustGains(TorquePDGains):
     eps_floor: ClassVar[float] = 1e-6  # the designed eps when rho = 0 (no robust term)
     period: float = gain_field(1e-3, "loop period dt of the implicit step [s]",
                                per_joint=False, upper=1.0)
+    friction_rho: float = gain_field(0.0, "rho_f >= ||theta_f - theta_f^||, bound on the "
+                                     "friction coefficients' error (0: no friction term)",
+                                     lower_inclusive=True, per_joint=False)
 
     @classmethod
     def from_uncertainty(cls, model, parameter_range: float = 0.1,
@@ -59,11 +63,12 @@ class PassivityRobustGains(TorquePDGains):
         """rho from the stated uncertainty's box; eps (boundary layer) a fifth of the per-step
         stability limit (docs/math.md section 5)."""
         unc = context.uncertainty
+        friction_rho = float(np.linalg.norm(np.concatenate(unc.friction_bounds(model.n))))
         g = cls.from_uncertainty(model, unc.relative_range, max(unc.payload_mass),
                                  float(np.linalg.norm(unc.payload_com)), period=context.dt,
-                                 **cls.design_fields(model, context))
-        return g.replace(eps=max(g.eps_floor, LAYER_MARGIN * g.rho * context.dt
-                                 * max_regressor_gain(model, context)))
+                                 friction_rho=friction_rho, **cls.design_fields(model, context))
+        return g.replace(eps=max(g.eps_floor, LAYER_MARGIN * math.hypot(g.rho, friction_rho)
+                                 * context.dt * max_regressor_gain(model, context)))
 
 
 def max_regressor_gain(model, context, samples: int = 300) -> float:
@@ -83,7 +88,9 @@ def max_regressor_gain(model, context, samples: int = 300) -> float:
 class PassivityRobust(ControlLaw):
     """tau = Y(q, v, v_r, a_r) pi^ + Kp e + Kv ed, pi^ = pi_0 + dpi (docs/math.md section 5):
     rho >= ||pi - pi_0||, w = Y^T r; dpi discretizes rho w/||w|| (`boundary_layer`: sat(w), or
-    `implicit`: argmin_{||x|| <= rho} 1/2 x^T G x - w^T x, G = dt Y^T M^-1 Y).
+    `implicit`: argmin_{||x|| <= rho} 1/2 x^T G x - w^T x, G = dt Y^T M^-1 Y). With
+    friction_rho > 0, Y gets the friction columns Y_f(v), pi the friction coefficients
+    theta_f^ (plus tau_f^ without them) and rho becomes sqrt(rho^2 + friction_rho^2).
     V = 1/2 r^T M r + e^T Kp e (M nominal); the error is UUB."""
 
     name = "passivity_robust"
@@ -96,6 +103,8 @@ class PassivityRobust(ControlLaw):
         self.slotine_li = SlotineLi(self.gains.vector("kp", self.n),
                                     self.gains.vector("kv", self.n))
         self._implicit = self.gains.robust_term == "implicit"
+        self._rho = math.hypot(self.gains.rho, self.gains.friction_rho)
+        self._no_friction = JointFriction(self.n)
 
     def reset(self) -> None:
         self._dpi = np.zeros_like(self.model.pi)
@@ -104,6 +113,16 @@ class PassivityRobust(ControlLaw):
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
         v_r, a_r = self.slotine_li.update(q, v, q_d, v_d, a_d)
         Y = self.model.slotine_li_regressor(q, v, v_r, a_r)
+        if self.gains.friction_rho > 0.0:  # the friction columns join the robust term
+            return self._with_friction(q, v, Y)
+        return self._friction_torque(self._robust(q, Y, self.model.pi), v)
+
+    def _with_friction(self, q, v, Y) -> np.ndarray:
+        friction = self._no_friction if self.friction is None else self.friction
+        Y = np.hstack([Y, friction.regressor(v)])
+        return self._robust(q, Y, np.concatenate([self.model.pi, friction.theta]))
+
+    def _robust(self, q, Y, pi_0) -> np.ndarray:
         r = self.slotine_li.r
         w = Y.T @ r
         self._w_norm = math.sqrt(float(w @ w))
@@ -111,9 +130,9 @@ class PassivityRobust(ControlLaw):
             A = Y @ Y.T
             z, self._inside = self._implicit_term(q, A, r)
             self._dpi = Y.T @ z
-            return Y @ self.model.pi + A @ z + self.slotine_li.feedback()
-        self._dpi, self._inside = boundary_layer(w, self.gains.rho, self.gains.eps)
-        return Y @ (self.model.pi + self._dpi) + self.slotine_li.feedback()
+            return Y @ pi_0 + A @ z + self.slotine_li.feedback()
+        self._dpi, self._inside = boundary_layer(w, self._rho, self.gains.eps)
+        return Y @ (pi_0 + self._dpi) + self.slotine_li.feedback()
 
     def _implicit_term(self, q, A, r):
         """(z, on the surface), dpi = Y^T z, solved in the range of Y^T (docs/math.md section 5)."""
@@ -128,7 +147,7 @@ class PassivityRobust(ControlLaw):
             s2, X = s2[keep], X[:, keep]
         scaled = X * (math.sqrt(dt) / np.sqrt(s2))  # z = scaled @ x
         c = scaled.T @ (A @ r_pred)
-        x, inside = implicit_sign(c, s2, None, self.gains.rho)  # V = I in these coordinates
+        x, inside = implicit_sign(c, s2, None, self._rho)  # V = I in these coordinates
         return scaled @ x, inside
 
     def lyapunov(self) -> float:

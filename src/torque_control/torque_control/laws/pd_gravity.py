@@ -18,7 +18,8 @@ class PDGravityGains(TorquePDGains):
 
 @register
 class PDGravity(ControlLaw):
-    """tau = Kp e + Kv ed + g^(q) (docs/math.md section 8); V = 1/2 v^T M v + 1/2 e^T Kp e."""
+    """tau = Kp e + Kv ed + g^(q) + tau_f^(v) (docs/math.md section 8); V = 1/2 v^T M v +
+    1/2 e^T Kp e."""
 
     name = "pd_gravity"
     default_qp_weighting = "identity"  # clipping: the QPs measured worse (docs/math.md 7)
@@ -34,7 +35,8 @@ class PDGravity(ControlLaw):
 
     def compute(self, t, q, v, q_d, v_d, a_d) -> np.ndarray:
         self._q[:], self._v[:], self._e[:] = q, v, q_d - q
-        return self.kp * self._e + self.kv * (v_d - v) + self.model.gravity(q)
+        return self._friction_torque(self.kp * self._e + self.kv * (v_d - v)
+                                     + self.model.gravity(q), v)
 
     def lyapunov(self) -> float:
         M = self.model.mass_matrix(self._q)

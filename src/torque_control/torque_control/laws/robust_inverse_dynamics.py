@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,30 +53,42 @@ class RobustInverseDynamicsGains(AccelerationPDGains):
     @classmethod
     def from_uncertainty(cls, model, qdd_max: float, payload_mass=(0.0, 0.0),
                          payload_com=(0.0, 0.0, 0.0), inertia_scale=(1.0, 1.0),
-                         velocity_limit=None, samples: int = 500, seed: int = 0, **others):
+                         velocity_limit=None, samples: int = 500, seed: int = 0,
+                         friction_error: float = 0.0, **others):
         """rho, alpha, M^ from `bounds.inverse_dynamics_bounds`; qdd_max = Q_M [rad/s^2],
-        velocity_limit the |v| sampled [rad/s]. Raises GainError if no M^ gives alpha < 1."""
+        velocity_limit the |v| sampled [rad/s]; friction_error >= ||tau_f~|| [N m] adds to
+        Phi. Raises GainError if no M^ gives alpha < 1."""
         truths = bounds.uncertainty_models(model, payload_mass, payload_com, inertia_scale)
         b = bounds.inverse_dynamics_bounds(model, truths, samples, seed, velocity_limit)
+        b = dataclasses.replace(b, Phi=b.Phi + friction_error)
         return cls(rho=b.rho(qdd_max), alpha=b.alpha, mass_model=b.mass_model,
                    mass_scale=b.mass_scale, **others)
 
     @classmethod
     def design(cls, model, context) -> "RobustInverseDynamicsGains":
-        """`from_uncertainty` with Q_M = max_t ||a_d||; eps >= (1 + alpha) rho ||P22|| dt."""
+        """`from_uncertainty` with Q_M = max_t ||a_d||, the friction error at the sampled |v|;
+        eps >= (1 + alpha) rho ||P22|| dt."""
         unc, (_, _, a_d), n = context.uncertainty, context.samples, model.n
         g = cls.from_uncertainty(model, float(np.max(np.linalg.norm(a_d, axis=1))),
                                  unc.payload_mass, unc.payload_com, unc.inertia_scale,
                                  velocity_limit=context.velocity_range, period=context.dt,
+                                 friction_error=friction_error(unc, context),
                                  **cls.design_fields(model, context))
         p22 = np.linalg.norm(robust_lyapunov_matrix(g.vector("kp", n), g.vector("kv", n))[n:, n:],
                              2)
         return g.replace(eps=max(g.eps, (1.0 + g.alpha) * g.rho * p22 * context.dt))
 
 
+def friction_error(uncertainty, context) -> float:
+    """sup ||tau_f - tau_f^|| <= ||db |v|_max + dfc|| [N m] over the sampled velocity range."""
+    viscous, coulomb = uncertainty.friction_bounds(context.model.n)
+    return float(np.linalg.norm(viscous * context.velocity_range + coulomb))
+
+
 @register
 class RobustInverseDynamics(ControlLaw):
-    """tau = M^ y + C^ v + g^, y = a_d + Kv ed + Kp e + dy (docs/math.md section 2): M^ = M^(q)
+    """tau = M^ y + C^ v + g^ + tau_f^(v), y = a_d + Kv ed + Kp e + dy (docs/math.md section 2):
+    M^ = M^(q)
     (nominal) or c I (scaled_identity); rho = rho_0 + alpha/(1 - alpha) ||Kv ed + Kp e||;
     w = B^T P zeta; dy discretizes rho w/||w|| (`boundary_layer`: sat(w), or `implicit`:
     backward Euler). V = zeta^T P zeta."""
@@ -124,8 +137,10 @@ class RobustInverseDynamics(ControlLaw):
             self._dy, self._inside = boundary_layer(w, self._rho, self.gains.eps)
         y = a_d + feedback + self._dy
         if self._scaled:
-            return self.gains.mass_scale * y + self.model.inverse_dynamics(q, v, 0.0 * v)
-        return self.model.inverse_dynamics(q, v, y)
+            tau = self.gains.mass_scale * y + self.model.inverse_dynamics(q, v, 0.0 * v)
+        else:
+            tau = self.model.inverse_dynamics(q, v, y)
+        return self._friction_torque(tau, v)
 
     def _scaled_implicit(self, q, ed, y_0, w):
         """The implicit step for M^ = c I, predicted with the nominal M (docs/math.md 2)."""

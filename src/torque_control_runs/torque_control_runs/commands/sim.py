@@ -104,7 +104,8 @@ def run(args) -> int:
         motion = load(args.excitation, scenario.nominal)
     sim_run = prepare_run(chosen.controller, scenario, args.duration, chosen.torque_qp,
                           chosen.qp_solver, time_scaling=args.time_scaling,
-                          torque_margin=margin, motion=motion, **chosen.gains)
+                          torque_margin=margin, motion=motion, friction=chosen.friction,
+                          **chosen.gains)
     try:
         result = sim_run.simulate()
     finally:
