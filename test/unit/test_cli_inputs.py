@@ -133,6 +133,11 @@ CASES = {
     "sim unknown scenario": ([*SIM, "--scenario", "payloda"],
                              "unknown scenario 'payloda' (did you mean 'payload'?); valid "
                              "names: nominal, payload"),
+    "sim unknown part of a combined scenario": (
+        [*SIM, "--scenario", "payload+frictoin"],
+        "unknown scenario 'frictoin' (did you mean 'friction'?); valid names: nominal"),
+    "sim a combined scenario twice the same": ([*SIM, "--scenario", "payload+payload"],
+                                               "combine distinct scenarios other than nominal"),
     "sim unknown robot": ([*SIM, "--robot", "iwa"],
                           "URDF file not found: iwa (or a robot name: iiwa, panda)"),
     "sim robot is a directory": ([*SIM, "--robot", "{a_directory}"], "URDF file not found"),

@@ -33,7 +33,7 @@ from torque_control.errors import TorqueControlError
 from torque_control.laws import law_names
 from torque_control.robots import ROBOTS
 from torque_control.torque_qp import WEIGHTINGS
-from torque_control_sim.scenarios import scenario_names
+from torque_control_sim.scenarios import scenario_names, scenario_parts
 
 from .cli_args import MAX_SEED, MAX_SIM_DURATION, MIN_SIM_DURATION
 from .params_file import did_you_mean
@@ -91,8 +91,7 @@ def runs(spec: dict) -> list[RunConfig]:
                                  f"{', '.join(KEYS)}")
     arms = [_arm(a) for a in _list(spec, "arms", ["iiwa"])]
     laws = [_choice("laws", x, law_names()) for x in _list(spec, "laws")]
-    scenarios = [_choice("scenarios", x, scenario_names())
-                 for x in _list(spec, "scenarios", ["nominal"])]
+    scenarios = [_scenario(x) for x in _list(spec, "scenarios", ["nominal"])]
     seeds = [check_seed(x) for x in _list(spec, "seeds", [0])]
     durations = [_duration(x) for x in _list(spec, "durations", [2.0])]
     qps = [_choice("torque_qp", NO_QP if x is None else x, (NO_QP, *WEIGHTINGS))
@@ -237,6 +236,17 @@ def _choice(key: str, value, valid) -> str:
         raise TorqueControlError(f"spec: {key}: unknown {value!r}"
                                  f"{did_you_mean(str(value), valid)}; valid names: "
                                  f"{', '.join(valid)}")
+    return value
+
+
+def _scenario(value) -> str:
+    """A scenario or a combination (payload+friction)."""
+    for part in value.split("+") if isinstance(value, str) else [value]:
+        _choice("scenarios", part, scenario_names())
+    try:
+        scenario_parts(value)
+    except TorqueControlError as exc:
+        raise TorqueControlError(f"spec: scenarios: {exc}") from None
     return value
 
 

@@ -61,8 +61,9 @@ def _nominal(model, seed):
     return {}
 
 
-def _payload(model, seed, mass=None):
-    mass = payload_mass(model) if mass is None else mass
+def _payload(model, seed, mass=None, nominal=None):
+    """The payload on `model` (the truth so far), sized on `nominal` (default `model`)."""
+    mass = payload_mass(nominal or model) if mass is None else mass
     return dict(truth=model.with_payload(mass, PAYLOAD_COM),
                 uncertainty=Uncertainty(payload_mass=(0.0, mass), payload_com=PAYLOAD_COM))
 
@@ -141,21 +142,48 @@ def required_torque_peaks(model: RobotModel, duration: float = 10.0, dt: float =
             np.max([np.abs(model.gravity(x[0])) for x in samples], axis=0))
 
 
+# A combined scenario's parts are built in this order: a payload goes on the scaled links.
+_COMBINED_ORDER = ("inertia_error", "payload", "friction", "disturbance", "saturation")
+
+
+def scenario_parts(name: str) -> list[str]:
+    """The scenarios `name` combines ("payload+friction"; a single name is itself). Raises
+    TorqueControlError for an unknown part (with the valid names), a repeated one, or
+    `nominal` in a combination."""
+    parts = name.split("+") if isinstance(name, str) else [name]
+    for part in parts:
+        if part not in SCENARIOS:
+            raise TorqueControlError(f"unknown scenario {part!r}; valid names: "
+                                     f"{', '.join(SCENARIOS)} (combined with +, e.g. "
+                                     "payload+friction)")
+    if len(parts) > 1 and ("nominal" in parts or len(set(parts)) != len(parts)):
+        raise TorqueControlError(f"scenario {name!r}: combine distinct scenarios other than "
+                                 "nominal, e.g. payload+friction")
+    return parts
+
+
 def build_scenario(name: str, robot: str | RobotModel = "iiwa", seed: int = 0,
                    payload: float | None = None) -> Scenario:
     """The scenario `name` on a robot (name, URDF path or model); `seed` draws the random parts,
-    `payload` [kg] replaces `payload_mass(robot)`. Raises TorqueControlError for an unknown
-    name, a payload for another scenario or not > 0 kg."""
-    spec = SCENARIOS.get(name)
-    if spec is None:
-        raise TorqueControlError(f"unknown scenario {name!r}; valid names: "
-                                 f"{', '.join(SCENARIOS)}")
-    if payload is not None and name != "payload":
+    `payload` [kg] replaces `payload_mass(robot)`. `name` may combine scenarios with + (each
+    part's truth, friction, disturbance, limits and stated uncertainty together). Raises
+    TorqueControlError for an unknown name, a payload for another scenario or not > 0 kg."""
+    parts = scenario_parts(name)
+    if payload is not None and "payload" not in parts:
         raise TorqueControlError(f"a payload mass applies to the payload scenario only, not "
                                  f"to {name!r}")
     nominal = robot if isinstance(robot, RobotModel) else RobotModel.from_urdf(robot)
     fields = dict(truth=nominal, torque_limits=nominal.limits.effort.copy(), friction=None,
                   disturbance=None, uncertainty=Uncertainty())
-    fields.update(spec.build(nominal, seed) if payload is None else
-                  _payload(nominal, seed, payload))
-    return Scenario(name, spec.description, nominal, **fields)
+    told = {}
+    for part in sorted(parts, key=lambda p: (_COMBINED_ORDER + ("nominal",)).index(p)):
+        built = (_payload(fields["truth"], seed, payload, nominal) if part == "payload" else
+                 SCENARIOS[part].build(nominal, seed))  # (inertia_error comes first)
+        unc = built.pop("uncertainty", None)
+        if unc is not None:  # what each part tells the controller
+            told.update({k: getattr(unc, k) for k in unc.__dataclass_fields__
+                         if getattr(unc, k) != getattr(Uncertainty(), k)})
+        fields.update(built)
+    fields["uncertainty"] = Uncertainty(**told)
+    description = " + ".join(SCENARIOS[p].description for p in parts)
+    return Scenario(name, description, nominal, **fields)

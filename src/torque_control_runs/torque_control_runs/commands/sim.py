@@ -16,7 +16,7 @@ from torque_control.model import RobotModel
 from torque_control.time_scaling import DEFAULT_TORQUE_MARGIN, TIME_SCALINGS
 from torque_control.trajectories import motion_scale
 from torque_control_sim.experiment import prepare_run
-from torque_control_sim.scenarios import build_scenario, scenario_names
+from torque_control_sim.scenarios import build_scenario, scenario_names, scenario_parts
 
 from torque_control_runs import sim_settings
 from torque_control_runs.cli_args import (MAX_SEED, MAX_SIM_DURATION, MIN_SIM_DURATION, choice,
@@ -34,9 +34,9 @@ def add_arguments(parser) -> None:
                         type=choice("controller", LAWS),
                         help=f"control law: {', '.join(LAWS)}")
     parser.add_argument("--scenario", default="nominal", metavar="NAME",
-                        type=choice("scenario", scenario_names()),
-                        help=f"plant truth vs model: {', '.join(scenario_names())} "
-                             "(default: %(default)s)")
+                        type=_scenario,
+                        help=f"plant truth vs model: {', '.join(scenario_names())}, or several "
+                             "combined with + (e.g. payload+friction; default: %(default)s)")
     parser.add_argument("--payload-mass", metavar="KG",
                         type=number(0.0, 1000.0, lower_inclusive=False, unit="kg"),
                         help="--scenario payload: this mass instead of the one sized to the "
@@ -80,6 +80,17 @@ def add_arguments(parser) -> None:
     parser.add_argument("--record", metavar="RUN.mcap",
                         help="also write the run as the ROS nodes' recording (MCAP), for "
                              "`torque-control replay` and `report`")
+
+
+def _scenario(text: str) -> str:
+    """argparse type: a scenario or a combination (`scenarios.scenario_parts`)."""
+    for part in text.split("+"):  # an unknown one with the closest name
+        choice("scenario", scenario_names())(part)
+    try:
+        scenario_parts(text)
+    except TorqueControlError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def run(args) -> int:
