@@ -3,24 +3,31 @@
 # docs/identify.md): a 30 s excitation recorded on `payload` and on `friction`, identified,
 # held out against a second excitation (another seed). Output in reports/identify/.
 # Usage: scripts/identify_figures.sh [ROBOT] (default iiwa); ~4 min on the iiwa.
+# NOISE="Q_STD V_STD" records with that measurement noise (reports/identify/ROBOT-noise).
 set -eo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh >/dev/null
 robot="${1:-iiwa}"
-out="reports/identify/$robot"
+out="reports/identify/$robot${NOISE:+-noise}"
+noise=()
+if [ -n "${NOISE:-}" ]; then read -r -a noise <<< "--measurement-noise $NOISE"; fi
 mkdir -p "$out"
 torque-control excitation --robot "$robot" --duration 30 --period 10 --seed 0 --out "$out/excitation.yaml"
 torque-control excitation --robot "$robot" --duration 30 --period 10 --seed 1 --out "$out/holdout.yaml"
-for scenario in payload friction; do
+for scenario in payload friction payload+friction; do
   for motion in excitation holdout; do
     torque-control sim --robot "$robot" --controller passivity --scenario "$scenario" \
-      --excitation "$out/$motion.yaml" --duration 30 --record "$out/$scenario-$motion.mcap" > /dev/null
+      --excitation "$out/$motion.yaml" --duration 30 --record "$out/$scenario-$motion.mcap" \
+      "${noise[@]}" > /dev/null
   done
 done
 torque-control identify "$out/payload-excitation.mcap" --holdout "$out/payload-holdout.mcap" \
   --identify payload,friction --out "$out/payload.yaml" | tee "$out/payload.txt"
 torque-control identify "$out/friction-excitation.mcap" --holdout "$out/friction-holdout.mcap" \
   --identify friction --out "$out/friction.yaml" | tee "$out/friction.txt"
+torque-control identify "$out/payload+friction-excitation.mcap" \
+  --holdout "$out/payload+friction-holdout.mcap" --identify payload,friction \
+  --out "$out/both.yaml" | tee "$out/both.txt"
 python - "$robot" "$out" <<'PY'
 import sys
 import numpy as np
@@ -52,8 +59,8 @@ import dataclasses  # noqa: E402
 from torque_control_sim.experiment import prepare_run  # noqa: E402
 
 
-def tracking(scenario):
-    run = prepare_run("computed_torque", scenario, 10.0)
+def tracking(scenario, friction=None):
+    run = prepare_run("computed_torque", scenario, 10.0, friction=friction)
     try:
         return run.simulate().metrics.rms_error
     finally:
@@ -67,6 +74,28 @@ nominal_rms = tracking(scenarios.build_scenario("nominal", robot))
 rows += [("computed torque RMS, nominal scenario", f"{nominal_rms:.3g} rad", ""),
          ("computed torque RMS, payload, URDF model", f"{tracking(on_payload):.3g} rad", ""),
          ("computed torque RMS, payload, identified URDF", f"{tracking(identified):.3g} rad",
+          f"2 x {nominal_rms:.3g} rad")]
+from torque_control.friction import JointFriction  # noqa: E402
+
+
+def identified_friction(document):
+    c = yaml.safe_load(open(document))["controller"]["ros__parameters"]
+    return JointFriction(model.n, c["friction.viscous"], c["friction.coulomb"],
+                         c["friction.smoothing"])
+
+
+on_friction = scenarios.build_scenario("friction", robot)
+rows += [("computed torque RMS, friction, no friction model", f"{tracking(on_friction):.3g} rad",
+          ""),
+         ("computed torque RMS, friction, identified friction.yaml",
+          f"{tracking(on_friction, identified_friction(f'{out}/friction.yaml')):.3g} rad",
+          f"2 x {nominal_rms:.3g} rad")]
+both = scenarios.build_scenario("payload+friction", robot)
+both_identified = dataclasses.replace(both, nominal=RobotModel.from_urdf(
+    f"{out}/both.urdf", list(model.joint_names)))
+rows += [("computed torque RMS, payload+friction, URDF model", f"{tracking(both):.3g} rad", ""),
+         ("computed torque RMS, payload+friction, identified both.urdf + both.yaml",
+          f"{tracking(both_identified, identified_friction(f'{out}/both.yaml')):.3g} rad",
           f"2 x {nominal_rms:.3g} rad")]
 lines = [f"# Identification measured on {robot} (scripts/identify_figures.sh)", "",
          "| figure | measured | target |", "|---|---|---|"]

@@ -138,6 +138,11 @@ CASES = {
         "unknown scenario 'frictoin' (did you mean 'friction'?); valid names: nominal"),
     "sim a combined scenario twice the same": ([*SIM, "--scenario", "payload+payload"],
                                                "combine distinct scenarios other than nominal"),
+    "sim position noise of a metre": ([*SIM, "--measurement-noise", "1", "0"],
+                                      "position noise: the standard deviation must be >= 0 "
+                                      "and <= 0.1, got 1.0"),
+    "sim negative velocity noise": ([*SIM, "--measurement-noise", "0", "-1"],
+                                    "argument --measurement-noise: expected a finite number"),
     "sim unknown robot": ([*SIM, "--robot", "iwa"],
                           "URDF file not found: iwa (or a robot name: iiwa, panda)"),
     "sim robot is a directory": ([*SIM, "--robot", "{a_directory}"], "URDF file not found"),

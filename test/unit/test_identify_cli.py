@@ -20,6 +20,7 @@ from torque_control_runs.mcap_reader import McapRun
 from torque_control_runs.mcap_writer import McapRunWriter
 from torque_control_runs.sim_record import record_simulation
 from torque_control_sim import scenarios
+from torque_control_sim.effects import MeasurementNoise
 from torque_control_sim.experiment import prepare_run
 
 SECONDS = 4.0  # one period of a 3-harmonic series: short, still every parameter excited
@@ -31,11 +32,12 @@ def short_excitation(model, seed):
                              *_coefficients(x, model.n, 3), SECONDS)
 
 
-def record(path, scenario_name, motion, law="robust_inverse_dynamics"):
+def record(path, scenario_name, motion, law="robust_inverse_dynamics", noise=None):
     """A `sim --record` file of `law` (robust ID tracks the payload it is told of: the wrist
     of passivity, designed for the bare arm, swings 0.7 rad off under 3 kg)."""
     scenario = scenarios.build_scenario(scenario_name, "iiwa")
-    run = prepare_run(law, scenario, motion.duration, motion=motion)
+    noise = None if noise is None else MeasurementNoise(scenario.nominal.n, *noise, seed=0)
+    run = prepare_run(law, scenario, motion.duration, motion=motion, noise=noise)
     try:
         result = run.simulate()
     finally:
@@ -144,6 +146,39 @@ def test_the_identified_friction_closes_the_loop(runs, capsys):
     identified = rms("--scenario", "friction", "--params-file", out)
     assert identified <= 2.0 * nominal, (identified, nominal)
     assert rms("--scenario", "friction") > 10.0 * identified
+
+
+NOISE = (1e-5, 1e-3)  # [rad, rad/s] the issue's measurement noise
+
+
+def test_with_measurement_noise_each_figure_stays_within_twice_its_bound(runs, capsys):
+    """1e-5 rad on q, 1e-3 rad/s on v (the plant's noise): payload within 4 % and 10 mm,
+    friction within 10 %, held-out torque RMS within 20 % of the nominal's."""
+    d = runs["dir"]
+    model = RobotModel.from_urdf("iiwa")
+    payload = record(f"{d}/noisy_payload.mcap", "payload", short_excitation(model, 0),
+                     noise=NOISE)
+    holdout = record(f"{d}/noisy_holdout.mcap", "payload", short_excitation(model, 1),
+                     noise=NOISE)
+    friction = record(f"{d}/noisy_friction.mcap", "friction", short_excitation(model, 2),
+                      "computed_torque", noise=NOISE)
+    out = f"{d}/noisy_payload.yaml"
+    assert main(["identify", payload, "--holdout", holdout, "--identify", "payload",
+                 "--out", out]) == 0
+    found = yaml.safe_load(open(out))["torque_control_identified"]["ros__parameters"]
+    assert_allclose(found["payload"]["mass"], scenarios.payload_mass(model), rtol=0.04)
+    assert_allclose(found["payload"]["com"], scenarios.PAYLOAD_COM, atol=0.010)
+    rms = found["torque_rms"]
+    assert np.linalg.norm(rms["holdout_identified"]) <= 0.2 * np.linalg.norm(
+        rms["holdout_nominal"])
+    out = f"{d}/noisy_friction.yaml"
+    assert main(["identify", friction, "--identify", "friction", "--out", out]) == 0
+    found = params_file.read(out)["torque_control_identified"]
+    m_ref = bounds.reference_inertia(model)
+    assert_allclose(found["friction.viscous"], scenarios.FRICTION_VISCOUS_RATE * m_ref,
+                    rtol=0.10)
+    assert_allclose(found["friction.coulomb"],
+                    scenarios.FRICTION_COULOMB_ACCELERATION * m_ref, rtol=0.10)
 
 
 def test_identify_links_writes_a_urdf_with_the_truths_dynamics(runs, capsys):

@@ -6,7 +6,7 @@ from numpy.testing import assert_allclose
 
 from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
-from torque_control_sim.effects import Friction, TorquePulses
+from torque_control_sim.effects import Friction, MeasurementNoise, TorquePulses
 from torque_control_sim.plant import PyBulletPlant
 
 DT = 1e-3
@@ -128,3 +128,37 @@ def test_fast_joints_are_not_clamped(model_and_plant):
     plant.step(np.zeros(model.n))
     assert_allclose(plant.state()[2], _predicted_step(model, q, v, np.zeros(model.n))[1],
                     rtol=1e-9)
+
+
+def test_measurement_noise_is_on_the_state_only_seeded_and_of_its_size():
+    """The measured state carries N(0, std^2) per joint, the same draws after each reset; the
+    physics (the true state) is the noise-free plant's."""
+    model = RobotModel.from_urdf("iiwa")
+    q0 = model.neutral() + 0.1
+    quiet = PyBulletPlant(model)
+    noisy = PyBulletPlant(model, noise=MeasurementNoise(model.n, 1e-3, 1e-1, seed=4))
+    try:
+        measured = []
+        for plant in (quiet, noisy, noisy):
+            plant.reset(q0)
+            states = []
+            for _ in range(400):
+                states.append(plant.state()[1:])
+                plant.step(model.gravity(plant._q))  # the true state's gravity: same physics
+            measured.append(np.array(states))
+        assert_allclose(noisy._q, quiet._q, rtol=0, atol=1e-12)  # physics untouched
+        assert_allclose(measured[1], measured[2], rtol=0, atol=0)  # seeded, per reset
+        dq = (measured[1] - measured[0])[:, 0]
+        dv = (measured[1] - measured[0])[:, 1]
+        assert np.std(dq) == pytest.approx(1e-3, rel=0.1)
+        assert np.std(dv) == pytest.approx(1e-1, rel=0.1)
+    finally:
+        quiet.close()
+        noisy.close()
+
+
+@pytest.mark.parametrize("q_std, v_std", [(-1e-3, 0.0), (0.0, float("nan")), (1.0, 0.0),
+                                          (0.0, 100.0)])
+def test_implausible_measurement_noise_is_refused(q_std, v_std):
+    with pytest.raises(TorqueControlError, match="noise: the standard deviation must be"):
+        MeasurementNoise(7, q_std, v_std)

@@ -16,7 +16,7 @@ from .settings import Setting
 from .time_scaling import DEFAULT_TORQUE_MARGIN, TIME_SCALINGS
 from .value_rules import Bounds
 
-MOTIONS = ("sinusoid", "waypoints", "hold")
+MOTIONS = ("sinusoid", "waypoints", "hold", "excitation")
 # Where the node takes the switch of a live time scaling: this long [s] of state time after
 # the newest reference of the controller (the new trajectory must reach it before).
 DEFAULT_SWITCH_LEAD = 0.25
@@ -68,6 +68,9 @@ TRAJECTORY: tuple[Setting, ...] = (
        Bounds(-math.inf), when=_START, model_default="the neutral posture, twice"),
     _S("hold.positions", "floats", None, "[rad], 1 or n values", Bounds(-math.inf),
        when=_START, model_default="the neutral posture"),
+    _S("excitation.file", "text", "",
+       "motion excitation: the file `torque-control excitation` wrote (a Fourier excitation "
+       "for identification, at rest at both ends; its own duration)", when=_START),
 )
 
 BY_NAME = {s.name: s for s in TRAJECTORY}

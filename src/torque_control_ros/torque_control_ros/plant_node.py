@@ -62,6 +62,7 @@ from std_msgs.msg import Float64MultiArray
 from torque_control.value_rules import joint_vector
 from torque_control.errors import TorqueControlError
 from torque_control.hold import Hold
+from torque_control_sim.effects import MeasurementNoise
 from torque_control_sim.plant import PyBulletPlant
 from torque_control_runs import cdr_templates, contract
 from torque_control_sim.scenarios import build_scenario
@@ -92,10 +93,13 @@ class PlantNode(RealtimeSteps, Node):
         self.nominal = scenario.nominal
         self.n = model.n
         limits = declare_torque_limits(self, scenario)
+        noise = (p["measurement_noise.position"], p["measurement_noise.velocity"])
         self.plant = PyBulletPlant(scenario.truth, p["dt"],
                                    joint_vector("torque_limits", limits, self.n),
                                    scenario.friction, scenario.disturbance, p["gui"],
-                                   [d for d in p["mesh_search_paths"].split(os.pathsep) if d])
+                                   [d for d in p["mesh_search_paths"].split(os.pathsep) if d],
+                                   MeasurementNoise(self.n, *noise, p["seed"]) if any(noise)
+                                   else None)
         for note in self.plant.notes:
             self.get_logger().warning(note)
         self.joint_names = model.joint_names

@@ -7,7 +7,9 @@ local so that a controller started later still receives it. Motions (`motion`):
   project's standard sinusoid (`trajectories.standard_sinusoid`);
 - `waypoints`: `waypoints.positions` (N x n, row-major) reached at `waypoints.times`, at rest
   at each, quintic in between (default: stay at the neutral posture);
-- `hold`: stay at `hold.positions` for `duration`.
+- `hold`: stay at `hold.positions` for `duration`;
+- `excitation`: the file `excitation.file` of `torque-control excitation` (identification,
+  docs/identify.md), over its own duration.
 Every parameter is a setting of `torque_control.trajectory_settings` (declared from it,
 checked by it). The motion is checked against the joint limits, then sampled every
 `sample_dt` with its analytic q, v, a; with `time_scaling: limits` it is retimed along its
@@ -66,6 +68,13 @@ def build_motion(model: RobotModel, p: dict):
             raise TorqueControlError(f"waypoints.positions: expected {times.size} x {n} "
                                      f"values (one row per time), got {positions.size}")
         return point_to_point(times, positions.reshape(times.size, n))
+    if p["motion"] == "excitation":
+        if not p["excitation.file"]:
+            raise TorqueControlError("excitation.file: not set (motion: excitation needs the "
+                                     "file `torque-control excitation` wrote)")
+        from torque_control_runs.commands.excitation import load
+
+        return load(p["excitation.file"], model)
     return hold(joint_vector("hold.positions", p["hold.positions"], n), p["duration"])
 
 

@@ -9,6 +9,7 @@ import math
 from torque_control.hold import DEFAULT_DAMPING, DEFAULT_STIFFNESS
 from torque_control.settings import Setting
 from torque_control.value_rules import Bounds
+from torque_control_sim.effects import MAX_POSITION_NOISE, MAX_VELOCITY_NOISE
 from torque_control_sim.scenarios import scenario_names
 
 from . import contract
@@ -25,7 +26,14 @@ PLANT: tuple[Setting, ...] = (
     _s("robot", "text", "iiwa", "robot name (torque_control.robots: iiwa, panda) or URDF path"),
     _s("joints", "texts", None, "controlled joints", model_default="the robot's own"),
     _s("scenario", "choice", "nominal", "truth vs nominal model", choices=scenario_names()),
-    _s("seed", "int", 0, "seed of the scenario's random parts", Bounds(0, 2 ** 31 - 1)),
+    _s("seed", "int", 0, "seed of the scenario's random parts and of the measurement noise",
+       Bounds(0, 2 ** 31 - 1)),
+    _s("measurement_noise.position", "float", 0.0,
+       "standard deviation of the Gaussian noise on the published q [rad] (not on the "
+       "physics)", Bounds(0.0, MAX_POSITION_NOISE)),
+    _s("measurement_noise.velocity", "float", 0.0,
+       "standard deviation of the Gaussian noise on the published v [rad/s]",
+       Bounds(0.0, MAX_VELOCITY_NOISE)),
     _s("dt", "float", 1e-3, "simulation step [s]", Bounds(1e-5, 0.1)),
     _s("mode", "choice", "realtime", "stepping", choices=MODES),
     _s("gui", "bool", False, "open the PyBullet GUI"),

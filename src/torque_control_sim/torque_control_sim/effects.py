@@ -54,3 +54,29 @@ class TorquePulses:
         if k >= 0 and t - self.starts[k] < self.width:
             return self.torques[k]
         return self._zero
+
+
+MAX_POSITION_NOISE = 0.1   # [rad] standard deviations above these are a typo, not a sensor
+MAX_VELOCITY_NOISE = 10.0  # [rad/s]
+
+
+class MeasurementNoise:
+    """Seeded Gaussian noise on the measured state: q + N(0, q_std^2), v + N(0, v_std^2) per
+    joint [rad, rad/s]; the same draws after every `reset`. Raises TorqueControlError: a
+    standard deviation negative, non-finite or above MAX_POSITION_NOISE / MAX_VELOCITY_NOISE."""
+
+    def __init__(self, n: int, q_std: float, v_std: float, seed: int = 0):
+        for what, x, top in (("position", q_std, MAX_POSITION_NOISE),
+                             ("velocity", v_std, MAX_VELOCITY_NOISE)):
+            if not 0.0 <= x <= top:
+                raise TorqueControlError(f"{what} noise: the standard deviation must be >= 0 "
+                                         f"and <= {top:g}, got {x}")
+        self.n, self.q_std, self.v_std, self.seed = n, float(q_std), float(v_std), seed
+        self.reset()
+
+    def reset(self) -> None:
+        self._rng = np.random.default_rng(self.seed)
+
+    def measure(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        draws = self._rng.standard_normal(2 * self.n)
+        return q + self.q_std * draws[:self.n], v + self.v_std * draws[self.n:]

@@ -53,7 +53,7 @@ def design_gains(name: str, scenario: Scenario, trajectory, dt: float = 1e-3,
 def prepare_run(name: str, scenario: Scenario, duration: float, torque_qp: str | None = None,
                 qp_solver: str = "dual", dt: float = 1e-3, time_scaling: str = "none",
                 torque_margin: float = DEFAULT_TORQUE_MARGIN, motion=None, friction=None,
-                **changes) -> Run:
+                noise=None, **changes) -> Run:
     """Law `name` with its designed gains (and `changes` to them) on the scenario's plant
     along the standard motion over `duration` [s] of its own time (`time_scaling`: "none", or
     "limits": retimed within `torque_margin` x the scenario's torque limits; the run still
@@ -61,7 +61,8 @@ def prepare_run(name: str, scenario: Scenario, duration: float, torque_qp: str |
     (`torque_qp.WEIGHTINGS`; "default": the law's own). Raises TorqueControlError: an
     unknown time scaling, a path `retime` refuses. `motion`: a trajectory instead of the
     standard motion (e.g. `torque_control.excitation.FourierExcitation`). `friction`: the
-    law's friction model (`torque_control.friction.JointFriction`; None: none)."""
+    law's friction model (`torque_control.friction.JointFriction`; None: none); `noise`: the
+    plant's `effects.MeasurementNoise` (None: none)."""
     if time_scaling not in TIME_SCALINGS:
         raise TorqueControlError(f"time scaling: unknown {time_scaling!r}; use one of "
                                  f"{', '.join(TIME_SCALINGS)}")
@@ -82,4 +83,5 @@ def prepare_run(name: str, scenario: Scenario, duration: float, torque_qp: str |
         qp = TorqueQP(scenario.nominal, resolve_weighting(torque_qp, law), qp_solver,
                       -scenario.torque_limits, scenario.torque_limits,
                       gradient=law.lyapunov_torque_gradient)
-    return Run(scenario, law, scenario.make_plant(dt), trajectory, duration, qp, retimed)
+    return Run(scenario, law, scenario.make_plant(dt, noise=noise), trajectory, duration, qp,
+               retimed)

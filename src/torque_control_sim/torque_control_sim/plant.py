@@ -29,9 +29,10 @@ class PyBulletPlant:
     """One PyBullet physics client (DIRECT, or GUI) holding the truth model's robot."""
 
     def __init__(self, truth_model, dt: float = 1e-3, torque_limits=None, friction=None,
-                 disturbance=None, gui: bool = False, mesh_search_paths=()):
+                 disturbance=None, gui: bool = False, mesh_search_paths=(), noise=None):
         """Raises TorqueControlError: dt or a torque limit not > 0, no physics client, a URDF
-        PyBullet refuses, or its inverse dynamics not the model's. `notes`: the load's remarks."""
+        PyBullet refuses, or its inverse dynamics not the model's. `notes`: the load's remarks.
+        `noise` (`effects.MeasurementNoise`): on the state `state()` gives, not on the physics."""
         if not dt > 0.0:
             raise TorqueControlError(f"plant time step must be > 0 s, got {dt}")
         self.model = truth_model
@@ -43,6 +44,7 @@ class PyBulletPlant:
             raise TorqueControlError(f"torque limits must be > 0 N m, got {self.torque_limits}")
         self.friction = friction
         self.disturbance = disturbance
+        self.noise = noise
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         if self.client < 0:
             raise TorqueControlError("cannot start a PyBullet physics client")
@@ -132,11 +134,13 @@ class PyBulletPlant:
         self._steps = 0
         self.applied_torque = np.zeros(self.n)
         self.unmodelled_torque = np.zeros(self.n)
+        if self.noise is not None:
+            self.noise.reset()
         self._read()
 
     def state(self) -> tuple[float, np.ndarray, np.ndarray]:
-        """(t [s], q [rad], v [rad/s])."""
-        return self.time, self._q.copy(), self._v.copy()
+        """(t [s], q [rad], v [rad/s]) as measured (with the noise, drawn once a step)."""
+        return self.time, self._q_measured.copy(), self._v_measured.copy()
 
     def step(self, tau) -> None:
         """Apply the actuator torque tau [N m] (clipped to the limits) for one dt."""
@@ -188,6 +192,8 @@ class PyBulletPlant:
         states = p.getJointStates(self.body, self.joint_indices, physicsClientId=self.client)
         self._q = np.array([s[0] for s in states])
         self._v = np.array([s[1] for s in states])
+        self._q_measured, self._v_measured = (
+            (self._q, self._v) if self.noise is None else self.noise.measure(self._q, self._v))
 
     def _vector(self, x, what: str) -> np.ndarray:
         x = np.asarray(x, dtype=float)

@@ -46,9 +46,10 @@ class Scenario:
     disturbance: TorquePulses | None
     uncertainty: Uncertainty     # what the controller is told (torque_control.design)
 
-    def make_plant(self, dt: float = 1e-3, gui: bool = False) -> PyBulletPlant:
+    def make_plant(self, dt: float = 1e-3, gui: bool = False, noise=None) -> PyBulletPlant:
+        """`noise`: an `effects.MeasurementNoise` on the measured state, or None."""
         return PyBulletPlant(self.truth, dt, self.torque_limits, self.friction,
-                             self.disturbance, gui)
+                             self.disturbance, gui, noise=noise)
 
 
 @dataclass(frozen=True)

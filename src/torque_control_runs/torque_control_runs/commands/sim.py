@@ -15,6 +15,7 @@ from torque_control.laws import law_class
 from torque_control.model import RobotModel
 from torque_control.time_scaling import DEFAULT_TORQUE_MARGIN, TIME_SCALINGS
 from torque_control.trajectories import motion_scale
+from torque_control_sim.effects import MAX_VELOCITY_NOISE, MeasurementNoise
 from torque_control_sim.experiment import prepare_run
 from torque_control_sim.scenarios import build_scenario, scenario_names, scenario_parts
 
@@ -70,6 +71,10 @@ def add_arguments(parser) -> None:
                         help="--time-scaling limits: the fraction of the torque limits the "
                              f"retimed motion may need, in (0, 1] (default: "
                              f"{DEFAULT_TORQUE_MARGIN:g})")
+    parser.add_argument("--measurement-noise", nargs=2, metavar=("Q_STD", "V_STD"),
+                        type=number(0.0, MAX_VELOCITY_NOISE),
+                        help="Gaussian noise on the measured q [rad] and v [rad/s] (standard "
+                             "deviations; seeded by --seed): the plant's state, not its physics")
     parser.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
                         help="seed of the scenario's random parts (default: %(default)s)")
     parser.add_argument("--excitation", metavar="traj.yaml",
@@ -80,6 +85,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--record", metavar="RUN.mcap",
                         help="also write the run as the ROS nodes' recording (MCAP), for "
                              "`torque-control replay` and `report`")
+
+
+def _noise(args, n: int):
+    if not args.measurement_noise:
+        return None
+    return MeasurementNoise(n, *args.measurement_noise, seed=args.seed)
 
 
 def _scenario(text: str) -> str:
@@ -116,7 +127,7 @@ def run(args) -> int:
     sim_run = prepare_run(chosen.controller, scenario, args.duration, chosen.torque_qp,
                           chosen.qp_solver, time_scaling=args.time_scaling,
                           torque_margin=margin, motion=motion, friction=chosen.friction,
-                          **chosen.gains)
+                          noise=_noise(args, scenario.nominal.n), **chosen.gains)
     try:
         result = sim_run.simulate()
     finally:
