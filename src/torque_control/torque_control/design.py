@@ -25,10 +25,11 @@ def default_gains(model, law: str, uncertainty: Uncertainty | None = None, traje
 
 
 def default_values(model, uncertainty: Uncertainty | None = None, trajectory=None,
-                   dt: float = PERIOD) -> dict:
-    """{"<law>.<gain>": value} of every law's designed gains (the controller's defaults)."""
+                   dt: float = PERIOD, laws=None) -> dict:
+    """{"<law>.<gain>": value} of every law's designed gains (the controller's defaults), or
+    of `laws` only."""
     values = {}
-    for law in law_names():
+    for law in law_names() if laws is None else laws:
         for name, value in default_gains(model, law, uncertainty, trajectory, dt).as_dict() \
                 .items():
             values[f"{law}.{name}"] = _plain(value)

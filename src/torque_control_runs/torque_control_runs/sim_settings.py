@@ -20,6 +20,7 @@ from torque_control.validated_settings import controller_settings
 from torque_control.design import default_values
 from torque_control.errors import TorqueControlError
 from torque_control.gain_limits import GainLimits
+from torque_control.laws import law_class
 
 from . import params_file
 
@@ -74,10 +75,14 @@ def resolve(args, model, torque_limits, node: str = "/controller") -> SimSetting
         given.update({"torque_qp.enabled": True, "torque_qp.weighting": args.torque_qp})
     if getattr(args, "qp_solver", None):
         given["torque_qp.solver"] = args.qp_solver
-    values = {**default_values(model), "torque_limits": list(torque_limits), **given}
-    # the node's own check, reasons and all
-    checked = controller_settings(values, model.n, GainLimits.from_model(model, 1e-3))
-    law = checked.controller_type
+    law = settings.BY_NAME["controller_type"].check(
+        given.get("controller_type", settings.BY_NAME["controller_type"].default))
+    # only the law sim runs is designed (all seven: 0.37 s a run on the iiwa) and checked
+    values = {**default_values(model, laws=(law,)), "torque_limits": list(torque_limits),
+              **given}
+    checked = controller_settings(values, model.n)  # the node's own rules, reasons and all
+    GainLimits.from_model(model, checked.control_period).check(law, law_class(law),
+                                                               checked.gains[law], model.n)
     prefix = f"{law}."
     gains = {k[len(prefix):]: checked.gains[law].as_dict()[k[len(prefix):]]
              for k in given if k.startswith(prefix)}
