@@ -15,9 +15,10 @@ DURATION = 10.0         # [s] every law run of the claims
 HIGH_FREQUENCY = 100.0  # [Hz] chattering: the torque spectrum above this
 
 
-def robot_path(arm: str, directory: str) -> str:
+def robot_path(arm: str, directory: str):
+    """A path or name `build_scenario` takes; a vendor's arm as a model (its grippers locked)."""
     if arm in vendor_arms.ARMS:
-        return vendor_arms.urdf(arm)
+        return vendor_arms.model(arm)
     return arm if arm in ("iiwa", "panda") else arms.write_arm(directory, arm)
 
 

@@ -21,5 +21,30 @@ ARMS = {
 }
 
 
+# The arm's joints where the URDF has more: grippers and fingers are locked (held at 0 in the
+# model and the plant, issue 21 item 4), so that the payload hangs on the flange, not on a jaw
+# pushed onto its stop (where the adaptive laws froze: 99 % of the steps on the Z1, Talos and
+# SO-101).
+LOCKED = {"panda_with_fingers": ("panda_finger_joint1", "panda_finger_joint2"),
+          "z1": ("jointGripper",), "talos_left_arm": ("gripper_left_joint",),
+          "so101": ("gripper",)}
+
+
 def urdf(name: str) -> str:
     return os.path.join(ROBOTS, ARMS[name][0])
+
+
+def joints(name: str) -> list[str] | None:
+    """The controlled joints of arm `name` (None: every one the URDF moves)."""
+    if name not in LOCKED:
+        return None
+    from torque_control.model import RobotModel
+
+    return [j for j in RobotModel.from_urdf(urdf(name)).joint_names if j not in LOCKED[name]]
+
+
+def model(name: str):
+    """Arm `name` as the claims and tests control it (`joints`)."""
+    from torque_control.model import RobotModel
+
+    return RobotModel.from_urdf(urdf(name), joints(name))

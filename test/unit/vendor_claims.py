@@ -3,7 +3,7 @@ the reference text on its own sized motion and payload (`claims.run_case` runs e
 
 from __future__ import annotations
 
-from vendor_arms import ARMS, urdf
+from vendor_arms import ARMS, LOCKED, model
 
 SCENARIOS = ("nominal", "payload")
 MODEL_BASED = ("computed_torque", "robust_inverse_dynamics", "adaptive_inverse_dynamics",
@@ -16,12 +16,11 @@ def cases(case_type, law_names) -> list:
 
 def sizes(arm: str) -> tuple[int, float, float]:
     """(joints, the standard motion's scale, the payload [kg]) of the arm."""
-    from torque_control.model import RobotModel
     from torque_control.trajectories import motion_scale
     from torque_control_sim.scenarios import payload_mass
 
-    model = RobotModel.from_urdf(urdf(arm))
-    return model.n, motion_scale(model), payload_mass(model)
+    arm_model = model(arm)
+    return arm_model.n, motion_scale(arm_model), payload_mass(arm_model)
 
 
 def markdown(get, fmt, law_names) -> list[str]:
@@ -31,7 +30,9 @@ def markdown(get, fmt, law_names) -> list[str]:
              "exact torque would exceed 0.6 of its limits) and payload (3 kg, or half of what "
              "it holds statically). E0 = computed torque's RMS error on the payload. Claims: "
              "the model-based laws < 1e-3 rad on `nominal`; on `payload` the robust laws "
-             "< E0/3 and the adaptive laws' final-20 % RMS < E0/10.", "",
+             "< E0/3 and the adaptive laws' final-20 % RMS < E0/10. Grippers and fingers "
+             f"are locked ({', '.join(f'{a}: {j}' for a, js in LOCKED.items() for j in js)}):"
+             " the payload hangs on the flange.", "",
              "| arm | maker | joints | motion scale | payload [kg] | worst nominal RMS "
              "[rad] | E0 [rad] | robust ID / passivity robust | adaptive ID / passivity "
              "adaptive (final) | clipped samples, nominal | runs |",

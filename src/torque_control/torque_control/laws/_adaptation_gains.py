@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -13,6 +14,10 @@ from ..gains import Gains, gain_field
 MIN_PARAMETER_RANGE = 0.1  # adaptive box: each body's parameters within +-10 % at least
 PAYLOAD_RADIUS_FACTOR = 2.0  # adaptive box: payload centre within 2 x the stated distance
 ADAPTATION_BANDWIDTH = 0.5  # adaptation frequency, times w (each law's `adaptation_rate`)
+# Slotine-Li's: at 0.5 its slow modes had not converged in 10 s on the UR10 (final 0.075 rad
+# against E0/10 = 0.051), the xArm7 (0.21 against 0.065) and the SO-101; at 2 they reach 0.011,
+# 0.048 and 0.086 (docs/math.md section 6), every other arm no worse
+SLOTINE_LI_ADAPTATION_BANDWIDTH = 2.0
 PREDICTION_RATE = 100.0  # beta [1/s] of the prediction-error term (beta dt < 2)
 
 
@@ -26,6 +31,8 @@ def per_parameter(mass, first_moment, inertia) -> np.ndarray:
 class AdaptationGains(Gains):
     """Gamma diagonal per body and kind of parameter; Gamma^-1 = gamma S^2, S the box's half
     widths."""
+
+    adaptation_bandwidth: ClassVar[float] = ADAPTATION_BANDWIDTH  # w_a / w of the design
 
     gamma_mass: float | tuple = gain_field(1.0, "Gamma entry of each body's mass; rate 1/Gamma")
     gamma_first_moment: float | tuple = gain_field(1.0, "Gamma entry of each body's m c")
@@ -67,7 +74,7 @@ class AdaptationGains(Gains):
                  "gamma_inertia": half[:, bounds.INERTIA_DIAG + bounds.INERTIA_OFF].max(axis=1)}
         floor = 1e-9 * max(float(s.max()) for s in scale.values())
         scale = {k: np.maximum(s, floor) for k, s in scale.items()}
-        w_a = ADAPTATION_BANDWIDTH * context.bandwidth
+        w_a = cls.adaptation_bandwidth * context.bandwidth
         gamma = cls.adaptation_rate(model, scale, context.samples, fields, w_a)
         fields.update(box)
         fields.update({k: tuple(float(x) for x in 1.0 / (gamma * s ** 2))

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from ..gains import TorquePDGains
 from . import register
-from ._adaptation_gains import AdaptationGains
+from ._adaptation_gains import SLOTINE_LI_ADAPTATION_BANDWIDTH, AdaptationGains
 from ._adaptive import ParameterEstimate, WithParameterEstimate
 from ._friction_estimate import FrictionEstimate
 from ._prediction_error import PredictionError
@@ -20,7 +21,7 @@ from .base import ControlLaw
 class PassivityAdaptiveGains(AdaptationGains, TorquePDGains):
     # Gamma and the box are designed per body (`design.default_gains`): one Gamma = 1 on
     # every entry let the iiwa's light distal inertias run off (5 rad error after 0.8 s).
-    pass
+    adaptation_bandwidth: ClassVar[float] = SLOTINE_LI_ADAPTATION_BANDWIDTH
 
 
 @register
