@@ -37,18 +37,7 @@ def test_the_plant_is_the_model(arm):
         assert plant.check_agreement(states=20, seed=1) < 1e-9
 
 
-# The velocity-feedback laws' designed gains ask the Jaco's 40 N m base for 58 N m in the
-# start transient (the arm starts at rest, the motion does not): 93-99 clipped samples in the
-# first 0.1 s (passivity: then 1.6e-4 rad RMS over the last 20 %).
-START_SATURATES = {("jaco", law) for law in ("passivity", "passivity_robust",
-                                             "passivity_adaptive", "pd_gravity")}
-
-
-@pytest.mark.parametrize("name, law", [
-    pytest.param(name, law, marks=pytest.mark.xfail(
-        strict=True, reason="saturates in the start transient") if (name, law) in
-        START_SATURATES else ())
-    for name in ARMS for law in law_names()])
+@pytest.mark.parametrize("name, law", [(name, law) for name in ARMS for law in law_names()])
 def test_every_law_runs_and_tracks_on_its_exact_model(name, law):
     model = RobotModel.from_urdf(urdf(name))
     run = prepare_run(law, build_scenario("nominal", model), 1.0)

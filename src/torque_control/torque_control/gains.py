@@ -153,6 +153,29 @@ class TorquePDGains(Gains):
 
     @classmethod
     def design_fields(cls, model, context) -> dict:
-        kp, kv = pd_from_frequency(np.full(model.n, context.bandwidth), context.damping,
-                                   bounds.reference_inertia(model))
+        """w lowered where dt lambda_max(M^-1 Kv) along the design motion would pass
+        VELOCITY_STEP_LIMIT (docs/math.md section 11)."""
+        inertia = bounds.reference_inertia(model)
+        w = context.bandwidth
+        step = context.dt * velocity_gain_per_inertia(model, context.samples[0],
+                                                      2.0 * context.damping * w * inertia)
+        if step > VELOCITY_STEP_LIMIT:
+            w *= VELOCITY_STEP_LIMIT / step
+        kp, kv = pd_from_frequency(np.full(model.n, w), context.damping, inertia)
         return {**super().design_fields(model, context), "kp": kp, "kv": kv}
+
+
+# dt lambda_max(M^-1 Kv) of a torque-level velocity gain: the sampled velocity loop's pole is
+# 1 - that, unstable past 2; the Jaco's designed Kv reached 2.56 at its start pose (M's
+# coupling: its smallest eigenvalue 9e-5 kg m^2 under diagonal entries of 8e-4 and more)
+VELOCITY_STEP_LIMIT = 1.5
+
+
+def velocity_gain_per_inertia(model, positions, kv, samples: int = 100) -> float:
+    """max over `samples` of the positions of lambda_max(M(q)^-1 diag(kv)) [1/s]."""
+    kv_sqrt = np.sqrt(np.asarray(kv, dtype=float))
+    worst = 0.0
+    for q in positions[np.linspace(0, len(positions) - 1, samples).astype(int)]:
+        S = kv_sqrt[:, None] * np.linalg.inv(model.mass_matrix(q)) * kv_sqrt[None, :]
+        worst = max(worst, float(np.linalg.eigvalsh(S)[-1]))
+    return worst
