@@ -39,9 +39,23 @@ BAD = {
                            f"{beyond('dt')}"),
     "command_timeout above its bound": ({"command_timeout": beyond("command_timeout")},
                                         "command_timeout: must be >= 0.001 and <= 10.0"),
-    "an unknown scenario": ({"scenario": "windy"}, "scenario: unknown 'windy'; valid names: "),
+    "an unknown scenario": ({"scenario": "windy"},
+                            "scenario: unknown scenario 'windy'; valid names: nominal"),
+    "an unknown part of a combined scenario": ({"scenario": "payload+windy"},
+                                               "scenario: unknown scenario 'windy'"),
+    "a combined scenario twice the same": ({"scenario": "friction+friction"},
+                                           "combine distinct scenarios other than nominal"),
     "max_catch_up below 1": ({"max_catch_up": 0}, "max_catch_up"),
 }
+
+
+def test_a_combined_scenario_starts(node_processes, probe):
+    """`scenario: payload+friction`: the plant starts with both (its start line says so)."""
+    proc = node_processes.start("plant", params={"mode": "lockstep",
+                                                 "scenario": "payload+friction"})
+    probe.wait_for(lambda: "scenario payload+friction" in node_processes.log(proc),
+                   STARTUP_TIMEOUT, "the plant's start line")
+    assert node_processes.stop(proc) == 0, node_processes.log(proc)
 
 
 @pytest.mark.parametrize("case", BAD, ids=list(BAD))

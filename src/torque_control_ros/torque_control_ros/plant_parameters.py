@@ -6,8 +6,10 @@ refuses a bad value in one line (`TorqueControlError`, exit 2 through `node_runt
 
 from __future__ import annotations
 
+from torque_control.errors import TorqueControlError
 from torque_control.model import RobotModel
 from torque_control_runs.plant_settings import PLANT, PLANT_BY_NAME
+from torque_control_sim.scenarios import scenario_parts
 
 from .params import declare, parameters
 
@@ -23,6 +25,10 @@ def declare_plant(node, model: RobotModel) -> dict:
                                       PLANT_BY_NAME))
     for name, value in values.items():
         PLANT_BY_NAME[name].check(value)
+    try:  # a scenario, or several joined by +
+        scenario_parts(values["scenario"])
+    except TorqueControlError as exc:
+        raise TorqueControlError(f"scenario: {exc}") from None
     return values
 
 

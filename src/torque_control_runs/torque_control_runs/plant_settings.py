@@ -25,7 +25,9 @@ def _s(name, kind, default, description, bounds=None, choices=(), model_default=
 PLANT: tuple[Setting, ...] = (
     _s("robot", "text", "iiwa", "robot name (torque_control.robots: iiwa, panda) or URDF path"),
     _s("joints", "texts", None, "controlled joints", model_default="the robot's own"),
-    _s("scenario", "choice", "nominal", "truth vs nominal model", choices=scenario_names()),
+    _s("scenario", "text", "nominal",
+       f"truth vs nominal model: {', '.join(scenario_names())}, or several joined by + "
+       "(payload+friction)"),
     _s("seed", "int", 0, "seed of the scenario's random parts and of the measurement noise",
        Bounds(0, 2 ** 31 - 1)),
     _s("measurement_noise.position", "float", 0.0,
