@@ -147,3 +147,35 @@ def test_filtered_samples_refuse_bad_input(cutoff, count, message):
     x = np.zeros((count, 2))
     with pytest.raises(TorqueControlError, match=message):
         filtered_samples(t, x, x, x, cutoff)
+
+
+def test_on_semi_implicit_euler_data_the_start_pairing_finds_the_point_mass(iiwa):
+    """A step of v_k+1 = v_k + dt a(q_k, v_k, tau_k) (PyBullet's integrator) pairs its mean
+    acceleration with its start state: the 3 kg point mass is found with < 1e-5 kg m^2 of
+    inertia about its centre; the midpoint pairing (right for a continuous arm) puts ~2e-4
+    there, a fifth of the iiwa's wrist inertia."""
+    import pinocchio as pin
+
+    truth = iiwa.with_payload(3.0, (0.0, 0.0, 0.05))
+    x = np.random.default_rng(4).standard_normal(2 * iiwa.n * 4) * 0.15
+    motion = FourierExcitation(0.5 * (iiwa.limits.lower + iiwa.limits.upper),
+                               *_coefficients(x, iiwa.n, 5), 4.0, 2)
+    dt, steps = 1e-3, 8000
+    q, v, _ = motion.sample(0.0)
+    rows = []
+    for k in range(steps):
+        q_d, v_d, a_d = motion.sample(k * dt)
+        tau = truth.inverse_dynamics(q, v, a_d + 40.0 * (v_d - v) + 400.0 * (q_d - q))
+        rows.append((k * dt, q, v, tau))
+        v = v + dt * pin.aba(truth.model, truth.data, q, v, tau)
+        q = q + dt * v
+    t, Q, V, T = (np.array(c) for c in zip(*rows))
+    inertia = {}
+    for pairing in ("start", "midpoint"):
+        fit = identify(iiwa, [filtered_samples(t, Q, V, T, pairing=pairing)], ("payload",))
+        payload = fit.payload_summary()
+        assert payload["mass"] == pytest.approx(3.0, rel=1e-3)
+        inertia[pairing] = np.max(np.diag(np.array(payload["inertia"])))
+    assert inertia["start"] < 1e-5 < 1e-4 < inertia["midpoint"], inertia
+    with pytest.raises(TorqueControlError, match="pairing: unknown 'end'"):
+        filtered_samples(t, Q, V, T, pairing="end")

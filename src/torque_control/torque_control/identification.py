@@ -40,6 +40,9 @@ DEFAULT_CUTOFF = 20.0
 FILTER_ORDER = 4            # Butterworth, applied forward and backward (order 8 in effect)
 DEFAULT_EVERY = 10          # keep every 10th filtered sample (100 Hz from a 1 kHz plant)
 DEFAULT_REGULARISATION = 1e-6
+# The state a step's mean acceleration is paired with: its start (a simulator stepping by
+# semi-implicit Euler, as PyBullet does) or its midpoint (a continuous arm)
+PAIRINGS = ("start", "midpoint")
 MIN_RELATIVE_SINGULAR = 1e-9  # of the weighted, column-normalised base regressor
 
 
@@ -53,10 +56,14 @@ class Samples:
 
 
 def filtered_samples(t, q, v, tau, cutoff: float = DEFAULT_CUTOFF,
-                     every: int = DEFAULT_EVERY) -> Samples:
+                     every: int = DEFAULT_EVERY, pairing: str = "midpoint") -> Samples:
     """Step 1 of the module docstring on one recording (t (K,) [s], q, v, tau (K, n)).
-    Raises TorqueControlError: fewer samples than the filter needs, a cutoff not below the
-    Nyquist frequency, non-increasing times."""
+    `pairing`: the state a step's mean acceleration goes with (PAIRINGS). Raises
+    TorqueControlError: fewer samples than the filter needs, a cutoff not below the Nyquist
+    frequency, non-increasing times, an unknown pairing."""
+    if pairing not in PAIRINGS:
+        raise TorqueControlError(f"identification: pairing: unknown {pairing!r}; use one of "
+                                 f"{', '.join(PAIRINGS)}")
     t = np.asarray(t, dtype=float)
     if t.size < 20 * FILTER_ORDER or np.any(np.diff(t) <= 0.0):
         raise TorqueControlError(f"identification: {t.size} samples with increasing times "
@@ -70,9 +77,16 @@ def filtered_samples(t, q, v, tau, cutoff: float = DEFAULT_CUTOFF,
     q_f, v_f, tau_f = (scipy.signal.filtfilt(b, a, np.asarray(x, float), axis=0)
                        for x in (q, v, tau))
     # The command tau_k is held over [t_k, t_k+1] (a zero-order hold, as the plant and
-    # ros2_control apply it): it pairs with that step's mean acceleration, at its midpoint.
+    # ros2_control apply it): it pairs with that step's mean acceleration, at its midpoint on
+    # a continuous arm, at its start on the simulator (semi-implicit Euler: v_k+1 = v_k +
+    # dt a(q_k, v_k, tau_k)), where the midpoint put 2.5e-4 kg m^2 of inertia into the
+    # iiwa's point-mass payload (docs/identify.md)
     acc = np.diff(v_f, axis=0) / np.diff(t)[:, None]
-    q_f, v_f, tau_f = 0.5 * (q_f[1:] + q_f[:-1]), 0.5 * (v_f[1:] + v_f[:-1]), tau_f[:-1]
+    if pairing == "start":
+        q_f, v_f = q_f[:-1], v_f[:-1]
+    else:
+        q_f, v_f = 0.5 * (q_f[1:] + q_f[:-1]), 0.5 * (v_f[1:] + v_f[:-1])
+    tau_f = tau_f[:-1]
     edge = max(int(np.ceil(2.0 / (cutoff * dt))), 1)  # two cutoff periods at each end
     keep = slice(edge, t.size - 1 - edge, max(int(every), 1))
     if t.size <= 2 * edge + 2:
@@ -80,7 +94,7 @@ def filtered_samples(t, q, v, tau, cutoff: float = DEFAULT_CUTOFF,
                                  f"than the filter's edges ({2 * edge * dt:.3g} s)")
     text = (f"Butterworth low-pass order {FILTER_ORDER}, cutoff {cutoff:g} Hz, zero-phase "
             f"(scipy.signal.filtfilt) on q, v and tau; tau_k held over each step: a = "
-            f"(v_k+1 - v_k) / dt with q, v at the step's midpoint; "
+            f"(v_k+1 - v_k) / dt with q, v at the step's {pairing}; "
             f"{edge * dt:.3g} s dropped at each end; every {max(int(every), 1)}th sample")
     return Samples(q_f[keep], v_f[keep], acc[keep], tau_f[keep], text)
 

@@ -20,7 +20,7 @@ from torque_control import urdf_edit
 from torque_control.errors import TorqueControlError
 from torque_control.identification import Fit, Samples, filtered_samples, inertia_matrix
 
-from . import offline_replay
+from . import offline_replay, run_info
 from .cli_args import load_checked
 from .contract import STATE_TOPIC, stamp_ns
 from .mcap_reader import McapRun
@@ -42,14 +42,18 @@ class RecordedRun:
 TORQUE_SOURCES = ("command", "effort")
 
 
-def read_run(path: str, cutoff: float, every: int, torque: str = "command") -> RecordedRun:
+def read_run(path: str, cutoff: float, every: int, torque: str = "command",
+             pairing: str = "auto") -> RecordedRun:
     """The samples of one recording; `torque`: "command" (the commands, clipped to the
     recorded torque limits) or "effort" (the JointState effort field as the plant node
     fills it: the torque applied over the step before that state; a real arm's driver may
-    report its measured torque there). Raises TorqueControlError (one line, naming the
-    file): not a readable MCAP run, no commands (or efforts) recorded, no contiguous piece
-    long enough."""
+    report its measured torque there). `pairing` (`identification.PAIRINGS`, or "auto":
+    "start" for this project's simulator, `sim --record` or a recorded /plant node, else
+    "midpoint"). Raises TorqueControlError (one line, naming the file): not a readable MCAP
+    run, no commands (or efforts) recorded, no contiguous piece long enough."""
     recording = load_checked(path, offline_replay.load)
+    if pairing == "auto":
+        pairing = "start" if simulated(path) else "midpoint"
     limits = offline_replay.torque_limits(recording.parameters, recording.model)
     period = recording.period_ns
     efforts = load_checked(path, _efforts, recording.model.joint_names) \
@@ -77,12 +81,20 @@ def read_run(path: str, cutoff: float, every: int, torque: str = "command") -> R
     for piece in pieces:
         if len(piece) >= MIN_SEGMENT:
             t, q, v, tau = (np.array(x) for x in zip(*piece))
-            segments.append(filtered_samples(t, q, v, tau, cutoff, every))
+            segments.append(filtered_samples(t, q, v, tau, cutoff, every, pairing))
     if not segments:
         raise TorqueControlError(f"{path}: no {MIN_SEGMENT} contiguous steps with state and "
                                  f"command")
     return RecordedRun(path, recording.model, segments, sum(len(p) for p in pieces),
                        recording.truncated)
+
+
+def simulated(path: str) -> bool:
+    """The run is of this project's PyBullet plant: `sim --record`, or a /plant node's
+    parameters recorded."""
+    metadata = McapRun(path, stream=True).metadata
+    return (metadata.get(run_info.RUN, {}).get("recorded_by") == run_info.SIM_RECORDED
+            or run_info.PARAMETERS + "plant" in metadata)
 
 
 def _efforts(path: str, joints) -> dict:

@@ -25,7 +25,6 @@ from .step_stream import Step, StepStream, StreamStats
 # the recorder beside it keeps the publishers' sequence numbers. A simulated recording
 # (`sim --record`) has no parameter changes at all: it streams as well.
 STAMPS_CHANGES = "wait_for_recorder"
-_SIMULATED = "torque-control sim --record"
 
 
 @dataclass
@@ -149,7 +148,7 @@ def load(path: str) -> Recording:
     parameters, snapshot_ns = run_info.read_parameters(record)
     plant = run.metadata.get(run_info.PARAMETERS + "plant")
     dt = run_info.read_parameters(plant)[0].get("dt") if plant else None
-    simulated = run.metadata.get(run_info.RUN, {}).get("recorded_by") == _SIMULATED
+    simulated = run.metadata.get(run_info.RUN, {}).get("recorded_by") == run_info.SIM_RECORDED
     return Recording(path, parameters, _model(parameters, run), snapshot_ns, run.truncated,
                      STAMPS_CHANGES in parameters or simulated,
                      int(round(dt * 1e9)) if isinstance(dt, float) and dt > 0 else 1_000_000)

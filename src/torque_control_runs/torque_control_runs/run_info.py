@@ -24,6 +24,7 @@ VERSIONS = "torque_control.versions"
 PARAMETERS = "torque_control.parameters:"
 ROBOT_DESCRIPTION = "torque_control.robot_description"
 RUN = "torque_control.run"
+SIM_RECORDED = "torque-control sim --record"  # its `recorded_by` for a simulated run
 
 _DISTRIBUTIONS = ("torque_control", "torque_control_ros", "torque_control_sim", "pin",
                   "pybullet", "numpy", "mcap", "mcap-ros2-support", "rclpy")

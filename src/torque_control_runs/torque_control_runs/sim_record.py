@@ -75,7 +75,7 @@ def record_simulation(path: str, result, law, trajectory, *, robot: str, scenari
     names = list(law.model.joint_names)
     with McapRunWriter(path, compression=compression) as w:
         w.add_metadata(run_info.VERSIONS, run_info.versions())
-        w.add_metadata(run_info.RUN, {"recorded_by": "torque-control sim --record",
+        w.add_metadata(run_info.RUN, {"recorded_by": run_info.SIM_RECORDED,
                                       "scenario": scenario, "seed": seed,
                                       "command_topic": COMMAND_TOPIC,
                                       "log_time": "stamps"})

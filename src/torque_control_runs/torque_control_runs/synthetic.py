@@ -50,7 +50,7 @@ def write(path: str, seconds: float, law_name: str = "pd_gravity", every: int = 
     steps = int(round(seconds / dt))
     with McapRunWriter(path) as w:
         w.add_metadata(run_info.VERSIONS, run_info.versions())
-        w.add_metadata(run_info.RUN, {"recorded_by": "torque-control sim --record",
+        w.add_metadata(run_info.RUN, {"recorded_by": run_info.SIM_RECORDED,
                                       "scenario": "synthetic", "seed": 0,
                                       "command_topic": COMMAND_TOPIC, "log_time": "stamps"})
         w.add_metadata(run_info.PARAMETERS + CONTROLLER,

@@ -60,6 +60,12 @@ def add_arguments(parser) -> None:
                                                             unit="rad/s"),
                         default=SMOOTHING_VELOCITY, metavar="VS",
                         help="v_s of the Coulomb term tanh(v / v_s) (default: %(default)s rad/s)")
+    parser.add_argument("--pairing", choices=("auto",) + identification.PAIRINGS,
+                        default="auto",
+                        help="the state a step's mean acceleration is paired with: start (a "
+                             "simulator stepping by semi-implicit Euler, as PyBullet does), "
+                             "midpoint (a continuous arm); auto: start for this project's "
+                             "simulator (sim --record, a recorded /plant node), else midpoint")
     parser.add_argument("--regularisation", type=number(0.0, 1.0), metavar="LAMBDA",
                         default=identification.DEFAULT_REGULARISATION,
                         help="weight of the pull toward the URDF, relative to the data "
@@ -69,8 +75,9 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     output_file(args.out, "--out")
     urdf_path = os.path.splitext(args.out)[0] + ".urdf"
-    runs = [identify_io.read_run(p, args.cutoff, args.every, args.torque) for p in args.runs]
-    holdout = [identify_io.read_run(p, args.cutoff, args.every, args.torque)
+    runs = [identify_io.read_run(p, args.cutoff, args.every, args.torque, args.pairing)
+            for p in args.runs]
+    holdout = [identify_io.read_run(p, args.cutoff, args.every, args.torque, args.pairing)
                for p in args.holdout]
     model = runs[0].model if args.robot is None else RobotModel.from_urdf(args.robot)
     for r in runs + holdout:
