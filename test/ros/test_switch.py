@@ -75,9 +75,10 @@ def test_switch_to_passivity_adaptive_and_new_gains_are_bumpless(node_processes,
     def designed(name, **changes):
         return make_law(name, model, default_gains(model, name, uncertainty).replace(**changes))
 
-    # 4x: the composite adaptation leaves ~1e-3 rad by then, and the jump of a smaller change
-    # (1.5x: 0.17 N m) is not above the torque's own step (0.11 N m) for the blend to show.
-    kp = (4.0 * np.asarray(designed("passivity_adaptive").gains.kp)).tolist()
+    # 10x: the composite adaptation leaves little error by then, and the jump of a smaller
+    # change is not above the torque's own step for the blend to show (1.5x: 0.17 N m against
+    # 0.11 N m; since its adaptation runs at 2 w, 4x: 0.21 N m against 0.13 N m)
+    kp = (10.0 * np.asarray(designed("passivity_adaptive").gains.kp)).tolist()
     applied = probe.collect(ParameterEvent, "/controller/applied_parameters", APPLIED)
     set_at(probe, loop, SWITCH_AFTER, {"controller_type": "passivity_adaptive"})
     # GAINS_AFTER from the switch's own step (its stamp on applied_parameters), not from the
